@@ -1,0 +1,46 @@
+# distnav — the two commands a newcomer types: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+PIP    := $(PY) -m pip
+STAMP  := $(VENV)/.installed
+export OMP_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
+
+.PHONY: install system-deps test demo bench reproduce clean
+
+install: $(STAMP)
+
+# Debian's OSMesa (software OpenGL) for headless rendering; EGL (libegl-mesa0) is used when present.
+system-deps:
+	@if ! ldconfig -p | grep -q libOSMesa; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing libosmesa6 (headless OpenGL)"; \
+	    (apt-get install -y -qq libosmesa6 >/dev/null 2>&1 || \
+	     (apt-get update -qq && apt-get install -y -qq libosmesa6)) >/dev/null; \
+	  else echo "warning: libOSMesa not found and not root: install libosmesa6 (or use the EGL backend)"; fi; \
+	fi
+
+$(STAMP): pyproject.toml | system-deps
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q torch==2.13.0
+	$(PIP) install -q -e '.[dev]'
+	@# pyrender pins PyOpenGL 3.1.0, which cannot create OSMesa contexts; 3.1.10 works (pip warns).
+	$(PIP) install -q 'PyOpenGL==3.1.10' 2>&1 | grep -v "dependency conflicts\|requires PyOpenGL==3.1.0\|dependency resolver" || true
+	touch $(STAMP)
+
+test: install
+	$(PY) -m pytest -q tests
+
+demo: install
+	$(VENV)/bin/distnav demo
+
+bench: install
+	$(PY) -m experiments.bench
+
+reproduce: install
+	$(PY) -m experiments.reproduce
+
+clean:
+	rm -rf runs .pytest_cache

@@ -1,0 +1,1 @@
+"""The `distnav` command line (installed as the package ``distnav_cli``)."""

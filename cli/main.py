@@ -1,0 +1,33 @@
+"""`distnav`: the command-line entry point. Thin: parse, build the config, call the library, print."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from distnav import __version__
+from distnav.errors import DistnavError
+
+
+class DistnavGroup(click.Group):
+    """A click group that turns a :class:`DistnavError` into one line on stderr and exit status 2."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except DistnavError as err:
+            click.echo(f"error: {err}", err=True)
+            sys.exit(2)
+
+
+@click.group(cls=DistnavGroup, context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
+@click.version_option(__version__, prog_name="distnav")
+def main():
+    """Distributed deep RL for indoor visual navigation (one A3C per region, a shared encoder)."""
+
+
+from distnav_cli.scene import scene  # noqa: E402
+
+main.add_command(scene)
+# commands from other modules

@@ -1,0 +1,344 @@
+"""Typed, validated configuration for tasks: the scene, the agent, the regions, start and goal.
+
+A task YAML (``experiments/task1.yaml``) is loaded into :class:`TaskConfig`. Every section is a
+dataclass whose fields carry their defaults and a one-line doc; unknown keys are errors, with a
+suggestion for the likely misspelling. :func:`from_dict` is the one strict loader every config
+dataclass in distnav uses (the layout of the procedural generator, the trainer's config).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import json
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+import yaml
+
+from distnav.errors import ConfigError
+
+EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
+BUILTIN_TASKS = {"1": "task1.yaml", "2": "task2.yaml", "real": "real.yaml"}
+
+
+# --------------------------------------------------------------------------------------------
+# The strict loader
+# --------------------------------------------------------------------------------------------
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value: Any, tp: Any, where: str) -> Any:
+    """Check ``value`` against the annotation ``tp`` and convert it (ints to floats, lists to tuples)."""
+    origin = typing.get_origin(tp)
+    if origin in (Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg, where)
+            except ConfigError as err:
+                errors.append(str(err))
+        raise ConfigError(errors[0] if len(errors) == 1 else f"{where}: {value!r} is not a valid value")
+    if dataclasses.is_dataclass(tp):
+        return from_dict(tp, value, where)
+    if tp is Any:
+        return value
+    if origin in (list, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        args = typing.get_args(tp)
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)} ({value!r})")
+            return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        inner = args[0] if args else Any
+        items = [_coerce(v, inner, f"{where}[{i}]") for i, v in enumerate(value)]
+        return tuple(items) if origin is tuple else items
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+        return dict(value)
+    if origin is typing.Literal:
+        choices = typing.get_args(tp)
+        if value not in choices:
+            raise ConfigError(f"{where}: {value!r} is not one of {', '.join(map(repr, choices))}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported annotation {tp!r} at {where}")
+
+
+def from_dict(cls: type, data: Any, where: str = "") -> Any:
+    """Build the dataclass ``cls`` from a mapping, strictly.
+
+    Unknown keys, missing required keys and values of the wrong type raise :class:`ConfigError`
+    naming the key path (``where`` is its prefix, usually ``"FILE: section"``). A dataclass may
+    define ``validate(self, where)`` to check values across fields; it is called after building.
+    """
+    if data is None:
+        data = {}
+    if dataclasses.is_dataclass(data) and isinstance(data, cls):
+        return data
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where or cls.__name__}: expected a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    sep = "." if where and not where.endswith(": ") else ""
+    for key in data:
+        if key not in fields:
+            close = difflib.get_close_matches(str(key), list(fields), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else f" (known keys: {', '.join(fields)})"
+            raise ConfigError(f"{where}{sep}{key}: unknown key{hint}")
+    kwargs = {}
+    for name, f in fields.items():
+        path = f"{where}{sep}{name}"
+        if name in data:
+            kwargs[name] = _coerce(data[name], hints[name], path)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"{path}: missing required key")
+    obj = cls(**kwargs)
+    validate = getattr(obj, "validate", None)
+    if validate is not None:
+        validate(where)
+    return obj
+
+
+def to_dict(obj: Any) -> Any:
+    """A dataclass tree as plain YAML/JSON-ready data (tuples become lists)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
+
+
+def stable_hash(*parts: Any) -> str:
+    """A short sha256 of JSON-serialisable parts, stable across processes and runs."""
+    text = json.dumps([to_dict(p) for p in parts], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def load_yaml(path: Path) -> Any:
+    """Read a YAML file; a missing or unparsable file is a one-line :class:`ConfigError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such file")
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"{path}: invalid YAML{at}: {problem}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# The task
+# --------------------------------------------------------------------------------------------
+@dataclass
+class AgentConfig:
+    """The robot and its camera (paper Table I)."""
+
+    radius: float = 0.2
+    """Radius of the agent's collision cylinder, metres."""
+    height: float = 1.4
+    """Height of the collision cylinder above the floor, metres."""
+    step: float = 0.4
+    """Forward step length, metres; also the spacing of the traversable lattice."""
+    turn_deg: float = 90.0
+    """Rotation of one turn action, degrees (90 or 45; 45 adds diagonal moves)."""
+    camera_height: float = 1.2
+    """Camera height above the floor, metres."""
+    fov_deg: float = 60.0
+    """Vertical (and, for the square image, horizontal) field of view, degrees."""
+    resolution: int = 256
+    """Image width and height, pixels (the CPU profile uses 64)."""
+
+    def validate(self, where: str) -> None:
+        sep = "." if where else ""
+        for name in ("radius", "height", "step", "camera_height", "fov_deg"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{where}{sep}{name}: must be positive, got {getattr(self, name)}")
+        if self.turn_deg not in (45.0, 90.0):
+            raise ConfigError(f"{where}{sep}turn_deg: must be 90 or 45, got {self.turn_deg}")
+        if not 8 <= self.resolution <= 2048:
+            raise ConfigError(f"{where}{sep}resolution: must be between 8 and 2048, got {self.resolution}")
+        if not 0 < self.camera_height < self.height + 1e-9:
+            raise ConfigError(
+                f"{where}{sep}camera_height: {self.camera_height} must lie within the agent's height {self.height}"
+            )
+        if not 1 <= self.fov_deg < 180:
+            raise ConfigError(f"{where}{sep}fov_deg: must be between 1 and 180, got {self.fov_deg}")
+
+    @property
+    def num_headings(self) -> int:
+        return int(round(360.0 / self.turn_deg))
+
+
+@dataclass
+class SceneConfig:
+    """Where the geometry comes from: a procedural ``layout`` or a user's ``mesh`` file."""
+
+    layout: dict | None = None
+    """Procedural building (see distnav.world.layout.LayoutConfig)."""
+    mesh: str | None = None
+    """Path to a .obj (with .mtl and textures), .ply or .glb mesh; relative to the task file."""
+    up_axis: typing.Literal["z", "y"] = "z"
+    """Which axis of the mesh file points up (S3DIS: z; glTF: y)."""
+    scale: float = 1.0
+    """Multiplier from mesh units to metres."""
+    floor_height: float | None = None
+    """Floor height in metres after scaling and up-axis conversion; detected when omitted."""
+
+    def validate(self, where: str) -> None:
+        if (self.layout is None) == (self.mesh is None):
+            raise ConfigError(f"{where}: give exactly one of 'layout' or 'mesh'")
+        if self.scale <= 0:
+            raise ConfigError(f"{where}.scale: must be positive, got {self.scale}")
+
+
+@dataclass
+class RegionConfig:
+    """One local region (room, corridor, hall): an axis-aligned box or a polygon, global frame."""
+
+    name: str
+    box: tuple[float, float, float, float] | None = None
+    """[xmin, ymin, xmax, ymax] in metres."""
+    polygon: list[tuple[float, float]] | None = None
+    """[[x, y], ...] in metres, at least three corners."""
+
+    def validate(self, where: str) -> None:
+        if (self.box is None) == (self.polygon is None):
+            raise ConfigError(f"{where}: region '{self.name}' needs exactly one of 'box' or 'polygon'")
+        if self.box is not None and not (self.box[0] < self.box[2] and self.box[1] < self.box[3]):
+            raise ConfigError(f"{where}.box: expected [xmin, ymin, xmax, ymax] with min < max, got {list(self.box)}")
+        if self.polygon is not None and len(self.polygon) < 3:
+            raise ConfigError(f"{where}.polygon: needs at least three corners")
+
+    @property
+    def corners(self) -> list[tuple[float, float]]:
+        """The region's outline as a list of (x, y) corners."""
+        if self.box is not None:
+            x0, y0, x1, y1 = self.box
+            return [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        return list(self.polygon)
+
+
+@dataclass
+class TaskConfig:
+    """A navigation task: scene, agent, regions, start and goal. Loaded from a task YAML."""
+
+    scene: SceneConfig
+    regions: list[RegionConfig]
+    start: tuple[float, float, float]
+    """[x, y, theta_deg]: start pose, metres and degrees (counterclockwise from +x)."""
+    goal: tuple[float, float, float]
+    """[x, y, theta_deg]: goal pose, metres and degrees."""
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    name: str = ""
+    """Short name used in file names (defaults to the YAML file's stem)."""
+    goal_heading: bool = False
+    """When true, the goal is reached only at the goal heading; otherwise at the goal cell."""
+    source: str = field(default="", metadata={"internal": True})
+    """Path of the YAML file this task was read from (filled in by the loader)."""
+
+    def validate(self, where: str) -> None:
+        if not self.regions:
+            raise ConfigError(f"{where}regions: at least one region is needed")
+        names = [r.name for r in self.regions]
+        for name in names:
+            if names.count(name) > 1:
+                raise ConfigError(f"{where}regions: the name '{name}' is used twice")
+            if name == "none" or not name.replace("_", "").replace("-", "").isalnum():
+                raise ConfigError(
+                    f"{where}regions: '{name}' is not a usable region name (letters, digits, '_' and '-')"
+                )
+
+    @property
+    def base_dir(self) -> Path:
+        """The folder relative paths in the task (the mesh) are resolved against."""
+        return Path(self.source).parent if self.source else Path.cwd()
+
+    def mesh_path(self) -> Path | None:
+        if self.scene.mesh is None:
+            return None
+        path = Path(self.scene.mesh).expanduser()
+        return path if path.is_absolute() else (self.base_dir / path)
+
+    def region(self, name: str) -> RegionConfig:
+        for r in self.regions:
+            if r.name == name:
+                return r
+        raise ConfigError(f"{self.source or self.name}: no region named '{name}' (regions: {self.region_names})")
+
+    @property
+    def region_names(self) -> list[str]:
+        return [r.name for r in self.regions]
+
+
+def resolve_task_path(task: str | int | Path) -> Path:
+    """``1``, ``2``, ``real`` or a YAML path → the task file's path."""
+    key = str(task)
+    if key in BUILTIN_TASKS:
+        return EXPERIMENTS_DIR / BUILTIN_TASKS[key]
+    path = Path(key).expanduser()
+    if path.suffix.lower() in (".yaml", ".yml") or path.exists():
+        return path
+    raise ConfigError(f"unknown task '{task}': give 1, 2, real, or the path of a task YAML")
+
+
+def load_task(task: str | int | Path | TaskConfig, **agent_overrides: Any) -> TaskConfig:
+    """Load and validate a task; ``agent_overrides`` (e.g. ``resolution=64``) replace agent fields.
+
+    Overrides that are ``None`` are ignored, so CLI options can be passed straight through.
+    """
+    if isinstance(task, TaskConfig):
+        cfg = task
+    else:
+        path = resolve_task_path(task)
+        data = load_yaml(path)
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: expected a mapping of task keys at the top level")
+        cfg = from_dict(TaskConfig, {k: v for k, v in data.items() if k != "source"}, f"{path}: ")
+        if "source" in data:
+            raise ConfigError(f"{path}: source: unknown key")
+        cfg.source = str(path)
+        if not cfg.name:
+            cfg.name = path.stem
+    overrides = {k: v for k, v in agent_overrides.items() if v is not None}
+    if overrides:
+        unknown = set(overrides) - {f.name for f in dataclasses.fields(AgentConfig)}
+        if unknown:
+            raise ConfigError(f"unknown agent option(s): {', '.join(sorted(unknown))}")
+        merged = {**to_dict(cfg.agent), **overrides}
+        cfg = dataclasses.replace(cfg, agent=from_dict(AgentConfig, merged, f"{cfg.source or cfg.name}: agent"))
+    return cfg

@@ -1,0 +1,246 @@
+"""The Gymnasium environment: discrete indoor navigation from egocentric RGB images.
+
+``gymnasium.make("distnav/Task1-v0")``, ``"distnav/Task2-v0"``, or
+``gymnasium.make("distnav/Nav-v0", task=<1 | 2 | "real" | path.yaml>)``.
+
+* Observation — Dict: ``image`` (H, W, 3) uint8; ``goal`` (3,) float32, the task's goal
+  (x, y, θ) in the global frame, metres/radians; ``last_action`` (3,) float32, the displacement the
+  last action actually made in robot coordinates (x_r forward, y_r left, θ_r), zeros at reset and
+  after a blocked forward.
+* Action — Discrete(3): 0 forward one step, 1 turn left, 2 turn right. A blocked forward does
+  nothing and counts as a hit (collision).
+* Reward — +10 on reaching the target, −0.01 otherwise (paper Eq. 1). Terminated at the target;
+  truncated at ``max_episode_steps`` (and, in a region env, on leaving the region another way).
+* Frame — z up, x/y metres, θ radians counterclockwise from +x (turning left adds the turn angle).
+* Region env (``region=name``) — random starts in that region, target = the region's exit
+  (distnav.world.regions); the ``goal`` observation is still the task's global goal.
+* info — ``pose``, ``cell``, ``region``, ``collisions``, ``geodesic_distance`` (actions to the
+  target), ``is_success``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from distnav.config import TaskConfig
+from distnav.errors import ConfigError
+from distnav.world.grid import FORWARD, LEFT, RIGHT
+from distnav.world.world import World
+
+GOAL_REWARD = 10.0
+STEP_REWARD = -0.01
+ACTION_NAMES = ("forward", "left", "right")
+
+
+_WORLDS: dict[str, World] = {}
+"""One World per (task, agent) in a process: envs of the same task share grid and cache."""
+
+
+def load_world(task: Any, resolution: int | None = None) -> World:
+    """The process-wide :class:`World` of ``task`` (loaded once per task and resolution)."""
+    from distnav.config import load_task, stable_hash, to_dict
+
+    cfg = load_task(task, resolution=resolution)
+    key = stable_hash(to_dict(cfg))
+    if key not in _WORLDS:
+        _WORLDS[key] = World.load(cfg)
+    return _WORLDS[key]
+
+
+class NavEnv(gym.Env):
+    """Navigate a task's scene (or one region of it) from camera images. See the module docstring."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        task: int | str | TaskConfig = 1,
+        region: str | None = None,
+        resolution: int | None = None,
+        backend: str = "auto",
+        cache: bool = True,
+        max_episode_steps: int = 1000,
+        start: str = "task",
+        render_mode: str | None = None,
+        world: World | None = None,
+    ):
+        if start not in ("task", "random"):
+            raise ConfigError(f"start: {start!r} is not one of 'task', 'random'")
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"render_mode: {render_mode!r} is not supported (use 'rgb_array')")
+        self.world = world if world is not None else load_world(task, resolution)
+        self.task = self.world.task
+        self.grid = self.world.grid
+        self.region = region
+        self.region_id = None if region is None else self.world.region_index(region)
+        self.max_episode_steps = int(max_episode_steps)
+        self.start_mode = "random" if region is not None else start
+        self.render_mode = render_mode
+        self.backend = backend
+        res = self.task.agent.resolution
+        lo, hi = self.grid.positions.min(axis=0), self.grid.positions.max(axis=0)
+        reach = 1.5 * self.grid.step  # a diagonal step is √2 steps long
+        self.observation_space = spaces.Dict(
+            {
+                "image": spaces.Box(0, 255, (res, res, 3), np.uint8),
+                "goal": spaces.Box(
+                    np.array([lo[0], lo[1], 0.0], np.float32), np.array([hi[0], hi[1], 2 * np.pi], np.float32)
+                ),
+                "last_action": spaces.Box(
+                    np.array([0.0, -reach, -np.pi], np.float32), np.array([reach, reach, np.pi], np.float32)
+                ),
+            }
+        )
+        self.action_space = spaces.Discrete(3)
+
+        self._targets = np.zeros(self.world.num_poses, dtype=bool)
+        self._targets[self.world.target_poses(region)] = True
+        self._dist = self.world.distances(region)
+        self._start_poses = self._start_candidates()
+        self._goal = self.world.goal_xyt.copy()
+        turn = 2.0 * np.pi / self.grid.num_headings
+        self._fwd_len = self.grid.step
+        self._turn = turn
+        self._cache = None
+        self._renderer = None
+        if cache:
+            # Built here, in this process, when missing: `distnav scene build` builds it in parallel.
+            self.world.ensure_cache(backend, progress=True, in_process=True)
+            self._cache = self.world.open_cache(backend)
+        self._zero = np.zeros(3, dtype=np.float32)
+        self.pose = self.world.start_pose
+        self.steps = 0
+        self.collisions = 0
+
+    # ----------------------------------------------------------------------------------------
+    def _start_candidates(self) -> np.ndarray:
+        """Poses an episode may start from: reachable, not already at the target."""
+        ok = (self._dist > 0)
+        if self.region_id is not None:
+            ok &= self.world.pose_region == self.region_id
+        poses = np.flatnonzero(ok)
+        if len(poses) == 0:
+            raise ConfigError(
+                f"{self.task.source or self.task.name}: region '{self.region}' has no start pose that can reach its exit"
+            )
+        return poses
+
+    def _image(self, pose: int) -> np.ndarray:
+        if self._cache is not None:
+            # A copy: Gymnasium's contract is new observation data on every call (users keep it).
+            return np.array(self._cache.images[pose])
+        if self._renderer is None:
+            self._renderer = self.world.renderer(self.backend)
+        x, y, theta = self.world.poses_xyt[pose]
+        return self.world.render_pose(self._renderer, x, y, theta)
+
+    def _obs(self, last_action: np.ndarray) -> dict[str, np.ndarray]:
+        return {"image": self._image(self.pose), "goal": self._goal.copy(), "last_action": last_action}
+
+    def _info(self) -> dict[str, Any]:
+        x, y, theta = self.world.poses_xyt[self.pose]
+        cell = self.pose // self.grid.num_headings
+        return {
+            "pose": (float(x), float(y), float(theta)),
+            "pose_index": int(self.pose),
+            "cell": int(cell),
+            "region": self.world.region_names[self.world.cell_region[cell]],
+            "collisions": self.collisions,
+            "geodesic_distance": int(self._dist[self.pose]),
+            "is_success": bool(self._targets[self.pose]),
+        }
+
+    # ----------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode. ``options={"pose": index}`` or ``{"pose": (x, y, θ)}`` picks the start."""
+        super().reset(seed=seed)
+        options = options or {}
+        if "pose" in options:
+            self.pose = self._resolve_pose(options["pose"])
+        elif self.start_mode == "task":
+            self.pose = self.world.start_pose
+        else:
+            self.pose = int(self.np_random.choice(self._start_poses))
+        self.steps = 0
+        self.collisions = 0
+        return self._obs(self._zero.copy()), self._info()
+
+    def _resolve_pose(self, pose) -> int:
+        if np.ndim(pose) == 0:
+            index = int(pose)
+            if not 0 <= index < self.world.num_poses:
+                raise ConfigError(f"pose index {index} is out of range (0..{self.world.num_poses - 1})")
+            return index
+        x, y, theta = pose
+        cell, d = self.grid.nearest_cell((x, y))
+        if d > self.grid.step / 2:
+            raise ConfigError(f"pose ({x}, {y}) is not on a traversable cell")
+        return cell * self.grid.num_headings + self.grid.nearest_heading(theta)
+
+    def step(self, action):
+        action = int(action)
+        if not 0 <= action < 3:
+            raise ValueError(f"invalid action {action}: use 0 (forward), 1 (left), 2 (right)")
+        nxt = int(self.grid.next_pose[self.pose, action])
+        if nxt < 0:
+            self.collisions += 1
+            moved = self._zero.copy()
+        else:
+            self.pose = nxt
+            if action == FORWARD:
+                moved = np.array([self._fwd_len * self._forward_scale(), 0.0, 0.0], dtype=np.float32)
+            else:
+                moved = np.array([0.0, 0.0, self._turn if action == LEFT else -self._turn], dtype=np.float32)
+        self.steps += 1
+        terminated = bool(self._targets[self.pose])
+        reward = GOAL_REWARD if terminated else STEP_REWARD
+        left_region = (
+            self.region_id is not None and not terminated and self.world.pose_region[self.pose] != self.region_id
+        )
+        truncated = (not terminated) and (left_region or self.steps >= self.max_episode_steps)
+        info = self._info()
+        info["left_region"] = bool(left_region)
+        return self._obs(moved), reward, terminated, truncated, info
+
+    def _forward_scale(self) -> float:
+        """1 for axis moves, √2 for diagonal ones (45° turns)."""
+        h = self.pose % self.grid.num_headings
+        return float(np.sqrt(2.0)) if (self.grid.num_headings == 8 and h % 2 == 1) else 1.0
+
+    # ----------------------------------------------------------------------------------------
+    def oracle_action(self) -> int:
+        """The next action along a shortest path to the target (forward, left, right tie order)."""
+        best, best_d = LEFT, None
+        for action in (FORWARD, LEFT, RIGHT):
+            nxt = self.grid.next_pose[self.pose, action]
+            if nxt < 0 or self._dist[nxt] < 0:
+                continue
+            if best_d is None or self._dist[nxt] < best_d:
+                best, best_d = action, self._dist[nxt]
+        return int(best)
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._image(self.pose).copy()
+        return None
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
+
+
+def register_envs() -> None:
+    """Register the distnav environments with Gymnasium (idempotent)."""
+    for env_id, kwargs in (
+        ("distnav/Task1-v0", {"task": 1}),
+        ("distnav/Task2-v0", {"task": 2}),
+        ("distnav/Nav-v0", {}),
+    ):
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="distnav.env:NavEnv", kwargs=kwargs, disable_env_checker=True)

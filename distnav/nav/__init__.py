@@ -1,0 +1,1 @@
+"""Navigation: the embedding database, the region selector, the navigator and evaluation."""

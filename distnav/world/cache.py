@@ -1,0 +1,212 @@
+"""The observation cache: every discrete pose rendered once into an h5 file.
+
+Layout of ``obs-<resolution>-<backend>-<hash>.h5``:
+
+* ``observations`` (N, H, W, 3) uint8 — contiguous and uncompressed, so every process can
+  memory-map it read-only and the operating system keeps one copy in its page cache;
+* ``poses`` (N, 3) float32 (x, y, θ) metres/radians; ``cells`` (N,) int32; ``next_pose`` (N, 3)
+  int32; ``regions`` (N,) int32 region index (names in the ``region_names`` attribute);
+* attributes ``hash`` (scene mesh, grid, agent, camera, backend, renderer version), ``mesh_sha256``,
+  ``agent`` (JSON), ``backend``, ``resolution``, ``complete``.
+
+The cache is built in parallel, one process per region by default (each renders its own region's
+poses) or ``jobs`` balanced chunks; every process memory-maps the file's observation block and
+writes its poses into it. The file is built under a temporary name and renamed when complete, so
+an interrupted build never leaves a cache that looks valid.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from distnav.errors import DistnavError
+
+CACHE_FORMAT = "distnav-observations-v1"
+
+
+@dataclass
+class RenderJob:
+    """What one cache-building process renders (picklable for the spawn start method)."""
+
+    mesh_path: str
+    transform: np.ndarray
+    camera_height: float
+    fov_deg: float
+    resolution: int
+    backend: str
+    floor_height: float
+    path: str
+    offset: int
+    num_poses: int
+    pose_indices: np.ndarray
+    poses_xyt: np.ndarray
+
+
+def _render_into(job: RenderJob, counter=None) -> None:
+    from distnav.world.render import Renderer
+
+    images = np.memmap(
+        job.path, dtype=np.uint8, mode="r+", offset=job.offset, shape=(job.num_poses, job.resolution, job.resolution, 3)
+    )
+    with Renderer(job.mesh_path, job.transform, job.camera_height, job.fov_deg, job.resolution, job.backend) as r:
+        for k, (pose, (x, y, theta)) in enumerate(zip(job.pose_indices, job.poses_xyt)):
+            images[pose] = r.render(x, y, theta, job.floor_height)
+            if counter is not None and (k + 1) % 8 == 0:
+                with counter.get_lock():
+                    counter.value += 8
+    images.flush()
+    if counter is not None:
+        with counter.get_lock():
+            counter.value += len(job.pose_indices) % 8
+    del images
+
+
+def _worker_main(job: RenderJob, counter, errors) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        _render_into(job, counter)
+    except BaseException as err:  # reported to the parent, which raises
+        errors.put(f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
+        raise SystemExit(1)
+
+
+def split_jobs(pose_regions: np.ndarray, jobs: int | None) -> list[np.ndarray]:
+    """Pose indices per process: one chunk per region (``jobs=None``), or ``jobs`` balanced chunks."""
+    if jobs is None:
+        return [np.flatnonzero(pose_regions == k) for k in np.unique(pose_regions)]
+    jobs = max(1, int(jobs))
+    return [chunk for chunk in np.array_split(np.arange(len(pose_regions)), jobs) if len(chunk)]
+
+
+def build_cache(
+    path: Path,
+    attrs: dict,
+    arrays: dict[str, np.ndarray],
+    job_template: dict,
+    poses_xyt: np.ndarray,
+    pose_regions: np.ndarray,
+    jobs: int | None = None,
+    in_process: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Render every pose into a new cache file at ``path`` (atomically). Returns ``path``.
+
+    attrs: h5 attributes to store; arrays: small datasets (poses, cells, next_pose, regions);
+    job_template: RenderJob fields shared by all processes (mesh, camera, backend, floor).
+    """
+    from tqdm import tqdm
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    n, res = len(poses_xyt), int(job_template["resolution"])
+    with h5py.File(tmp, "w") as f:
+        for name, value in arrays.items():
+            f.create_dataset(name, data=value)
+        dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+        dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
+        space = h5py.h5s.create_simple((n, res, res, 3))
+        h5py.h5d.create(f.id, b"observations", h5py.h5t.NATIVE_UINT8, space, dcpl=dcpl)
+        offset = f["observations"].id.get_offset()
+        for key, value in attrs.items():
+            f.attrs[key] = value
+        f.attrs["complete"] = False
+    try:
+        chunks = split_jobs(pose_regions, jobs)
+        make = lambda idx: RenderJob(  # noqa: E731
+            **job_template, path=str(tmp), offset=offset, num_poses=n, pose_indices=idx, poses_xyt=poses_xyt[idx]
+        )
+        start = time.perf_counter()
+        if in_process:
+            _render_into(make(np.arange(n)))
+        else:
+            ctx = mp.get_context("spawn")
+            counter, errors = ctx.Value("l", 0), ctx.Queue()
+            procs = [ctx.Process(target=_worker_main, args=(make(c), counter, errors), daemon=True) for c in chunks]
+            for p in procs:
+                p.start()
+            bar = tqdm(total=n, desc=f"rendering {n} views", unit="view", disable=not progress, leave=False)
+            try:
+                while any(p.is_alive() for p in procs):
+                    time.sleep(0.2)
+                    bar.n = counter.value
+                    bar.refresh()
+                    if any(p.exitcode not in (None, 0) for p in procs):
+                        break
+            finally:
+                for p in procs:
+                    if p.is_alive() and any(q.exitcode not in (None, 0) for q in procs):
+                        p.terminate()
+                    p.join()
+                bar.n = counter.value
+                bar.close()
+            failed = [p for p in procs if p.exitcode != 0]
+            if failed:
+                message = errors.get(timeout=1) if not errors.empty() else f"exit status {failed[0].exitcode}"
+                raise DistnavError(f"rendering the observation cache failed: {message.splitlines()[0]}")
+        with h5py.File(tmp, "r+") as f:
+            f.attrs["complete"] = True
+            f.attrs["build_seconds"] = time.perf_counter() - start
+            f.attrs["build_processes"] = 1 if in_process else len(chunks)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+class ObservationCache:
+    """Read-only, memory-mapped view of a complete cache file."""
+
+    def __init__(self, path: Path, expected_hash: str | None = None):
+        self.path = Path(path)
+        try:
+            with h5py.File(self.path, "r") as f:
+                if f.attrs.get("format") != CACHE_FORMAT or not bool(f.attrs.get("complete", False)):
+                    raise DistnavError(f"{self.path}: not a complete distnav observation cache")
+                if expected_hash is not None and f.attrs["hash"] != expected_hash:
+                    raise DistnavError(
+                        f"{self.path}: made for another scene or camera (hash {f.attrs['hash']}, expected {expected_hash})"
+                    )
+                dset = f["observations"]
+                self.shape = dset.shape
+                offset = dset.id.get_offset()
+                self.attrs = dict(f.attrs)
+                self.poses = f["poses"][()]
+                self.regions = f["regions"][()]
+        except OSError as err:
+            raise DistnavError(f"{self.path}: unreadable observation cache ({err})") from None
+        self.images = np.memmap(self.path, dtype=np.uint8, mode="r", offset=offset, shape=self.shape)
+
+    @property
+    def agent(self) -> dict:
+        return json.loads(self.attrs["agent"])
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, pose: int) -> np.ndarray:
+        """(H, W, 3) uint8 read-only view of the image of ``pose``."""
+        return self.images[pose]
+
+
+def is_valid_cache(path: Path, expected_hash: str) -> bool:
+    if not Path(path).is_file():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            return (
+                f.attrs.get("format") == CACHE_FORMAT
+                and bool(f.attrs.get("complete", False))
+                and f.attrs.get("hash") == expected_hash
+            )
+    except OSError:
+        return False

@@ -1,0 +1,76 @@
+"""Top-down maps in the style of the paper's Fig. 7(b) and Fig. 10: traversable vs blocked,
+regions coloured, exits, start, goal and the shortest route; optionally trajectories."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from distnav.world.grid import RASTER_RES
+from distnav.world.scene import atomic_write
+
+REGION_COLOURS = ["#4C72B0", "#55A868", "#C44E52", "#8172B2", "#CCB974", "#64B5CD", "#DD8452", "#937860"]
+
+
+def draw_map(world, ax, route: bool = True) -> None:
+    """Draw ``world``'s map on the matplotlib axes ``ax`` (metres)."""
+    import matplotlib.colors as mcolors
+
+    grid = world.grid
+    rows, cols = grid.floor.shape
+    extent = [
+        grid.raster_origin[0],
+        grid.raster_origin[0] + cols * RASTER_RES,
+        grid.raster_origin[1],
+        grid.raster_origin[1] + rows * RASTER_RES,
+    ]
+    background = np.ones((rows, cols, 3))
+    background[grid.floor] = [0.93, 0.93, 0.93]
+    background[grid.obstacles] = [0.25, 0.25, 0.25]
+    ax.imshow(background, origin="lower", extent=extent, interpolation="nearest")
+    pos = grid.positions
+    for k, name in enumerate(world.region_names):
+        colour = mcolors.to_rgb(REGION_COLOURS[k % len(REGION_COLOURS)])
+        sel = world.cell_region == k
+        ax.scatter(pos[sel, 0], pos[sel, 1], s=12, marker="s", color=colour, label=name, linewidths=0)
+        exits = world.exit_cells[k]
+        if len(exits) and world.next_region[k] >= 0:
+            ax.scatter(pos[exits, 0], pos[exits, 1], s=30, marker="s", facecolors="none", edgecolors="black", lw=0.8)
+    if route:
+        xy = world.poses_xyt[world.shortest_route()][:, :2]
+        ax.plot(xy[:, 0], xy[:, 1], color="black", lw=1.5, label=f"shortest route ({len(xy) - 1} actions)")
+    sx, sy, st = world.poses_xyt[world.start_pose]
+    ax.scatter([sx], [sy], s=120, marker="o", color="limegreen", edgecolors="black", zorder=5, label="start")
+    ax.arrow(sx, sy, 0.4 * np.cos(st), 0.4 * np.sin(st), width=0.04, color="black", zorder=6)
+    gx, gy = grid.positions[world.goal_cell]
+    ax.scatter([gx], [gy], s=200, marker="*", color="gold", edgecolors="black", zorder=5, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def save_map(world, path: Path, title: str | None = None, trajectories=None) -> Path:
+    """Write the map PNG to ``path`` (atomically). ``trajectories``: list of (P, 2) arrays or
+    (xy, colours) pairs drawn on top."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    span = np.array(world.grid.floor.shape[::-1]) * RASTER_RES
+    width = 10.0
+    fig, ax = plt.subplots(figsize=(width, max(3.0, width * span[1] / max(span[0], 1e-6)) + 1.0))
+    draw_map(world, ax, route=True)
+    for traj in trajectories or []:
+        if isinstance(traj, tuple):
+            xy, colours = traj
+            ax.scatter(xy[:, 0], xy[:, 1], c=colours, s=8, zorder=4)
+        else:
+            ax.plot(traj[:, 0], traj[:, 1], lw=0.8, alpha=0.6, zorder=4)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    ax.set_title(title or f"{world.task.name}: traversable cells by region")
+    fig.tight_layout()
+    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+    return Path(path)

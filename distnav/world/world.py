@@ -1,0 +1,305 @@
+"""A task's world: scene mesh, traversable grid, regions, exits, distances and observation cache.
+
+Everything derived from a task is stored in a folder under the distnav cache
+(``$DISTNAV_CACHE``, default ``~/.cache/distnav``), named after the task and a hash of everything
+the geometry depends on, so it is computed once and reused until the task changes:
+
+* ``scene.glb``/``scene.obj`` — the generated mesh (procedural tasks only);
+* ``grid.npz`` — the lattice and pose graph (:mod:`distnav.world.grid`);
+* ``obs-<res>-<backend>-<hash>.h5`` — the observation cache (:mod:`distnav.world.cache`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from distnav.config import TaskConfig, load_task, stable_hash, to_dict
+from distnav.errors import ConfigError
+from distnav.world import cache as obs_cache
+from distnav.world.grid import GRID_VERSION, Grid, build_grid
+from distnav.world.regions import label_cells, region_exits
+from distnav.world.render import RENDER_VERSION, Renderer, select_backend
+from distnav.world.scene import SceneSource, atomic_write, detect_floor_height, load_geometry, scene_source
+
+
+def cache_root() -> Path:
+    """Folder for derived world data: ``$DISTNAV_CACHE`` or ``~/.cache/distnav``."""
+    return Path(os.environ.get("DISTNAV_CACHE", Path.home() / ".cache" / "distnav")).expanduser()
+
+
+def _fmt_pose(p) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in p) + "]"
+
+
+class World:
+    """The derived, static world of one task. Build with :meth:`World.load`."""
+
+    def __init__(self, task: TaskConfig, folder: Path, source: SceneSource, grid: Grid):
+        self.task = task
+        self.folder = folder
+        self.source = source
+        self.grid = grid
+        where = f"{task.source or task.name}: "
+        self.region_names = task.region_names
+        self.cell_region = label_cells(grid.positions, task.regions, where)
+        self.start_pose = self._start_pose(where)
+        self.goal_cell = self._goal_cell(where)
+        fwd = grid.forward_cell_neighbours()
+        self.exit_cells, self.next_region = region_exits(self.cell_region, fwd, self.goal_cell, len(task.regions))
+
+    # ----------------------------------------------------------------------------------------
+    @classmethod
+    def load(cls, task: TaskConfig | str | int | Path, progress: bool = False, **agent_overrides) -> "World":
+        """Load (or compute and store) the world of ``task``. Overrides replace agent fields."""
+        task = load_task(task, **agent_overrides)
+        agent = task.agent
+        if task.scene.layout is not None:
+            scene_key = {"layout": task.scene.layout, "keep_free": [list(task.start[:2]), list(task.goal[:2])]}
+        else:
+            mesh = task.mesh_path()
+            if mesh is None or not mesh.is_file():
+                raise ConfigError(f"{mesh}: mesh file not found (scene.mesh in {task.source or task.name})")
+            from distnav.world.scene import file_sha256
+
+            scene_key = {"mesh_sha256": file_sha256(mesh), "up": task.scene.up_axis, "scale": task.scene.scale}
+        geometry_key = {
+            "scene": scene_key,
+            "floor_height": task.scene.floor_height,
+            "agent": [agent.radius, agent.height, agent.step, agent.turn_deg],
+            "start": list(task.start[:2]),
+            "grid_version": GRID_VERSION,
+        }
+        folder = cache_root() / f"{task.name}-{stable_hash(geometry_key)}"
+        folder.mkdir(parents=True, exist_ok=True)
+        source = scene_source(task, folder)
+        grid_path = folder / "grid.npz"
+        grid = None
+        if grid_path.is_file():
+            try:
+                with np.load(grid_path) as arrays:
+                    grid = Grid.from_arrays(arrays)
+            except Exception:
+                grid = None  # a corrupt or old grid is recomputed
+        if grid is None:
+            mesh = load_geometry(source)
+            floor = task.scene.floor_height
+            if floor is None:
+                floor = detect_floor_height(mesh)
+            grid = build_grid(mesh, task.start[:2], agent.step, agent.radius, agent.height, agent.num_headings, floor)
+            atomic_write(grid_path, lambda tmp: np.savez(open(tmp, "wb"), **grid.to_arrays()))
+        return cls(task, folder, source, grid)
+
+    def _start_pose(self, where: str) -> int:
+        origin_cell = self.grid.cell_index().get((0, 0))
+        if origin_cell is None:
+            raise ConfigError(
+                f"{where}start: {_fmt_pose(self.task.start)} is not traversable (inside an obstacle, off the floor, "
+                f"or closer than the agent's radius {self.task.agent.radius} m to geometry)"
+            )
+        heading = self.grid.nearest_heading(np.deg2rad(self.task.start[2]))
+        return origin_cell * self.grid.num_headings + heading
+
+    def _goal_cell(self, where: str) -> int:
+        grid = self.grid
+        goal_xy = np.asarray(self.task.goal[:2], dtype=np.float64)
+        ij = np.round((goal_xy - grid.origin) / grid.step).astype(int)
+        cell = grid.cell_index().get((int(ij[0]), int(ij[1])))
+        if cell is None:
+            lattice_xy = grid.origin + ij * grid.step
+            if grid.point_is_free(lattice_xy):
+                raise ConfigError(f"{where}goal: {_fmt_pose(self.task.goal)} is not reachable from the start")
+            raise ConfigError(
+                f"{where}goal: {_fmt_pose(self.task.goal)} is inside an obstacle or off the floor "
+                f"(nearest lattice point {_fmt_pose(lattice_xy)})"
+            )
+        if cell == self.start_pose // grid.num_headings:
+            raise ConfigError(f"{where}goal: {_fmt_pose(self.task.goal)} is the start cell")
+        return cell
+
+    # ----------------------------------------------------------------------------------------
+    @property
+    def num_poses(self) -> int:
+        return self.grid.num_poses
+
+    @cached_property
+    def pose_region(self) -> np.ndarray:
+        """(N,) int32 region index of every pose."""
+        return np.repeat(self.cell_region, self.grid.num_headings)
+
+    @cached_property
+    def poses_xyt(self) -> np.ndarray:
+        """(N, 3) float64 (x, y, θ) of every pose, metres and radians."""
+        return self.grid.pose_xyt(np.arange(self.num_poses))
+
+    @cached_property
+    def goal_poses(self) -> np.ndarray:
+        """Poses that count as reaching the goal (every heading, or the goal heading only)."""
+        h = self.grid.num_headings
+        if self.task.goal_heading:
+            return np.array([self.goal_cell * h + self.grid.nearest_heading(np.deg2rad(self.task.goal[2]))])
+        return self.goal_cell * h + np.arange(h)
+
+    @cached_property
+    def goal_xyt(self) -> np.ndarray:
+        """(3,) float32 global goal (x, y, θ) in metres/radians, θ from the task (snapped cell)."""
+        xy = self.grid.positions[self.goal_cell]
+        return np.array([xy[0], xy[1], np.deg2rad(self.task.goal[2]) % (2 * np.pi)], dtype=np.float32)
+
+    def region_index(self, name: str) -> int:
+        if name not in self.region_names:
+            raise ConfigError(
+                f"{self.task.source or self.task.name}: no region named '{name}' (regions: {', '.join(self.region_names)})"
+            )
+        return self.region_names.index(name)
+
+    def target_poses(self, region: str | None = None) -> np.ndarray:
+        """Poses that end an episode successfully: the goal, or a region's exit cells."""
+        if region is None:
+            return self.goal_poses
+        k = self.region_index(region)
+        if self.next_region[k] < 0:
+            return self.goal_poses
+        h = self.grid.num_headings
+        return (self.exit_cells[k][:, None] * h + np.arange(h)[None]).ravel()
+
+    def distances(self, region: str | None = None) -> np.ndarray:
+        """(N,) int32 fewest actions from each pose to the target of ``region`` (None: the goal)."""
+        key = region or ""
+        store = self.__dict__.setdefault("_distances", {})
+        if key not in store:
+            store[key] = self.grid.distances_to(self.target_poses(region))
+        return store[key]
+
+    def shortest_route(self, start_pose: int | None = None) -> np.ndarray:
+        """Pose indices along one shortest path from ``start_pose`` (default: the task's start) to the goal."""
+        pose = self.start_pose if start_pose is None else int(start_pose)
+        dist = self.distances(None)
+        route = [pose]
+        while dist[pose] > 0:
+            nxt = self.grid.next_pose[pose]
+            pose = int(min((p for p in nxt if p >= 0 and dist[p] == dist[pose] - 1), key=lambda p: p))
+            route.append(pose)
+        return np.array(route)
+
+    @property
+    def route_regions(self) -> list[str]:
+        """Region names along the shortest route, in order."""
+        names = []
+        for pose in self.shortest_route():
+            name = self.region_names[self.pose_region[pose]]
+            if not names or names[-1] != name:
+                names.append(name)
+        return names
+
+    # ----------------------------------------------------------------------------------------
+    def cache_hash(self, backend: str) -> str:
+        a = self.task.agent
+        camera = {"camera_height": a.camera_height, "fov_deg": a.fov_deg, "resolution": a.resolution}
+        return stable_hash(
+            self.source.sha256, self.grid.floor_height, self.grid.num_poses, self.folder.name, camera, backend,
+            RENDER_VERSION,
+        )
+
+    def cache_path(self, backend: str) -> Path:
+        return self.folder / f"obs-{self.task.agent.resolution}-{backend}-{self.cache_hash(backend)}.h5"
+
+    def ensure_cache(
+        self, backend: str = "auto", jobs: int | None = None, progress: bool = True, in_process: bool | None = None
+    ) -> Path:
+        """Build the observation cache unless a valid one exists; return its path.
+
+        jobs=None renders one process per region; an int renders that many balanced chunks.
+        in_process=None renders in this process only where it cannot start children (a daemon).
+        """
+        backend = select_backend(backend)
+        path = self.cache_path(backend)
+        expected = self.cache_hash(backend)
+        if obs_cache.is_valid_cache(path, expected):
+            return path
+        if in_process is None:
+            import multiprocessing
+
+            in_process = bool(multiprocessing.current_process().daemon)
+        a = self.task.agent
+        attrs = {
+            "format": obs_cache.CACHE_FORMAT,
+            "hash": expected,
+            "mesh_sha256": self.source.sha256,
+            "agent": json.dumps(to_dict(a)),
+            "backend": backend,
+            "resolution": a.resolution,
+            "region_names": json.dumps(self.region_names),
+            "task": self.task.name,
+        }
+        arrays = {
+            "poses": self.poses_xyt.astype(np.float32),
+            "cells": (np.arange(self.num_poses) // self.grid.num_headings).astype(np.int32),
+            "next_pose": self.grid.next_pose,
+            "regions": self.pose_region.astype(np.int32),
+        }
+        template = {
+            "mesh_path": str(self.source.path),
+            "transform": self.source.transform,
+            "camera_height": a.camera_height,
+            "fov_deg": a.fov_deg,
+            "resolution": a.resolution,
+            "backend": backend,
+            "floor_height": self.grid.floor_height,
+        }
+        return obs_cache.build_cache(
+            path, attrs, arrays, template, self.poses_xyt, self.pose_region, jobs=jobs, in_process=in_process,
+            progress=progress,
+        )
+
+    def open_cache(self, backend: str = "auto") -> obs_cache.ObservationCache:
+        backend = select_backend(backend)
+        return obs_cache.ObservationCache(self.cache_path(backend), self.cache_hash(backend))
+
+    def renderer(self, backend: str = "auto") -> Renderer:
+        """A renderer of this world's camera (GL context created on first use, in the caller's process)."""
+        a = self.task.agent
+        return Renderer(self.source.path, self.source.transform, a.camera_height, a.fov_deg, a.resolution, backend)
+
+    def render_pose(self, renderer: Renderer, x: float, y: float, theta: float) -> np.ndarray:
+        return renderer.render(x, y, theta, self.grid.floor_height)
+
+    def export(self, out: Path) -> dict[str, Path]:
+        """Copy the scene files into ``out`` (for `distnav scene build --out`)."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        written = {}
+        for name in ("scene.glb", "scene.obj", "grid.npz"):
+            src = self.folder / name
+            if src.is_file():
+                dst = out / name
+                atomic_write(dst, lambda tmp, src=src: shutil.copyfile(src, tmp))
+                written[name] = dst
+        return written
+
+    def summary(self) -> dict:
+        """Cells per region, route length and exits, for `distnav scene info`."""
+        grid = self.grid
+        route = self.shortest_route()
+        per_region = {name: int((self.cell_region == k).sum()) for k, name in enumerate(self.region_names)}
+        return {
+            "task": self.task.name,
+            "folder": str(self.folder),
+            "mesh": str(self.source.path),
+            "floor_height": round(grid.floor_height, 3),
+            "cells": grid.num_cells,
+            "poses": grid.num_poses,
+            "traversable_area_m2": round(grid.num_cells * grid.step**2, 2),
+            "cells_per_region": per_region,
+            "exit_cells": {n: int(len(e)) for n, e in zip(self.region_names, self.exit_cells)},
+            "next_region": {
+                n: (self.region_names[k] if k >= 0 else "goal") for n, k in zip(self.region_names, self.next_region)
+            },
+            "route_actions": int(len(route) - 1),
+            "route_regions": self.route_regions,
+        }

@@ -1,0 +1,151 @@
+"""The Gymnasium env: API, move/turn/hit/reward rules, termination, truncation, oracle, pixels."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import distnav  # noqa: F401  (registers the envs)
+from distnav.env import GOAL_REWARD, STEP_REWARD, NavEnv
+from scenes import two_rooms, write_task
+
+FORWARD, LEFT, RIGHT = 0, 1, 2
+
+
+@pytest.fixture(scope="module")
+def task_path(tmp_path_factory):
+    return write_task(tmp_path_factory.mktemp("env"), two_rooms(table=True))
+
+
+@pytest.fixture()
+def env(task_path):
+    e = NavEnv(task_path)
+    yield e
+    e.close()
+
+
+def test_gymnasium_check_env_passes(task_path):
+    env = NavEnv(task_path, start="random")
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
+def test_registered_ids_make_envs(task_path):
+    env = gym.make("distnav/Nav-v0", task=str(task_path), max_episode_steps=7)
+    obs, info = env.reset(seed=0)
+    assert obs["image"].shape == (32, 32, 3) and obs["image"].dtype == np.uint8
+    for _ in range(7):
+        obs, reward, terminated, truncated, info = env.step(RIGHT)
+    assert truncated and not terminated
+    assert {"distnav/Task1-v0", "distnav/Task2-v0"} <= set(gym.registry)
+
+
+def test_observation_spaces_and_goal_in_global_frame(env):
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert np.allclose(obs["goal"], [5.4, 1.4, 0.0])
+    assert np.array_equal(obs["last_action"], np.zeros(3, np.float32))
+    assert info["pose"] == pytest.approx((0.6, 1.4, 0.0))
+    assert info["region"] == "room_a" and info["collisions"] == 0
+    assert info["geodesic_distance"] == 12
+
+
+def test_forward_left_right_and_hits(env):
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(FORWARD)
+    assert info["pose"] == pytest.approx((1.0, 1.4, 0.0))
+    assert np.allclose(obs["last_action"], [0.4, 0.0, 0.0]) and reward == STEP_REWARD
+    obs, *_, info = env.step(LEFT)
+    assert info["pose"][2] == pytest.approx(np.pi / 2) and np.allclose(obs["last_action"], [0, 0, np.pi / 2])
+    obs, *_, info = env.step(RIGHT)
+    assert info["pose"][2] == pytest.approx(0.0) and np.allclose(obs["last_action"], [0, 0, -np.pi / 2])
+    # Face −x and walk into the wall: the second forward from x = 0.6 is blocked.
+    env.step(LEFT), env.step(LEFT)
+    env.step(FORWARD)
+    obs, reward, terminated, truncated, info = env.step(FORWARD)
+    assert info["pose"] == pytest.approx((0.6, 1.4, np.pi))
+    assert info["collisions"] == 1 and np.array_equal(obs["last_action"], np.zeros(3, np.float32))
+    assert reward == STEP_REWARD and not terminated
+
+
+def test_oracle_reaches_goal_in_exactly_the_shortest_path_length(env):
+    obs, info = env.reset(seed=0)
+    expected = info["geodesic_distance"]
+    steps, total = 0, 0.0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(env.unwrapped.oracle_action())
+        steps += 1
+        total += reward
+        if terminated or truncated:
+            break
+    assert terminated and not truncated and info["is_success"]
+    assert steps == expected and reward == GOAL_REWARD
+    assert total == pytest.approx(GOAL_REWARD + STEP_REWARD * (expected - 1))
+    assert info["collisions"] == 0
+
+
+def test_oracle_from_random_starts(task_path):
+    env = NavEnv(task_path, start="random")
+    for seed in range(5):
+        obs, info = env.reset(seed=seed)
+        d, n = info["geodesic_distance"], 0
+        terminated = False
+        while not terminated:
+            *_, terminated, truncated, info = env.step(env.oracle_action())
+            n += 1
+        assert n == d
+
+
+def test_truncation_at_step_limit(task_path):
+    env = NavEnv(task_path, max_episode_steps=3)
+    env.reset(seed=0)
+    results = [env.step(LEFT)[2:4] for _ in range(3)]
+    assert results == [(False, False), (False, False), (False, True)]
+
+
+def test_region_env_exit_and_leaving(task_path):
+    env = NavEnv(task_path, region="room_a")
+    world = env.world
+    assert world.next_region == [1, -1]
+    exit_cell = world.exit_cells[0]
+    assert np.allclose(world.grid.positions[exit_cell], [[3.0, 1.4]])  # the doorway cell
+    seen_regions = set()
+    for seed in range(20):
+        obs, info = env.reset(seed=seed)
+        seen_regions.add(info["region"])
+        assert np.allclose(obs["goal"], [5.4, 1.4, 0.0])  # still the global goal
+    assert seen_regions == {"room_a"}
+    # Walk the oracle: success at the doorway, +10, terminated.
+    obs, info = env.reset(seed=3)
+    while True:
+        obs, reward, terminated, truncated, info = env.step(env.oracle_action())
+        if terminated or truncated:
+            break
+    assert terminated and reward == GOAL_REWARD and info["cell"] == exit_cell[0]
+    # The goal region: start there, step out through the doorway → truncated without bonus.
+    env_b = NavEnv(task_path, region="room_b")
+    door_west = world.grid.cell_index()[(6, 0)] * 4 + 2  # (3.4, 1.4) facing −x
+    env_b.reset(options={"pose": door_west})
+    obs, reward, terminated, truncated, info = env_b.step(FORWARD)
+    assert info["region"] == "room_a" and truncated and not terminated and reward == STEP_REWARD
+    assert info["left_region"]
+
+
+def test_seeded_resets_are_reproducible(task_path):
+    a, b = NavEnv(task_path, start="random"), NavEnv(task_path, start="random")
+    assert [a.reset(seed=s)[1]["pose"] for s in range(5)] == [b.reset(seed=s)[1]["pose"] for s in range(5)]
+
+
+def test_cached_and_live_pixels_are_identical(task_path):
+    cached = NavEnv(task_path, cache=True, start="random")
+    live = NavEnv(task_path, cache=False, start="random")
+    for seed in range(4):
+        o1, _ = cached.reset(seed=seed)
+        o2, _ = live.reset(seed=seed)
+        assert np.array_equal(o1["image"], o2["image"])
+        for action in (LEFT, FORWARD, RIGHT, FORWARD):
+            o1 = cached.step(action)[0]
+            o2 = live.step(action)[0]
+            assert np.array_equal(o1["image"], o2["image"])
+    assert o1["image"].std() > 0  # not a blank frame
+    live.close()

@@ -1,0 +1,122 @@
+"""The traversable grid on meshes with known answers."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from distnav.world.grid import FORWARD, LEFT, RIGHT, bfs_to_targets, build_grid
+from scenes import box, two_rooms, walls_around
+
+STEP, RADIUS, HEIGHT = 0.4, 0.2, 1.4
+
+
+def grid_of(mesh, start=(0.6, 1.4), headings=4):
+    return build_grid(mesh, start, STEP, RADIUS, HEIGHT, headings, 0.0)
+
+
+def cells_in(grid, x0, y0, x1, y1):
+    p = grid.positions
+    return int(((p[:, 0] > x0) & (p[:, 0] < x1) & (p[:, 1] > y0) & (p[:, 1] < y1)).sum())
+
+
+def test_wall_blocks_and_09m_doorway_lets_agent_through():
+    grid = grid_of(two_rooms(door_width=0.9))
+    assert cells_in(grid, 3.05, 0, 6, 3) == 36  # the far room is reached through the doorway
+    door = grid.positions[np.isclose(grid.positions[:, 0], 3.0)]
+    assert len(door) == 1 and np.isclose(door[0, 1], 1.4)  # only the doorway cell on the wall line
+    # No cell within the agent's radius of the outer walls.
+    assert grid.positions[:, 0].min() >= 0.05 + RADIUS and grid.positions[:, 1].max() <= 2.95 - RADIUS
+
+
+def test_03m_gap_does_not_let_agent_through():
+    grid = grid_of(two_rooms(gap=0.3))
+    assert cells_in(grid, 2.9, 0, 6, 3) == 0
+    assert cells_in(grid, 0, 0, 2.9, 3) == 36
+
+
+def test_thin_table_top_blocks_its_footprint_plus_radius():
+    without = grid_of(two_rooms())
+    with_table = grid_of(two_rooms(table=True))
+    # Table 1.1–1.9 × 1.9–2.5 at 0.72–0.75 m: cells within 0.2 m of it are gone, and only those.
+    assert without.num_cells - with_table.num_cells == 9
+    assert cells_in(with_table, 0.9, 1.7, 2.1, 2.7) == 0
+
+
+def test_geometry_below_floor_clearance_and_above_agent_does_not_block():
+    parts = [box([0, 0, -0.05], [3, 3, 0]), *walls_around(0, 0, 3, 3)]
+    open_room = grid_of(trimesh.util.concatenate(parts))
+    rug = box([0.5, 0.5, 0.0], [2.5, 2.5, 0.02])  # 2 cm rug: below the 0.1 m floor clearance
+    lamp = box([0.5, 0.5, 1.6], [2.5, 2.5, 1.65])  # ceiling panel above the agent's 1.4 m
+    assert grid_of(trimesh.util.concatenate(parts + [rug, lamp])).num_cells == open_room.num_cells
+
+
+def test_no_floor_no_cells():
+    parts = [box([0, 0, -0.05], [1.5, 3, 0]), *walls_around(0, 0, 3, 3)]  # floor only on the left half
+    grid = grid_of(trimesh.util.concatenate(parts))
+    assert grid.positions[:, 0].max() < 1.5
+
+
+def test_pose_graph_semantics():
+    grid = grid_of(two_rooms())
+    h = grid.num_headings
+    start = grid.cell_index()[(0, 0)] * h  # heading 0 = +x
+    fwd = grid.next_pose[start, FORWARD]
+    assert np.allclose(grid.pose_xyt(fwd), [1.0, 1.4, 0.0])
+    assert np.isclose(grid.pose_xyt(grid.next_pose[start, LEFT])[2], np.pi / 2)
+    assert np.isclose(grid.pose_xyt(grid.next_pose[start, RIGHT])[2], 3 * np.pi / 2)
+    facing_west = start + 2  # heading 2 = −x, at x = 0.6 the wall is 0.55 m away: x = 0.2 is blocked
+    assert grid.next_pose[facing_west, FORWARD] == -1
+
+
+def test_shortest_path_lengths_match_a_plain_bfs():
+    grid = grid_of(two_rooms(table=True))
+    targets = np.arange(4)
+    dist = bfs_to_targets(grid.next_pose, targets)
+    # Reference: Dijkstra-free BFS from each pose forward until a target (small graph).
+    from collections import deque
+
+    for pose in range(0, grid.num_poses, 7):
+        seen, queue = {pose: 0}, deque([pose])
+        while queue:
+            p = queue.popleft()
+            if p in targets:
+                break
+            for q in grid.next_pose[p]:
+                if q >= 0 and q not in seen:
+                    seen[q] = seen[p] + 1
+                    queue.append(q)
+        assert dist[pose] == seen[p]
+
+
+def test_diagonal_moves_with_45_degree_turns():
+    grid = grid_of(two_rooms(), headings=8)
+    start = grid.cell_index()[(0, 0)] * 8 + 1  # 45°
+    assert np.allclose(grid.pose_xyt(grid.next_pose[start, FORWARD])[:2], [1.0, 1.8])
+
+
+def test_y_up_glb_loads_like_the_z_up_original(tmp_path):
+    from distnav.config import load_task
+    from distnav.world.world import World
+    from scenes import write_task
+
+    mesh = two_rooms(table=True)
+    z_up = World.load(write_task(tmp_path / "z", mesh))
+    y_up_mesh = mesh.copy()
+    y_up_mesh.apply_transform(np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1.0]]))  # z-up → y-up
+    path = write_task(tmp_path / "y", y_up_mesh, name="tiny_y")
+    task = load_task(path)
+    assert task.scene.up_axis == "z"
+    text = path.read_text().replace("up_axis: z", "up_axis: y")
+    path.write_text(text)
+    y_up = World.load(path)
+    assert y_up.grid.num_cells == z_up.grid.num_cells
+    assert np.array_equal(y_up.grid.cells, z_up.grid.cells)
+    assert np.array_equal(y_up.grid.next_pose, z_up.grid.next_pose)
+
+
+def test_floor_detected_when_not_given(tmp_path):
+    from distnav.world.scene import detect_floor_height
+
+    mesh = two_rooms(table=True)
+    mesh.apply_translation([0, 0, 2.5])
+    assert abs(detect_floor_height(mesh) - 2.5) < 0.03
