@@ -47,9 +47,9 @@ class World:
         self.grid = grid
         where = f"{task.source or task.name}: "
         self.region_names = task.region_names
-        self.cell_region = label_cells(grid.positions, task.regions, where)
         self.start_pose = self._start_pose(where)
         self.goal_cell = self._goal_cell(where)
+        self.cell_region = label_cells(grid.positions, task.regions, where)
         fwd = grid.forward_cell_neighbours()
         self.exit_cells, self.next_region = region_exits(self.cell_region, fwd, self.goal_cell, len(task.regions))
 

@@ -1,0 +1,1 @@
+"""Task files, reproduction scripts and benchmarks (run as `python -m experiments.<name>`)."""

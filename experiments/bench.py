@@ -1,0 +1,24 @@
+"""`make bench`: every benchmark of the project, one after another, printed as tables.
+
+Speed lives here, never in timed tests. Each part is a module with a ``main()``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+PARTS = ["experiments.bench_world", "experiments.bench_train", "experiments.bench_nav"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    wanted = argv if argv else PARTS
+    for name in wanted:
+        module = importlib.import_module(name if "." in name else f"experiments.{name}")
+        print(f"\n=== {module.__name__} ===", flush=True)
+        module.main()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,57 @@
+"""`distnav scene build|show|info` end to end on a tiny task."""
+
+import json
+
+import h5py
+import numpy as np
+from click.testing import CliRunner
+from PIL import Image
+
+from distnav.world.world import World
+from distnav_cli.main import main
+from scenes import two_rooms, write_task
+
+
+def test_build_show_info(tmp_path):
+    task = write_task(tmp_path / "task", two_rooms(table=True))
+    runner = CliRunner()
+    out = tmp_path / "out"
+    result = runner.invoke(main, ["scene", "build", "--task", str(task), "--out", str(out), "--jobs", "2"])
+    assert result.exit_code == 0, result.output
+    assert {"grid.npz", "map.png"} <= {p.name for p in out.iterdir()}  # a user's mesh stays where it is
+    assert Image.open(out / "map.png").size[0] > 400
+
+    result = runner.invoke(main, ["scene", "info", "--task", str(task), "--json"])
+    assert result.exit_code == 0, result.output
+    info = json.loads(result.output)
+    assert info["cells_per_region"] == {"room_a": 28, "room_b": 36}
+    assert info["route_actions"] == 12 and info["route_regions"] == ["room_a", "room_b"]
+    assert len(info["cache"]) == 1
+
+    cache = World.load(task).cache_path(info["cache"][0].split("-")[2])
+    with h5py.File(cache) as f:
+        assert f["observations"].shape == (256, 32, 32, 3) and f["observations"].dtype == np.uint8
+        assert f["poses"].shape == (256, 3) and f["next_pose"].shape == (256, 3)
+        assert set(np.unique(f["regions"][()])) == {0, 1}
+        assert f.attrs["complete"] and f.attrs["build_processes"] == 2
+        assert json.loads(f.attrs["agent"])["resolution"] == 32
+
+    view = tmp_path / "view.png"
+    result = runner.invoke(main, ["scene", "show", "--task", str(task), "--pose", "0.6", "1.4", "0",
+                                  "--out", str(view), "--resolution", "64"])
+    assert result.exit_code == 0, result.output
+    image = np.asarray(Image.open(view))
+    assert image.shape == (64, 64, 3) and image.std() > 5
+
+
+def test_cache_is_reused_and_rebuilt_when_the_camera_changes(tmp_path):
+    task = write_task(tmp_path, two_rooms())
+    world = World.load(task)
+    first = world.ensure_cache(jobs=1, progress=False)
+    mtime = first.stat().st_mtime_ns
+    assert world.ensure_cache(jobs=1, progress=False) == first and first.stat().st_mtime_ns == mtime
+    wider = World.load(task, fov_deg=90)
+    assert wider.cache_path(world.open_cache().attrs["backend"]) != first
+    second = wider.ensure_cache(jobs=1, progress=False)
+    assert second != first and first.exists()
+    assert not np.array_equal(wider.open_cache().images[0], world.open_cache().images[0])
