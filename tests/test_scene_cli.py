@@ -13,7 +13,7 @@ from scenes import two_rooms, write_task
 
 
 def test_build_show_info(tmp_path):
-    task = write_task(tmp_path / "task", two_rooms(table=True))
+    task = write_task(tmp_path / "task", two_rooms(table=True), name="cli_build")  # its own cache folder
     runner = CliRunner()
     out = tmp_path / "out"
     result = runner.invoke(main, ["scene", "build", "--task", str(task), "--out", str(out), "--jobs", "2"])
