@@ -132,7 +132,7 @@ class NavEnv(gym.Env):
     def _image(self, pose: int) -> np.ndarray:
         if self._cache is not None:
             # A copy: Gymnasium's contract is new observation data on every call (users keep it).
-            return np.array(self._cache.images[pose])
+            return self._cache.images[pose].copy()
         if self._renderer is None:
             self._renderer = self.world.renderer(self.backend)
         x, y, theta = self.world.poses_xyt[pose]

@@ -184,7 +184,8 @@ class ObservationCache:
                 self.regions = f["regions"][()]
         except OSError as err:
             raise DistnavError(f"{self.path}: unreadable observation cache ({err})") from None
-        self.images = np.memmap(self.path, dtype=np.uint8, mode="r", offset=offset, shape=self.shape)
+        # A plain ndarray view of the read-only memory map: indexing skips np.memmap's overhead.
+        self.images = np.asarray(np.memmap(self.path, dtype=np.uint8, mode="r", offset=offset, shape=self.shape))
 
     @property
     def agent(self) -> dict:
