@@ -22,7 +22,7 @@ import numpy as np
 from distnav.config import TaskConfig, load_task, stable_hash, to_dict
 from distnav.errors import ConfigError
 from distnav.world import cache as obs_cache
-from distnav.world.grid import GRID_VERSION, Grid, build_grid
+from distnav.world.grid import GRID_VERSION, RASTER_RES, Grid, build_grid
 from distnav.world.regions import label_cells, region_exits
 from distnav.world.render import RENDER_VERSION, Renderer, select_backend
 from distnav.world.scene import SceneSource, atomic_write, detect_floor_height, load_geometry, scene_source
@@ -90,7 +90,8 @@ class World:
             mesh = load_geometry(source)
             floor = task.scene.floor_height
             if floor is None:
-                floor = detect_floor_height(mesh)
+                # The generator puts the floor at z = 0; a user's mesh has its floor detected.
+                floor = 0.0 if task.scene.layout is not None else detect_floor_height(mesh)
             grid = build_grid(mesh, task.start[:2], agent.step, agent.radius, agent.height, agent.num_headings, floor)
             atomic_write(grid_path, lambda tmp: np.savez(open(tmp, "wb"), **grid.to_arrays()))
         return cls(task, folder, source, grid)
@@ -294,6 +295,7 @@ class World:
             "floor_height": round(grid.floor_height, 3),
             "cells": grid.num_cells,
             "poses": grid.num_poses,
+            "free_floor_m2": round(float((grid.floor & (grid.clearance > 0)).sum()) * RASTER_RES**2, 1),
             "traversable_area_m2": round(grid.num_cells * grid.step**2, 2),
             "cells_per_region": per_region,
             "exit_cells": {n: int(len(e)) for n, e in zip(self.region_names, self.exit_cells)},
