@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install system-deps test demo bench reproduce clean
+.PHONY: install system-deps test demo bench clean
 
 install: $(STAMP)
 
@@ -34,13 +34,10 @@ test: install
 	$(PY) -m pytest -q tests
 
 demo: install
-	$(VENV)/bin/distnav demo
+	$(PY) -m experiments.demo
 
 bench: install
 	$(PY) -m experiments.bench
-
-reproduce: install
-	$(PY) -m experiments.reproduce
 
 clean:
 	rm -rf runs .pytest_cache
