@@ -1,0 +1,275 @@
+"""The local region model (paper Fig. 3 and 5): one shared encoder, one shared decoder, a head per region.
+
+* :class:`Encoder` — (B, 3, H, W) image → (B, 256) embedding. A 4×4 stride-4 "patchify"
+  convolution, then 3×3 stride-2 convolutions until the feature map is 4×4 (or smaller), then a
+  fully connected layer. 64² uses 3 convolutions, 128² 4 and 256² 5; the number of layers follows
+  the resolution, so the same code serves the paper's 256² and the CPU profile's 64².
+* :class:`Decoder` — the auxiliary task: embedding of s_n plus the last action a_{n-1}
+  (x_r, y_r, θ_r) → the previous frame s_{n-1}, through transposed convolutions. It reconstructs
+  the previous frame area-downsampled to ``decoder_resolution`` (default 32²): the decoder's cost
+  then stays the same at every input size, and the coarse layout (walls, doors, floor) it must
+  predict survives the downsampling.
+* :class:`RegionHead` — FC over [embedding, goal] → LSTM cell → actor (3 logits) and critic.
+  The goal (x, y, θ) in the global frame enters as (x / goal_scale, y / goal_scale, cos θ, sin θ):
+  coordinates of order one and a heading without the 2π jump.
+* :class:`RegionModels` — the container: ``encoder``, ``decoder`` (None without the auxiliary
+  task) and ``heads[name]``, with the small inference API navigation uses (``embed``, ``act``,
+  ``initial_hidden``, ``from_checkpoint``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from distnav.errors import ConfigError, DistnavError
+
+Hidden = tuple[torch.Tensor, torch.Tensor]
+"""LSTM state (h, c), each (B, hidden_dim) float32."""
+
+
+@dataclass
+class ModelConfig:
+    """Sizes of the local region model. Saved with every checkpoint, so a checkpoint rebuilds its model."""
+
+    resolution: int = 64
+    """Input image width and height, pixels (filled in from the task's agent by the trainer)."""
+    embedding_dim: int = 256
+    """Size of the shared image embedding (paper: 256)."""
+    hidden_dim: int = 256
+    """Width of the head's fully connected layer and of its LSTM."""
+    encoder_channels: tuple[int, ...] = (32, 32, 64, 64, 64, 64)
+    """Output channels of the encoder's convolutions, first to last (unused tail entries are ignored)."""
+    decoder_resolution: int = 32
+    """Size the previous frame is reconstructed at (capped at the input resolution; a power of two)."""
+    aux: bool = True
+    """Build the auxiliary decoder (False: the no-auxiliary ablation of Fig. 11–12)."""
+    goal_scale: float = 10.0
+    """Metres that map to 1 when the goal's x and y enter the head."""
+    num_actions: int = 3
+    """Discrete actions: forward, left, right."""
+
+    def validate(self, where: str = "") -> None:
+        sep = "." if where else ""
+        if self.resolution < 8:
+            raise ConfigError(f"{where}{sep}resolution: must be at least 8, got {self.resolution}")
+        if not self.encoder_channels or min(self.encoder_channels) < 1:
+            raise ConfigError(f"{where}{sep}encoder_channels: needs at least one positive entry")
+        d = self.decoder_resolution
+        if d < 4 or d & (d - 1):
+            raise ConfigError(f"{where}{sep}decoder_resolution: must be a power of two ≥ 4, got {d}")
+        for name in ("embedding_dim", "hidden_dim", "num_actions"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{where}{sep}{name}: must be positive, got {getattr(self, name)}")
+        if self.goal_scale <= 0:
+            raise ConfigError(f"{where}{sep}goal_scale: must be positive, got {self.goal_scale}")
+
+    @property
+    def target_resolution(self) -> int:
+        """Resolution of the decoder's output: decoder_resolution, or the largest power of two ≤ the input."""
+        return min(self.decoder_resolution, 1 << (int(self.resolution).bit_length() - 1))
+
+
+def images_to_tensor(images: Any) -> torch.Tensor:
+    """(B, H, W, 3) uint8 array or tensor → (B, 3, H, W) float32 in [0, 1]."""
+    x = torch.as_tensor(np.asarray(images) if not isinstance(images, torch.Tensor) else images)
+    if x.ndim != 4 or x.shape[-1] != 3:
+        raise ValueError(f"expected images of shape (B, H, W, 3), got {tuple(x.shape)}")
+    return x.permute(0, 3, 1, 2).float().div_(255.0)
+
+
+class Encoder(nn.Module):
+    """CNN from (B, 3, R, R) float images in [0, 1] to a (B, embedding_dim) embedding."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        channels = list(cfg.encoder_channels)
+        layers: list[nn.Module] = [nn.Conv2d(3, channels[0], kernel_size=4, stride=4), nn.ReLU()]
+        size, c_in, k = cfg.resolution // 4, channels[0], 1
+        while size > 4:
+            c_out = channels[min(k, len(channels) - 1)]
+            layers += [nn.Conv2d(c_in, c_out, kernel_size=3, stride=2, padding=1), nn.ReLU()]
+            size, c_in, k = (size + 1) // 2, c_out, k + 1
+        self.convs = nn.Sequential(*layers)
+        self.feature_shape = (c_in, size, size)
+        self.fc = nn.Linear(c_in * size * size, cfg.embedding_dim)
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return F.relu(self.fc(self.convs(images).flatten(1)))
+
+
+class Decoder(nn.Module):
+    """Auxiliary decoder: (embedding, last action) → previous frame, (B, 3, T, T) in [0, 1], T = target_resolution."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.start_channels = 64
+        self.fc = nn.Linear(cfg.embedding_dim + 3, self.start_channels * 4 * 4)
+        layers: list[nn.Module] = []
+        size, c_in = 4, self.start_channels
+        while size < cfg.target_resolution:
+            last = size * 2 >= cfg.target_resolution
+            c_out = 3 if last else max(16, c_in // 2)
+            layers.append(nn.ConvTranspose2d(c_in, c_out, kernel_size=4, stride=2, padding=1))
+            if not last:
+                layers.append(nn.ReLU())
+            size, c_in = size * 2, c_out
+        if not layers:  # target 4×4: one 1×1 transposed convolution to the three colours
+            layers.append(nn.ConvTranspose2d(c_in, 3, kernel_size=1))
+        self.deconvs = nn.Sequential(*layers)
+
+    def forward(self, embedding: torch.Tensor, last_action: torch.Tensor) -> torch.Tensor:
+        x = F.relu(self.fc(torch.cat([embedding, last_action], dim=1)))
+        return torch.sigmoid(self.deconvs(x.view(-1, self.start_channels, 4, 4)))
+
+
+def goal_features(goal: torch.Tensor, goal_scale: float) -> torch.Tensor:
+    """(B, 3) global goal (x, y, θ) in metres/radians → (B, 4) (x/s, y/s, cos θ, sin θ)."""
+    return torch.stack([goal[:, 0] / goal_scale, goal[:, 1] / goal_scale, goal[:, 2].cos(), goal[:, 2].sin()], 1)
+
+
+class RegionHead(nn.Module):
+    """One region's policy: FC([embedding, goal]) → LSTM cell → actor logits and critic value."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.goal_scale = cfg.goal_scale
+        self.fc = nn.Linear(cfg.embedding_dim + 4, cfg.hidden_dim)
+        self.lstm = nn.LSTMCell(cfg.hidden_dim, cfg.hidden_dim)
+        self.actor = nn.Linear(cfg.hidden_dim, cfg.num_actions)
+        self.critic = nn.Linear(cfg.hidden_dim, 1)
+        # A near-uniform first policy and zero LSTM biases (as in the A3C reference implementations).
+        nn.init.normal_(self.actor.weight, std=0.01)
+        nn.init.zeros_(self.actor.bias)
+        nn.init.zeros_(self.lstm.bias_ih)
+        nn.init.zeros_(self.lstm.bias_hh)
+
+    def forward(
+        self, embedding: torch.Tensor, goal: torch.Tensor, hidden: Hidden
+    ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
+        """→ logits (B, A), value (B,), new hidden."""
+        x = F.relu(self.fc(torch.cat([embedding, goal_features(goal, self.goal_scale)], dim=1)))
+        h, c = self.lstm(x, hidden)
+        return self.actor(h), self.critic(h).squeeze(1), (h, c)
+
+
+class RegionModels(nn.Module):
+    """Every region model of a run: the shared ``encoder`` and ``decoder`` and one head per region.
+
+    In training this object lives in shared memory and each worker keeps a local copy of the
+    parts it uses (see distnav.train.worker). For navigation it is the inference API::
+
+        models = RegionModels.from_checkpoint("runs/task1/regional/checkpoint.pt")
+        emb = models.embed(images)                           # (B, H, W, 3) uint8 → (B, 256)
+        hidden = models.initial_hidden(len(images))
+        logits, value, hidden = models.act("corridor", emb, goal, hidden)
+    """
+
+    def __init__(self, cfg: ModelConfig, region_names: list[str]):
+        super().__init__()
+        self.config = cfg
+        self.encoder = Encoder(cfg)
+        self.decoder = Decoder(cfg) if cfg.aux else None
+        self.heads = nn.ModuleDict({name: RegionHead(cfg) for name in region_names})
+
+    @property
+    def region_names(self) -> list[str]:
+        return list(self.heads.keys())
+
+    def shared_modules(self) -> list[nn.Module]:
+        """The modules every region uses: the encoder, and the decoder when there is one."""
+        return [self.encoder] + ([self.decoder] if self.decoder is not None else [])
+
+    def region_modules(self, name: str) -> list[nn.Module]:
+        """What a worker of region ``name`` trains: the shared modules and that region's head."""
+        return self.shared_modules() + [self.head(name)]
+
+    def head(self, name: str) -> RegionHead:
+        if name not in self.heads:
+            raise DistnavError(f"no region model named '{name}' (regions: {', '.join(self.region_names)})")
+        return self.heads[name]
+
+    # ---------------------------------------------------------------------------------------- inference API
+    def embed(self, images: Any) -> torch.Tensor:
+        """(B, H, W, 3) uint8 ndarray or tensor → (B, embedding_dim) float32 embedding."""
+        return self.encoder(images_to_tensor(images))
+
+    def act(
+        self, name: str, embedding: torch.Tensor, goal: Any, hidden: Hidden
+    ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
+        """Region ``name``'s policy: → logits (B, 3), value (B,), new hidden. ``goal`` is (B, 3) x, y, θ."""
+        goal = torch.as_tensor(np.asarray(goal, dtype=np.float32) if not isinstance(goal, torch.Tensor) else goal)
+        return self.head(name)(embedding, goal.reshape(-1, 3).float(), hidden)
+
+    def reconstruct(self, embedding: torch.Tensor, last_action: torch.Tensor) -> torch.Tensor:
+        """The decoder's estimate of the previous frame, (B, 3, T, T) in [0, 1]."""
+        if self.decoder is None:
+            raise RuntimeError("this model was built without the auxiliary decoder (aux=False)")
+        return self.decoder(embedding, last_action)
+
+    def initial_hidden(self, batch: int) -> Hidden:
+        """Zero LSTM state for ``batch`` episodes."""
+        zeros = torch.zeros(batch, self.config.hidden_dim)
+        return zeros, zeros.clone()
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, task_hash: str | None = None) -> "RegionModels":
+        """Rebuild every region model of a checkpoint; ``task_hash`` given, refuse a checkpoint of another task."""
+        from distnav.train.checkpoint import load_checkpoint
+
+        return load_checkpoint(path, task_hash=task_hash).models
+
+
+def previous_frame_target(images: torch.Tensor, resolution: int) -> torch.Tensor:
+    """(B, 3, H, W) float previous frames → the decoder's target, area-downsampled to (B, 3, r, r)."""
+    if images.shape[-1] == resolution and images.shape[-2] == resolution:
+        return images
+    return F.adaptive_avg_pool2d(images, resolution)
+
+
+def count_flops(model: RegionModels, region: str | None = None) -> dict[str, int]:
+    """Multiply-adds ×2 of one frame's forward pass, per part: encoder, decoder, head (one region)."""
+    region = region or model.region_names[0]
+    counts: dict[str, int] = {}
+
+    def hook_for(part):
+        def hook(module, inputs, output):
+            out = output[0] if isinstance(output, tuple) else output
+            if isinstance(module, (nn.Conv2d, nn.ConvTranspose2d)):
+                k = module.kernel_size[0] * module.kernel_size[1]
+                if isinstance(module, nn.Conv2d):
+                    macs = out[0].numel() * module.in_channels * k
+                else:  # each input pixel scatters into k output pixels per output channel
+                    macs = inputs[0][0].numel() * module.out_channels * k
+            elif isinstance(module, nn.Linear):
+                macs = module.in_features * module.out_features
+            elif isinstance(module, nn.LSTMCell):
+                macs = 4 * module.hidden_size * (module.input_size + module.hidden_size)
+            else:
+                return
+            counts[part] = counts.get(part, 0) + 2 * macs
+
+        return hook
+
+    handles = []
+    parts = {"encoder": model.encoder, "head": model.head(region)}
+    if model.decoder is not None:
+        parts["decoder"] = model.decoder
+    for part, module in parts.items():
+        for m in module.modules():
+            handles.append(m.register_forward_hook(hook_for(part)))
+    with torch.no_grad():
+        r = model.config.resolution
+        emb = model.embed(torch.zeros(1, r, r, 3, dtype=torch.uint8))
+        model.act(region, emb, torch.zeros(1, 3), model.initial_hidden(1))
+        if model.decoder is not None:
+            model.reconstruct(emb, torch.zeros(1, 3))
+    for h in handles:
+        h.remove()
+    return counts

@@ -1,0 +1,183 @@
+"""The trainer's one typed configuration: every hyperparameter, budget and run option, with its default.
+
+:class:`TrainConfig` is what ``distnav train`` builds from its options (each option's default is
+the field's default here), what is saved, fully resolved, in ``RUN/config.yaml``, and what
+``distnav train --resume RUN`` reloads. The agent and camera fields belong to the task
+(:class:`distnav.config.AgentConfig`) and are saved with it.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import functools
+import inspect
+import re
+import textwrap
+import typing
+from dataclasses import dataclass, field
+
+from distnav.errors import ConfigError
+from distnav.model import ModelConfig
+
+A3C_HEAD = "all"
+"""Name of the single model of the A3C baseline (``--regions none``), trained over the whole task."""
+
+
+@dataclass
+class TrainConfig:
+    """Hyperparameters, budgets and run options of one training run (paper sections IV-A to IV-C)."""
+
+    # ---- what to train
+    task: str = "1"
+    """Task: 1, 2, real, or the path of a task YAML."""
+    regions: str = "task"
+    """'task': the task's regions; 'none': the A3C baseline, one model over the whole task; or a regions YAML."""
+    workers_per_region: int = 1
+    """Worker processes per region (the A3C baseline runs the same total: this × the task's regions)."""
+    envs_per_worker: int = 16
+    """Environments each worker steps in lockstep (one batched forward per step; see the benchmark)."""
+    # ---- A3C
+    n_steps: int = 20
+    """Rollout length: steps per environment between two updates (one update = envs_per_worker × n_steps frames)."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 1.0
+    """GAE λ (1.0: A3C's n-step returns; lower trades variance for bias)."""
+    value_coef: float = 0.1
+    """Weight of the critic's loss ½(R − V)² (low: the +10 goal reward makes value errors large)."""
+    entropy_coef: float = 0.01
+    """Weight of the entropy bonus."""
+    aux_weight: float = 1.0
+    """Weight of the auxiliary previous-frame reconstruction loss (per-pixel mean squared error)."""
+    max_grad_norm: float = 40.0
+    """Gradient clipping: the largest L2 norm of one worker's gradient."""
+    optimizer: typing.Literal["adam", "rmsprop"] = "adam"
+    """Shared optimizer, stepped lock-free by every worker."""
+    lr: float = 1e-3
+    """Learning rate."""
+    eps: float | None = None
+    """Optimizer epsilon (None: 1e-8 for Adam, 0.1 for RMSprop)."""
+    seed: int = 1
+    """Base seed; worker k uses seed + k."""
+    # ---- episodes
+    max_episode_steps: int = 1000
+    """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""
+    start: typing.Literal["random", "task"] = "random"
+    """Starts of the A3C baseline's whole-task episodes ('random', like the regions' random starts, or the task's start)."""
+    backend: str = "auto"
+    """OpenGL backend for the observation cache (auto, egl, osmesa)."""
+    # ---- budgets: training stops at the first one reached; none given means `episodes: 1200`
+    max_frames: int | None = None
+    """Total environment frames over all workers."""
+    time_budget: str | None = None
+    """Total training wall time, e.g. 30m, 2h, 1h30m, 90s."""
+    episodes: int | None = None
+    """Episodes per region (the paper: 1200); a region's workers stop when it has them."""
+    # ---- the run directory
+    out: str = ""
+    """Run directory (empty: runs/<task name>/<method>)."""
+    checkpoint_interval: float = 300.0
+    """Seconds of wall time between periodic checkpoints."""
+    keep_checkpoints: int = 3
+    """Periodic checkpoints kept in RUN/checkpoints/ besides RUN/checkpoint.pt (the latest)."""
+    progress_interval: float = 10.0
+    """Seconds between two progress lines."""
+    tensorboard: bool = True
+    """Write TensorBoard event files to RUN/tensorboard (when the tensorboard package is installed)."""
+    model: ModelConfig = field(default_factory=ModelConfig)
+    """Network sizes (the resolution is the task's)."""
+
+    def validate(self, where: str = "") -> None:
+        sep = "." if where and not where.endswith(": ") else ""
+        positive_ints = ["workers_per_region", "envs_per_worker", "n_steps", "max_episode_steps"]
+        for name in positive_ints + ["max_frames", "episodes"]:
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ConfigError(f"{where}{sep}{name}: must be at least 1, got {value}")
+        for name in ("gamma", "gae_lambda"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"{where}{sep}{name}: must lie in [0, 1], got {getattr(self, name)}")
+        for name in ("value_coef", "entropy_coef", "aux_weight"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{where}{sep}{name}: must not be negative, got {getattr(self, name)}")
+        for name in ("max_grad_norm", "lr", "checkpoint_interval", "progress_interval"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{where}{sep}{name}: must be positive, got {getattr(self, name)}")
+        if self.eps is not None and self.eps <= 0:
+            raise ConfigError(f"{where}{sep}eps: must be positive, got {self.eps}")
+        if self.keep_checkpoints < 0:
+            raise ConfigError(f"{where}{sep}keep_checkpoints: must not be negative, got {self.keep_checkpoints}")
+        if self.time_budget is not None:
+            parse_duration(self.time_budget, f"{where}{sep}time_budget")
+        self.model.validate(f"{where}{sep}model")
+
+    # ---- derived values
+    @property
+    def method(self) -> str:
+        """'regional' or 'a3c', with '-noaux' without the auxiliary task (the default run folder's name)."""
+        base = "a3c" if self.regions == "none" else "regional"
+        return base if self.model.aux else f"{base}-noaux"
+
+    @property
+    def optimizer_eps(self) -> float:
+        """eps, or the optimizer's usual value."""
+        if self.eps is not None:
+            return self.eps
+        return 1e-8 if self.optimizer == "adam" else 0.1
+
+    @property
+    def time_budget_s(self) -> float | None:
+        return None if self.time_budget is None else parse_duration(self.time_budget, "time_budget")
+
+    def with_default_budget(self) -> "TrainConfig":
+        """This config, with the paper's 1200 episodes per region when no budget was given."""
+        if self.max_frames is None and self.time_budget is None and self.episodes is None:
+            return dataclasses.replace(self, episodes=1200)
+        return self
+
+
+_DURATION = re.compile(r"(\d+(?:\.\d+)?)\s*(h|m|s)")
+
+
+def parse_duration(text: str | float | int, where: str = "time budget") -> float:
+    """'30m', '2h', '1h30m', '90s', '1.5h' or a plain number of seconds → seconds (float > 0)."""
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        seconds = float(text)
+    else:
+        s = str(text).strip().lower().replace(" ", "")
+        if re.fullmatch(r"\d+(?:\.\d+)?", s):
+            seconds = float(s)
+        elif s and _DURATION.sub("", s) == "" and re.fullmatch(r"(\d+(?:\.\d+)?(h|m|s))+", s):
+            units = {"h": 3600.0, "m": 60.0, "s": 1.0}
+            seconds = sum(float(v) * units[u] for v, u in _DURATION.findall(s))
+        else:
+            raise ConfigError(f"{where}: cannot read {text!r} as a duration (examples: 30m, 2h, 1h30m, 90s)")
+    if seconds <= 0:
+        raise ConfigError(f"{where}: must be positive, got {text!r}")
+    return seconds
+
+
+def format_duration(seconds: float) -> str:
+    """Seconds → '1h02m', '12m05s', '42s'."""
+    seconds = max(0, int(round(seconds)))
+    h, rem = divmod(seconds, 3600)
+    m, s = divmod(rem, 60)
+    if h:
+        return f"{h}h{m:02d}m"
+    if m:
+        return f"{m}m{s:02d}s"
+    return f"{s}s"
+
+
+@functools.cache
+def field_docs(cls: type) -> dict[str, str]:
+    """The one-line doc written under each field of a dataclass (the CLI's help text comes from here)."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body
+    docs = {}
+    for node, nxt in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
+                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+            docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs

@@ -1,0 +1,190 @@
+"""Training benchmarks: frames/s of one Hogwild worker against a plain loop, 2 workers against 1, FLOPs.
+
+Targets (issue #3, the 2-core CPU machine, one thread per worker): ≥ 1,200 frames/s per worker at
+64² with the auxiliary decoder; Hogwild overhead (shared weights pulled, gradients pushed, shared
+optimizer) ≤ 10 % of a plain single-process loop of the same model and loss; 2 workers ≥ 1.8 × 1.
+
+Everything runs on the real environment (Task 1's start room, observation cache) and the real
+worker code (distnav.train.worker). ``DISTNAV_BENCH_TASK`` picks another task,
+``DISTNAV_BENCH_SECONDS`` the length of one measuring window (default 3 s; each figure is the best
+of three windows, because the machine may be shared).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing as mp
+import os
+import time
+
+import torch
+
+TASK = os.environ.get("DISTNAV_BENCH_TASK", "1")
+SECONDS = float(os.environ.get("DISTNAV_BENCH_SECONDS", "3"))
+WINDOWS = 3
+"""Each figure is the best of this many back-to-back windows of SECONDS (the machine is shared)."""
+WARMUP_UPDATES = 2
+
+
+def matmul_gflops(n: int = 1024, seconds: float = 2.0) -> float:
+    """This CPU's fp32 matrix-multiply throughput on one thread, GFLOP/s."""
+    torch.set_num_threads(1)
+    a, b = torch.rand(n, n), torch.rand(n, n)
+    a @ b
+    count, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        a @ b
+        count += 1
+    return 2 * n**3 * count / (time.perf_counter() - start) / 1e9
+
+
+def _setup(resolution: int, envs: int, aux: bool = True):
+    from distnav.config import load_task
+    from distnav.env import load_world
+    from distnav.train.config import TrainConfig
+
+    task = load_task(TASK, resolution=resolution)
+    load_world(task).ensure_cache(progress=False)
+    cfg = TrainConfig(task=TASK, envs_per_worker=envs)
+    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, resolution=resolution, aux=aux))
+    return task, cfg
+
+
+def _timed(step, frames_per_call: int) -> float:
+    """Frames/s of repeated ``step()`` calls: the best of WINDOWS windows of SECONDS, after a warm-up."""
+    for _ in range(WARMUP_UPDATES):
+        step()
+    best = 0.0
+    for _ in range(WINDOWS):
+        calls, start = 0, time.perf_counter()
+        while time.perf_counter() - start < SECONDS:
+            step()
+            calls += 1
+        best = max(best, calls * frames_per_call / (time.perf_counter() - start))
+    return best
+
+
+def _plain_loop(resolution: int, envs: int, aux: bool, out) -> None:
+    out.put(_plain_loop_fps(resolution, envs, aux))
+
+
+def plain_loop_fps(resolution: int, envs: int, aux: bool = True) -> float:
+    """The same model, rollout and loss with torch.optim.Adam and no sharing at all, in a fresh
+    process like a worker's (so both start from the same state)."""
+    ctx = mp.get_context("spawn")
+    out = ctx.Queue()
+    os.environ["OMP_NUM_THREADS"] = "1"
+    p = ctx.Process(target=_plain_loop, args=(resolution, envs, aux, out), daemon=True)
+    p.start()
+    fps = out.get(timeout=600)
+    p.join(60)
+    return fps
+
+
+def _plain_loop_fps(resolution: int, envs: int, aux: bool = True) -> float:
+    from distnav.model import RegionModels
+    from distnav.train.worker import EnvBatch, WorkerSpec, make_envs, rollout_loss
+
+    torch.set_num_threads(1)
+    task, cfg = _setup(resolution, envs, aux)
+    region = task.region_names[0]
+    spec = WorkerSpec(0, region, 0, region, task, cfg, time.time())
+    model = RegionModels(cfg.model, [region])
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    batch = EnvBatch(make_envs(spec), spec.seed, model)
+    sampler = torch.Generator().manual_seed(0)
+
+    def step():
+        rollout = batch.collect(model, region, cfg.n_steps, sampler, lambda *a: None, aux)
+        loss = rollout_loss(model, rollout, cfg)
+        optimizer.zero_grad()
+        loss.total.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.max_grad_norm)
+        optimizer.step()
+
+    fps = _timed(step, envs * cfg.n_steps)
+    batch.close()
+    return fps
+
+
+def _worker_process(spec, shared, optimizer, counters, stop):
+    from distnav.train.worker import train_worker
+
+    torch.set_num_threads(1)
+    train_worker(spec, shared, optimizer, counters, report=lambda message: None, should_stop=stop.is_set)
+
+
+def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True) -> float:
+    """Total frames/s of ``workers`` spawned Hogwild worker processes (the trainer's own worker loop)."""
+    from distnav.model import RegionModels
+    from distnav.train.shared_optim import make_optimizer
+    from distnav.train.worker import SharedCounters, WorkerSpec
+
+    task, cfg = _setup(resolution, envs, aux)
+    regions = task.region_names
+    shared = RegionModels(cfg.model, regions)
+    shared.share_memory()
+    optimizer = make_optimizer("adam", shared.parameters(), cfg.lr, cfg.optimizer_eps).share_memory()
+    ctx = mp.get_context("spawn")
+    counters = SharedCounters(ctx, len(regions), workers)
+    stop = ctx.Event()
+    os.environ["OMP_NUM_THREADS"] = "1"
+    processes = []
+    for rank in range(workers):
+        region = regions[rank % len(regions)]
+        spec = WorkerSpec(rank, region, regions.index(region), region, task, cfg, time.time())
+        p = ctx.Process(target=_worker_process, args=(spec, shared, optimizer, counters, stop), daemon=True)
+        p.start()
+        processes.append(p)
+
+    def next_update(after: int) -> tuple[int, float]:
+        """Wait for the update counter to pass ``after``; → (frames, time) at that moment."""
+        while counters.updates.value <= after:
+            time.sleep(0.001)
+            if not all(p.is_alive() for p in processes):
+                raise RuntimeError("a benchmark worker died")
+        return counters.frames.value, time.perf_counter()
+
+    best = 0.0
+    frames0, start = next_update(WARMUP_UPDATES * workers)
+    for _ in range(WINDOWS):
+        time.sleep(SECONDS)
+        frames1, end = next_update(counters.updates.value)  # both ends on an update: no partial rollouts
+        best = max(best, (frames1 - frames0) / (end - start))
+        frames0, start = frames1, end
+    stop.set()
+    for p in processes:
+        p.join(60)
+    return best
+
+
+def flops_per_frame(resolution: int, aux: bool = True) -> dict[str, int]:
+    from distnav.model import ModelConfig, RegionModels, count_flops
+
+    return count_flops(RegionModels(ModelConfig(resolution=resolution, aux=aux), ["r"]))
+
+
+def main() -> None:
+    peak = matmul_gflops()
+    print(f"task {TASK}; one-thread fp32 matmul: {peak:.0f} GFLOP/s; best of {WINDOWS} windows of {SECONDS:g} s")
+    print("\n| resolution | B | plain loop frames/s | Hogwild worker frames/s | overhead | forward MFLOP/frame "
+          "| training GFLOP/s (≈3× fwd) | of matmul peak |")
+    print("|---|---|---|---|---|---|---|---|")
+    for resolution in (64, 128, 256):
+        flops = sum(flops_per_frame(resolution).values())
+        for envs in (1, 4, 16):
+            plain = plain_loop_fps(resolution, envs)
+            hog = hogwild_fps(resolution, envs)
+            achieved = 3 * flops * hog / 1e9
+            print(f"| {resolution}² | {envs} | {plain:,.0f} | {hog:,.0f} | {100 * (plain / hog - 1):+.1f}% "
+                  f"| {flops / 1e6:.1f} | {achieved:.1f} | {100 * achieved / peak:.0f}% |", flush=True)
+    noaux = hogwild_fps(64, 16, aux=False)
+    print(f"\n64², B = 16, without the auxiliary decoder: {noaux:,.0f} frames/s per worker")
+    one = hogwild_fps(64, 16, workers=1)
+    two = hogwild_fps(64, 16, workers=2)
+    print(f"\nworkers at 64², B = 16: 1 → {one:,.0f} frames/s, 2 → {two:,.0f} frames/s, speed-up {two / one:.2f}×"
+          f" on {os.cpu_count()} cores")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+"""The local region model: shapes at every resolution, the inference API, checkpoints, FLOPs."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from distnav.config import load_task
+from distnav.errors import DistnavError
+from distnav.model import ModelConfig, RegionModels, count_flops, goal_features, images_to_tensor
+from distnav.train.checkpoint import load_checkpoint, save_checkpoint
+
+
+@pytest.mark.parametrize("resolution, target", [(32, 32), (64, 32), (128, 32), (256, 32), (96, 32), (16, 16)])
+def test_shapes_at_every_resolution(resolution, target):
+    models = RegionModels(ModelConfig(resolution=resolution), ["a", "b"])
+    images = np.random.default_rng(0).integers(0, 256, (5, resolution, resolution, 3), dtype=np.uint8)
+    emb = models.embed(images)
+    assert emb.shape == (5, 256) and emb.dtype == torch.float32
+    logits, value, (h, c) = models.act("b", emb, np.zeros((5, 3), np.float32), models.initial_hidden(5))
+    assert logits.shape == (5, 3) and value.shape == (5,) and h.shape == c.shape == (5, 256)
+    frame = models.reconstruct(emb, torch.zeros(5, 3)).detach()
+    assert frame.shape == (5, 3, target, target)
+    assert float(frame.min()) >= 0.0 and float(frame.max()) <= 1.0
+
+
+def test_embed_takes_arrays_and_tensors_alike():
+    models = RegionModels(ModelConfig(resolution=32), ["a"])
+    images = np.random.default_rng(1).integers(0, 256, (2, 32, 32, 3), dtype=np.uint8)
+    with torch.no_grad():
+        assert torch.equal(models.embed(images), models.embed(torch.from_numpy(images)))
+    x = images_to_tensor(images)
+    assert x.shape == (2, 3, 32, 32) and float(x.max()) <= 1.0
+    with pytest.raises(ValueError):
+        images_to_tensor(images[0])
+
+
+def test_one_encoder_and_decoder_for_all_regions_and_heads_of_their_own():
+    models = RegionModels(ModelConfig(resolution=32), ["a", "b", "c"])
+    assert models.region_names == ["a", "b", "c"]
+    assert models.region_modules("a")[:2] == models.region_modules("c")[:2] == [models.encoder, models.decoder]
+    assert models.head("a") is not models.head("b")
+    with pytest.raises(DistnavError, match="no region model named 'x'"):
+        models.head("x")
+
+
+def test_without_the_auxiliary_task_there_is_no_decoder():
+    models = RegionModels(ModelConfig(resolution=32, aux=False), ["a"])
+    assert models.decoder is None and models.shared_modules() == [models.encoder]
+    with pytest.raises(RuntimeError):
+        models.reconstruct(torch.zeros(1, 256), torch.zeros(1, 3))
+
+
+def test_goal_features_scale_coordinates_and_encode_the_heading_as_cos_sin():
+    f = goal_features(torch.tensor([[5.0, -2.0, math.pi / 2]]), 10.0)
+    assert torch.allclose(f, torch.tensor([[0.5, -0.2, 0.0, 1.0]]), atol=1e-6)
+
+
+def test_lstm_state_changes_the_policy_and_initial_hidden_is_zero():
+    models = RegionModels(ModelConfig(resolution=32), ["a"])
+    h, c = models.initial_hidden(3)
+    assert not h.any() and not c.any()
+    emb = torch.rand(3, 256)
+    goal = torch.zeros(3, 3)
+    with torch.no_grad():
+        _, v1, hidden = models.act("a", emb, goal, (h, c))
+        _, v2, _ = models.act("a", emb, goal, hidden)
+    assert not torch.equal(v1, v2)
+
+
+def test_flops_follow_the_layers():
+    small = count_flops(RegionModels(ModelConfig(resolution=64), ["a"]))
+    big = count_flops(RegionModels(ModelConfig(resolution=128), ["a"]))
+    # 64²: patchify 3→32 (16², k4) + 32→32 (8², k3) + 32→64 (4², k3) + FC 1024→256.
+    encoder_64 = 2 * (16 * 16 * 32 * 3 * 16 + 8 * 8 * 32 * 32 * 9 + 4 * 4 * 64 * 32 * 9 + 1024 * 256)
+    assert small["encoder"] == encoder_64
+    assert small["decoder"] == big["decoder"] and small["head"] == big["head"]
+    assert 3 < big["encoder"] / small["encoder"] < 5  # four times the pixels
+    head = 2 * (260 * 256 + 4 * 256 * 512 + 256 * 3 + 256)
+    assert small["head"] == head
+
+
+def _task(tmp_path):
+    from scenes import two_rooms, write_task
+
+    return load_task(write_task(tmp_path, two_rooms()))
+
+
+def test_checkpoint_rebuilds_every_region_model_and_refuses_another_task(tmp_path):
+    task = _task(tmp_path)
+    models = RegionModels(ModelConfig(resolution=32), ["room_a", "room_b"])
+    path = tmp_path / "checkpoint.pt"
+    counters = {"frames": 123, "episodes": [4, 5]}
+    save_checkpoint(path, models, None, counters, task, "hash-1", {"lr": 1.0}, status="budget")
+    loaded = RegionModels.from_checkpoint(path, task_hash="hash-1")
+    assert loaded.region_names == ["room_a", "room_b"]
+    images = np.random.default_rng(2).integers(0, 256, (2, 32, 32, 3), dtype=np.uint8)
+    with torch.no_grad():
+        for name in loaded.region_names:
+            a = models.act(name, models.embed(images), np.zeros((2, 3)), models.initial_hidden(2))[0]
+            b = loaded.act(name, loaded.embed(images), np.zeros((2, 3)), loaded.initial_hidden(2))[0]
+            assert torch.equal(a, b)
+    ckpt = load_checkpoint(tmp_path)  # a run directory works too
+    assert ckpt.counters == counters and ckpt.status == "budget" and ckpt.task.name == task.name
+    with pytest.raises(DistnavError, match="another task"):
+        RegionModels.from_checkpoint(path, task_hash="hash-2")
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(DistnavError, match="not a readable checkpoint"):
+        load_checkpoint(junk)
+    with pytest.raises(DistnavError, match="no such checkpoint"):
+        load_checkpoint(tmp_path / "missing.pt")

@@ -1,0 +1,177 @@
+"""The trainer end to end on tiny tasks: learning on a frame budget, determinism, failures, checks before spawning."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import multiprocessing as mp
+import time
+import types
+from pathlib import Path
+
+import pytest
+import torch
+import trimesh
+import yaml
+
+from distnav.config import load_task
+from distnav.errors import ConfigError
+from distnav.model import ModelConfig, RegionModels
+from distnav.train.checkpoint import load_checkpoint
+from distnav.train.config import TrainConfig
+from distnav.train.trainer import _handle_messages, train
+from distnav.train.worker import SharedCounters, WorkerSpec, run_worker
+from scenes import box
+
+
+def tiny_room(width: float = 2.0, depth: float = 1.2) -> trimesh.Trimesh:
+    """A 2 × 1.2 m room, each wall its own colour: 4 × 2 cells at 0.4 m, 32 poses."""
+    t, h = 0.1, 2.5
+    return trimesh.util.concatenate([
+        box([0, 0, -0.05], [width, depth, 0], (120, 120, 120)),
+        box([-t / 2, -t / 2, 0], [width + t / 2, t / 2, h], (200, 40, 40)),
+        box([-t / 2, depth - t / 2, 0], [width + t / 2, depth + t / 2, h], (40, 200, 40)),
+        box([-t / 2, 0, 0], [t / 2, depth, h], (40, 40, 200)),
+        box([width - t / 2, 0, 0], [width + t / 2, depth, h], (220, 220, 40)),
+    ])
+
+
+def tiny_task(folder: Path, regions=None) -> Path:
+    """The tiny room as a task YAML at 32²: one region (default), goal in the far corner."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tiny_room().export(folder / "room.glb")
+    task = {
+        "name": "tiny",
+        "scene": {"mesh": "room.glb", "up_axis": "z", "scale": 1.0, "floor_height": 0.0},
+        "agent": {"resolution": 32},
+        "regions": regions or [{"name": "room", "box": [0, 0, 2.0, 1.2]}],
+        "start": [0.4, 0.4, 0.0],
+        "goal": [1.6, 0.8, 0.0],
+    }
+    path = folder / "tiny.yaml"
+    path.write_text(yaml.safe_dump(task, sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope="module")
+def task_path(tmp_path_factory):
+    return tiny_task(tmp_path_factory.mktemp("tiny"))
+
+
+def small(task_path, out, **kw) -> TrainConfig:
+    """A small, fast config: 4 envs × 10 steps per update, short episodes, no TensorBoard."""
+    base = dict(task=str(task_path), out=str(out), envs_per_worker=4, n_steps=10, max_episode_steps=15,
+                progress_interval=60.0, tensorboard=False)
+    return TrainConfig(**{**base, **kw})
+
+
+def read_rows(run_dir) -> list[dict]:
+    with open(Path(run_dir) / "episodes.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_tiny_region_is_learned_within_a_frame_budget(task_path, tmp_path):
+    result = train(small(task_path, tmp_path / "run", max_frames=30_000))
+    assert result.status == "budget" and result.frames >= 30_000
+    rows = read_rows(tmp_path / "run")
+    first = [int(r["success"]) for r in rows[:100]]
+    last = [int(r["success"]) for r in rows[-100:]]
+    assert sum(first) / 100 < 0.6  # a random policy mostly runs out of its 15 steps
+    assert sum(last) / 100 >= 0.9
+
+
+def test_a_single_worker_run_is_deterministic(task_path, tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        train(small(task_path, tmp_path / name, max_frames=1_200, seed=7))
+        runs.append((load_checkpoint(tmp_path / name), read_rows(tmp_path / name)))
+    (ckpt_a, rows_a), (ckpt_b, rows_b) = runs
+    state_a, state_b = ckpt_a.models.state_dict(), ckpt_b.models.state_dict()
+    assert all(torch.equal(state_a[k], state_b[k]) for k in state_a)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]  # noqa: E731
+    assert strip(rows_a) == strip(rows_b) and len(rows_a) > 10
+    torch.manual_seed(7)  # the trainer's initial weights: training did move them
+    initial = RegionModels(ckpt_a.models.config, ["room"]).state_dict()
+    assert not torch.equal(initial["encoder.fc.weight"], state_a["encoder.fc.weight"])
+
+
+def test_the_run_directory_holds_the_resolved_config_and_the_checkpoint(task_path, tmp_path):
+    out = tmp_path / "run"
+    result = train(small(task_path, out, max_frames=400, lr=5e-4, tensorboard=True), agent_overrides={"fov_deg": 70.0})
+    try:
+        import torch.utils.tensorboard  # noqa: F401  (the optional extra)
+
+        installed = True
+    except ImportError:
+        installed = False
+    assert (out / "tensorboard").is_dir() == installed
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    assert saved["distnav_version"] and saved["torch_version"] and saved["method"] == "regional"
+    assert saved["train"]["lr"] == 5e-4 and saved["train"]["eps"] == 1e-8 and saved["train"]["model"]["resolution"] == 32
+    assert saved["task"]["agent"]["fov_deg"] == 70.0
+    assert saved["workers"] == [{"rank": 0, "region": "room", "seed": 1}]
+    ckpt = load_checkpoint(result.checkpoint)
+    assert ckpt.status == "budget" and ckpt.counters["frames"] == result.frames >= 400
+    assert ckpt.counters["episodes_logged"] == len(read_rows(out))
+    assert ckpt.task.agent.fov_deg == 70.0 and ckpt.models.region_names == ["room"]
+    with pytest.raises(ConfigError, match="a run already exists"):
+        train(small(task_path, out, max_frames=400))
+
+
+def test_runs_that_cannot_start_fail_before_spawning(task_path, tmp_path):
+    with pytest.raises(ConfigError, match="unknown task"):
+        train(small("nonsense", tmp_path / "a", max_frames=10))
+    bad_regions = tmp_path / "regions.yaml"
+    bad_regions.write_text(yaml.safe_dump([{"name": "room", "box": [0, 0, 2, 1.2]}, {"name": "void", "box": [10, 10, 12, 12]}]))
+    with pytest.raises(ConfigError, match="contains no traversable cell"):
+        train(small(task_path, tmp_path / "b", max_frames=10, regions=str(bad_regions)))
+    with pytest.raises(ConfigError, match="expected a list of regions"):
+        bad_regions.write_text("regions: 3\n")
+        train(small(task_path, tmp_path / "b", max_frames=10, regions=str(bad_regions)))
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(ConfigError, match="cannot write the run directory"):
+        train(small(task_path, blocker / "run", max_frames=10))
+    with pytest.raises(ConfigError, match="gamma"):
+        train(small(task_path, tmp_path / "c", max_frames=10, gamma=2.0))
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
+
+
+def test_a_users_regions_file_replaces_the_tasks_regions(task_path, tmp_path):
+    regions = tmp_path / "halves.yaml"
+    regions.write_text(yaml.safe_dump({"regions": [
+        {"name": "west", "box": [0, 0, 1.0, 1.2]}, {"name": "east", "box": [1.0, 0, 2.0, 1.2]},
+    ]}))
+    result = train(small(task_path, tmp_path / "run", max_frames=400, regions=str(regions)))
+    assert load_checkpoint(result.checkpoint).models.region_names == ["west", "east"]
+    assert {r["region"] for r in read_rows(tmp_path / "run")} == {"west", "east"}
+
+
+def test_a_worker_that_raises_reports_its_traceback(task_path):
+    ctx = mp.get_context("spawn")
+    task = load_task(task_path)
+    cfg = dataclasses.replace(TrainConfig(task=str(task_path)), envs_per_worker=1)
+    spec = WorkerSpec(0, "nowhere", 0, "nowhere", task, cfg, 0.0)  # a region the task lacks
+    messages, stop = ctx.Queue(), ctx.Event()
+    from distnav.train.shared_optim import SharedAdam
+
+    models = RegionModels(ModelConfig(resolution=32), ["nowhere"])
+    with pytest.raises(SystemExit):
+        run_worker(spec, models, SharedAdam(models.parameters()), SharedCounters(ctx, 1, 1), messages, stop)
+    kind, rank, message, trace = messages.get(timeout=10)
+    assert kind == "error" and rank == 0 and "nowhere" in message and "Traceback" in trace
+    messages.put((kind, rank, message, trace))
+
+    class Log:
+        def episode(self, row): ...
+        def update(self, stats): ...
+
+    exited = types.SimpleNamespace(exitcode=1)  # what the trainer sees of that process
+    failure = None
+    for _ in range(100):
+        failure = failure or _handle_messages([exited], [messages], Log(), [spec])
+        if failure:
+            break
+        time.sleep(0.05)
+    assert failure.startswith("worker 0 (region nowhere) failed:") and "Traceback" in failure

@@ -1,0 +1,172 @@
+"""`distnav train` and `distnav plot` as a user runs them: both methods, every run file, resume, Ctrl-C, a killed worker."""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from distnav.model import RegionModels
+from distnav.train.checkpoint import load_checkpoint
+from distnav.train.trainer import EPISODE_FIELDS
+from distnav_cli.main import main
+from test_train import tiny_task
+
+DISTNAV = str(Path(sys.executable).parent / "distnav")
+FAST = ["--envs-per-worker", "2", "--n-steps", "10", "--max-episode-steps", "15", "--no-tensorboard"]
+HALVES = [{"name": "west", "box": [0, 0, 1.0, 1.2]}, {"name": "east", "box": [1.0, 0, 2.0, 1.2]}]
+
+
+@pytest.fixture(scope="module")
+def task_path(tmp_path_factory):
+    """The tiny room as two regions, west (exit into east) and east (holding the goal)."""
+    return tiny_task(tmp_path_factory.mktemp("tiny2"), regions=HALVES)
+
+
+def distnav(*args, timeout=120) -> subprocess.CompletedProcess:
+    return subprocess.run([DISTNAV, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+
+
+def in_process(*args):
+    """The CLI in this process, for the checks that fail before anything is spawned."""
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def rows_of(run_dir) -> list[dict]:
+    with open(Path(run_dir) / "episodes.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path, tmp_path):
+    regional, a3c = tmp_path / "regional", tmp_path / "a3c"
+    # An episode budget (per region): every region trains, whichever worker starts first.
+    common = ["--task", task_path, *FAST, "--episodes", 25, "--checkpoint-interval", 0.3, "--progress-interval", 0.5]
+    done = distnav("train", *common, "--out", regional)
+    assert done.returncode == 0, done.stderr
+    assert "frames/s" in done.stdout and "checkpoint:" in done.stdout
+    assert "f/s" in done.stderr and "west" in done.stderr  # the progress lines
+    done = distnav("train", *common, "--regions", "none", "--out", a3c)
+    assert done.returncode == 0, done.stderr
+
+    for run, heads in ((regional, ["west", "east"]), (a3c, ["all"])):
+        config = yaml.safe_load((run / "config.yaml").read_text())
+        assert config["train"]["episodes"] == 25 and config["train"]["max_frames"] is None and config["train"]["seed"] == 1
+        assert [w["seed"] for w in config["workers"]] == [1, 2]  # same number of workers for both methods
+        assert config["distnav_version"] and config["task"]["agent"]["resolution"] == 32
+        models = RegionModels.from_checkpoint(run / "checkpoint.pt", task_hash=config["task_hash"])
+        assert models.region_names == heads
+        assert all(load_checkpoint(p).models.region_names == heads for p in (run / "checkpoints").glob("frames-*.pt"))
+        assert load_checkpoint(run).counters["frames"] >= 200  # a few hundred frames
+        rows = rows_of(run)
+        assert list(rows[0]) == EPISODE_FIELDS and {r["region"] for r in rows} == set(heads)
+    assert config["method"] == "a3c"
+
+    # Resume with a larger budget: counters continue, nothing earlier is lost.
+    before = load_checkpoint(regional).counters
+    old_rows = rows_of(regional)
+    done = distnav("train", "--resume", regional, "--episodes", 40)
+    assert done.returncode == 0, done.stderr
+    after = load_checkpoint(regional).counters
+    assert after["frames"] > before["frames"] and after["updates"] > before["updates"]
+    assert all(a >= 40 and a > b for a, b in zip(after["episodes"], before["episodes"]))
+    rows = rows_of(regional)
+    assert rows[: len(old_rows)] == old_rows and len(rows) == after["episodes_logged"]
+    for head in ("west", "east"):
+        numbers = [int(r["episode"]) for r in rows if r["region"] == head]
+        assert sorted(numbers) == list(range(1, len(numbers) + 1))  # no episode counted twice
+    assert yaml.safe_load((regional / "config.yaml").read_text())["train"]["episodes"] == 40
+    assert float(rows[-1]["wall_time"]) >= float(old_rows[-1]["wall_time"])
+
+    done = in_process("train", "--resume", regional, "--lr", 0.1)
+    assert done.exit_code == 2 and "only the budgets can change, not --lr" in done.stderr
+    done = in_process("train", "--resume", regional, "--episodes", 30)
+    assert done.exit_code == 2 and "every region has its 30 episodes already" in done.stderr
+    done = in_process("train", *common, "--out", regional)
+    assert done.exit_code == 2 and "a run already exists" in done.stderr and "--force" in done.stderr
+
+    figure = tmp_path / "curves.png"
+    done = distnav("plot", "--run", regional, "--run", a3c, "--out", figure)
+    assert done.returncode == 0, done.stderr
+    assert figure.stat().st_size > 10_000
+
+
+def test_bad_input_is_one_line_and_status_2(task_path, tmp_path):
+    for args, message in [
+        (["--task", "nowhere"], "unknown task"),
+        (["--task", task_path, "--regions", tmp_path / "missing.yaml"], "no such file"),
+        (["--task", task_path, "--time-budget", "soon"], "time_budget"),
+        (["--task", task_path, "--resolution", 4], "resolution"),
+    ]:
+        done = in_process("train", *args, "--out", tmp_path / "run")
+        assert done.exit_code == 2, done.stderr
+        assert done.stderr.startswith("error: ") and message in done.stderr and done.stderr.count("\n") == 1
+    assert not (tmp_path / "run").exists()
+
+
+class Training:
+    """A `distnav train` subprocess whose stderr lines are collected as they come."""
+
+    def __init__(self, *args):
+        self.proc = subprocess.Popen([DISTNAV, "train", *map(str, args)], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        self.lines: list[str] = []
+        self.reader = threading.Thread(target=lambda: self.lines.extend(iter(self.proc.stderr.readline, "")),
+                                       daemon=True)
+        self.reader.start()
+
+    def wait_for_progress(self, timeout=90.0) -> None:
+        """Until a progress line reports trained frames ("[3s] 1,240 frames ...")."""
+        deadline = time.time() + timeout
+        while not any(re.match(r"\[\w+\] [1-9][\d,]* frames", line) for line in self.lines):
+            assert self.proc.poll() is None, "".join(self.lines)
+            assert time.time() < deadline, "no progress line in time:\n" + "".join(self.lines)
+            time.sleep(0.1)
+
+    def workers(self) -> list[int]:
+        """Pids of the spawned worker processes (children running multiprocessing's spawn_main)."""
+        pid = self.proc.pid
+        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+        return [int(c) for c in children
+                if "spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace")]
+
+    def finish(self, timeout=45.0) -> tuple[int, str, str]:
+        self.proc.wait(timeout=timeout)
+        out = self.proc.stdout.read()
+        self.reader.join(5)
+        return self.proc.returncode, out, "".join(self.lines)
+
+
+def test_ctrl_c_saves_a_loadable_checkpoint_and_prints_a_summary(task_path, tmp_path):
+    run = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
+    run.wait_for_progress()
+    run.proc.send_signal(signal.SIGINT)
+    code, out, err = run.finish()
+    assert code == 130, err
+    assert "interrupted" in out and "frames" in out
+    ckpt = load_checkpoint(tmp_path / "r")
+    assert ckpt.status == "interrupted" and ckpt.counters["frames"] > 0
+    assert ckpt.models.region_names == ["west", "east"]
+    assert len(rows_of(tmp_path / "r")) == ckpt.counters["episodes_logged"]
+
+
+def test_a_killed_worker_stops_the_run_with_an_error(task_path, tmp_path):
+    run = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
+    run.wait_for_progress()
+    workers = run.workers()
+    assert len(workers) == 2
+    started = time.time()
+    os.kill(workers[1], signal.SIGKILL)
+    code, out, err = run.finish(timeout=45)
+    assert code == 1 and time.time() - started < 30
+    assert "worker 1 (region east) was killed by signal 9" in err
+    assert load_checkpoint(tmp_path / "r").status == "failed"
