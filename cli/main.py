@@ -31,3 +31,9 @@ from distnav_cli.scene import scene  # noqa: E402
 
 main.add_command(scene)
 # commands from other modules
+from distnav_cli.train import plot, train  # noqa: E402
+main.add_command(train)
+main.add_command(plot)
+from distnav_cli.nav import build_db, evaluate  # noqa: E402
+main.add_command(build_db)
+main.add_command(evaluate)

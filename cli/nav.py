@@ -1,0 +1,85 @@
+"""`distnav build-db` and `distnav evaluate`: the embedding database and selector of a run, and Table II."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from distnav_cli.options import backend_option, task_option
+
+run_dir_type = click.Path(file_okay=False, path_type=Path)
+
+
+@click.command("build-db")
+@click.option("--run", "run_dir", type=run_dir_type, required=True, help="Run directory of `distnav train`.")
+@click.option("--extra", type=int, default=0, show_default=True,
+              help="Extra live renders at random off-grid positions and headings, besides every cached pose.")
+@click.option("--selector", "kind", type=click.Choice(["auto", "knn", "mlp"]), default="auto", show_default=True,
+              help="Selector kind; auto compares kNN and the MLP on held-out cells and keeps the better.")
+@click.option("--holdout", type=float, default=0.2, show_default=True,
+              help="Fraction of cells held out to score selectors.")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the off-grid views, the split and the MLP.")
+@click.option("--batch-size", type=int, default=256, show_default=True, help="Images per encoder forward pass.")
+@click.option("--backend", type=click.Choice(["auto", "egl", "osmesa"]), default=None,
+              help="OpenGL backend  [default: the run's]")
+def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
+    """Embed every scene image with the run's shared encoder into RUN/embeddings.h5 and fit the model selector."""
+    from distnav.nav.database import build_run_database
+    from distnav.nav.navigator import open_run
+    from distnav.nav.selector import KINDS, SELECTOR_NAME, fit_run_selector
+
+    run = open_run(run_dir)
+    click.echo(f"{run_dir}: {run.method} run on task '{run.world.task.name}', "
+               f"{run.world.num_poses} cached poses + {extra} off-grid views", err=True)
+    db = build_run_database(run, extra=extra, seed=seed, backend=backend, batch_size=batch_size)
+    click.echo(f"wrote {db.path}: {len(db)} embeddings of size {db.embeddings.shape[1]} "
+               f"over {len(db.region_names)} regions")
+    if run.single_model:
+        click.echo("selector: not needed (one model for the whole task, as in the A3C baseline)")
+        return
+    kinds = KINDS if kind == "auto" else (kind,)
+    report = fit_run_selector(run_dir, db, kinds, holdout, seed)
+    click.echo(report.format())
+    click.echo(f"wrote {run_dir / SELECTOR_NAME} ({report.best})")
+
+
+@click.command()
+@task_option
+@click.option("--run", "runs", multiple=True, type=run_dir_type,
+              help="Run directory (repeat for several)  [default: runs/<task>/regional and runs/<task>/a3c]")
+@click.option("--trials", type=int, default=100, show_default=True, help="Trials per run, from the task's start.")
+@click.option("--max-steps", type=int, default=1000, show_default=True, help="Actions before a trial fails.")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the sampled actions (the same seed and --batch give the same trials).")
+@click.option("--smooth-k", type=int, default=1, show_default=True,
+              help="Act with the majority of the selector's last k answers (1: no smoothing).")
+@click.option("--switch-rule", type=click.Choice(["reset", "keep"]), default="reset", show_default=True,
+              help="reset: a region head's LSTM state restarts on entering its region; keep: it persists.")
+@click.option("--batch", type=int, default=100, show_default=True, help="Trials stepped in lockstep.")
+@click.option("--no-references", is_flag=True, help="Skip the shortest-path oracle and uniform random rows.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the numbers as JSON.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="PNG of the trajectories on the top-down map, coloured by the selected region.")
+@click.option("--gif", "gif_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="GIF of one trial of the first run: first-person frames beside the map.")
+@backend_option
+def evaluate(task, runs, trials, max_steps, seed, smooth_k, switch_rule, batch, no_references, json_path,
+             plot_path, gif_path, backend):
+    """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
+    from distnav.nav import evaluate as ev
+
+    echo = lambda text: click.echo(text, err=True)  # noqa: E731
+    report = ev.evaluate(
+        task, list(runs) or None, trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
+        switch_rule=switch_rule, references=not no_references, batch=batch, backend=backend, echo=echo,
+    )
+    click.echo(report.to_markdown())
+    if json_path is not None:
+        click.echo(f"wrote {ev.write_json(report, json_path)}", err=True)
+    if plot_path is not None:
+        click.echo(f"wrote {ev.save_plot(report, plot_path)}", err=True)
+    if gif_path is not None:
+        click.echo(f"wrote {ev.save_gif(report, gif_path, backend=backend)}", err=True)

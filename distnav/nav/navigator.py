@@ -1,0 +1,272 @@
+"""The navigator (paper Fig. 6): the policy a user deploys, on a robot or in :mod:`distnav.nav.evaluate`.
+
+Each step: the shared encoder embeds the camera image, the selector picks a region from the
+embedding, and that region's head acts on (embedding, global goal)::
+
+    nav = Navigator.from_run("runs/task1/regional")
+    nav.reset()
+    while not arrived:
+        action = nav.act(image, goal)        # image (H, W, 3) uint8; goal (3,) x, y metres, θ radians
+
+Region switching rule (``switch_rule``):
+
+* ``"reset"`` (default, paper-faithful) — every region head keeps its own LSTM state; when the
+  selected region changes, the head switched *into* starts from a zero state, as it did at the start
+  of every training episode in its region (the trainer starts episodes inside one region).
+* ``"keep"`` — each head's state persists between its visits and only :meth:`reset` clears it.
+
+Smoothing (``smooth_k``): the region acted on is the most frequent of the selector's last ``k``
+answers (ties go to the most recent of the tied regions); ``k = 1`` follows the selector as is.
+
+A baseline run (``distnav train --regions none``) has a single head and no selector: the same API
+acts with that head every step. :meth:`act_batch` steps ``B`` independent episodes at once (one
+batched forward per step), which is how evaluation runs its trials.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from distnav.errors import DistnavError
+
+SWITCH_RULES = ("reset", "keep")
+
+
+@dataclass
+class TrainedRun:
+    """A checked run directory: its configs, checkpoint and world (see :func:`open_run`)."""
+
+    run_dir: Path
+    train: Any
+    """The run's TrainConfig (distnav.train.config)."""
+    checkpoint: Any
+    """Its loaded Checkpoint (distnav.train.checkpoint)."""
+    world: Any
+    """The World of the run's task (its regions and agent)."""
+
+    @property
+    def models(self):
+        return self.checkpoint.models
+
+    @property
+    def single_model(self) -> bool:
+        """One model for the whole task (the A3C baseline): no selector needed."""
+        return len(self.models.region_names) == 1
+
+    @property
+    def method(self) -> str:
+        return self.train.method
+
+
+def open_run(run_dir: str | Path, task: Any = None) -> TrainedRun:
+    """Load ``RUN/config.yaml`` and ``RUN/checkpoint.pt`` and check that they belong together.
+
+    With ``task`` (a task id, path or TaskConfig) the run must have been trained on that task's scene,
+    start and goal; the agent, camera and regions are the run's own. Any mismatch, missing or foreign
+    file is one :class:`DistnavError` line naming the file.
+    """
+    from distnav.config import load_task
+    from distnav.train.checkpoint import load_checkpoint, task_hash
+    from distnav.train.trainer import read_run_config
+    from distnav.world.world import World
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise DistnavError(f"{run_dir}: no such run directory (train one with `distnav train --out {run_dir}`)")
+    train_cfg, _, saved = read_run_config(run_dir)
+    checkpoint = load_checkpoint(run_dir / "checkpoint.pt")
+    heads = saved.get("heads")
+    if heads is not None and list(heads) != checkpoint.models.region_names:
+        raise DistnavError(
+            f"{run_dir / 'checkpoint.pt'}: its region models {checkpoint.models.region_names} are not the ones "
+            f"config.yaml lists ({heads}); the files come from different runs"
+        )
+    if task is not None:
+        wanted = load_task(task)
+        # The run's own agent and regions on the requested task's scene, start and goal.
+        run_task = dataclasses.replace(wanted, agent=checkpoint.task.agent, regions=checkpoint.task.regions)
+    else:
+        run_task = checkpoint.task
+    world = World.load(run_task)
+    if task_hash(world) != checkpoint.task_hash:
+        trained_on = checkpoint.task.source or checkpoint.task.name
+        if task is not None:
+            what = f"the task given ({run_task.source or run_task.name})"
+        else:
+            what = "that task file as it is now"
+        raise DistnavError(
+            f"{run_dir / 'checkpoint.pt'}: trained on the task in {trained_on}, which does not match {what}: "
+            "the scene, start or goal differ; evaluate with the task the run was trained on, or train again"
+        )
+    return TrainedRun(run_dir, train_cfg, checkpoint, world)
+
+
+def majority_recent(history: np.ndarray, count: np.ndarray, num_regions: int) -> np.ndarray:
+    """Smoothed choice per row: the most frequent of the last ``count[i]`` entries of ``history[i]``.
+
+    history: (B, k) int ring of the newest answers, newest in column 0; count: (B,) valid entries.
+    Ties go to the tied region answered most recently. Returns (B,) int64.
+    """
+    B, k = history.shape
+    valid = np.arange(k)[None, :] < count[:, None]
+    votes = np.zeros((B, num_regions))
+    np.add.at(votes, (np.repeat(np.arange(B), k)[valid.ravel()], history[valid]), 1.0)
+    # Break ties by recency: a tiny bonus for each region's most recent (smallest) column.
+    recency = np.full((B, num_regions), k, dtype=np.float64)
+    for col in range(k - 1, -1, -1):
+        rows = np.flatnonzero(valid[:, col])
+        recency[rows, history[rows, col]] = col
+    return np.argmax(votes - recency / (k + 1.0), axis=1)
+
+
+class Navigator:
+    """Encoder → selector → region head (see the module docstring)."""
+
+    def __init__(
+        self,
+        models,
+        selector=None,
+        *,
+        smooth_k: int = 1,
+        switch_rule: str = "reset",
+        sample: bool = True,
+        seed: int = 0,
+    ):
+        """models: a RegionModels; selector: a RegionSelector over region names the models have heads for
+        (None: the models must have exactly one head). sample: draw actions from the policy (True) or
+        take the most likely one."""
+        if switch_rule not in SWITCH_RULES:
+            raise DistnavError(f"switch rule {switch_rule!r} is not one of {', '.join(SWITCH_RULES)}")
+        if smooth_k < 1:
+            raise DistnavError(f"smooth_k must be at least 1, got {smooth_k}")
+        self.models = models.eval()
+        self.head_names = list(models.region_names)
+        if selector is None:
+            if len(self.head_names) != 1:
+                raise DistnavError(f"a navigator over {len(self.head_names)} region models needs a selector")
+            self.region_names = list(self.head_names)
+        else:
+            missing = [n for n in selector.region_names if n not in self.head_names]
+            if missing:
+                raise DistnavError(
+                    f"the selector chooses regions without a model: {', '.join(missing)} "
+                    f"(models: {', '.join(self.head_names)})"
+                )
+            self.region_names = list(selector.region_names)
+        self.selector = selector
+        self.smooth_k = int(smooth_k)
+        self.switch_rule = switch_rule
+        self.sample = bool(sample)
+        self.seed = int(seed)
+        self._head_of = [self.head_names.index(n) for n in self.region_names]
+        self.reset()
+
+    # ---------------------------------------------------------------------------------------- construction
+    @classmethod
+    def from_run(
+        cls,
+        run: str | Path | TrainedRun,
+        *,
+        task: Any = None,
+        smooth_k: int = 1,
+        switch_rule: str = "reset",
+        sample: bool = True,
+        seed: int = 0,
+    ) -> "Navigator":
+        """The navigator of a trained run: its checkpoint, and (several regions) its ``selector.pt``,
+        checked to be fit on this checkpoint's encoder and scene."""
+        from distnav.nav.database import encoder_digest
+        from distnav.nav.selector import SELECTOR_NAME, load_selector
+
+        trained = run if isinstance(run, TrainedRun) else open_run(run, task)
+        models = trained.models
+        selector = None
+        if len(models.region_names) > 1:
+            selector = load_selector(
+                trained.run_dir / SELECTOR_NAME,
+                scene_hash=trained.checkpoint.task_hash,
+                encoder_sha256=encoder_digest(models.encoder),
+            )
+        nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed)
+        nav.run = trained
+        return nav
+
+    # ---------------------------------------------------------------------------------------- episodes
+    def reset(self, batch: int = 1, seed: int | None = None) -> None:
+        """Start ``batch`` new episodes: no region selected, every head's LSTM state zero.
+        ``seed`` reseeds the action sampler (default: the navigator's seed)."""
+        self.batch = int(batch)
+        self.generator = torch.Generator().manual_seed(self.seed if seed is None else int(seed))
+        h, c = self.models.initial_hidden(self.batch)
+        self.hidden = {name: (h.clone(), c.clone()) for name in self.head_names}
+        self.current = np.full(self.batch, -1, dtype=np.int64)
+        """(B,) index into region_names of the region acting now (−1 before the first step)."""
+        self.raw = np.full(self.batch, -1, dtype=np.int64)
+        """(B,) the selector's last answer, before smoothing."""
+        self._history = np.zeros((self.batch, self.smooth_k), dtype=np.int64)
+        self._count = np.zeros(self.batch, dtype=np.int64)
+
+    @property
+    def selected(self) -> np.ndarray:
+        """(B,) index into ``region_names`` of the region whose head chose each row's last action."""
+        return self.current
+
+    def act(self, image: np.ndarray, goal: Any, last_action: Any = None) -> int:
+        """One robot's next action (0 forward, 1 left, 2 right) from its (H, W, 3) uint8 image and (3,)
+        global goal. ``last_action`` is accepted for robots that report it; the region heads do not
+        use it (only the training-time decoder does)."""
+        if self.batch != 1:
+            raise ValueError(f"act() steps one robot, but reset() started {self.batch} episodes: use act_batch()")
+        return int(self.act_batch(np.asarray(image)[None], np.asarray(goal, dtype=np.float32)[None])[0])
+
+    @torch.no_grad()
+    def act_batch(self, images: np.ndarray, goals: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Next actions of the episodes ``rows`` (default: all) from (n, H, W, 3) uint8 images and (n, 3) goals."""
+        rows = np.arange(self.batch) if rows is None else np.asarray(rows, dtype=np.int64)
+        embedding = self.models.embed(np.ascontiguousarray(images))
+        goals = torch.as_tensor(np.asarray(goals, dtype=np.float32))
+        if self.selector is None:
+            raw = np.zeros(len(rows), dtype=np.int64)
+        else:
+            raw = self.selector.predict(embedding)
+        self.raw[rows] = raw
+        chosen = self._smooth(rows, raw)
+        previous = self.current[rows]
+        self.current[rows] = chosen
+
+        logits = torch.zeros(len(rows), self.models.config.num_actions)
+        for region in np.unique(chosen):
+            name = self.head_names[self._head_of[region]]
+            here = np.flatnonzero(chosen == region)
+            idx = torch.from_numpy(rows[here])
+            h, c = self.hidden[name]
+            if self.switch_rule == "reset":
+                entering = torch.from_numpy(rows[here][previous[here] != region])
+                h[entering] = 0.0
+                c[entering] = 0.0
+            sel = torch.from_numpy(here)
+            out, _, (h_new, c_new) = self.models.act(name, embedding[sel], goals[sel], (h[idx], c[idx]))
+            h[idx], c[idx] = h_new, c_new
+            logits[sel] = out
+        if self.sample:
+            actions = torch.multinomial(F.softmax(logits, dim=-1), 1, generator=self.generator).squeeze(1)
+        else:
+            actions = logits.argmax(dim=1)
+        return actions.numpy()
+
+    def _smooth(self, rows: np.ndarray, raw: np.ndarray) -> np.ndarray:
+        if self.smooth_k == 1:
+            return raw
+        history = self._history[rows]
+        history[:, 1:] = history[:, :-1].copy()
+        history[:, 0] = raw
+        self._history[rows] = history
+        self._count[rows] = np.minimum(self._count[rows] + 1, self.smooth_k)
+        return majority_recent(history, self._count[rows], len(self.region_names))

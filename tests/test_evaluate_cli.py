@@ -1,0 +1,163 @@
+"""`distnav train` → `build-db` → `evaluate` end to end on a tiny task, and every bad input as one line, exit 2."""
+
+import json
+import shutil
+
+import h5py
+import pytest
+import torch
+from click.testing import CliRunner
+from PIL import Image
+
+from distnav.nav.evaluate import JSON_KEYS
+from distnav_cli.main import main
+from scenes import two_rooms, write_task
+from test_selector import distinct_rooms
+
+TINY_TRAIN = ["--max-frames", "120", "--envs-per-worker", "2", "--n-steps", "10", "--no-tensorboard",
+              "--max-episode-steps", "60", "--checkpoint-interval", "600"]
+
+
+def run(*args):
+    result = CliRunner().invoke(main, [str(a) for a in args])
+    return result.exit_code, result.output
+
+
+def assert_error(args, *needles):
+    code, out = run(*args)
+    lines = [line for line in out.strip().splitlines() if line.strip()]
+    assert code == 2, out
+    assert len(lines) == 1 and lines[0].startswith("error:"), out  # one line, nothing else
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """Two tiny runs in the default layout runs/<task>/{regional,a3c} under ``base``, with the database built."""
+    base = tmp_path_factory.mktemp("e2e")
+    task = write_task(base / "task", distinct_rooms(), name="distinct")
+    regional, a3c = base / "runs" / "distinct" / "regional", base / "runs" / "distinct" / "a3c"
+    for out, regions in ((regional, "task"), (a3c, "none")):
+        code, output = run("train", "--task", task, "--regions", regions, "--out", out, *TINY_TRAIN)
+        assert code == 0, output
+    code, output = run("build-db", "--run", regional, "--extra", "16")
+    assert code == 0, output
+    assert "confusion matrix" in output and "precision" in output and "selector.pt" in output
+    code, output = run("build-db", "--run", a3c)
+    assert code == 0, output
+    assert "not needed" in output
+    return base, task, regional, a3c
+
+
+def test_build_db_writes_the_database_and_selector(trained):
+    _, _, regional, _ = trained
+    with h5py.File(regional / "embeddings.h5") as f:
+        n = f["embeddings"].shape[0]
+        assert f["embeddings"].shape[1] == 256 and n == f["regions"].shape[0] == f["poses"].shape[0]
+        assert f.attrs["extra"] == 16 and f.attrs["encoder_checkpoint"].endswith("checkpoint.pt")
+    payload = torch.load(regional / "selector.pt", weights_only=True)
+    assert payload["kind"] in ("knn", "mlp") and set(payload["report"]["scores"]) == {"knn", "mlp"}
+
+
+def test_evaluate_both_runs_with_json_plot_and_gif(trained, tmp_path):
+    _, task, regional, a3c = trained
+    out_json, out_png, out_gif = tmp_path / "eval.json", tmp_path / "traj.png", tmp_path / "trial.gif"
+    code, output = run("evaluate", "--task", task, "--run", regional, "--run", a3c, "--trials", "6",
+                       "--max-steps", "40", "--seed", "3", "--json", out_json, "--plot", out_png, "--gif", out_gif)
+    assert code == 0, output
+    assert "| Success rate | Average hitting times | Average length | SPL |" in output
+    for row in ("| regional |", "| a3c |", "| *shortest-path oracle* | 6/6 |", "| *uniform random* |"):
+        assert row in output
+    data = json.loads(out_json.read_text())
+    assert set(data["runs"]) == {"regional", "a3c"}
+    for name, entry in data["runs"].items():
+        assert set(JSON_KEYS) <= set(entry)
+        assert entry["trials"] == 6 and 0 <= entry["success_rate"] <= 1
+    assert 0 <= data["runs"]["regional"]["selector_accuracy"] <= 1
+    assert data["runs"]["a3c"]["selector_accuracy"] is None
+    assert data["references"]["shortest-path oracle"]["spl"] == 1.0
+    assert data["settings"]["seed"] == 3
+    assert Image.open(out_png).size[0] > 400
+    gif = Image.open(out_gif)
+    assert gif.n_frames >= 2
+    # Same seed, same numbers.
+    again = tmp_path / "again.json"
+    code, output = run("evaluate", "--task", task, "--run", regional, "--trials", "6", "--max-steps", "40",
+                       "--seed", "3", "--json", again, "--no-references")
+    assert code == 0, output
+    same = json.loads(again.read_text())["runs"]["regional"]
+    assert {k: same[k] for k in JSON_KEYS} == {k: data["runs"]["regional"][k] for k in JSON_KEYS}
+
+
+def test_evaluate_finds_the_default_run_directories(trained, monkeypatch):
+    base, task, _, _ = trained
+    monkeypatch.chdir(base)
+    code, output = run("evaluate", "--task", task, "--trials", "2", "--max-steps", "10", "--no-references")
+    assert code == 0, output
+    assert "| regional |" in output and "| a3c |" in output
+
+
+def test_missing_runs_are_one_line(trained, tmp_path, monkeypatch):
+    _, task, _, _ = trained
+    assert_error(["evaluate", "--task", task, "--run", tmp_path / "nope"], "nope", "no such run directory")
+    monkeypatch.chdir(tmp_path)
+    assert_error(["evaluate", "--task", task], "runs/distinct/regional", "distnav train")
+    (tmp_path / "empty").mkdir()
+    assert_error(["build-db", "--run", tmp_path / "empty"], "empty", "config.yaml")
+
+
+def copy_run(src, dst):
+    shutil.copytree(src, dst)
+    return dst
+
+
+def test_foreign_and_missing_files_in_a_run(trained, tmp_path):
+    _, task, regional, a3c = trained
+    mixed = copy_run(regional, tmp_path / "mixed")
+    shutil.copyfile(a3c / "checkpoint.pt", mixed / "checkpoint.pt")
+    assert_error(["evaluate", "--task", task, "--run", mixed], "checkpoint.pt", "different runs")
+    no_ckpt = copy_run(regional, tmp_path / "no_ckpt")
+    (no_ckpt / "checkpoint.pt").unlink()
+    assert_error(["build-db", "--run", no_ckpt], "checkpoint.pt")
+    foreign = copy_run(regional, tmp_path / "foreign")
+    (foreign / "checkpoint.pt").write_bytes(b"\x00garbage")
+    assert_error(["evaluate", "--task", task, "--run", foreign], "checkpoint.pt", "not a readable checkpoint")
+    no_selector = copy_run(regional, tmp_path / "no_selector")
+    (no_selector / "selector.pt").unlink()
+    assert_error(["evaluate", "--task", task, "--run", no_selector], "selector.pt", "build-db")
+    bad_selector = copy_run(regional, tmp_path / "bad_selector")
+    (bad_selector / "selector.pt").write_text("hello")
+    assert_error(["evaluate", "--task", task, "--run", bad_selector], "selector.pt", "not a readable")
+    (tmp_path / "bad_config").mkdir()
+    (tmp_path / "bad_config" / "config.yaml").write_text("just: [a, list")
+    assert_error(["build-db", "--run", tmp_path / "bad_config"], "config.yaml")
+
+
+def test_files_made_for_another_scene_are_refused(trained, tmp_path):
+    _, task, regional, _ = trained
+    other_scene = copy_run(regional, tmp_path / "other_selector")
+    payload = torch.load(other_scene / "selector.pt", weights_only=True)
+    payload["database"]["scene_hash"] = "0123456789abcdef"
+    torch.save(payload, other_scene / "selector.pt")
+    assert_error(["evaluate", "--task", task, "--run", other_scene], "selector.pt", "another scene", "build-db")
+
+    other_ckpt = copy_run(regional, tmp_path / "other_ckpt")
+    payload = torch.load(other_ckpt / "checkpoint.pt", weights_only=True)
+    payload["task_hash"] = "0123456789abcdef"
+    torch.save(payload, other_ckpt / "checkpoint.pt")
+    assert_error(["build-db", "--run", other_ckpt], "checkpoint.pt", "does not match")
+    assert_error(["evaluate", "--task", task, "--run", other_ckpt], "checkpoint.pt", "does not match")
+
+    retrained = copy_run(regional, tmp_path / "retrained")
+    payload = torch.load(retrained / "checkpoint.pt", weights_only=True)
+    payload["model"] = {k: v + 0.01 for k, v in payload["model"].items()}  # another encoder, same task
+    torch.save(payload, retrained / "checkpoint.pt")
+    assert_error(["evaluate", "--task", task, "--run", retrained], "selector.pt", "another encoder")
+
+
+def test_a_task_that_does_not_match_the_run(trained, tmp_path):
+    _, _, regional, _ = trained
+    other = write_task(tmp_path / "other", two_rooms(), name="distinct", goal=(4.6, 1.4, 0.0))
+    assert_error(["evaluate", "--task", other, "--run", regional], "checkpoint.pt", "does not match")

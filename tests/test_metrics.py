@@ -1,0 +1,118 @@
+"""Evaluation metrics as pure functions, and the trial loop on scripted policies with known answers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from distnav.nav.evaluate import (
+    JSON_KEYS,
+    ConstantPolicy,
+    OraclePolicy,
+    RandomPolicy,
+    TrialResult,
+    evaluate,
+    make_trial_envs,
+    mean_over_successes,
+    run_trials,
+    selector_accuracy,
+    spl,
+    summarize,
+)
+from distnav.world.world import World
+from scenes import two_rooms, write_task
+
+FORWARD = 0
+
+
+def trial(success, actions, collisions=0, shortest=10, final=0, selected=None, true=None):
+    return TrialResult(success, actions, collisions, shortest, final,
+                       selected=None if selected is None else np.asarray(selected),
+                       true_regions=np.asarray(true if true is not None else []))
+
+
+def test_spl_by_hand():
+    # Anderson et al. 2018: S_i · l_i / max(p_i, l_i), averaged over all trials.
+    assert spl([True, True, False], [10, 10, 10], [10, 20, 5]) == pytest.approx((1.0 + 0.5 + 0.0) / 3)
+    assert spl([True], [10], [10]) == 1.0
+    # A path shorter than the shortest path cannot happen, but must not push SPL above 1.
+    assert spl([True], [10], [8]) == 1.0
+    assert math.isnan(spl([], [], []))
+
+
+def test_means_over_successful_trials_only():
+    assert mean_over_successes([10, 1000, 30], [True, False, True]) == 20.0
+    assert mean_over_successes([10, 20], [False, False]) is None
+
+
+def test_summary_follows_the_paper_definitions():
+    trials = [trial(True, 20, collisions=4, final=0), trial(False, 1000, collisions=900, final=7),
+              trial(True, 40, collisions=2, final=0)]
+    s = summarize(trials)
+    assert set(JSON_KEYS) <= set(s)
+    assert s["successes"] == 2 and s["trials"] == 3 and s["success_rate"] == pytest.approx(2 / 3)
+    assert s["avg_collisions"] == 3.0 and s["avg_length"] == 30.0  # the failed trial counts for neither
+    assert s["spl"] == pytest.approx((10 / 20 + 0 + 10 / 40) / 3)
+    assert s["final_distance"] == pytest.approx(7 / 3)
+    assert s["selector_accuracy"] is None
+    s = summarize([trial(False, 1000)])
+    assert s["avg_collisions"] is None and s["avg_length"] is None and s["spl"] == 0.0
+
+
+def test_selector_accuracy_counts_every_step_of_every_trial():
+    a = trial(True, 4, selected=[0, 0, 1, 1], true=[0, 0, 0, 1])
+    b = trial(False, 2, selected=[1, 1], true=[1, 1])
+    assert selector_accuracy([a, b]) == pytest.approx(5 / 6)
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    return World.load(write_task(tmp_path_factory.mktemp("metrics"), two_rooms(table=True)))
+
+
+@pytest.fixture(scope="module")
+def facing_wall(tmp_path_factory):
+    # Start at (0.6, 1.4) facing +y: three forward moves to y = 2.6, then the wall at y = 3.
+    task = write_task(tmp_path_factory.mktemp("wall"), two_rooms(table=True), start=(0.6, 1.4, 90.0))
+    return World.load(task)
+
+
+def test_oracle_succeeds_every_time_with_spl_one_and_no_hits(world):
+    envs = make_trial_envs(world, 4, max_steps=100)
+    results = run_trials(OraclePolicy(envs), envs, trials=10, progress=False)
+    s = summarize(results)
+    assert s["successes"] == 10 and s["spl"] == 1.0 and s["avg_collisions"] == 0.0
+    assert s["avg_length"] == 12.0 and s["final_distance"] == 0.0  # the task's shortest route
+    first = results[0]
+    assert first.poses[0] == world.start_pose and world.distances()[first.poses[-1]] == 0
+    assert np.array_equal(first.poses, world.shortest_route())
+
+
+def test_always_forward_into_a_wall_never_succeeds(facing_wall):
+    envs = make_trial_envs(facing_wall, 3, max_steps=50)
+    results = run_trials(ConstantPolicy(FORWARD), envs, trials=3, progress=False)
+    s = summarize(results)
+    assert s["successes"] == 0 and s["spl"] == 0.0 and s["avg_length"] is None
+    assert all(r.actions == 50 and r.collisions == 47 for r in results)
+    end = facing_wall.poses_xyt[results[0].poses[-1]]
+    assert end[:2] == pytest.approx((0.6, 2.6))
+    assert s["final_distance"] == facing_wall.distances()[results[0].poses[-1]]
+
+
+def test_random_policy_is_reproducible_from_its_seed(world):
+    envs = make_trial_envs(world, 5, max_steps=60)
+    a = run_trials(RandomPolicy(), envs, trials=5, seed=3, progress=False)
+    b = run_trials(RandomPolicy(), envs, trials=5, seed=3, progress=False)
+    c = run_trials(RandomPolicy(), envs, trials=5, seed=4, progress=False)
+    assert all(np.array_equal(x.poses, y.poses) for x, y in zip(a, b))
+    assert not all(np.array_equal(x.poses, y.poses) for x, y in zip(a, c))
+
+
+def test_evaluate_reports_the_reference_rows(world):
+    report = evaluate(world.task, runs=[], trials=6, max_steps=40, batch=4, progress=False)
+    assert [r.name for r in report.rows] == ["shortest-path oracle", "uniform random"]
+    data = report.to_json()
+    oracle = data["references"]["shortest-path oracle"]
+    assert oracle["success_rate"] == 1.0 and oracle["spl"] == 1.0 and oracle["trials"] == 6
+    table = report.to_markdown()
+    assert "| *shortest-path oracle* | 6/6 | 0.00 | 12.00 | 1.000 | 0.0 | N/A |" in table

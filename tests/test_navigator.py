@@ -1,0 +1,161 @@
+"""The navigator: which region head acts, its LSTM state on switching, smoothing, the baseline, batches."""
+
+import numpy as np
+import pytest
+import torch
+
+from distnav.errors import DistnavError
+from distnav.model import ModelConfig, RegionModels
+from distnav.nav.navigator import Navigator, majority_recent
+
+RES = 16
+GOAL = np.array([5.4, 1.4, 0.0], np.float32)
+
+
+class ScriptedSelector:
+    """Answers a fixed sequence of regions, one per call (whatever the embedding)."""
+
+    def __init__(self, region_names, answers):
+        self.region_names = region_names
+        self.answers = list(answers)
+
+    def predict(self, embedding):
+        return np.full(len(embedding), self.answers.pop(0), dtype=np.int64)
+
+
+def recording(models):
+    """Wrap models.act to record (head name, incoming h) of every call."""
+    calls = []
+    original = models.act
+
+    def act(name, embedding, goal, hidden):
+        calls.append((name, hidden[0].clone()))
+        return original(name, embedding, goal, hidden)
+
+    models.act = act
+    return calls
+
+
+@pytest.fixture()
+def models():
+    torch.manual_seed(0)
+    return RegionModels(ModelConfig(resolution=RES, hidden_dim=32, embedding_dim=32), ["room_a", "room_b"])
+
+
+def image(seed=0):
+    return np.random.default_rng(seed).integers(0, 255, (RES, RES, 3), dtype=np.uint8)
+
+
+def test_switches_heads_and_resets_the_entered_heads_state(models):
+    calls = recording(models)
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 1, 0]))
+    nav.reset()
+    for step in range(5):
+        action = nav.act(image(step), GOAL)
+        assert action in (0, 1, 2)
+    assert [name for name, _ in calls] == ["room_a", "room_a", "room_b", "room_b", "room_a"]
+    entering = [h.abs().sum().item() == 0 for _, h in calls]
+    assert entering == [True, False, True, False, True]  # zero state on entering, carried within a visit
+    assert nav.selected.tolist() == [0]
+
+
+def test_keep_rule_resumes_a_heads_state_on_returning(models):
+    calls = recording(models)
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 0]), switch_rule="keep", sample=False)
+    nav.reset()
+    saved = []
+    for step in range(4):
+        nav.act(image(step), GOAL)
+        saved.append(nav.hidden["room_a"][0].clone())
+    assert [name for name, _ in calls] == ["room_a", "room_a", "room_b", "room_a"]
+    assert torch.equal(calls[3][1], saved[1]) and saved[1].abs().sum() > 0  # room_a resumes where it left off
+    nav.reset()
+    assert all(h.abs().sum() == 0 for h, _ in nav.hidden.values())
+
+
+def test_smoothing_acts_with_the_majority_of_the_last_k_answers(models):
+    calls = recording(models)
+    answers = [0, 1, 0, 1, 1, 0, 0]
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], answers), smooth_k=3)
+    nav.reset()
+    used = []
+    for step in range(len(answers)):
+        nav.act(image(step), GOAL)
+        used.append(int(nav.selected[0]))
+    # windows: [0] [1,0] [0,1,0] [1,0,1] [1,1,0] [0,1,1] [0,0,1]; a tie goes to the most recent answer.
+    assert used == [0, 1, 0, 1, 1, 1, 0]
+    assert [n for n, _ in calls] == ["room_a", "room_b", "room_a", "room_b", "room_b", "room_b", "room_a"]
+    assert nav.raw.tolist() == [0]
+
+
+def test_majority_recent_pure():
+    history = np.array([[2, 1, 1, 2], [0, 1, 2, 3], [3, 3, 0, 0]])
+    count = np.array([4, 4, 2])
+    assert majority_recent(history, count, 4).tolist() == [2, 0, 3]
+
+
+def test_baseline_has_one_head_and_no_selector():
+    torch.manual_seed(0)
+    models = RegionModels(ModelConfig(resolution=RES, hidden_dim=32, embedding_dim=32), ["all"])
+    nav = Navigator(models)
+    nav.reset()
+    assert nav.act(image(), GOAL) in (0, 1, 2) and nav.selected.tolist() == [0]
+    assert nav.region_names == ["all"]
+
+
+def test_bad_combinations_are_refused(models):
+    with pytest.raises(DistnavError, match="needs a selector"):
+        Navigator(models)
+    with pytest.raises(DistnavError, match="without a model: hall"):
+        Navigator(models, ScriptedSelector(["room_a", "hall"], []))
+    with pytest.raises(DistnavError, match="switch rule"):
+        Navigator(models, ScriptedSelector(["room_a", "room_b"], []), switch_rule="carry")
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0]))
+    nav.reset(batch=2)
+    with pytest.raises(ValueError, match="act_batch"):
+        nav.act(image(), GOAL)
+
+
+class EmbeddingSelector:
+    """Region from the sign of the first embedding entry: a deterministic function of the image."""
+
+    region_names = ["room_a", "room_b"]
+
+    def predict(self, embedding):
+        return (embedding[:, 0] > embedding[:, 0].new_tensor(0.05)).long().numpy()
+
+
+def test_a_batch_steps_like_separate_robots(models):
+    # Greedy actions, a selector that depends on the image: rows of a batch act as they would alone.
+    frames = [[image(10 * r + t) for r in range(3)] for t in range(6)]
+    batch = Navigator(models, EmbeddingSelector(), sample=False)
+    batch.reset(batch=3)
+    together, chosen = [], []
+    for f in frames:
+        together.append(batch.act_batch(np.stack(f), np.stack([GOAL] * 3)))
+        chosen.extend(batch.selected.tolist())
+    together = np.stack(together)
+    assert set(chosen) == {0, 1}  # both heads act within the batch
+    alone = []
+    for r in range(3):
+        nav = Navigator(models, EmbeddingSelector(), sample=False)
+        nav.reset()
+        alone.append([nav.act(f[r], GOAL) for f in frames])
+    assert np.array_equal(together.T, np.array(alone))
+    # Stepping a subset of rows leaves the others' state alone.
+    batch.reset(batch=3)
+    batch.act_batch(np.stack(frames[0]), np.stack([GOAL] * 3))
+    before = {k: (h.clone(), c.clone()) for k, (h, c) in batch.hidden.items()}
+    batch.act_batch(np.stack(frames[1][:1]), GOAL[None], rows=np.array([1]))
+    for k, (h, _) in batch.hidden.items():
+        assert torch.equal(h[[0, 2]], before[k][0][[0, 2]])
+
+
+def test_sampling_is_seeded(models):
+    def run(seed):
+        nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0] * 30), seed=seed)
+        nav.reset()
+        return [nav.act(image(t), GOAL) for t in range(30)]
+
+    assert run(1) == run(1)
+    assert run(1) != run(2)

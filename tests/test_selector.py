@@ -1,0 +1,145 @@
+"""The model selector: kNN (cosine) and the MLP, the held-out split by cell, scores, files."""
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from distnav.errors import DistnavError
+from distnav.model import ModelConfig, RegionModels
+from distnav.nav.database import build_database, encoder_digest, model_embed_fn
+from distnav.nav.selector import (
+    KNNSelector,
+    MLPSelector,
+    confusion_matrix,
+    fit_selector,
+    holdout_cells,
+    load_selector,
+    precision_recall,
+    save_selector,
+)
+from distnav.world.world import World
+from scenes import box, write_task
+
+
+def distinct_rooms() -> trimesh.Trimesh:
+    """The geometry of scenes.two_rooms, but every surface of room A is red and of room B blue
+    (walls on both sides of the doorway too): regions that look clearly different from any view."""
+    red, blue, t, h = (190, 50, 50), (50, 60, 190), 0.1, 3.0
+    parts = [
+        box([0, 0, -0.05], [3, 3, 0], (150, 60, 60)), box([3, 0, -0.05], [6, 3, 0], (60, 60, 150)),
+        box([-t / 2, -t / 2, 0], [3, t / 2, h], red), box([3, -t / 2, 0], [6 + t / 2, t / 2, h], blue),
+        box([-t / 2, 3 - t / 2, 0], [3, 3 + t / 2, h], red), box([3, 3 - t / 2, 0], [6 + t / 2, 3 + t / 2, h], blue),
+        box([-t / 2, 0, 0], [t / 2, 3, h], red), box([6 - t / 2, 0, 0], [6 + t / 2, 3, h], blue),
+        box([2.95, 0, 0], [3.0, 1.05, h], red), box([3.0, 0, 0], [3.05, 1.05, h], blue),
+        box([2.95, 1.95, 0], [3.0, 3, h], red), box([3.0, 1.95, 0], [3.05, 3, h], blue),
+    ]
+    return trimesh.util.concatenate(parts)
+
+
+def clusters(n_per=60, dim=16, regions=3, seed=0, spread=0.3):
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(size=(regions, dim)) * 3
+    x = np.concatenate([centres[k] + spread * rng.normal(size=(n_per, dim)) for k in range(regions)])
+    y = np.repeat(np.arange(regions), n_per)
+    cells = np.arange(len(y)) // 4  # four "headings" per cell
+    return x.astype(np.float32), y, cells
+
+
+def test_confusion_precision_recall_by_hand():
+    true = np.array([0, 0, 0, 1, 1, 2])
+    pred = np.array([0, 0, 1, 1, 1, 1])
+    conf = confusion_matrix(true, pred, 3)
+    assert conf.tolist() == [[2, 1, 0], [0, 2, 0], [0, 1, 0]]
+    precision, recall = precision_recall(conf)
+    assert precision[:2] == pytest.approx([1.0, 0.5]) and np.isnan(precision[2])
+    assert recall == pytest.approx([2 / 3, 1.0, 0.0])
+
+
+def test_holdout_keeps_every_heading_of_a_cell_together():
+    cells = np.repeat(np.arange(50), 4)
+    held = holdout_cells(cells, 0.2, seed=1)
+    assert held.sum() == 40
+    for c in range(50):
+        assert len(set(held[cells == c])) == 1
+    assert not np.array_equal(held, holdout_cells(cells, 0.2, seed=2))
+    with pytest.raises(DistnavError):
+        holdout_cells(cells, 1.0, 0)
+
+
+@pytest.mark.parametrize("cls", [KNNSelector, MLPSelector])
+def test_both_kinds_separate_clusters(cls):
+    x, y, cells = clusters()
+    held = holdout_cells(cells, 0.25, 0)
+    sel = cls(["a", "b", "c"]).fit(x[~held], y[~held])
+    assert (sel.predict(x[held]) == y[held]).mean() >= 0.95
+    assert sel.predict(torch.from_numpy(x[:3])).dtype == np.int64  # tensors work too
+
+
+def test_knn_votes_by_cosine_similarity_not_distance():
+    sel = KNNSelector(["near", "far"], k=1).fit(np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([0, 1]))
+    # [10, 1] is far from [1, 0] in Euclidean distance but points almost the same way.
+    assert sel.predict(np.array([[10.0, 1.0], [0.1, 2.0]])).tolist() == [0, 1]
+
+
+def test_fit_selector_keeps_the_more_accurate_and_refits_on_everything():
+    x, y, cells = clusters(spread=1.2, seed=3)
+    report = fit_selector(x, y, cells, ["a", "b", "c"], seed=0)
+    scores = report.scores
+    assert set(scores) == {"knn", "mlp"}
+    assert report.best == max(scores, key=lambda k: (scores[k].accuracy, -("knn", "mlp").index(k)))
+    assert report.train_size + report.holdout_size == len(y)
+    best = report.selector
+    assert len(best.bank if best.kind == "knn" else best.mean) > 0
+    text = report.format()
+    assert "confusion matrix" in text and "precision" in text and "(kept)" in text
+
+
+def test_selector_file_roundtrip_and_refusals(tmp_path):
+    x, y, cells = clusters()
+    report = fit_selector(x, y, cells, ["a", "b", "c"], kinds=("mlp",))
+    path = save_selector(tmp_path / "selector.pt", report, {"scene_hash": "s1", "encoder_sha256": "e1"})
+    loaded = load_selector(path, scene_hash="s1", encoder_sha256="e1")
+    assert loaded.kind == "mlp" and loaded.region_names == ["a", "b", "c"]
+    assert np.array_equal(loaded.predict(x), report.selector.predict(x))
+    assert loaded.report["best"] == "mlp"
+    with pytest.raises(DistnavError, match="another scene"):
+        load_selector(path, scene_hash="other")
+    with pytest.raises(DistnavError, match="another encoder"):
+        load_selector(path, encoder_sha256="other")
+    (tmp_path / "foreign.pt").write_bytes(b"not a torch file")
+    with pytest.raises(DistnavError, match="foreign.pt: not a readable"):
+        load_selector(tmp_path / "foreign.pt")
+    torch.save({"weights": 1}, tmp_path / "other.pt")
+    with pytest.raises(DistnavError, match="not a distnav selector"):
+        load_selector(tmp_path / "other.pt")
+    with pytest.raises(DistnavError, match="build-db"):
+        load_selector(tmp_path / "missing.pt")
+
+
+@pytest.fixture(scope="module")
+def distinct_world(tmp_path_factory):
+    return World.load(write_task(tmp_path_factory.mktemp("distinct"), distinct_rooms(), name="distinct"))
+
+
+def pixels(images: np.ndarray) -> np.ndarray:
+    """A trivial embedding: the image average-pooled 4×4, flattened."""
+    x = torch.from_numpy(images).float().permute(0, 3, 1, 2) / 255
+    return torch.nn.functional.avg_pool2d(x, 4).flatten(1).numpy()
+
+
+@pytest.mark.parametrize("embedding", ["pixels", "random_encoder"])
+def test_selector_reaches_95_percent_on_regions_that_look_different(distinct_world, tmp_path, embedding):
+    if embedding == "pixels":
+        embed = pixels
+    else:
+        torch.manual_seed(0)
+        models = RegionModels(ModelConfig(resolution=32), distinct_world.region_names)
+        embed = model_embed_fn(models)
+    db = build_database(distinct_world, embed, tmp_path / "embeddings.h5", extra=48, progress=False,
+                        encoder_sha256="x" if embedding == "pixels" else encoder_digest(models.encoder))
+    report = fit_selector(db.embeddings, db.regions, db.cells, db.region_names, seed=0)
+    assert report.holdout_size >= 40
+    assert report.scores[report.best].accuracy >= 0.95, report.format()
+    # The kept selector, refit on everything, labels the off-grid views it was fit on, too.
+    assert (report.selector.predict(db.embeddings[db.is_extra]) == db.regions[db.is_extra]).mean() >= 0.95
