@@ -120,3 +120,27 @@ def test_floor_detected_when_not_given(tmp_path):
     mesh = two_rooms(table=True)
     mesh.apply_translation([0, 0, 2.5])
     assert abs(detect_floor_height(mesh) - 2.5) < 0.03
+
+
+def test_textured_obj_with_mtl_loads_and_renders_its_texture(tmp_path):
+    """The S3DIS layout: rgb.obj + .mtl + texture image. Grid from geometry, pixels from the texture."""
+    from PIL import Image
+
+    from distnav.world.world import World
+    from scenes import write_task
+
+    mesh = trimesh.util.concatenate([box([0, 0, -0.05], [3, 3, 0]), *walls_around(0, 0, 3, 3)])
+    green = Image.fromarray(np.tile(np.array([20, 200, 40], np.uint8), (8, 8, 1)))
+    mesh.visual = trimesh.visual.TextureVisuals(uv=np.full((len(mesh.vertices), 2), 0.5), image=green)
+    task = write_task(tmp_path, mesh, mesh_name="rgb.obj", start=(0.6, 0.6, 0), goal=(2.2, 2.2, 0),
+                      regions=[{"name": "room", "box": [0, 0, 3, 3]}])
+    assert {"rgb.obj", "material.mtl", "material_0.png"} <= {p.name for p in tmp_path.iterdir()}
+    # The texture is multiplied by the diffuse colour Kd (OBJ convention); trimesh writes 0.4, scans 1.
+    mtl = tmp_path / "material.mtl"
+    mtl.write_text("\n".join("Kd 1.0 1.0 1.0" if ln.startswith("Kd ") else ln for ln in mtl.read_text().splitlines()))
+    world = World.load(task)
+    assert world.grid.num_cells == 36  # x, y in 0.6 … 2.6 on the 0.4 m lattice
+    with world.renderer() as renderer:
+        image = world.render_pose(renderer, 0.6, 0.6, np.pi / 4).reshape(-1, 3).astype(int)
+    textured = (image[:, 1] > 150) & (image[:, 0] < 60) & (image[:, 2] < 80)
+    assert textured.mean() > 0.5

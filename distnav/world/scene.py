@@ -99,11 +99,19 @@ def scene_source(task: TaskConfig, folder: Path) -> SceneSource:
         raise SceneError(f"{path}: mesh file not found (scene.mesh in {task.source or task.name})")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise SceneError(f"{path}: unsupported mesh format '{path.suffix}' (use .obj, .ply or .glb)")
-    sha = file_sha256(path)
-    mtl = path.with_suffix(".mtl")
-    if path.suffix.lower() == ".obj" and mtl.is_file():
-        sha = hashlib.sha256((sha + file_sha256(mtl)).encode()).hexdigest()
+    parts = [file_sha256(path)] + [file_sha256(mtl) for mtl in obj_material_files(path)]
+    sha = parts[0] if len(parts) == 1 else hashlib.sha256("".join(parts).encode()).hexdigest()
     return SceneSource(path, up_axis_transform(task.scene.up_axis, task.scene.scale), sha)
+
+
+def obj_material_files(path: Path) -> list[Path]:
+    """The existing .mtl files an .obj names in its ``mtllib`` lines (read from its first 64 KiB)."""
+    if path.suffix.lower() != ".obj":
+        return []
+    with open(path, "rb") as f:
+        head = f.read(1 << 16).decode("utf-8", errors="replace")
+    names = [line.split(None, 1)[1].strip() for line in head.splitlines() if line.startswith("mtllib ")]
+    return [path.parent / name for name in names if (path.parent / name).is_file()]
 
 
 def load_geometry(source: SceneSource) -> trimesh.Trimesh:
