@@ -70,8 +70,11 @@ def _render_into(job: RenderJob, counter=None) -> None:
     del images
 
 
-def _worker_main(job: RenderJob, counter, errors) -> None:
+def _worker_main(job: RenderJob, counter, errors, gl_threads: int) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    # Mesa's software rasteriser (llvmpipe) starts one thread per core; with several rendering
+    # processes they would fight over the cores, so each gets its share (read at context creation).
+    os.environ.setdefault("LP_NUM_THREADS", str(gl_threads))
     try:
         _render_into(job, counter)
     except BaseException as err:  # reported to the parent, which raises
@@ -131,7 +134,11 @@ def build_cache(
         else:
             ctx = mp.get_context("spawn")
             counter, errors = ctx.Value("l", 0), ctx.Queue()
-            procs = [ctx.Process(target=_worker_main, args=(make(c), counter, errors), daemon=True) for c in chunks]
+            gl_threads = max(1, (os.cpu_count() or 1) // len(chunks))
+            procs = [
+                ctx.Process(target=_worker_main, args=(make(c), counter, errors, gl_threads), daemon=True)
+                for c in chunks
+            ]
             for p in procs:
                 p.start()
             bar = tqdm(total=n, desc=f"rendering {n} views", unit="view", disable=not progress, leave=False)
