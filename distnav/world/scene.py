@@ -82,9 +82,11 @@ def export_procedural(mesh: trimesh.Trimesh, folder: Path) -> Path:
     return glb
 
 
-def scene_source(task: TaskConfig, folder: Path) -> SceneSource:
+def scene_source(task: TaskConfig, folder: Path | None = None) -> SceneSource:
     """The mesh file for ``task`` (generating it into ``folder`` for a procedural layout)."""
     if task.scene.layout is not None:
+        if folder is None:
+            raise ValueError("a procedural scene needs the world folder to be generated into")
         from distnav.world.layout import build_layout, parse_layout
 
         glb = folder / "scene.glb"

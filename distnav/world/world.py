@@ -55,19 +55,16 @@ class World:
 
     # ----------------------------------------------------------------------------------------
     @classmethod
-    def load(cls, task: TaskConfig | str | int | Path, progress: bool = False, **agent_overrides) -> "World":
+    def load(cls, task: TaskConfig | str | int | Path, **agent_overrides) -> "World":
         """Load (or compute and store) the world of ``task``. Overrides replace agent fields."""
         task = load_task(task, **agent_overrides)
         agent = task.agent
         if task.scene.layout is not None:
+            source = None  # generated into the world folder below
             scene_key = {"layout": task.scene.layout, "keep_free": [list(task.start[:2]), list(task.goal[:2])]}
         else:
-            mesh = task.mesh_path()
-            if mesh is None or not mesh.is_file():
-                raise ConfigError(f"{mesh}: mesh file not found (scene.mesh in {task.source or task.name})")
-            from distnav.world.scene import file_sha256
-
-            scene_key = {"mesh_sha256": file_sha256(mesh), "up": task.scene.up_axis, "scale": task.scene.scale}
+            source = scene_source(task)  # hashes the user's mesh (and its .mtl files) once
+            scene_key = {"mesh_sha256": source.sha256, "up": task.scene.up_axis, "scale": task.scene.scale}
         geometry_key = {
             "scene": scene_key,
             "floor_height": task.scene.floor_height,
@@ -77,7 +74,8 @@ class World:
         }
         folder = cache_root() / f"{task.name}-{stable_hash(geometry_key)}"
         folder.mkdir(parents=True, exist_ok=True)
-        source = scene_source(task, folder)
+        if source is None:
+            source = scene_source(task, folder)
         grid_path = folder / "grid.npz"
         grid = None
         if grid_path.is_file():
