@@ -77,36 +77,30 @@ def rasterize_triangles(tris: np.ndarray, mask: np.ndarray) -> None:
     lo = np.floor(tris.min(axis=1)).astype(np.int64)
     hi = np.floor(tris.max(axis=1)).astype(np.int64)
     size = hi - lo + 1
-    area2 = np.abs(
-        (tris[:, 1, 0] - tris[:, 0, 0]) * (tris[:, 2, 1] - tris[:, 0, 1])
-        - (tris[:, 2, 0] - tris[:, 0, 0]) * (tris[:, 1, 1] - tris[:, 0, 1])
-    )
-    big = (size[:, 0] > 1) & (size[:, 1] > 1) & (area2 > 1e-9)
+    signed_area2 = (tris[:, 1, 0] - tris[:, 0, 0]) * (tris[:, 2, 1] - tris[:, 0, 1]) - (
+        tris[:, 2, 0] - tris[:, 0, 0]
+    ) * (tris[:, 1, 1] - tris[:, 0, 1])
+    big = (size[:, 0] > 1) & (size[:, 1] > 1) & (np.abs(signed_area2) > 1e-9)
     if not np.any(big):
         return
     bw, bh = _pow2_buckets(size[big, 0]), _pow2_buckets(size[big, 1])
-    tris_big, lo_big = tris[big], lo[big]
+    tris_big, lo_big, orient_big = tris[big], lo[big], np.sign(signed_area2[big])
     for w, h in set(zip(bw.tolist(), bh.tolist())):
-        sel = (bw == w) & (bh == h)
-        for start in range(0, int(sel.sum()), max(1, 2_000_000 // (w * h))):
-            idx = np.flatnonzero(sel)[start : start + max(1, 2_000_000 // (w * h))]
-            gx, gy = np.meshgrid(np.arange(w), np.arange(h))
+        members = np.flatnonzero((bw == w) & (bh == h))
+        gx, gy = np.meshgrid(np.arange(w), np.arange(h))
+        per_chunk = max(1, 2_000_000 // (w * h))  # bounds the (triangles × pixels) arrays
+        for start in range(0, len(members), per_chunk):
+            idx = members[start : start + per_chunk]
             cx = lo_big[idx, 0, None] + gx.ravel()[None] + 0.5
             cy = lo_big[idx, 1, None] + gy.ravel()[None] + 0.5
             t = tris_big[idx]
+            orient = orient_big[idx, None]
             inside = np.ones(cx.shape, dtype=bool)
-            sign = None
             for a, b in ((0, 1), (1, 2), (2, 0)):
                 cross = (t[:, b, 0, None] - t[:, a, 0, None]) * (cy - t[:, a, 1, None]) - (
                     t[:, b, 1, None] - t[:, a, 1, None]
                 ) * (cx - t[:, a, 0, None])
-                if sign is None:
-                    orient = np.sign(
-                        (t[:, 1, 0] - t[:, 0, 0]) * (t[:, 2, 1] - t[:, 0, 1])
-                        - (t[:, 2, 0] - t[:, 0, 0]) * (t[:, 1, 1] - t[:, 0, 1])
-                    )[:, None]
-                    sign = orient
-                inside &= cross * sign >= 0
+                inside &= cross * orient >= 0
             _mark(mask, np.stack([cx[inside], cy[inside]], axis=-1))
 
 
