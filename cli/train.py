@@ -13,7 +13,7 @@ from pathlib import Path
 import click
 from click.core import ParameterSource
 
-from distnav.train.config import TrainConfig, field_docs
+from distnav.train.config import PROFILES, TrainConfig, field_docs, profile_config
 from distnav_cli.options import agent_options, agent_overrides, task_option
 
 # TrainConfig fields that get a --option of their own (task, out and model are handled apart).
@@ -79,7 +79,12 @@ def train(ctx, task, no_aux, no_tensorboard, out, force, resume_dir, **kwargs):
         result = _run(lambda: trainer.resume(resume_dir, echo=echo, **{k: kwargs[k] for k in BUDGETS}))
     else:
         overrides = agent_overrides(kwargs)
-        cfg = TrainConfig(task=str(task), out=str(out) if out else "", tensorboard=not no_tensorboard, **kwargs)
+        profile = kwargs.pop("profile")
+        # The profile sets its fields unless the command line gives them.
+        fields = {k: v for k, v in kwargs.items()
+                  if k not in PROFILES[profile] or ctx.get_parameter_source(k) == ParameterSource.COMMANDLINE}
+        cfg = profile_config(profile, task=str(task), out=str(out) if out else "", tensorboard=not no_tensorboard,
+                             **fields)
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, aux=not no_aux))
         result = _run(lambda: trainer.train(cfg, overrides, force=force, echo=echo))
     click.echo(result.summary())

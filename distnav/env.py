@@ -9,8 +9,12 @@
   after a blocked forward.
 * Action — Discrete(3): 0 forward one step, 1 turn left, 2 turn right. A blocked forward does
   nothing and counts as a hit (collision).
-* Reward — +10 on reaching the target, −0.01 otherwise (paper Eq. 1). Terminated at the target;
-  truncated at ``max_episode_steps`` (and, in a region env, on leaving the region another way).
+* Reward — +10 on reaching the target, −0.01 otherwise (paper Eq. 1). With ``shaping=c > 0``, plus
+  c·(d(s) − d(s')), d the geodesic distance to the target in actions (Habitat's PointNav progress
+  reward; it telescopes to c·d(start) along any path, so it cannot be farmed). Terminated at the
+  target; truncated at ``max_episode_steps``. A region env that the robot leaves another way than
+  by its exit truncates the episode (``leave_region="truncate"``, the learner bootstraps from the
+  critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap).
 * Frame — z up, x/y metres, θ radians counterclockwise from +x (turning left adds the turn angle).
 * Region env (``region=name``) — random starts in that region, target = the region's exit
   (distnav.world.regions); the ``goal`` observation is still the task's global goal.
@@ -34,6 +38,7 @@ from distnav.world.world import World
 GOAL_REWARD = 10.0
 STEP_REWARD = -0.01
 ACTION_NAMES = ("forward", "left", "right")
+LEAVE_REGION = ("truncate", "fail")
 
 
 _WORLDS: dict[str, World] = {}
@@ -67,7 +72,13 @@ class NavEnv(gym.Env):
         start: str = "task",
         render_mode: str | None = None,
         world: World | None = None,
+        shaping: float = 0.0,
+        leave_region: str = "truncate",
     ):
+        if leave_region not in LEAVE_REGION:
+            raise ConfigError(f"leave_region: {leave_region!r} is not one of {', '.join(map(repr, LEAVE_REGION))}")
+        if shaping < 0:
+            raise ConfigError(f"shaping: must not be negative, got {shaping}")
         if start not in ("task", "random"):
             raise ConfigError(f"start: {start!r} is not one of 'task', 'random'")
         if render_mode not in (None, "rgb_array"):
@@ -81,6 +92,8 @@ class NavEnv(gym.Env):
         self.start_mode = "random" if region is not None else start
         self.render_mode = render_mode
         self.backend = backend
+        self.shaping = float(shaping)
+        self.leave_region = leave_region
         res = self.task.agent.resolution
         lo, hi = self.grid.positions.min(axis=0), self.grid.positions.max(axis=0)
         reach = 1.5 * self.grid.step  # a diagonal step is √2 steps long
@@ -186,6 +199,7 @@ class NavEnv(gym.Env):
         if not 0 <= action < 3:
             raise ValueError(f"invalid action {action}: use 0 (forward), 1 (left), 2 (right)")
         nxt = int(self.grid.next_pose[self.pose, action])
+        before = self.pose
         if nxt < 0:
             self.collisions += 1
             moved = self._zero.copy()
@@ -196,11 +210,14 @@ class NavEnv(gym.Env):
             else:
                 moved = np.array([0.0, 0.0, self._turn if action == LEFT else -self._turn], dtype=np.float32)
         self.steps += 1
-        terminated = bool(self._targets[self.pose])
-        reward = GOAL_REWARD if terminated else STEP_REWARD
+        success = bool(self._targets[self.pose])
+        reward = GOAL_REWARD if success else STEP_REWARD
+        if self.shaping:
+            reward += self.shaping * float(self._dist[before] - self._dist[self.pose])
         left_region = (
-            self.region_id is not None and not terminated and self.world.pose_region[self.pose] != self.region_id
+            self.region_id is not None and not success and self.world.pose_region[self.pose] != self.region_id
         )
+        terminated = success or (left_region and self.leave_region == "fail")
         truncated = (not terminated) and (left_region or self.steps >= self.max_episode_steps)
         info = self._info()
         info["left_region"] = bool(left_region)

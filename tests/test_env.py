@@ -149,3 +149,40 @@ def test_cached_and_live_pixels_are_identical(task_path):
             assert np.array_equal(o1["image"], o2["image"])
     assert o1["image"].std() > 0  # not a blank frame
     live.close()
+
+
+def test_progress_shaping_adds_the_geodesic_progress_and_telescopes(task_path):
+    plain, shaped = NavEnv(task_path), NavEnv(task_path, shaping=0.1)
+    for env in (plain, shaped):
+        env.reset(seed=0)
+    start_distance = shaped._dist[shaped.pose]
+    total_plain = total_shaped = 0.0
+    for action in (RIGHT, LEFT, LEFT, FORWARD):  # a detour first: shaping charges it, then pays it back
+        _, r_plain, *_ = plain.step(action)
+        before = shaped._dist[shaped.pose]
+        _, r_shaped, *_, info = shaped.step(action)
+        assert r_shaped == pytest.approx(r_plain + 0.1 * (before - info["geodesic_distance"]))
+        total_plain, total_shaped = total_plain + r_plain, total_shaped + r_shaped
+    while True:
+        action = shaped.oracle_action()
+        _, r_plain, *_ = plain.step(action)
+        _, r_shaped, terminated, truncated, info = shaped.step(action)
+        total_plain, total_shaped = total_plain + r_plain, total_shaped + r_shaped
+        if terminated or truncated:
+            break
+    assert terminated and info["is_success"]
+    # Along any path the progress terms sum to c × the start's distance: nothing to farm by looping.
+    assert total_shaped - total_plain == pytest.approx(0.1 * start_distance)
+
+
+def test_leaving_a_region_can_end_the_episode_as_a_failure(task_path):
+    env_b = NavEnv(task_path, region="room_b", leave_region="fail")
+    door_west = env_b.world.grid.cell_index()[(6, 0)] * 4 + 2  # (3.4, 1.4) facing −x
+    env_b.reset(options={"pose": door_west})
+    _, reward, terminated, truncated, info = env_b.step(FORWARD)
+    assert info["left_region"] and terminated and not truncated and not info["is_success"]
+    assert reward == STEP_REWARD
+    with pytest.raises(Exception, match="leave_region"):
+        NavEnv(task_path, region="room_b", leave_region="bounce")
+    with pytest.raises(Exception, match="shaping"):
+        NavEnv(task_path, shaping=-1.0)

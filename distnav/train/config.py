@@ -60,7 +60,13 @@ class TrainConfig:
     """Optimizer epsilon (None: 1e-8 for Adam, 0.1 for RMSprop)."""
     seed: int = 1
     """Base seed; worker k uses seed + k."""
-    # ---- episodes
+    # ---- reward and episodes
+    profile: typing.Literal["paper", "shaped"] = "paper"
+    """Named setting the run starts from (PROFILES): 'paper' (Eq. 1 reward) or 'shaped'; options given override it."""
+    reward_shaping: float = 0.0
+    """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
+    leave_region: typing.Literal["truncate", "fail"] = "truncate"
+    """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic) or 'fail' (ends it)."""
     max_episode_steps: int = 1000
     """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""
     start: typing.Literal["random", "task"] = "random"
@@ -98,7 +104,7 @@ class TrainConfig:
         for name in ("gamma", "gae_lambda"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{where}{sep}{name}: must lie in [0, 1], got {getattr(self, name)}")
-        for name in ("value_coef", "entropy_coef", "aux_weight"):
+        for name in ("value_coef", "entropy_coef", "aux_weight", "reward_shaping"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{where}{sep}{name}: must not be negative, got {getattr(self, name)}")
         for name in ("max_grad_norm", "lr", "checkpoint_interval", "progress_interval"):
@@ -115,9 +121,11 @@ class TrainConfig:
     # ---- derived values
     @property
     def method(self) -> str:
-        """'regional' or 'a3c', with '-noaux' without the auxiliary task (the default run folder's name)."""
-        base = "a3c" if self.regions == "none" else "regional"
-        return base if self.model.aux else f"{base}-noaux"
+        """'regional' or 'a3c', then '-noaux' without the auxiliary task and '-<profile>' for a profile other
+        than the paper's (the default run folder's name)."""
+        name = "a3c" if self.regions == "none" else "regional"
+        name += "" if self.model.aux else "-noaux"
+        return name if self.profile == "paper" else f"{name}-{self.profile}"
 
     @property
     def optimizer_eps(self) -> float:
@@ -135,6 +143,24 @@ class TrainConfig:
         if self.max_frames is None and self.time_budget is None and self.episodes is None:
             return dataclasses.replace(self, episodes=1200)
         return self
+
+
+PROFILES: dict[str, dict] = {
+    "paper": {},
+    "shaped": {"reward_shaping": 0.1, "leave_region": "fail"},
+}
+"""Named settings: field values that differ from the defaults (which are the paper's setting).
+
+'shaped' adds Habitat's geodesic-progress reward (0.1 per action of progress: the +10 goal reward
+stays the largest term) and ends a region episode that leaves by a wrong door as a failure,
+instead of bootstrapping from the critic's guess for a state outside its region."""
+
+
+def profile_config(profile: str = "paper", **fields) -> TrainConfig:
+    """A TrainConfig from a named profile; ``fields`` override the profile's values."""
+    if profile not in PROFILES:
+        raise ConfigError(f"profile: {profile!r} is not one of {', '.join(map(repr, PROFILES))}")
+    return TrainConfig(**{**PROFILES[profile], **fields, "profile": profile})
 
 
 _DURATION = re.compile(r"(\d+(?:\.\d+)?)\s*(h|m|s)")

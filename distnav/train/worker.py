@@ -106,6 +106,7 @@ def make_envs(spec: WorkerSpec) -> list:
         NavEnv(
             spec.task, region=spec.region, backend=cfg.backend, cache=True,
             max_episode_steps=cfg.max_episode_steps, start=cfg.start, world=world,
+            shaping=cfg.reward_shaping, leave_region=cfg.leave_region,
         )
         for _ in range(cfg.envs_per_worker)
     ]
