@@ -15,8 +15,10 @@ run_dir_type = click.Path(file_okay=False, path_type=Path)
 @click.option("--run", "run_dir", type=run_dir_type, required=True, help="Run directory of `distnav train`.")
 @click.option("--extra", type=int, default=0, show_default=True,
               help="Extra live renders at random off-grid positions and headings, besides every cached pose.")
-@click.option("--selector", "kind", type=click.Choice(["auto", "knn", "mlp"]), default="auto", show_default=True,
-              help="Selector kind; auto compares kNN and the MLP on held-out cells and keeps the better.")
+@click.option("--selector", "kind", type=click.Choice(["auto", "embedding", "knn", "mlp", "cnn"]),
+              default="auto", show_default=True,
+              help="Selector kind; auto compares kNN, the MLP and the fine-tuned CNN on held-out cells and keeps "
+              "the best; embedding compares only the paper's two (kNN, MLP on the database embeddings).")
 @click.option("--holdout", type=float, default=0.2, show_default=True,
               help="Fraction of cells held out to score selectors.")
 @click.option("--seed", type=int, default=0, show_default=True,
@@ -28,7 +30,7 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
     """Embed every scene image with the run's shared encoder into RUN/embeddings.h5 and fit the model selector."""
     from distnav.nav.database import build_run_database
     from distnav.nav.navigator import open_run
-    from distnav.nav.selector import KINDS, SELECTOR_NAME, fit_run_selector
+    from distnav.nav.selector import EMBEDDING_KINDS, KINDS, SELECTOR_NAME, fit_run_selector
 
     run = open_run(run_dir)
     click.echo(f"{run_dir}: {run.method} run on task '{run.world.task.name}', "
@@ -39,8 +41,8 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
     if run.single_model:
         click.echo("selector: not needed (one model for the whole task, as in the A3C baseline)")
         return
-    kinds = KINDS if kind == "auto" else (kind,)
-    report = fit_run_selector(run_dir, db, kinds, holdout, seed)
+    kinds = {"auto": KINDS, "embedding": EMBEDDING_KINDS}.get(kind, (kind,))
+    report = fit_run_selector(run_dir, db, kinds, holdout, seed, run)
     click.echo(report.format())
     click.echo(f"wrote {run_dir / SELECTOR_NAME} ({report.best})")
 

@@ -58,6 +58,13 @@ def selector_latencies(db, region_names) -> dict[str, float]:
     mlp = MLPSelector(region_names, epochs=1).fit(db, labels)
     out["mlp"] = selector_latency(mlp, db.shape[1])
     out["knn, 40,000 entries, batch 100"] = selector_latency(knn_big, db.shape[1], calls=50, batch=100)
+    for resolution in (64, 256):  # the fine-tuned CNN reads the image: its own encoder pass per view
+        from distnav.model import ModelConfig
+        from distnav.nav.selector import CNNSelector
+
+        cnn = CNNSelector(region_names, ModelConfig(resolution=resolution))
+        cnn.net = cnn._build().eval()
+        out[f"cnn, {resolution}² image"] = selector_latency(cnn, db.shape[1], image=resolution)
     return out
 
 

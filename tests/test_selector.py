@@ -143,3 +143,30 @@ def test_selector_reaches_95_percent_on_regions_that_look_different(distinct_wor
     assert report.scores[report.best].accuracy >= 0.95, report.format()
     # The kept selector, refit on everything, labels the off-grid views it was fit on, too.
     assert (report.selector.predict(db.embeddings[db.is_extra]) == db.regions[db.is_extra]).mean() >= 0.95
+
+
+def test_cnn_selector_fine_tunes_a_copy_of_the_encoder_on_the_views(distinct_world, tmp_path):
+    torch.manual_seed(0)
+    models = RegionModels(ModelConfig(resolution=distinct_world.task.agent.resolution), distinct_world.region_names)
+    before = {k: v.clone() for k, v in models.encoder.state_dict().items()}
+    distinct_world.ensure_cache(progress=False)
+    images = np.asarray(distinct_world.open_cache().images)
+    labels = distinct_world.pose_region
+    cells = np.arange(len(images)) // distinct_world.grid.num_headings
+    embeddings = model_embed_fn(models)(images)
+    report = fit_selector(embeddings, labels, cells, distinct_world.region_names, kinds=("knn", "cnn"), seed=0,
+                          images=images, models=models)
+    assert set(report.scores) == {"knn", "cnn"}
+    assert report.scores["cnn"].accuracy >= 0.95, report.format()
+    # The run's shared encoder is untouched: the selector trained a copy.
+    assert all(torch.equal(before[k], v) for k, v in models.encoder.state_dict().items())
+    cnn = fit_selector(embeddings, labels, cells, distinct_world.region_names, kinds=("cnn",), images=images,
+                       models=models)
+    path = save_selector(tmp_path / "selector.pt", cnn, {"scene_hash": "s", "encoder_sha256": "e"})
+    loaded = load_selector(path, scene_hash="s", encoder_sha256="e")
+    assert loaded.kind == "cnn" and loaded.uses_images
+    assert np.array_equal(loaded.predict(embeddings, images), cnn.selector.predict(embeddings, images))
+    with pytest.raises(ValueError, match="images"):
+        loaded.predict(embeddings)
+    with pytest.raises(DistnavError, match="one image per database entry"):
+        fit_selector(embeddings, labels, cells, distinct_world.region_names, kinds=("cnn",), models=models)

@@ -235,7 +235,7 @@ class Navigator:
         if self.selector is None:
             raw = np.zeros(len(rows), dtype=np.int64)
         else:
-            raw = self.selector.predict(embedding)
+            raw = self.selector.predict(embedding, images)
         self.raw[rows] = raw
         chosen = self._smooth(rows, raw)
         previous = self.current[rows]
