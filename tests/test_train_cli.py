@@ -146,10 +146,11 @@ class Training:
         return self.proc.returncode, out, "".join(self.lines)
 
 
-def test_ctrl_c_saves_a_loadable_checkpoint_and_prints_a_summary(task_path, tmp_path):
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_saves_a_loadable_checkpoint_and_prints_a_summary(task_path, tmp_path, stop_signal):
     run = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
     run.wait_for_progress()
-    run.proc.send_signal(signal.SIGINT)
+    run.proc.send_signal(stop_signal)
     code, out, err = run.finish()
     assert code == 130, err
     assert "interrupted" in out and "frames" in out
@@ -170,3 +171,23 @@ def test_a_killed_worker_stops_the_run_with_an_error(task_path, tmp_path):
     assert code == 1 and time.time() - started < 30
     assert "worker 1 (region east) was killed by signal 9" in err
     assert load_checkpoint(tmp_path / "r").status == "failed"
+
+
+def test_workers_stop_when_the_trainer_is_killed_outright(task_path, tmp_path):
+    run = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
+    run.wait_for_progress()
+    workers = run.workers()
+    assert len(workers) == 2
+    run.proc.kill()  # SIGKILL: no handler runs, no stop flag is set
+    run.finish()
+
+    def running(pid: int) -> bool:
+        try:
+            return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+        except FileNotFoundError:
+            return False
+
+    deadline = time.time() + 30
+    while any(running(w) for w in workers):
+        assert time.time() < deadline, "orphaned workers kept running after the trainer died"
+        time.sleep(0.2)

@@ -400,8 +400,9 @@ def run(setup: RunSetup, checkpoint: Checkpoint | None, echo: Callable[[str], No
     # off half-read from the queue (and then hang the reads that follow).
     interrupted = threading.Event()
     in_main_thread = threading.current_thread() is threading.main_thread()
-    if in_main_thread:
+    if in_main_thread:  # SIGTERM (kill, a job scheduler's stop) is handled like Ctrl-C
         previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.set())
+        previous_term = signal.signal(signal.SIGTERM, lambda signum, frame: interrupted.set())
     try:
         _spawn(ctx, specs, shared, optimizer, counters, channels, stop, processes)
         echo(f"training {cfg.method}: {len(heads)} model(s) {', '.join(heads)}; {len(specs)} workers × "
@@ -448,6 +449,7 @@ def run(setup: RunSetup, checkpoint: Checkpoint | None, echo: Callable[[str], No
         log.close()
         if in_main_thread:
             signal.signal(signal.SIGINT, previous_handler)
+            signal.signal(signal.SIGTERM, previous_term)
     result = TrainResult(run_dir, status, reason, int(counters.frames.value), elapsed(),
                          dict(zip(heads, counters.snapshot()["episodes"])), log.success(), latest)
     if status == "failed":

@@ -14,6 +14,7 @@ workers keep writing to the shared ones; the update itself is applied lock-free 
 
 from __future__ import annotations
 
+import multiprocessing
 import signal
 import time
 import traceback
@@ -300,10 +301,12 @@ def run_worker(spec: WorkerSpec, shared: RegionModels, optimizer: SharedOptimize
     """Entry point of a worker process: one thread, Ctrl-C left to the main process, errors reported."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops us
     torch.set_num_threads(1)
+    parent = multiprocessing.parent_process()  # a trainer killed outright (SIGKILL) must not leave us running
     try:
         train_worker(
             spec, shared, optimizer, counters, report=messages.put,
-            should_stop=lambda: stop.is_set() or budget_reached(spec, counters),
+            should_stop=lambda: stop.is_set() or budget_reached(spec, counters)
+            or (parent is not None and not parent.is_alive()),
         )
     except BaseException as err:
         messages.put(("error", spec.rank, f"{type(err).__name__}: {err}", traceback.format_exc()))
