@@ -235,7 +235,9 @@ class Navigator:
         if self.selector is None:
             raw = np.zeros(len(rows), dtype=np.int64)
         else:
-            raw = self.selector.predict(embedding, images)
+            # A selector that reads the view itself (the cnn kind) gets the images too.
+            uses_images = getattr(self.selector, "uses_images", False)
+            raw = self.selector.predict(embedding, images) if uses_images else self.selector.predict(embedding)
         self.raw[rows] = raw
         chosen = self._smooth(rows, raw)
         previous = self.current[rows]
