@@ -7,7 +7,14 @@ STAMP  := $(VENV)/.installed
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install system-deps test demo bench clean
+.PHONY: install system-deps test demo bench reproduce report clean
+
+# `make reproduce`: Table II and Fig. 11-12 for both tasks (about 3 h on 2 cores with the defaults);
+# e.g. `make reproduce TASKS=1 BUDGET=3m`. Interrupted runs resume; the report merges what exists.
+TASKS      ?= 1 2
+BUDGET     ?= 8m
+RESOLUTION ?= 64
+SEEDS      ?= 2
 
 install: $(STAMP)
 
@@ -38,6 +45,12 @@ demo: install
 
 bench: install
 	$(PY) -m experiments.bench
+
+reproduce: install
+	$(PY) -m experiments.reproduce --tasks $(TASKS) --budget $(BUDGET) --resolution $(RESOLUTION) --seeds $(SEEDS)
+
+report: install
+	$(PY) -m experiments.reproduce --stages report
 
 clean:
 	rm -rf runs .pytest_cache

@@ -50,7 +50,8 @@ def rolling_mean(values: np.ndarray, window: int) -> np.ndarray:
     return (sums[idx] - sums[lo]) / (idx - lo)
 
 
-def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None = None, smooth: int = 20) -> Path:
+def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None = None, smooth: int = 20,
+              dpi: int = 110) -> Path:
     """Overlay the runs' curves; rows = regions (in order of appearance), columns = length, total reward."""
     import matplotlib
 
@@ -90,6 +91,6 @@ def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None 
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / len(regions) / 2.8))
     out = Path(out)
     suffix = out.suffix.lstrip(".") or "png"
-    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=110, format=suffix))
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=dpi, format=suffix))
     plt.close(fig)
     return out

@@ -1,0 +1,289 @@
+"""experiments/results/REPORT.md, generated from what `make reproduce` left: the evaluation JSON files
+(``task<N>.json``, written by ``distnav evaluate --json``), each run's checkpoint counters,
+config.yaml, episodes.csv and selector.pt. Nothing in the report is typed by hand except the
+optional ``notes.md`` beside it, which is included verbatim under its own heading.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+ROLLING = 50
+"""Window (episodes) of the rolling success rate that 'episodes to 50 % / 80 %' is read from."""
+THRESHOLDS = (0.5, 0.8)
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    memory = ""
+    try:
+        kib = int(Path("/proc/meminfo").read_text().split()[1])
+        memory = f", {kib / 2**20:.0f} GiB RAM"
+    except (OSError, ValueError, IndexError):
+        pass
+    import torch
+
+    return (f"{cpu}, {os.cpu_count()} cores{memory}, no GPU used; Python {platform.python_version()}, "
+            f"torch {torch.__version__}, {platform.system()} {platform.release()}")
+
+
+def commit() -> str:
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=False).stdout.strip()
+
+    head = git("rev-parse", "--short=12", "HEAD") or "unknown"
+    dirty = git("status", "--porcelain", "--untracked-files=no")
+    return head + (" (with uncommitted changes)" if dirty else "")
+
+
+def episodes_to(success: np.ndarray, threshold: float, window: int = ROLLING) -> int | None:
+    """First episode (1-based) whose rolling success over the last ``window`` episodes reaches ``threshold``."""
+    if len(success) < window:
+        return None
+    sums = np.convolve(success.astype(float), np.ones(window), mode="valid") / window
+    hit = np.flatnonzero(sums >= threshold)
+    return int(hit[0] + window) if len(hit) else None
+
+
+def run_facts(run: Path) -> dict:
+    """Frames, time, episodes per region, seeds, budget, selector of one run directory."""
+    import yaml
+
+    from distnav.train.checkpoint import load_checkpoint
+    from distnav.train.plot import read_episodes
+
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    ckpt = load_checkpoint(run / "checkpoint.pt")
+    train = config["train"]
+    facts = {
+        "frames": int(ckpt.counters["frames"]),
+        "elapsed_s": float(ckpt.counters.get("elapsed_s", 0.0)),
+        "episodes": dict(zip(ckpt.models.region_names, map(int, ckpt.counters["episodes"]))),
+        "seed": int(train["seed"]),
+        "worker_seeds": [w["seed"] for w in config.get("workers", [])],
+        "budget": train.get("time_budget"),
+        "resolution": int(config["task"]["agent"]["resolution"]),
+        "workers": len(config.get("workers", [])),
+        "status": ckpt.status,
+        "to": {},
+        "selector": None,
+    }
+    try:
+        curves = read_episodes(run)
+    except Exception:
+        curves = {}
+    for region, c in curves.items():
+        facts["to"][region] = [episodes_to(c["success"], t) for t in THRESHOLDS]
+    selector = run / "selector.pt"
+    if selector.is_file():
+        import torch
+
+        payload = torch.load(selector, map_location="cpu", weights_only=True)
+        rep = payload.get("report", {})
+        best = rep.get("best")
+        facts["selector"] = {"kind": best, "held_out": rep.get("scores", {}).get(best, {}).get("accuracy"),
+                             "all": {k: v.get("accuracy") for k, v in rep.get("scores", {}).items()}}
+    return facts
+
+
+def _pct(value) -> str:
+    return "N/A" if value is None else f"{100 * value:.0f}%"
+
+
+def _num(value, spec: str) -> str:
+    return "N/A" if value is None else format(value, spec)
+
+
+def _spread(values: list[float | None], spec: str, scale: float = 1.0) -> str:
+    vals = [v * scale for v in values if v is not None]
+    if not vals:
+        return "N/A"
+    if len(vals) == 1:
+        return format(vals[0], spec)
+    return f"{format(float(np.mean(vals)), spec)} ({format(min(vals), spec)}–{format(max(vals), spec)})"
+
+
+def _label(run: str) -> tuple[str, str]:
+    """runs/reproduce/task1/<profile>/<method>-s<seed> → (profile, method-s<seed>)."""
+    parts = Path(run).parts
+    return parts[-2], parts[-1]
+
+
+def task_section(task: str, data: dict, results: Path, runs_root: Path) -> list[str]:
+    from distnav.errors import DistnavError
+    from distnav.train.plot import plot_runs
+
+    settings = data["settings"]
+    runs = data["runs"]
+    facts = {}
+    for name, entry in runs.items():
+        run = Path(entry["run"])
+        if (run / "checkpoint.pt").is_file():
+            facts[name] = run_facts(run)
+    lines = [f"## Task {task}", ""]
+    budgets = sorted({f["budget"] for f in facts.values() if f["budget"]})
+    resolutions = sorted({f["resolution"] for f in facts.values()})
+    workers = sorted({f["workers"] for f in facts.values()})
+    seeds = sorted({_label(e["run"])[1].rsplit("-s", 1)[1] for e in runs.values()})
+    lines.append(f"Budget {', '.join(budgets)} of wall-clock training per run, {', '.join(map(str, workers))} worker "
+                 f"processes per run, {', '.join(f'{r}²' for r in resolutions)} images; "
+                 f"{settings['trials']} trials per run from the task's start, at most {settings['max_steps']} actions, "
+                 f"actions sampled (evaluation seed {settings['seed']}).")
+    lines.append("")
+    commands = results / "commands.txt"
+    ran = [line.split(": ", 1)[1] for line in (commands.read_text().splitlines() if commands.is_file() else [])
+           if line.startswith(f"task{task}: ")]
+    if ran:
+        lines += ["The commands that produced these runs and numbers, in order (each skips what is done):", "",
+                  "```", *ran, "```", ""]
+    lines += [f"In one command: `python -m experiments.reproduce --tasks {task} "
+              f"--budget {budgets[0] if budgets else '8m'} --resolution {resolutions[0] if resolutions else 64} "
+              f"--{'seeds' if task == '1' else 'task2-seeds'} {len(seeds)} --trials {settings['trials']}` "
+              "(it trains every configuration with as many seeds as the most-seeded one above).", ""]
+
+    # ---- Table II, every run as the evaluation printed it
+    lines += ["### Table II (every run)", "",
+              "| profile | run | Success rate | Average hitting times | Average length | SPL | Distance left | Selector accuracy |",
+              "|---|---|---|---|---|---|---|---|"]
+    for name, e in runs.items():
+        profile, label = _label(e["run"])
+        lines.append(f"| {profile} | {label} | {e['successes']}/{e['trials']} | {_num(e['avg_collisions'], '.2f')} | "
+                     f"{_num(e['avg_length'], '.1f')} | {_num(e['spl'], '.3f')} | {_num(e['final_distance'], '.1f')} | "
+                     f"{_pct(e['selector_accuracy'])} |")
+    for name, e in data["references"].items():
+        lines.append(f"| reference | *{name}* | {e['successes']}/{e['trials']} | {_num(e['avg_collisions'], '.2f')} | "
+                     f"{_num(e['avg_length'], '.1f')} | {_num(e['spl'], '.3f')} | {_num(e['final_distance'], '.1f')} | N/A |")
+    lines += ["", "Hitting times (collisions) and length are averaged over successful trials only; distance left "
+              "is the geodesic distance to the goal, in actions, where the trials stopped.", ""]
+
+    # ---- mean and spread over seeds
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for e in runs.values():
+        profile, label = _label(e["run"])
+        groups.setdefault((profile, label.rsplit("-s", 1)[0]), []).append(e)
+    if any(len(g) > 1 for g in groups.values()):
+        lines += ["### Mean over seeds (min–max)", "",
+                  "| profile | method | seeds | Success rate | SPL | Average length | Selector accuracy |",
+                  "|---|---|---|---|---|---|---|"]
+        for (profile, method), entries in groups.items():
+            lines.append(
+                f"| {profile} | {method} | {len(entries)} | {_spread([e['success_rate'] for e in entries], '.0f', 100)}% | "
+                f"{_spread([e['spl'] for e in entries], '.3f')} | {_spread([e['avg_length'] for e in entries], '.0f')} | "
+                f"{_spread([e['selector_accuracy'] for e in entries], '.0f', 100)}"
+                f"{'%' if any(e['selector_accuracy'] is not None for e in entries) else ''} |")
+        lines.append("")
+
+    # ---- training: frames, episodes, episodes to 50 % / 80 %
+    lines += ["### Training", "",
+              f"Episodes to reach 50 % / 80 % rolling success (window {ROLLING} episodes of that region; "
+              "random starts in the region, or in the whole task for A3C); '–' = not reached within the budget.", "",
+              "| profile | run | seed | frames | frames/s | region: episodes (to 50 % / 80 %) | selector (held-out acc.) |",
+              "|---|---|---|---|---|---|---|"]
+    for name, f in facts.items():
+        profile, label = _label(runs[name]["run"])
+        regions = "; ".join(
+            f"{r}: {n:,} ({_num(f['to'].get(r, [None, None])[0], ',d').replace('N/A', '–')} / "
+            f"{_num(f['to'].get(r, [None, None])[1], ',d').replace('N/A', '–')})"
+            for r, n in f["episodes"].items())
+        sel = "–"
+        if f["selector"]:
+            alls = ", ".join(f"{k} {_pct(v)}" for k, v in f["selector"]["all"].items())
+            sel = f"{f['selector']['kind']} ({alls})"
+        fps = f["frames"] / max(f["elapsed_s"], 1e-9)
+        lines.append(f"| {profile} | {label} | {f['seed']} | {f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
+    lines.append("")
+
+    # ---- the auxiliary task: episodes to 50 % / 80 %, with and without, mean over seeds
+    aux_rows = []
+    for profile in sorted({_label(e["run"])[0] for e in runs.values()}):
+        by_method: dict[str, list[dict]] = {}
+        for name, f in facts.items():
+            p, label = _label(runs[name]["run"])
+            method = label.rsplit("-s", 1)[0]
+            if p == profile and method in ("regional", "regional-noaux"):
+                by_method.setdefault(method, []).append(f)
+        if len(by_method) < 2:
+            continue
+        regions = list(next(iter(by_method.values()))[0]["episodes"])
+        for region in regions:
+            cells = []
+            for method in ("regional", "regional-noaux"):
+                for k in range(len(THRESHOLDS)):
+                    got = [f["to"].get(region, [None, None])[k] for f in by_method[method]]
+                    reached = [g for g in got if g is not None]
+                    text = f"{np.mean(reached):,.0f}" if reached else "–"
+                    cells.append(f"{text} ({len(reached)}/{len(got)})")
+            aux_rows.append(f"| {profile} | {region} | " + " | ".join(cells) + " |")
+    if aux_rows:
+        lines += ["### The auxiliary task: episodes to 50 % / 80 % rolling success", "",
+                  "Mean over the seeds that reached it (how many did, of how many).", "",
+                  "| profile | region | with aux: 50 % | with aux: 80 % | without: 50 % | without: 80 % |",
+                  "|---|---|---|---|---|---|", *aux_rows, ""]
+
+    # ---- Fig. 11–12: with vs without the auxiliary task, per profile
+    lines += ["### Training curves with and without the auxiliary task (Fig. 11–12)", ""]
+    for profile in sorted({_label(e["run"])[0] for e in runs.values()}):
+        pairs = [Path(e["run"]) for e in runs.values()
+                 if _label(e["run"])[0] == profile and _label(e["run"])[1].startswith("regional")]
+        pairs = sorted(p for p in pairs if (p / "episodes.csv").is_file())
+        if not pairs:
+            continue
+        figure = results / f"task{task}_{profile}_aux.png"
+        try:
+            plot_runs(pairs, figure, [p.name for p in pairs], smooth=ROLLING, dpi=70)
+        except DistnavError as err:  # e.g. no finished episode yet
+            lines += [f"*{profile} profile*: no figure ({err}).", ""]
+            continue
+        lines += [f"![task {task}, {profile} profile: episode length and total reward per region]({figure.name})", "",
+                  f"*{profile} profile*: episode length and total reward against episodes, one row per region, "
+                  f"rolling mean over {ROLLING} episodes.", ""]
+    return lines
+
+
+def write_report(args) -> Path:
+    """Write ``args.results``/REPORT.md from the task JSON files there; → its path."""
+    from distnav.world.scene import atomic_write
+
+    results = Path(args.results)
+    results.mkdir(parents=True, exist_ok=True)
+    lines = ["# distnav: the paper's Table II and Fig. 11–12 on a CPU", "",
+             f"Generated by `python -m experiments.reproduce` (`make reproduce`) on "
+             f"{datetime.date.today().isoformat()}, commit {commit()}.", "",
+             f"Machine: {machine()}.", "",
+             "Methods: *regional* = the distributed method (one A3C model per region, shared encoder, Hogwild, "
+             "previous-frame auxiliary task); *regional-noaux* = the same without the auxiliary decoder; *a3c* = "
+             "plain A3C over the whole task (one model, random starts, same number of workers and time). "
+             "Profiles: *paper* = the paper's reward (Eq. 1) and selectors on the embeddings; *shaped* = adds "
+             "the geodesic-progress reward, ends a region episode that leaves by a wrong door, and lets the "
+             "fine-tuned CNN selector compete (README, 'Profiles'). Seeds: worker k of a run uses the run's "
+             "seed + k.", ""]
+    found = False
+    for task in ("1", "2"):
+        path = results / f"task{task}.json"
+        if not path.is_file():
+            continue
+        found = True
+        lines += task_section(task, json.loads(path.read_text()), results, Path(args.runs))
+    if not found:
+        lines += ["No results yet: run `make reproduce`.", ""]
+    notes = results / "notes.md"
+    if notes.is_file():
+        lines += ["## Notes (written by hand, after reading the numbers above)", "", notes.read_text().strip(), ""]
+    out = results / "REPORT.md"
+    text = "\n".join(lines).rstrip() + "\n"
+    atomic_write(out, lambda tmp: tmp.write_text(text))
+    return out

@@ -1,0 +1,193 @@
+"""`make reproduce`: the paper's Table II and Fig. 11–12 on this machine, written to experiments/results/.
+
+For each task, profile and seed it trains three runs with the same wall-clock budget and the same
+number of worker processes — the regional method with the auxiliary task, without it, and the
+plain A3C baseline — then builds each run's database and selector, evaluates every run of a task
+from the task's start (100 trials each, plus the shortest-path oracle and uniform random rows) and
+writes ``experiments/results/REPORT.md`` from what the evaluation printed.
+
+It drives the same commands a user types (``distnav train``, ``build-db``, ``evaluate``), and every
+stage skips what is already done: a run that has its budget is kept, an interrupted one is resumed
+(``distnav train --resume``), a selector older than its checkpoint is rebuilt. So a task can be run
+on its own (``--tasks 2``), and the report merges every task that has results.
+
+    python -m experiments.reproduce                       # both tasks, both profiles, the defaults
+    python -m experiments.reproduce --tasks 1 --budget 3m --stages train db
+    python -m experiments.reproduce --stages report       # only rewrite REPORT.md from the JSON files
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from experiments.commands import distnav
+
+METHODS = ("regional", "regional-noaux", "a3c")
+PROFILES = ("paper", "shaped")
+STAGES = ("train", "db", "evaluate", "report")
+RESULTS = Path("experiments/results")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of the matrix: task × profile × method × seed."""
+
+    task: str
+    profile: str
+    method: str
+    seed: int
+    root: Path
+
+    @property
+    def path(self) -> Path:
+        return self.root / f"task{self.task}" / self.profile / f"{self.method}-s{self.seed}"
+
+    @property
+    def base_seed(self) -> int:
+        """The run's --seed: worker k seeds with base + k, so seeds 1, 1001, 2001… never share a stream."""
+        return 1 + 1000 * (self.seed - 1)
+
+    def train_args(self, budget: str, resolution: int) -> list[str]:
+        args = ["train", "--task", self.task, "--regions", "none" if self.method == "a3c" else "task",
+                "--profile", self.profile, "--seed", str(self.base_seed), "--resolution", str(resolution),
+                "--time-budget", budget, "--out", str(self.path), "--no-tensorboard", "--progress-interval", "30"]
+        return args + (["--no-aux"] if self.method.endswith("-noaux") else [])
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
+    p.add_argument("--tasks", nargs="+", default=["1", "2"], choices=["1", "2"], help="tasks to run (default: 1 2)")
+    p.add_argument("--profiles", nargs="+", default=list(PROFILES), choices=PROFILES,
+                   help="training profiles: paper (Eq. 1 reward) and shaped (default: both)")
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument("--budget", default="8m",
+                   help="wall-clock training budget of every run (default 8m: 18 runs and their selectors ≈ 3 h on 2 cores)")
+    p.add_argument("--resolution", type=int, default=64, help="image size (default 64, the CPU profile)")
+    p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
+    p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 (default 1)")
+    p.add_argument("--trials", type=int, default=100, help="evaluation trials per run (default 100)")
+    p.add_argument("--runs", type=Path, default=Path("runs/reproduce"), help="where the runs go (not committed)")
+    p.add_argument("--results", type=Path, default=RESULTS, help="where REPORT.md, the JSON and figures go")
+    p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES, help="what to do (default: all)")
+    return p.parse_args(argv)
+
+
+def matrix(args: argparse.Namespace, task: str) -> list[RunSpec]:
+    seeds = args.seeds if task == "1" else args.task2_seeds
+    return [RunSpec(task, profile, method, seed, args.runs)
+            for profile in args.profiles for seed in range(1, seeds + 1) for method in args.methods]
+
+
+def trained_seconds(run: Path) -> float | None:
+    """Wall time a run's last checkpoint has trained for (None: no loadable checkpoint)."""
+    from distnav.errors import DistnavError
+    from distnav.train.checkpoint import load_checkpoint
+
+    if not (run / "checkpoint.pt").is_file():
+        return None
+    try:
+        return float(load_checkpoint(run / "checkpoint.pt").counters.get("elapsed_s", 0.0))
+    except DistnavError:
+        return None
+
+
+def train(spec: RunSpec, budget: str, resolution: int) -> None:
+    from distnav.train.config import parse_duration
+
+    done = trained_seconds(spec.path)
+    if done is None:  # new, or started and stopped before its first checkpoint
+        distnav(*spec.train_args(budget, resolution), "--force")
+    elif done < parse_duration(budget) - 1.0:
+        print(f"\n{spec.path}: trained {done:.0f} s of {budget}; resuming", flush=True)
+        distnav("train", "--resume", str(spec.path), "--time-budget", budget)
+    else:
+        print(f"{spec.path}: trained ({done:.0f} s), kept", flush=True)
+
+
+def build_db(spec: RunSpec) -> None:
+    run = spec.path
+    selector = run / "selector.pt"
+    if spec.method == "a3c":
+        return  # one model over the whole task: no selector
+    if selector.is_file() and selector.stat().st_mtime >= (run / "checkpoint.pt").stat().st_mtime:
+        print(f"{run}: selector up to date, kept", flush=True)
+        return
+    # The paper's selectors classify the database embeddings; the shaped profile may also pick the
+    # fine-tuned CNN selector when it scores better on held-out cells.
+    distnav("build-db", "--run", str(run), "--selector", "embedding" if spec.profile == "paper" else "auto")
+
+
+def trained_runs(root: Path, task: str) -> list[Path]:
+    """Every run of ``task`` under ``root`` that has a checkpoint, whichever command trained it, ordered
+    by profile, seed and method: the evaluation and the report merge whatever exists."""
+    def key(run: Path):
+        method, _, seed = run.name.rpartition("-s")
+        order = METHODS.index(method) if method in METHODS else len(METHODS)
+        return run.parent.name, int(seed) if seed.isdigit() else 0, order, run.name
+
+    return sorted((p.parent for p in (root / f"task{task}").glob("*/*/checkpoint.pt")), key=key)
+
+
+def evaluate(task: str, root: Path, trials: int, results: Path) -> None:
+    runs = trained_runs(root, task)
+    if not runs:
+        print(f"task {task}: no trained runs to evaluate", flush=True)
+        return
+    results.mkdir(parents=True, exist_ok=True)
+    args = ["evaluate", "--task", task, "--trials", str(trials), "--json", str(results / f"task{task}.json")]
+    for run in runs:
+        args += ["--run", str(run)]
+    distnav(*args)
+
+
+def record_command(results: Path, tasks: list[str], argv: list[str]) -> None:
+    """Append this invocation to RESULTS/commands.txt, which the report quotes for each task."""
+    results.mkdir(parents=True, exist_ok=True)
+    line = shlex.join(["python", "-m", "experiments.reproduce", *argv])
+    path = results / "commands.txt"
+    lines = path.read_text().splitlines() if path.is_file() else []
+    for task in tasks:
+        entry = f"task{task}: {line}"
+        if entry not in lines:
+            lines.append(entry)
+    path.write_text("\n".join(lines) + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parse_args(argv)
+    started = time.perf_counter()
+    if set(args.stages) & {"train", "db", "evaluate"}:
+        record_command(args.results, args.tasks, argv)
+    try:
+        for task in args.tasks:
+            specs = matrix(args, task)
+            if "train" in args.stages:
+                for spec in specs:
+                    train(spec, args.budget, args.resolution)
+            if "db" in args.stages:
+                for spec in specs:
+                    if (spec.path / "checkpoint.pt").is_file():
+                        build_db(spec)
+            if "evaluate" in args.stages:
+                evaluate(task, args.runs, args.trials, args.results)
+    except subprocess.CalledProcessError as err:
+        print(f"reproduce: a step failed with exit status {err.returncode}", file=sys.stderr)
+        return err.returncode
+    if "report" in args.stages:
+        from experiments.report import write_report
+
+        path = write_report(args)
+        print(f"wrote {path}")
+    print(f"\nreproduce finished in {(time.perf_counter() - started) / 60:.1f} min", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
