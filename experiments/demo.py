@@ -6,30 +6,24 @@ A3C baseline with the same wall-clock budget and the same number of worker proce
 run's embedding database and selector, then evaluate both side by side (Table II).
 
 Environment knobs: DEMO_BUDGET (training time per method, default 5m), DEMO_TRIALS (default 50),
-DEMO_OUT (default runs/demo).
+DEMO_OUT (default runs/demo), DEMO_PROFILE (default shaped; `paper` for the paper's reward).
 """
 
 from __future__ import annotations
 
 import os
-import shlex
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from experiments.commands import distnav
+
 BUDGET = os.environ.get("DEMO_BUDGET", "5m")
 TRIALS = os.environ.get("DEMO_TRIALS", "50")
 OUT = Path(os.environ.get("DEMO_OUT", "runs/demo"))
+PROFILE = os.environ.get("DEMO_PROFILE", "shaped")
 RESOLUTION = "64"
-
-
-def distnav(*args: str) -> None:
-    command = [str(Path(sys.executable).with_name("distnav")), *args]
-    print(f"\n$ distnav {shlex.join(args)}", flush=True)
-    start = time.perf_counter()
-    subprocess.run(command, check=True)
-    print(f"  ({time.perf_counter() - start:.0f} s)", flush=True)
 
 
 def main() -> int:
@@ -39,7 +33,7 @@ def main() -> int:
         distnav("scene", "build", "--task", "1", "--resolution", RESOLUTION, "--out", str(OUT / "scene"))
         for method, run in (("task", regional), ("none", a3c)):
             distnav("train", "--task", "1", "--regions", method, "--resolution", RESOLUTION,
-                    "--time-budget", BUDGET, "--out", str(run), "--force")
+                    "--profile", PROFILE, "--time-budget", BUDGET, "--out", str(run), "--force")
         for run in (regional, a3c):
             distnav("build-db", "--run", str(run))
         distnav("evaluate", "--task", "1", "--run", str(regional), "--run", str(a3c), "--trials", TRIALS,
