@@ -123,7 +123,7 @@ def _label(run: str) -> tuple[str, str]:
     return parts[-2], parts[-1]
 
 
-def task_section(task: str, data: dict, results: Path, runs_root: Path) -> list[str]:
+def task_section(task: str, data: dict, results: Path) -> list[str]:
     from distnav.errors import DistnavError
     from distnav.train.plot import plot_runs
 
@@ -159,14 +159,15 @@ def task_section(task: str, data: dict, results: Path, runs_root: Path) -> list[
     lines += ["### Table II (every run)", "",
               "| profile | run | Success rate | Average hitting times | Average length | SPL | Distance left | Selector accuracy |",
               "|---|---|---|---|---|---|---|---|"]
-    for name, e in runs.items():
+    def cells(e: dict) -> str:
+        return (f"{e['successes']}/{e['trials']} | {_num(e['avg_collisions'], '.2f')} | {_num(e['avg_length'], '.1f')} | "
+                f"{_num(e['spl'], '.3f')} | {_num(e['final_distance'], '.1f')} | {_pct(e['selector_accuracy'])}")
+
+    for e in runs.values():
         profile, label = _label(e["run"])
-        lines.append(f"| {profile} | {label} | {e['successes']}/{e['trials']} | {_num(e['avg_collisions'], '.2f')} | "
-                     f"{_num(e['avg_length'], '.1f')} | {_num(e['spl'], '.3f')} | {_num(e['final_distance'], '.1f')} | "
-                     f"{_pct(e['selector_accuracy'])} |")
+        lines.append(f"| {profile} | {label} | {cells(e)} |")
     for name, e in data["references"].items():
-        lines.append(f"| reference | *{name}* | {e['successes']}/{e['trials']} | {_num(e['avg_collisions'], '.2f')} | "
-                     f"{_num(e['avg_length'], '.1f')} | {_num(e['spl'], '.3f')} | {_num(e['final_distance'], '.1f')} | N/A |")
+        lines.append(f"| reference | *{name}* | {cells(e)} |")
     lines += ["", "Hitting times (collisions) and length are averaged over successful trials only; distance left "
               "is the geodesic distance to the goal, in actions, where the trials stopped.", ""]
 
@@ -277,7 +278,7 @@ def write_report(args) -> Path:
         if not path.is_file():
             continue
         found = True
-        lines += task_section(task, json.loads(path.read_text()), results, Path(args.runs))
+        lines += task_section(task, json.loads(path.read_text()), results)
     if not found:
         lines += ["No results yet: run `make reproduce`.", ""]
     notes = results / "notes.md"

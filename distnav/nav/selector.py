@@ -205,8 +205,9 @@ class CNNSelector(RegionSelector):
     """The run's encoder (a copy) → Linear(D, R), fine-tuned on (B, H, W, 3) uint8 views with cross-entropy.
 
     ``steps`` Adam steps of ``batch_size`` views (600 × 64: about 47 passes over Task 1's 812
-    training views, 92 % held-out accuracy after 4 minutes of shaped training). Training jitters each view's brightness and contrast (±20 %) so that the classifier leans on
-    layout rather than exact pixel values; Adam, inverse-frequency class weights.
+    training views; 86–94 % held-out accuracy after 4 minutes of shaped training). Training jitters
+    each view's brightness and contrast (±20 %) so that the classifier leans on layout rather than
+    exact pixel values; inverse-frequency class weights.
     """
 
     kind = "cnn"
@@ -409,7 +410,7 @@ def fit_selector(
     labels: np.ndarray,
     cells: np.ndarray,
     region_names: list[str],
-    kinds: tuple[str, ...] = ("knn", "mlp"),
+    kinds: tuple[str, ...] = EMBEDDING_KINDS,
     holdout_fraction: float = 0.2,
     seed: int = 0,
     images: np.ndarray | None = None,
