@@ -150,7 +150,7 @@ def test_cnn_selector_fine_tunes_a_copy_of_the_encoder_on_the_views(distinct_wor
     models = RegionModels(ModelConfig(resolution=distinct_world.task.agent.resolution), distinct_world.region_names)
     before = {k: v.clone() for k, v in models.encoder.state_dict().items()}
     distinct_world.ensure_cache(progress=False)
-    images = np.asarray(distinct_world.open_cache().images)
+    images = np.array(distinct_world.open_cache().images)  # a writable copy of the read-only cache
     labels = distinct_world.pose_region
     cells = np.arange(len(images)) // distinct_world.grid.num_headings
     embeddings = model_embed_fn(models)(images)
