@@ -69,6 +69,19 @@ class EmbeddingDatabase:
         return str(self.attrs.get("encoder_sha256", ""))
 
 
+def check_provenance(path: Path, recorded: dict, scene_hash: str | None, encoder_sha256: str | None) -> None:
+    """Refuse a database or selector file (``path``) whose ``recorded`` scene hash or encoder digest is
+    not the expected one (None: not checked); one line naming the file, and the command that rebuilds it."""
+    rebuild = f"rebuild it with `distnav build-db --run {Path(path).parent}`"
+    if scene_hash is not None and recorded.get("scene_hash") != scene_hash:
+        raise DistnavError(
+            f"{path}: made for another scene (scene hash {recorded.get('scene_hash')}, expected {scene_hash}); {rebuild}"
+        )
+    if encoder_sha256 is not None and recorded.get("encoder_sha256") != encoder_sha256:
+        made_with = recorded.get("encoder_checkpoint") or "this run"
+        raise DistnavError(f"{path}: made with another encoder than {made_with}'s; {rebuild}")
+
+
 def encoder_digest(encoder: torch.nn.Module) -> str:
     """sha256 of an encoder's weights (names, shapes and bytes): which encoder made a database."""
     digest = hashlib.sha256()
@@ -228,16 +241,7 @@ def load_database(
         raise DistnavError(f"{path}: unreadable embedding database ({err})") from None
     except KeyError as err:
         raise DistnavError(f"{path}: embedding database lacks the dataset {err}") from None
-    if scene_hash is not None and attrs.get("scene_hash") != scene_hash:
-        raise DistnavError(
-            f"{path}: made for another scene (scene hash {attrs.get('scene_hash')}, expected {scene_hash}); "
-            f"rebuild it with `distnav build-db --run {path.parent}`"
-        )
-    if encoder_sha256 is not None and attrs.get("encoder_sha256") != encoder_sha256:
-        raise DistnavError(
-            f"{path}: made with another encoder than {attrs.get('encoder_checkpoint') or 'this run'}'s; "
-            f"rebuild it with `distnav build-db --run {path.parent}`"
-        )
+    check_provenance(path, attrs, scene_hash, encoder_sha256)
     return EmbeddingDatabase(
         embeddings=arrays["embeddings"].astype(np.float32),
         regions=arrays["regions"].astype(np.int32),

@@ -476,16 +476,9 @@ def load_selector(path: Path, scene_hash: str | None = None, encoder_sha256: str
         ) from None
     if not isinstance(payload, dict) or payload.get("format") != SELECTOR_FORMAT:
         raise DistnavError(f"{path}: not a distnav selector file (format {SELECTOR_FORMAT} expected)")
-    made_for = payload.get("database", {})
-    if scene_hash is not None and made_for.get("scene_hash") != scene_hash:
-        raise DistnavError(
-            f"{path}: fit for another scene (scene hash {made_for.get('scene_hash')}, expected {scene_hash}); "
-            f"rerun `distnav build-db --run {path.parent}`"
-        )
-    if encoder_sha256 is not None and made_for.get("encoder_sha256") != encoder_sha256:
-        raise DistnavError(
-            f"{path}: fit on another encoder checkpoint's embeddings; rerun `distnav build-db --run {path.parent}`"
-        )
+    from distnav.nav.database import check_provenance
+
+    check_provenance(path, payload.get("database", {}), scene_hash, encoder_sha256)
     cls = SELECTOR_CLASSES.get(payload.get("kind"))
     if cls is None:
         raise DistnavError(f"{path}: unknown selector kind {payload.get('kind')!r}")
