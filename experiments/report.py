@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.reproduce import run_parts
+
 ROLLING = 50
 """Window (episodes) of the rolling success rate that 'episodes to 50 % / 80 %' is read from."""
 THRESHOLDS = (0.5, 0.8)
@@ -117,12 +119,6 @@ def _spread(values: list[float | None], spec: str, scale: float = 1.0) -> str:
     return f"{format(float(np.mean(vals)), spec)} ({format(min(vals), spec)}–{format(max(vals), spec)})"
 
 
-def _label(run: str) -> tuple[str, str]:
-    """runs/reproduce/task1/<profile>/<method>-s<seed> → (profile, method-s<seed>)."""
-    parts = Path(run).parts
-    return parts[-2], parts[-1]
-
-
 def task_section(task: str, data: dict, results: Path) -> list[str]:
     from distnav.errors import DistnavError
     from distnav.train.plot import plot_runs
@@ -138,7 +134,8 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
     budgets = sorted({f["budget"] for f in facts.values() if f["budget"]})
     resolutions = sorted({f["resolution"] for f in facts.values()})
     workers = sorted({f["workers"] for f in facts.values()})
-    seeds = sorted({_label(e["run"])[1].rsplit("-s", 1)[1] for e in runs.values()})
+    parts = {name: run_parts(e["run"]) for name, e in runs.items()}  # (profile, method, seed) of each run
+    seeds = sorted({seed for _, _, seed in parts.values()})
     lines.append(f"Budget {', '.join(budgets)} of wall-clock training per run, {', '.join(map(str, workers))} worker "
                  f"processes per run, {', '.join(f'{r}²' for r in resolutions)} images; "
                  f"{settings['trials']} trials per run from the task's start, at most {settings['max_steps']} actions, "
@@ -163,9 +160,8 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
         return (f"{e['successes']}/{e['trials']} | {_num(e['avg_collisions'], '.2f')} | {_num(e['avg_length'], '.1f')} | "
                 f"{_num(e['spl'], '.3f')} | {_num(e['final_distance'], '.1f')} | {_pct(e['selector_accuracy'])}")
 
-    for e in runs.values():
-        profile, label = _label(e["run"])
-        lines.append(f"| {profile} | {label} | {cells(e)} |")
+    for name, e in runs.items():
+        lines.append(f"| {parts[name][0]} | {Path(e['run']).name} | {cells(e)} |")
     for name, e in data["references"].items():
         lines.append(f"| reference | *{name}* | {cells(e)} |")
     lines += ["", "Hitting times (collisions) and length are averaged over successful trials only; distance left "
@@ -173,9 +169,8 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
 
     # ---- mean and spread over seeds
     groups: dict[tuple[str, str], list[dict]] = {}
-    for e in runs.values():
-        profile, label = _label(e["run"])
-        groups.setdefault((profile, label.rsplit("-s", 1)[0]), []).append(e)
+    for name, e in runs.items():
+        groups.setdefault(parts[name][:2], []).append(e)
     if any(len(g) > 1 for g in groups.values()):
         lines += ["### Mean over seeds (min–max)", "",
                   "| profile | method | seeds | Success rate | SPL | Average length | Selector accuracy |",
@@ -195,7 +190,6 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
               "| profile | run | seed | frames | frames/s | region: episodes (to 50 % / 80 %) | selector (held-out acc.) |",
               "|---|---|---|---|---|---|---|"]
     for name, f in facts.items():
-        profile, label = _label(runs[name]["run"])
         regions = "; ".join(
             f"{r}: {n:,} ({_num(f['to'].get(r, [None, None])[0], ',d').replace('N/A', '–')} / "
             f"{_num(f['to'].get(r, [None, None])[1], ',d').replace('N/A', '–')})"
@@ -205,16 +199,16 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
             alls = ", ".join(f"{k} {_pct(v)}" for k, v in f["selector"]["all"].items())
             sel = f"{f['selector']['kind']} ({alls})"
         fps = f["frames"] / max(f["elapsed_s"], 1e-9)
-        lines.append(f"| {profile} | {label} | {f['seed']} | {f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
+        lines.append(f"| {parts[name][0]} | {Path(runs[name]['run']).name} | {f['seed']} | {f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
     lines.append("")
 
     # ---- the auxiliary task: episodes to 50 % / 80 %, with and without, mean over seeds
     aux_rows = []
-    for profile in sorted({_label(e["run"])[0] for e in runs.values()}):
+    profiles = sorted({profile for profile, _, _ in parts.values()})
+    for profile in profiles:
         by_method: dict[str, list[dict]] = {}
         for name, f in facts.items():
-            p, label = _label(runs[name]["run"])
-            method = label.rsplit("-s", 1)[0]
+            p, method, _ = parts[name]
             if p == profile and method in ("regional", "regional-noaux"):
                 by_method.setdefault(method, []).append(f)
         if len(by_method) < 2:
@@ -237,9 +231,9 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
 
     # ---- Fig. 11–12: with vs without the auxiliary task, per profile
     lines += ["### Training curves with and without the auxiliary task (Fig. 11–12)", ""]
-    for profile in sorted({_label(e["run"])[0] for e in runs.values()}):
-        pairs = [Path(e["run"]) for e in runs.values()
-                 if _label(e["run"])[0] == profile and _label(e["run"])[1].startswith("regional")]
+    for profile in profiles:
+        pairs = [Path(e["run"]) for name, e in runs.items()
+                 if parts[name][0] == profile and parts[name][1].startswith("regional")]
         pairs = sorted(p for p in pairs if (p / "episodes.csv").is_file())
         if not pairs:
             continue

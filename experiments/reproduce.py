@@ -60,6 +60,13 @@ class RunSpec:
         return args + (["--no-aux"] if self.method.endswith("-noaux") else [])
 
 
+def run_parts(run: str | Path) -> tuple[str, str, str]:
+    """The inverse of :attr:`RunSpec.path`: ``…/task<N>/<profile>/<method>-s<seed>`` → (profile, method, seed)."""
+    run = Path(run)
+    method, _, seed = run.name.rpartition("-s")
+    return run.parent.name, method, seed
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
     p.add_argument("--tasks", nargs="+", default=["1", "2"], choices=["1", "2"], help="tasks to run (default: 1 2)")
@@ -127,9 +134,9 @@ def trained_runs(root: Path, task: str) -> list[Path]:
     """Every run of ``task`` under ``root`` that has a checkpoint, whichever command trained it, ordered
     by profile, seed and method: the evaluation and the report merge whatever exists."""
     def key(run: Path):
-        method, _, seed = run.name.rpartition("-s")
+        profile, method, seed = run_parts(run)
         order = METHODS.index(method) if method in METHODS else len(METHODS)
-        return run.parent.name, int(seed) if seed.isdigit() else 0, order, run.name
+        return profile, int(seed) if seed.isdigit() else 0, order, run.name
 
     return sorted((p.parent for p in (root / f"task{task}").glob("*/*/checkpoint.pt")), key=key)
 
