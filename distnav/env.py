@@ -17,7 +17,10 @@
   critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap).
 * Frame — z up, x/y metres, θ radians counterclockwise from +x (turning left adds the turn angle).
 * Region env (``region=name``) — random starts in that region, target = the region's exit
-  (distnav.world.regions); the ``goal`` observation is still the task's global goal.
+  (distnav.world.regions); the ``goal`` observation is still the task's global goal. With
+  ``entry_starts=p``, an episode starts with probability p where the route enters the region
+  (:meth:`World.entry_poses`: the task's start, or one forward move past the previous region's
+  exit); for the whole task (``start="random"``), at the task's start.
 * info — ``pose``, ``cell``, ``region``, ``collisions``, ``geodesic_distance`` (actions to the
   target), ``is_success``.
 """
@@ -74,11 +77,14 @@ class NavEnv(gym.Env):
         world: World | None = None,
         shaping: float = 0.0,
         leave_region: str = "truncate",
+        entry_starts: float = 0.0,
     ):
         if leave_region not in LEAVE_REGION:
             raise ConfigError(f"leave_region: {leave_region!r} is not one of {', '.join(map(repr, LEAVE_REGION))}")
         if shaping < 0:
             raise ConfigError(f"shaping: must not be negative, got {shaping}")
+        if not 0.0 <= entry_starts <= 1.0:
+            raise ConfigError(f"entry_starts: must lie in [0, 1], got {entry_starts}")
         if start not in ("task", "random"):
             raise ConfigError(f"start: {start!r} is not one of 'task', 'random'")
         if render_mode not in (None, "rgb_array"):
@@ -114,6 +120,9 @@ class NavEnv(gym.Env):
         self._targets[self.world.target_poses(region)] = True
         self._dist = self.world.distances(region)
         self._start_poses = self._start_candidates()
+        self.entry_starts = float(entry_starts)
+        entries = self.world.entry_poses(region)
+        self._entry_poses = entries[self._dist[entries] > 0]
         self._goal = self.world.goal_xyt.copy()
         turn = 2.0 * np.pi / self.grid.num_headings
         self._fwd_len = self.grid.step
@@ -176,6 +185,8 @@ class NavEnv(gym.Env):
             self.pose = self._resolve_pose(options["pose"])
         elif self.start_mode == "task":
             self.pose = self.world.start_pose
+        elif len(self._entry_poses) and self.entry_starts and self.np_random.random() < self.entry_starts:
+            self.pose = int(self.np_random.choice(self._entry_poses))
         else:
             self.pose = int(self.np_random.choice(self._start_poses))
         self.steps = 0

@@ -11,7 +11,10 @@
   predict survives the downsampling.
 * :class:`RegionHead` — FC over [embedding, goal] → LSTM cell → actor (3 logits) and critic.
   The goal (x, y, θ) in the global frame enters as (x / goal_scale, y / goal_scale, cos θ, sin θ):
-  coordinates of order one and a heading without the 2π jump.
+  coordinates of order one and a heading without the 2π jump. With ``head_last_action`` the last
+  action's displacement (x_r, y_r, θ_r) enters too — zeros after a blocked forward, so the head can
+  tell that it hit something (the paper gives it to the decoder only; Mirowski et al. 2017 feed the
+  last action to the LSTM).
 * :class:`RegionModels` — the container: ``encoder``, ``decoder`` (None without the auxiliary
   task) and ``heads[name]``, with the small inference API navigation uses (``embed``, ``act``,
   ``initial_hidden``, ``from_checkpoint``).
@@ -52,6 +55,8 @@ class ModelConfig:
     """Build the auxiliary decoder (False: the no-auxiliary ablation of Fig. 11–12)."""
     goal_scale: float = 10.0
     """Metres that map to 1 when the goal's x and y enter the head."""
+    head_last_action: bool = False
+    """Feed the last action's displacement (x_r, y_r, θ_r; zeros after a blocked forward) to each head too."""
     num_actions: int = 3
     """Discrete actions: forward, left, right."""
 
@@ -135,12 +140,13 @@ def goal_features(goal: torch.Tensor, goal_scale: float) -> torch.Tensor:
 
 
 class RegionHead(nn.Module):
-    """One region's policy: FC([embedding, goal]) → LSTM cell → actor logits and critic value."""
+    """One region's policy: FC([embedding, goal(, last action)]) → LSTM cell → actor logits and critic value."""
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.goal_scale = cfg.goal_scale
-        self.fc = nn.Linear(cfg.embedding_dim + 4, cfg.hidden_dim)
+        self.uses_last_action = cfg.head_last_action
+        self.fc = nn.Linear(cfg.embedding_dim + 4 + (3 if cfg.head_last_action else 0), cfg.hidden_dim)
         self.lstm = nn.LSTMCell(cfg.hidden_dim, cfg.hidden_dim)
         self.actor = nn.Linear(cfg.hidden_dim, cfg.num_actions)
         self.critic = nn.Linear(cfg.hidden_dim, 1)
@@ -151,10 +157,14 @@ class RegionHead(nn.Module):
         nn.init.zeros_(self.lstm.bias_hh)
 
     def forward(
-        self, embedding: torch.Tensor, goal: torch.Tensor, hidden: Hidden
+        self, embedding: torch.Tensor, goal: torch.Tensor, hidden: Hidden, last_action: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
-        """→ logits (B, A), value (B,), new hidden."""
-        x = F.relu(self.fc(torch.cat([embedding, goal_features(goal, self.goal_scale)], dim=1)))
+        """→ logits (B, A), value (B,), new hidden. ``last_action`` (B, 3) is read only by a head built with
+        ``head_last_action`` (None there: zeros, as after a reset)."""
+        inputs = [embedding, goal_features(goal, self.goal_scale)]
+        if self.uses_last_action:
+            inputs.append(embedding.new_zeros(len(embedding), 3) if last_action is None else last_action)
+        x = F.relu(self.fc(torch.cat(inputs, dim=1)))
         h, c = self.lstm(x, hidden)
         return self.actor(h), self.critic(h).squeeze(1), (h, c)
 
@@ -201,11 +211,11 @@ class RegionModels(nn.Module):
         return self.encoder(images_to_tensor(images))
 
     def act(
-        self, name: str, embedding: torch.Tensor, goal: Any, hidden: Hidden
+        self, name: str, embedding: torch.Tensor, goal: Any, hidden: Hidden, last_action: Any = None
     ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
-        """Region ``name``'s policy: → logits (B, 3), value (B,), new hidden. ``goal`` is (B, 3) x, y, θ."""
-        goal = torch.as_tensor(np.asarray(goal, dtype=np.float32) if not isinstance(goal, torch.Tensor) else goal)
-        return self.head(name)(embedding, goal.reshape(-1, 3).float(), hidden)
+        """Region ``name``'s policy: → logits (B, 3), value (B,), new hidden. ``goal`` is (B, 3) x, y, θ;
+        ``last_action`` (B, 3) x_r, y_r, θ_r, read by heads built with ``head_last_action``."""
+        return self.head(name)(embedding, _rows3(goal), hidden, None if last_action is None else _rows3(last_action))
 
     def reconstruct(self, embedding: torch.Tensor, last_action: torch.Tensor) -> torch.Tensor:
         """The decoder's estimate of the previous frame, (B, 3, T, T) in [0, 1]."""
@@ -224,6 +234,12 @@ class RegionModels(nn.Module):
         from distnav.train.checkpoint import load_checkpoint
 
         return load_checkpoint(path, task_hash=task_hash).models
+
+
+def _rows3(values: Any) -> torch.Tensor:
+    """An array or tensor of (x, y, θ) triples → a (B, 3) float32 tensor."""
+    values = values if isinstance(values, torch.Tensor) else torch.as_tensor(np.asarray(values, dtype=np.float32))
+    return values.reshape(-1, 3).float()
 
 
 def previous_frame_target(images: torch.Tensor, resolution: int) -> torch.Tensor:

@@ -124,7 +124,7 @@ def test_region_env_exit_and_leaving(task_path):
     assert terminated and reward == GOAL_REWARD and info["cell"] == exit_cell[0]
     # The goal region: start there, step out through the doorway → truncated without bonus.
     env_b = NavEnv(task_path, region="room_b")
-    door_west = world.grid.cell_index()[(6, 0)] * 4 + 2  # (3.4, 1.4) facing −x
+    door_west = world.grid.cell_index()[(6, 0)] * 4 + 2  # (3.0, 1.4), room_a's doorway cell, facing −x
     env_b.reset(options={"pose": door_west})
     obs, reward, terminated, truncated, info = env_b.step(FORWARD)
     assert info["region"] == "room_a" and truncated and not terminated and reward == STEP_REWARD
@@ -177,7 +177,7 @@ def test_progress_shaping_adds_the_geodesic_progress_and_telescopes(task_path):
 
 def test_leaving_a_region_can_end_the_episode_as_a_failure(task_path):
     env_b = NavEnv(task_path, region="room_b", leave_region="fail")
-    door_west = env_b.world.grid.cell_index()[(6, 0)] * 4 + 2  # (3.4, 1.4) facing −x
+    door_west = env_b.world.grid.cell_index()[(6, 0)] * 4 + 2  # (3.0, 1.4), room_a's doorway cell, facing −x
     env_b.reset(options={"pose": door_west})
     _, reward, terminated, truncated, info = env_b.step(FORWARD)
     assert info["left_region"] and terminated and not truncated and not info["is_success"]
@@ -186,3 +186,20 @@ def test_leaving_a_region_can_end_the_episode_as_a_failure(task_path):
         NavEnv(task_path, region="room_b", leave_region="bounce")
     with pytest.raises(Exception, match="shaping"):
         NavEnv(task_path, shaping=-1.0)
+
+
+def test_entry_starts_put_episodes_where_the_route_enters_the_region(task_path):
+    world = NavEnv(task_path).world
+    door_east = world.grid.cell_index()[(7, 0)] * 4 + 0  # (3.4, 1.4) facing +x: one step past room_a's exit
+    assert world.entry_poses("room_b").tolist() == [door_east]
+    assert world.entry_poses("room_a").tolist() == [world.start_pose]  # the task's start lies in room_a
+    assert world.entry_poses(None).tolist() == [world.start_pose]
+    always_b = NavEnv(task_path, region="room_b", entry_starts=1.0)
+    assert {always_b.reset(seed=s)[1]["pose_index"] for s in range(10)} == {door_east}
+    whole = NavEnv(task_path, start="random", entry_starts=1.0)
+    assert {whole.reset(seed=s)[1]["pose_index"] for s in range(10)} == {world.start_pose}
+    half = NavEnv(task_path, region="room_b", entry_starts=0.5)
+    starts = [half.reset(seed=s)[1]["pose_index"] for s in range(200)]
+    assert 60 < starts.count(door_east) < 140 and len(set(starts)) > 20  # the rest stay uniform
+    with pytest.raises(Exception, match="entry_starts"):
+        NavEnv(task_path, region="room_b", entry_starts=1.5)

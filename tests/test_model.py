@@ -69,6 +69,21 @@ def test_lstm_state_changes_the_policy_and_initial_hidden_is_zero():
     assert not torch.equal(v1, v2)
 
 
+def test_a_head_with_head_last_action_reads_the_last_action_and_the_others_ignore_it():
+    torch.manual_seed(0)
+    emb, goal = torch.rand(2, 256), torch.zeros(2, 3)
+    blocked, moved = torch.zeros(2, 3), torch.tensor([[0.4, 0.0, 0.0]] * 2)
+    with torch.no_grad():
+        reads = RegionModels(ModelConfig(resolution=32, head_last_action=True), ["a"])
+        hidden = reads.initial_hidden(2)
+        after_block = reads.act("a", emb, goal, hidden, blocked)[0]
+        assert torch.equal(reads.act("a", emb, goal, hidden)[0], after_block)  # None reads as zeros
+        assert not torch.allclose(reads.act("a", emb, goal, hidden, moved)[0], after_block)
+        plain = RegionModels(ModelConfig(resolution=32), ["a"])
+        hidden = plain.initial_hidden(2)
+        assert torch.equal(plain.act("a", emb, goal, hidden, moved)[0], plain.act("a", emb, goal, hidden)[0])
+
+
 def test_flops_follow_the_layers():
     small = count_flops(RegionModels(ModelConfig(resolution=64), ["a"]))
     big = count_flops(RegionModels(ModelConfig(resolution=128), ["a"]))

@@ -28,9 +28,9 @@ def recording(models):
     calls = []
     original = models.act
 
-    def act(name, embedding, goal, hidden):
-        calls.append((name, hidden[0].clone()))
-        return original(name, embedding, goal, hidden)
+    def act(name, embedding, goal, hidden, last_action=None):
+        calls.append((name, hidden[0].clone(), last_action))
+        return original(name, embedding, goal, hidden, last_action)
 
     models.act = act
     return calls
@@ -46,6 +46,15 @@ def image(seed=0):
     return np.random.default_rng(seed).integers(0, 255, (RES, RES, 3), dtype=np.uint8)
 
 
+def test_the_robots_last_action_reaches_the_head(models):
+    calls = recording(models)
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 1]))
+    nav.reset()
+    nav.act(image(0), GOAL)
+    nav.act(image(1), GOAL, last_action=(0.4, 0.0, 0.0))
+    assert calls[0][2] is None and calls[1][2].tolist() == [[pytest.approx(0.4), 0.0, 0.0]]
+
+
 def test_switches_heads_and_resets_the_entered_heads_state(models):
     calls = recording(models)
     nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 1, 0]))
@@ -53,8 +62,8 @@ def test_switches_heads_and_resets_the_entered_heads_state(models):
     for step in range(5):
         action = nav.act(image(step), GOAL)
         assert action in (0, 1, 2)
-    assert [name for name, _ in calls] == ["room_a", "room_a", "room_b", "room_b", "room_a"]
-    entering = [h.abs().sum().item() == 0 for _, h in calls]
+    assert [name for name, *_ in calls] == ["room_a", "room_a", "room_b", "room_b", "room_a"]
+    entering = [h.abs().sum().item() == 0 for _, h, _ in calls]
     assert entering == [True, False, True, False, True]  # zero state on entering, carried within a visit
     assert nav.selected.tolist() == [0]
 
@@ -67,7 +76,7 @@ def test_keep_rule_resumes_a_heads_state_on_returning(models):
     for step in range(4):
         nav.act(image(step), GOAL)
         saved.append(nav.hidden["room_a"][0].clone())
-    assert [name for name, _ in calls] == ["room_a", "room_a", "room_b", "room_a"]
+    assert [name for name, *_ in calls] == ["room_a", "room_a", "room_b", "room_a"]
     assert torch.equal(calls[3][1], saved[1]) and saved[1].abs().sum() > 0  # room_a resumes where it left off
     nav.reset()
     assert all(h.abs().sum() == 0 for h, _ in nav.hidden.values())
@@ -84,7 +93,7 @@ def test_smoothing_acts_with_the_majority_of_the_last_k_answers(models):
         used.append(int(nav.selected[0]))
     # windows: [0] [1,0] [0,1,0] [1,0,1] [1,1,0] [0,1,1] [0,0,1]; a tie goes to the most recent answer.
     assert used == [0, 1, 0, 1, 1, 1, 0]
-    assert [n for n, _ in calls] == ["room_a", "room_b", "room_a", "room_b", "room_b", "room_b", "room_a"]
+    assert [n for n, *_ in calls] == ["room_a", "room_b", "room_a", "room_b", "room_b", "room_b", "room_a"]
     assert nav.raw.tolist() == [0]
 
 

@@ -15,7 +15,7 @@ actions; the policy samples its actions. Over the trials of one policy (:func:`s
 
 Trials run in lockstep batches (one env per trial, one batched forward per step; the same seed and
 batch size give the same trials); a policy is any
-object with ``reset(batch, seed)`` and ``act_batch(images, goals, rows) -> actions``, such as the
+object with ``reset(batch, seed)`` and ``act_batch(images, goals, rows, last_actions) -> actions``, such as the
 :class:`~distnav.nav.navigator.Navigator` and the two reference rows here: the shortest-path
 oracle and a uniformly random policy.
 """
@@ -119,7 +119,7 @@ class OraclePolicy:
     def reset(self, batch: int, seed: int | None = None) -> None:
         pass
 
-    def act_batch(self, images, goals, rows) -> np.ndarray:
+    def act_batch(self, images, goals, rows, last_actions=None) -> np.ndarray:
         return np.array([self.envs[i].unwrapped.oracle_action() for i in rows], dtype=np.int64)
 
 
@@ -136,7 +136,7 @@ class RandomPolicy:
     def reset(self, batch: int, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def act_batch(self, images, goals, rows) -> np.ndarray:
+    def act_batch(self, images, goals, rows, last_actions=None) -> np.ndarray:
         return self.rng.integers(0, self.num_actions, size=len(rows))
 
 
@@ -152,7 +152,7 @@ class ConstantPolicy:
     def reset(self, batch: int, seed: int | None = None) -> None:
         pass
 
-    def act_batch(self, images, goals, rows) -> np.ndarray:
+    def act_batch(self, images, goals, rows, last_actions=None) -> np.ndarray:
         return np.full(len(rows), self.action, dtype=np.int64)
 
 
@@ -215,7 +215,8 @@ def run_trials(
                 rows = np.flatnonzero(active)
                 images = np.stack([obs[i]["image"] for i in rows])
                 goals = np.stack([obs[i]["goal"] for i in rows])
-                actions = np.asarray(policy.act_batch(images, goals, rows))
+                last_actions = np.stack([obs[i]["last_action"] for i in rows])
+                actions = np.asarray(policy.act_batch(images, goals, rows, last_actions=last_actions))
                 chosen = None if region_map is None else region_map[np.asarray(policy.selected)[rows]]
                 for k, i in enumerate(rows):
                     if chosen is not None:

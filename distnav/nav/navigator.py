@@ -1,12 +1,15 @@
 """The navigator (paper Fig. 6): the policy a user deploys, on a robot or in :mod:`distnav.nav.evaluate`.
 
 Each step: the shared encoder embeds the camera image, the selector picks a region from the
-embedding, and that region's head acts on (embedding, global goal)::
+embedding, and that region's head acts on (embedding, global goal, and — for heads trained with
+``head_last_action`` — the displacement the last action made)::
 
     nav = Navigator.from_run("runs/task1/regional")
     nav.reset()
+    last = None
     while not arrived:
-        action = nav.act(image, goal)        # image (H, W, 3) uint8; goal (3,) x, y metres, θ radians
+        action = nav.act(image, goal, last)  # image (H, W, 3) uint8; goal (3,) x, y metres, θ radians
+        last = odometry_of(action)           # (x_r, y_r, θ_r) it actually moved: zeros if blocked
 
 Region switching rule (``switch_rule``):
 
@@ -220,18 +223,25 @@ class Navigator:
 
     def act(self, image: np.ndarray, goal: Any, last_action: Any = None) -> int:
         """One robot's next action (0 forward, 1 left, 2 right) from its (H, W, 3) uint8 image and (3,)
-        global goal. ``last_action`` is accepted for robots that report it; the region heads do not
-        use it (only the training-time decoder does)."""
+        global goal. ``last_action`` is the displacement (x_r, y_r, θ_r) the previous action actually
+        made, from the robot's odometry (zeros after a blocked forward; None: zeros, as at the start).
+        Heads trained with ``head_last_action`` read it; the others ignore it."""
         if self.batch != 1:
             raise ValueError(f"act() steps one robot, but reset() started {self.batch} episodes: use act_batch()")
-        return int(self.act_batch(np.asarray(image)[None], np.asarray(goal, dtype=np.float32)[None])[0])
+        last = None if last_action is None else np.asarray(last_action, dtype=np.float32)[None]
+        return int(self.act_batch(np.asarray(image)[None], np.asarray(goal, dtype=np.float32)[None],
+                                  last_actions=last)[0])
 
     @torch.no_grad()
-    def act_batch(self, images: np.ndarray, goals: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """Next actions of the episodes ``rows`` (default: all) from (n, H, W, 3) uint8 images and (n, 3) goals."""
+    def act_batch(self, images: np.ndarray, goals: np.ndarray, rows: np.ndarray | None = None,
+                  last_actions: np.ndarray | None = None) -> np.ndarray:
+        """Next actions of the episodes ``rows`` (default: all) from (n, H, W, 3) uint8 images, (n, 3) goals
+        and, for heads that read it, (n, 3) last actions (see :meth:`act`)."""
         rows = np.arange(self.batch) if rows is None else np.asarray(rows, dtype=np.int64)
         embedding = self.models.embed(np.ascontiguousarray(images))
         goals = torch.as_tensor(np.asarray(goals, dtype=np.float32))
+        if last_actions is not None:
+            last_actions = torch.as_tensor(np.asarray(last_actions, dtype=np.float32))
         if self.selector is None:
             raw = np.zeros(len(rows), dtype=np.int64)
         else:
@@ -254,7 +264,8 @@ class Navigator:
                 h[entering] = 0.0
                 c[entering] = 0.0
             sel = torch.from_numpy(here)
-            out, _, (h_new, c_new) = self.models.act(name, embedding[sel], goals[sel], (h[idx], c[idx]))
+            last = None if last_actions is None else last_actions[sel]
+            out, _, (h_new, c_new) = self.models.act(name, embedding[sel], goals[sel], (h[idx], c[idx]), last)
             h[idx], c[idx] = h_new, c_new
             logits[sel] = out
         if self.sample:

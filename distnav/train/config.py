@@ -67,6 +67,8 @@ class TrainConfig:
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
     leave_region: typing.Literal["truncate", "fail"] = "truncate"
     """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic) or 'fail' (ends it)."""
+    entry_starts: float = 0.0
+    """Probability that an episode starts where the route enters its region (the task's start, or one step past the previous region's exit) instead of a random pose."""
     max_episode_steps: int = 1000
     """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""
     start: typing.Literal["random", "task"] = "random"
@@ -101,7 +103,7 @@ class TrainConfig:
             value = getattr(self, name)
             if value is not None and value < 1:
                 raise ConfigError(f"{where}{sep}{name}: must be at least 1, got {value}")
-        for name in ("gamma", "gae_lambda"):
+        for name in ("gamma", "gae_lambda", "entry_starts"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{where}{sep}{name}: must lie in [0, 1], got {getattr(self, name)}")
         for name in ("value_coef", "entropy_coef", "aux_weight", "reward_shaping"):

@@ -107,7 +107,7 @@ def make_envs(spec: WorkerSpec) -> list:
         NavEnv(
             spec.task, region=spec.region, backend=cfg.backend, cache=True,
             max_episode_steps=cfg.max_episode_steps, start=cfg.start, world=world,
-            shaping=cfg.reward_shaping, leave_region=cfg.leave_region,
+            shaping=cfg.reward_shaping, leave_region=cfg.leave_region, entry_starts=cfg.entry_starts,
         )
         for _ in range(cfg.envs_per_worker)
     ]
@@ -164,10 +164,11 @@ class EnvBatch:
         for _ in range(steps):
             images = images_to_tensor(_stack(self.obs, "image"))
             embedding = model.encoder(images)
-            logits, value, hidden = head(embedding, torch.from_numpy(_stack(self.obs, "goal")), hidden)
+            last_action = torch.from_numpy(_stack(self.obs, "last_action"))
+            logits, value, hidden = head(embedding, torch.from_numpy(_stack(self.obs, "goal")), hidden, last_action)
             if aux:  # decoded after the rollout, in one batch (it does not feed back into acting)
                 embeddings_.append(embedding)
-                last_actions_.append(torch.from_numpy(_stack(self.obs, "last_action")))
+                last_actions_.append(last_action)
                 previous_.append(previous_frame_target(self.previous, model.config.target_resolution))
                 valid_.append(self.has_previous)
             actions = torch.multinomial(F.softmax(logits.detach(), dim=-1), 1, generator=sampler).squeeze(1)
@@ -189,7 +190,8 @@ class EnvBatch:
                 stopped = [self.obs[i] for i in idx]
                 with torch.no_grad():
                     _, v, _ = head(model.encoder(images_to_tensor(_stack(stopped, "image"))),
-                                   torch.from_numpy(_stack(stopped, "goal")), (hidden[0][idx], hidden[1][idx]))
+                                   torch.from_numpy(_stack(stopped, "goal")), (hidden[0][idx], hidden[1][idx]),
+                                   torch.from_numpy(_stack(stopped, "last_action")))
                 truncated_values[idx] = v
             for i in np.flatnonzero(ended):
                 self.obs[i], _ = self.envs[i].reset()
@@ -209,7 +211,8 @@ class EnvBatch:
         self.hidden = hidden
         with torch.no_grad():  # the state after the last step bootstraps the unfinished episodes
             _, last_value, _ = head(model.encoder(images_to_tensor(_stack(self.obs, "image"))),
-                                    torch.from_numpy(_stack(self.obs, "goal")), hidden)
+                                    torch.from_numpy(_stack(self.obs, "goal")), hidden,
+                                    torch.from_numpy(_stack(self.obs, "last_action")))
         cat = lambda items: torch.cat(items) if aux else None  # noqa: E731
         return Rollout(
             torch.stack(logits_), torch.stack(values_), torch.stack(actions_), torch.stack(rewards_),

@@ -22,7 +22,7 @@ import numpy as np
 from distnav.config import TaskConfig, load_task, stable_hash, to_dict
 from distnav.errors import ConfigError
 from distnav.world import cache as obs_cache
-from distnav.world.grid import GRID_VERSION, RASTER_RES, Grid, build_grid
+from distnav.world.grid import FORWARD, GRID_VERSION, RASTER_RES, Grid, build_grid
 from distnav.world.regions import label_cells, region_exits
 from distnav.world.render import RENDER_VERSION, Renderer, select_backend
 from distnav.world.scene import SceneSource, atomic_write, detect_floor_height, load_geometry, scene_source
@@ -166,6 +166,23 @@ class World:
             return self.goal_poses
         h = self.grid.num_headings
         return (self.exit_cells[k][:, None] * h + np.arange(h)[None]).ravel()
+
+    def entry_poses(self, region: str | None = None) -> np.ndarray:
+        """Poses where a route to the goal enters ``region``: the task's start if it lies there, and the poses
+        one forward move past the exit of every region whose next region this is (None: the task's start)."""
+        if region is None:
+            return np.array([self.start_pose])
+        k = self.region_index(region)
+        poses = [self.start_pose] if self.pose_region[self.start_pose] == k else []
+        h = self.grid.num_headings
+        for j, nxt in enumerate(self.next_region):
+            if nxt != k:
+                continue
+            exits = (self.exit_cells[j][:, None] * h + np.arange(h)[None]).ravel()
+            ahead = self.grid.next_pose[exits, FORWARD]
+            ahead = ahead[ahead >= 0]
+            poses.extend(ahead[self.pose_region[ahead] == k].tolist())
+        return np.unique(np.array(poses, dtype=np.int64))
 
     def distances(self, region: str | None = None) -> np.ndarray:
         """(N,) int32 fewest actions from each pose to the target of ``region`` (None: the goal)."""
