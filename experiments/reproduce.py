@@ -104,11 +104,29 @@ def trained_seconds(run: Path) -> float | None:
         return None
 
 
+def profile_changes(run: Path, profile: str) -> list[str]:
+    """The fields of ``profile`` whose current value differs from the one ``run`` was trained with."""
+    from distnav.errors import DistnavError
+    from distnav.train.config import PROFILES, TrainConfig, setting
+    from distnav.train.trainer import read_run_config
+
+    try:
+        cfg, _, _ = read_run_config(run)
+    except DistnavError:
+        return []  # no readable config: trained_seconds decides
+    wanted = {**{k: setting(TrainConfig(), k) for k in set().union(*PROFILES.values())}, **PROFILES[profile]}
+    return [f"{k} {setting(cfg, k)} → {v}" for k, v in sorted(wanted.items()) if setting(cfg, k) != v]
+
+
 def train(spec: RunSpec, budget: str, resolution: int) -> None:
     from distnav.train.config import parse_duration
 
     done = trained_seconds(spec.path)
-    if done is None:  # new, or started and stopped before its first checkpoint
+    changes = profile_changes(spec.path, spec.profile) if done is not None else []
+    if changes:
+        print(f"\n{spec.path}: the '{spec.profile}' profile has changed since this run ({', '.join(changes)}); "
+              "retraining", flush=True)
+    if done is None or changes:  # new, started and stopped before its first checkpoint, or stale
         distnav(*spec.train_args(budget, resolution), "--force")
     elif done < parse_duration(budget) - 1.0:
         print(f"\n{spec.path}: trained {done:.0f} s of {budget}; resuming", flush=True)

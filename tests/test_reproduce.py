@@ -10,6 +10,7 @@ from types import SimpleNamespace
 import yaml
 from click.testing import CliRunner
 
+from distnav.train.config import PROFILES
 from distnav_cli.main import main
 from experiments import reproduce
 from experiments.report import episodes_to, write_report
@@ -56,6 +57,17 @@ def test_the_shaped_profile_sets_its_fields_and_options_override_it(tmp_path):
     config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
     assert config["train"]["profile"] == "shaped" and config["method"] == "regional-shaped"
     assert config["train"]["reward_shaping"] == 0.05 and config["train"]["leave_region"] == "fail"
+    assert config["train"]["lr"] == 3e-4 and config["train"]["model"]["head_last_action"] is True
+    # make reproduce retrains a run whose profile has changed since: here the shaping given on the command line.
+    assert reproduce.profile_changes(tmp_path / "run", "shaped") == ["reward_shaping 0.05 → 0.1"]
+    changes = reproduce.profile_changes(tmp_path / "run", "paper")
+    assert {"leave_region fail → truncate", "reward_shaping 0.05 → 0.0"} <= set(changes)
+    assert len(changes) == len(PROFILES["shaped"])  # every field the shaped profile sets differs from the paper's
+    code, out = run("train", "--task", task, "--profile", "shaped", "--no-head-last-action", "--lr", 1e-3,
+                    "--out", tmp_path / "run2", *TINY_TRAIN)
+    assert code == 0, out
+    config = yaml.safe_load((tmp_path / "run2" / "config.yaml").read_text())
+    assert config["train"]["model"]["head_last_action"] is False and config["train"]["lr"] == 1e-3
     code, out = run("train", "--task", task, "--profile", "papr", "--out", tmp_path / "bad")
     assert code == 2 and "papr" in out
 

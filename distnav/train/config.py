@@ -149,20 +149,36 @@ class TrainConfig:
 
 PROFILES: dict[str, dict] = {
     "paper": {},
-    "shaped": {"reward_shaping": 0.1, "leave_region": "fail"},
+    "shaped": {"reward_shaping": 0.1, "leave_region": "fail", "lr": 3e-4, "entry_starts": 0.25,
+               "model.head_last_action": True},
 }
-"""Named settings: field values that differ from the defaults (which are the paper's setting).
+"""Named settings: field values that differ from the defaults (which are the paper's setting);
+``model.<name>`` keys set a :class:`ModelConfig` field.
 
 'shaped' adds Habitat's geodesic-progress reward (0.1 per action of progress: the +10 goal reward
-stays the largest term) and ends a region episode that leaves by a wrong door as a failure,
-instead of bootstrapping from the critic's guess for a state outside its region."""
+stays the largest term), ends a region episode that leaves by a wrong door as a failure instead of
+bootstrapping from the critic's guess for a state outside its region, lowers the learning rate
+from the old A3C repositories' 1e-3 to 3e-4 (at 1e-3 heads collapsed in some seeds), starts a
+quarter of the episodes where the route enters the region (from random starts alone a start-room
+head never learned to leave the pocket the task's start lies in), and feeds the last action's
+displacement to the heads (a blocked forward reads as zeros). README, 'Profiles', has the
+measurements."""
+
+
+def setting(cfg: TrainConfig, key: str):
+    """The value of a PROFILES key in ``cfg``: a TrainConfig field, or ``model.<name>``."""
+    return getattr(cfg.model, key[len("model."):]) if key.startswith("model.") else getattr(cfg, key)
 
 
 def profile_config(profile: str = "paper", **fields) -> TrainConfig:
-    """A TrainConfig from a named profile; ``fields`` override the profile's values."""
+    """A TrainConfig from a named profile; ``fields`` (TrainConfig fields, or ``model.<name>`` keys) override
+    the profile's values."""
     if profile not in PROFILES:
         raise ConfigError(f"profile: {profile!r} is not one of {', '.join(map(repr, PROFILES))}")
-    return TrainConfig(**{**PROFILES[profile], **fields, "profile": profile})
+    values = {**PROFILES[profile], **fields, "profile": profile}
+    model = {k[len("model."):]: values.pop(k) for k in [k for k in values if k.startswith("model.")]}
+    values["model"] = dataclasses.replace(values.get("model") or ModelConfig(), **model)
+    return TrainConfig(**values)
 
 
 _DURATION = re.compile(r"(\d+(?:\.\d+)?)\s*(h|m|s)")
