@@ -11,7 +11,8 @@
   nothing and counts as a hit (collision).
 * Reward — +10 on reaching the target, −0.01 otherwise (paper Eq. 1). With ``shaping=c > 0``, plus
   c·(d(s) − d(s')), d the geodesic distance to the target in actions (Habitat's PointNav progress
-  reward; it telescopes to c·d(start) along any path, so it cannot be farmed). Terminated at the
+  reward; it telescopes to c·d(start) along any path, so it cannot be farmed). With
+  ``collision_penalty=p``, minus p for a blocked forward. Terminated at the
   target; truncated at ``max_episode_steps``. A region env that the robot leaves another way than
   by its exit truncates the episode (``leave_region="truncate"``, the learner bootstraps from the
   critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap).
@@ -78,11 +79,14 @@ class NavEnv(gym.Env):
         shaping: float = 0.0,
         leave_region: str = "truncate",
         entry_starts: float = 0.0,
+        collision_penalty: float = 0.0,
     ):
         if leave_region not in LEAVE_REGION:
             raise ConfigError(f"leave_region: {leave_region!r} is not one of {', '.join(map(repr, LEAVE_REGION))}")
         if shaping < 0:
             raise ConfigError(f"shaping: must not be negative, got {shaping}")
+        if collision_penalty < 0:
+            raise ConfigError(f"collision_penalty: must not be negative, got {collision_penalty}")
         if not 0.0 <= entry_starts <= 1.0:
             raise ConfigError(f"entry_starts: must lie in [0, 1], got {entry_starts}")
         if start not in ("task", "random"):
@@ -100,6 +104,7 @@ class NavEnv(gym.Env):
         self.backend = backend
         self.shaping = float(shaping)
         self.leave_region = leave_region
+        self.collision_penalty = float(collision_penalty)
         res = self.task.agent.resolution
         lo, hi = self.grid.positions.min(axis=0), self.grid.positions.max(axis=0)
         reach = 1.5 * self.grid.step  # a diagonal step is √2 steps long
@@ -225,6 +230,8 @@ class NavEnv(gym.Env):
         reward = GOAL_REWARD if success else STEP_REWARD
         if self.shaping:
             reward += self.shaping * float(self._dist[before] - self._dist[self.pose])
+        if nxt < 0:
+            reward -= self.collision_penalty
         left_region = (
             self.region_id is not None and not success and self.world.pose_region[self.pose] != self.region_id
         )

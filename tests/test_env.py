@@ -203,3 +203,13 @@ def test_entry_starts_put_episodes_where_the_route_enters_the_region(task_path):
     assert 60 < starts.count(door_east) < 140 and len(set(starts)) > 20  # the rest stay uniform
     with pytest.raises(Exception, match="entry_starts"):
         NavEnv(task_path, region="room_b", entry_starts=1.5)
+
+
+def test_a_collision_penalty_is_charged_for_blocked_forwards_only(task_path):
+    env = NavEnv(task_path, collision_penalty=0.1)
+    env.reset(seed=0)  # at (0.6, 1.4) facing +x, as in test_forward_left_right_and_hits
+    rewards = [env.step(action)[1] for action in (LEFT, LEFT, FORWARD)]  # turn to −x, into the wall
+    assert rewards == [STEP_REWARD, STEP_REWARD, pytest.approx(STEP_REWARD - 0.1)] and env.collisions == 1
+    assert env.step(RIGHT)[1] == STEP_REWARD
+    with pytest.raises(Exception, match="collision_penalty"):
+        NavEnv(task_path, collision_penalty=-1.0)

@@ -67,6 +67,8 @@ class TrainConfig:
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
     leave_region: typing.Literal["truncate", "fail"] = "truncate"
     """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic) or 'fail' (ends it)."""
+    collision_penalty: float = 0.0
+    """Reward subtracted for a blocked forward move, besides Eq. 1's step cost (0: the paper)."""
     entry_starts: float = 0.0
     """Probability that an episode starts where the route enters its region (the task's start, or one step past the previous region's exit) instead of a random pose."""
     max_episode_steps: int = 1000
@@ -106,7 +108,7 @@ class TrainConfig:
         for name in ("gamma", "gae_lambda", "entry_starts"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{where}{sep}{name}: must lie in [0, 1], got {getattr(self, name)}")
-        for name in ("value_coef", "entropy_coef", "aux_weight", "reward_shaping"):
+        for name in ("value_coef", "entropy_coef", "aux_weight", "reward_shaping", "collision_penalty"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{where}{sep}{name}: must not be negative, got {getattr(self, name)}")
         for name in ("max_grad_norm", "lr", "checkpoint_interval", "progress_interval"):
@@ -139,6 +141,12 @@ class TrainConfig:
     @property
     def time_budget_s(self) -> float | None:
         return None if self.time_budget is None else parse_duration(self.time_budget, "time_budget")
+
+    def env_kwargs(self) -> dict:
+        """The NavEnv options this config sets: the workers' envs and the trainer's up-front check use the same."""
+        return {"max_episode_steps": self.max_episode_steps, "start": self.start, "shaping": self.reward_shaping,
+                "leave_region": self.leave_region, "entry_starts": self.entry_starts,
+                "collision_penalty": self.collision_penalty}
 
     def with_default_budget(self) -> "TrainConfig":
         """This config, with the paper's 1200 episodes per region when no budget was given."""

@@ -160,8 +160,7 @@ def _check_world(setup: RunSetup) -> None:
     setup.task_hash = task_hash(world)
     cfg = setup.cfg
     for region in sorted({s.region for s in setup.specs}, key=str):
-        NavEnv(setup.task, region=region, cache=False, max_episode_steps=cfg.max_episode_steps, start=cfg.start,
-               world=world, shaping=cfg.reward_shaping, leave_region=cfg.leave_region, entry_starts=cfg.entry_starts).close()
+        NavEnv(setup.task, region=region, cache=False, world=world, **cfg.env_kwargs()).close()
 
 
 def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool = False) -> RunSetup:

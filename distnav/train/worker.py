@@ -104,17 +104,20 @@ def make_envs(spec: WorkerSpec) -> list:
     world = load_world(spec.task)
     cfg = spec.train
     return [
-        NavEnv(
-            spec.task, region=spec.region, backend=cfg.backend, cache=True,
-            max_episode_steps=cfg.max_episode_steps, start=cfg.start, world=world,
-            shaping=cfg.reward_shaping, leave_region=cfg.leave_region, entry_starts=cfg.entry_starts,
-        )
+        NavEnv(spec.task, region=spec.region, backend=cfg.backend, cache=True, world=world, **cfg.env_kwargs())
         for _ in range(cfg.envs_per_worker)
     ]
 
 
 def _stack(observations: list[dict], key: str) -> np.ndarray:
     return np.stack([o[key] for o in observations])
+
+
+def _act_on(model: RegionModels, head, observations: list[dict], hidden):
+    """``head``'s (logits, value, hidden) on a list of observations, from ``hidden`` (for bootstrap values)."""
+    return head(model.encoder(images_to_tensor(_stack(observations, "image"))),
+                torch.from_numpy(_stack(observations, "goal")), hidden,
+                torch.from_numpy(_stack(observations, "last_action")))
 
 
 @dataclass
@@ -187,11 +190,8 @@ class EnvBatch:
             truncated_values = torch.zeros(B)
             if truncated.any():
                 idx = torch.from_numpy(np.flatnonzero(truncated))
-                stopped = [self.obs[i] for i in idx]
                 with torch.no_grad():
-                    _, v, _ = head(model.encoder(images_to_tensor(_stack(stopped, "image"))),
-                                   torch.from_numpy(_stack(stopped, "goal")), (hidden[0][idx], hidden[1][idx]),
-                                   torch.from_numpy(_stack(stopped, "last_action")))
+                    _, v, _ = _act_on(model, head, [self.obs[i] for i in idx], (hidden[0][idx], hidden[1][idx]))
                 truncated_values[idx] = v
             for i in np.flatnonzero(ended):
                 self.obs[i], _ = self.envs[i].reset()
@@ -210,9 +210,7 @@ class EnvBatch:
 
         self.hidden = hidden
         with torch.no_grad():  # the state after the last step bootstraps the unfinished episodes
-            _, last_value, _ = head(model.encoder(images_to_tensor(_stack(self.obs, "image"))),
-                                    torch.from_numpy(_stack(self.obs, "goal")), hidden,
-                                    torch.from_numpy(_stack(self.obs, "last_action")))
+            _, last_value, _ = _act_on(model, head, self.obs, hidden)
         cat = lambda items: torch.cat(items) if aux else None  # noqa: E731
         return Rollout(
             torch.stack(logits_), torch.stack(values_), torch.stack(actions_), torch.stack(rewards_),
