@@ -262,10 +262,11 @@ def write_report(args) -> Path:
              "Methods: *regional* = the distributed method (one A3C model per region, shared encoder, Hogwild, "
              "previous-frame auxiliary task); *regional-noaux* = the same without the auxiliary decoder; *a3c* = "
              "plain A3C over the whole task (one model, random starts, same number of workers and time). "
-             "Profiles: *paper* = the paper's reward (Eq. 1) and selectors on the embeddings; *shaped* = adds "
-             "the geodesic-progress reward, ends a region episode that leaves by a wrong door, and lets the "
-             "fine-tuned CNN selector compete (README, 'Profiles'). Seeds: worker k of a run uses the run's "
-             "seed + k.", ""]
+             "Profiles: *paper* = the paper's setting (Eq. 1 reward, lr 1e-3, random starts, heads see image and "
+             "goal) and selectors on the embeddings; *shaped* = adds the geodesic-progress reward, ends a region "
+             "episode that leaves by a wrong door, lr 3e-4, starts a quarter of the episodes at the region's entry "
+             "(the task's start for A3C), gives the heads the last action, and lets the fine-tuned CNN selector "
+             "compete (README, 'Profiles'). Seeds: worker k of a run uses the run's seed + k.", ""]
     found = False
     for task in ("1", "2"):
         path = results / f"task{task}.json"
