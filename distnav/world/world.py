@@ -174,12 +174,10 @@ class World:
             return np.array([self.start_pose])
         k = self.region_index(region)
         poses = [self.start_pose] if self.pose_region[self.start_pose] == k else []
-        h = self.grid.num_headings
         for j, nxt in enumerate(self.next_region):
             if nxt != k:
                 continue
-            exits = (self.exit_cells[j][:, None] * h + np.arange(h)[None]).ravel()
-            ahead = self.grid.next_pose[exits, FORWARD]
+            ahead = self.grid.next_pose[self.target_poses(self.region_names[j]), FORWARD]
             ahead = ahead[ahead >= 0]
             poses.extend(ahead[self.pose_region[ahead] == k].tolist())
         return np.unique(np.array(poses, dtype=np.int64))
