@@ -18,7 +18,9 @@
   critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap).
 * Frame — z up, x/y metres, θ radians counterclockwise from +x (turning left adds the turn angle).
 * Region env (``region=name``) — random starts in that region, target = the region's exit
-  (distnav.world.regions); the ``goal`` observation is still the task's global goal. With
+  (distnav.world.regions: its last cells on the way to the next region), or with
+  ``region_target="past-exit"`` the next region's cells one forward move past them, so the step
+  across the door is the region's to learn; the ``goal`` observation is still the task's global goal. With
   ``entry_starts=p``, an episode starts with probability p where the route enters the region
   (:meth:`World.entry_poses`: the task's start, or one forward move past the previous region's
   exit); for the whole task (``start="random"``), at the task's start.
@@ -43,6 +45,7 @@ GOAL_REWARD = 10.0
 STEP_REWARD = -0.01
 ACTION_NAMES = ("forward", "left", "right")
 LEAVE_REGION = ("truncate", "fail")
+REGION_TARGET = ("exit", "past-exit")
 
 
 _WORLDS: dict[str, World] = {}
@@ -80,9 +83,14 @@ class NavEnv(gym.Env):
         leave_region: str = "truncate",
         entry_starts: float = 0.0,
         collision_penalty: float = 0.0,
+        region_target: str = "exit",
     ):
         if leave_region not in LEAVE_REGION:
             raise ConfigError(f"leave_region: {leave_region!r} is not one of {', '.join(map(repr, LEAVE_REGION))}")
+        if region_target not in REGION_TARGET:
+            raise ConfigError(
+                f"region_target: {region_target!r} is not one of {', '.join(map(repr, REGION_TARGET))}"
+            )
         if shaping < 0:
             raise ConfigError(f"shaping: must not be negative, got {shaping}")
         if collision_penalty < 0:
@@ -122,8 +130,10 @@ class NavEnv(gym.Env):
         self.action_space = spaces.Discrete(3)
 
         self._targets = np.zeros(self.world.num_poses, dtype=bool)
-        self._targets[self.world.target_poses(region)] = True
-        self._dist = self.world.distances(region)
+        self.region_target = region_target
+        past_exit = region_target == "past-exit"
+        self._targets[self.world.target_poses(region, past_exit)] = True
+        self._dist = self.world.distances(region, past_exit)
         self._start_poses = self._start_candidates()
         self.entry_starts = float(entry_starts)
         entries = self.world.entry_poses(region)

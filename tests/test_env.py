@@ -213,3 +213,30 @@ def test_a_collision_penalty_is_charged_for_blocked_forwards_only(task_path):
     assert env.step(RIGHT)[1] == STEP_REWARD
     with pytest.raises(Exception, match="collision_penalty"):
         NavEnv(task_path, collision_penalty=-1.0)
+
+
+def test_a_past_exit_target_makes_the_step_across_the_door_part_of_the_region(task_path):
+    env = NavEnv(task_path, region="room_a", region_target="past-exit", leave_region="fail")
+    cells = env.world.grid.cell_index()
+    door_east = cells[(6, 0)] * 4 + 0  # (3.0, 1.4), room_a's exit cell, facing +x
+    # The exit cell is no longer the target: an episode may start there and must step across.
+    _, info = env.reset(options={"pose": door_east})
+    assert info["geodesic_distance"] == 1 and not info["is_success"]
+    _, reward, terminated, _, info = env.step(FORWARD)
+    assert terminated and info["is_success"] and reward == GOAL_REWARD
+    assert info["region"] == "room_b" and not info["left_region"]
+    assert set(env.world.target_poses("room_a", past_exit=True) // 4) == {cells[(7, 0)]}
+    # The oracle from any start now ends one step into room_b; "exit" (the default) stops a step short.
+    exit_env = NavEnv(task_path, region="room_a")
+    for seed in range(5):
+        ends = []
+        for e in (env, exit_env):
+            e.reset(seed=seed)
+            while not (e.step(e.oracle_action())[2]):
+                pass
+            ends.append(e.pose)
+        assert [pose // 4 for pose in ends] == [cells[(7, 0)], cells[(6, 0)]]
+    # The goal region's target is the goal either way.
+    assert NavEnv(task_path, region="room_b", region_target="past-exit")._targets.sum() == len(env.world.goal_poses)
+    with pytest.raises(Exception, match="region_target"):
+        NavEnv(task_path, region="room_a", region_target="door")

@@ -67,6 +67,8 @@ class TrainConfig:
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
     leave_region: typing.Literal["truncate", "fail"] = "truncate"
     """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic) or 'fail' (ends it)."""
+    region_target: typing.Literal["exit", "past-exit"] = "exit"
+    """Where a region episode succeeds: 'exit' (the region's last cells before the next region) or 'past-exit' (the next region's first cells, so the step across the door is trained too)."""
     collision_penalty: float = 0.0
     """Reward subtracted for a blocked forward move, besides Eq. 1's step cost (0: the paper)."""
     entry_starts: float = 0.0
@@ -146,7 +148,7 @@ class TrainConfig:
         """The NavEnv options this config sets: the workers' envs and the trainer's up-front check use the same."""
         return {"max_episode_steps": self.max_episode_steps, "start": self.start, "shaping": self.reward_shaping,
                 "leave_region": self.leave_region, "entry_starts": self.entry_starts,
-                "collision_penalty": self.collision_penalty}
+                "collision_penalty": self.collision_penalty, "region_target": self.region_target}
 
     def with_default_budget(self) -> "TrainConfig":
         """This config, with the paper's 1200 episodes per region when no budget was given."""

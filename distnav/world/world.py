@@ -157,15 +157,21 @@ class World:
             )
         return self.region_names.index(name)
 
-    def target_poses(self, region: str | None = None) -> np.ndarray:
-        """Poses that end an episode successfully: the goal, or a region's exit cells."""
+    def target_poses(self, region: str | None = None, past_exit: bool = False) -> np.ndarray:
+        """Poses that end an episode successfully: the goal, or a region's exit cells (``past_exit``: the
+        cells of the next region one forward move past them, so that the step across is part of the region)."""
         if region is None:
             return self.goal_poses
         k = self.region_index(region)
         if self.next_region[k] < 0:
             return self.goal_poses
         h = self.grid.num_headings
-        return (self.exit_cells[k][:, None] * h + np.arange(h)[None]).ravel()
+        cells = self.exit_cells[k]
+        if past_exit:
+            ahead = self.grid.next_pose[(cells[:, None] * h + np.arange(h)[None]).ravel(), FORWARD]
+            ahead = ahead[ahead >= 0]
+            cells = np.unique(ahead[self.pose_region[ahead] == self.next_region[k]] // h)
+        return (cells[:, None] * h + np.arange(h)[None]).ravel()
 
     def entry_poses(self, region: str | None = None) -> np.ndarray:
         """Poses where a route to the goal enters ``region``: the task's start if it lies there, and the poses
@@ -182,12 +188,13 @@ class World:
             poses.extend(ahead[self.pose_region[ahead] == k].tolist())
         return np.unique(np.array(poses, dtype=np.int64))
 
-    def distances(self, region: str | None = None) -> np.ndarray:
-        """(N,) int32 fewest actions from each pose to the target of ``region`` (None: the goal)."""
-        key = region or ""
+    def distances(self, region: str | None = None, past_exit: bool = False) -> np.ndarray:
+        """(N,) int32 fewest actions from each pose to the target of ``region`` (None: the goal); see
+        :meth:`target_poses` for ``past_exit``."""
+        key = (region or "", bool(past_exit) and region is not None)
         store = self.__dict__.setdefault("_distances", {})
         if key not in store:
-            store[key] = self.grid.distances_to(self.target_poses(region))
+            store[key] = self.grid.distances_to(self.target_poses(region, past_exit))
         return store[key]
 
     def shortest_route(self, start_pose: int | None = None) -> np.ndarray:
