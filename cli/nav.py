@@ -51,7 +51,10 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
 @task_option
 @click.option("--run", "runs", multiple=True, type=run_dir_type,
               help="Run directory (repeat for several)  [default: runs/<task>/regional and runs/<task>/a3c]")
-@click.option("--trials", type=int, default=100, show_default=True, help="Trials per run, from the task's start.")
+@click.option("--trials", type=int, default=100, show_default=True, help="Trials per run.")
+@click.option("--starts", type=click.Choice(["task", "random"]), default="task", show_default=True,
+              help="Where trials start: the task's start, or random poses (the same for every run) anywhere "
+                   "the goal can be reached from.")
 @click.option("--max-steps", type=int, default=1000, show_default=True, help="Actions before a trial fails.")
 @click.option("--seed", type=int, default=0, show_default=True,
               help="Seed of the sampled actions (the same seed and --batch give the same trials).")
@@ -68,7 +71,7 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
 @click.option("--gif", "gif_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="GIF of one trial of the first run: first-person frames beside the map.")
 @backend_option
-def evaluate(task, runs, trials, max_steps, seed, smooth_k, switch_rule, batch, no_references, json_path,
+def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, no_references, json_path,
              plot_path, gif_path, backend):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
     from distnav.nav import evaluate as ev
@@ -77,6 +80,7 @@ def evaluate(task, runs, trials, max_steps, seed, smooth_k, switch_rule, batch, 
     report = ev.evaluate(
         task, list(runs) or None, trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
         switch_rule=switch_rule, references=not no_references, batch=batch, backend=backend, echo=echo,
+        starts=starts,
     )
     click.echo(report.to_markdown())
     if json_path is not None:

@@ -91,6 +91,19 @@ def test_evaluate_both_runs_with_json_plot_and_gif(trained, tmp_path):
     assert {k: same[k] for k in JSON_KEYS} == {k: data["runs"]["regional"][k] for k in JSON_KEYS}
 
 
+def test_evaluate_from_random_starts(trained, tmp_path):
+    _, task, regional, a3c = trained
+    out_json = tmp_path / "random.json"
+    code, output = run("evaluate", "--task", task, "--run", regional, "--run", a3c, "--trials", "5",
+                       "--max-steps", "30", "--starts", "random", "--json", out_json)
+    assert code == 0, output
+    assert "from random starts" in output
+    data = json.loads(out_json.read_text())
+    assert data["settings"]["starts"] == "random" and data["references"]["shortest-path oracle"]["spl"] == 1.0
+    code, output = run("evaluate", "--task", task, "--run", regional, "--starts", "door")
+    assert code == 2 and "'door' is not one of 'task', 'random'" in output
+
+
 def test_evaluate_finds_the_default_run_directories(trained, monkeypatch):
     base, task, _, _ = trained
     monkeypatch.chdir(base)

@@ -116,3 +116,18 @@ def test_evaluate_reports_the_reference_rows(world):
     assert oracle["success_rate"] == 1.0 and oracle["spl"] == 1.0 and oracle["trials"] == 6
     table = report.to_markdown()
     assert "| *shortest-path oracle* | 6/6 | 0.00 | 12.00 | 1.000 | 0.0 | N/A |" in table
+
+
+def test_random_starts_are_seeded_and_the_same_for_every_row(world):
+    report = evaluate(world.task, runs=[], trials=12, max_steps=60, batch=5, progress=False, starts="random")
+    oracle, rand = (report.row(name).trials for name in ("shortest-path oracle", "uniform random"))
+    starts = [r.poses[0] for r in oracle]
+    assert starts == [r.poses[0] for r in rand] and len(set(starts)) > 6
+    assert all(world.distances()[p] == r.shortest > 0 for p, r in zip(starts, oracle))
+    assert report.row("shortest-path oracle").summary["spl"] == 1.0
+    again = evaluate(world.task, runs=[], trials=12, max_steps=60, batch=4, progress=False, starts="random",
+                     references=True)
+    assert [r.poses[0] for r in again.row("shortest-path oracle").trials] == starts  # batch-independent
+    assert report.settings["starts"] == "random" and "random starts" in report.to_markdown()
+    with pytest.raises(Exception, match="starts"):
+        evaluate(world.task, runs=[], trials=2, starts="door", progress=False)

@@ -1,7 +1,8 @@
 """Evaluation of whole-route navigation (paper section V-B, Table II): the one function the CLI, the
 tests and the reproduction script use, its metrics as pure functions, the report, plot and GIF.
 
-A *trial* starts at the task's start pose and ends at the goal (success) or after ``max_steps``
+A *trial* starts at the task's start pose (or, with ``starts="random"``, at a pose drawn from the
+trial's seed among all that can reach the goal) and ends at the goal (success) or after ``max_steps``
 actions; the policy samples its actions. Over the trials of one policy (:func:`summarize`):
 
 * success — successes / trials;
@@ -159,12 +160,17 @@ class ConstantPolicy:
 # --------------------------------------------------------------------------------------------
 # The trial loop
 # --------------------------------------------------------------------------------------------
-def make_trial_envs(world, count: int, max_steps: int, backend: str = "auto") -> list:
-    """``count`` envs of ``world`` starting at the task's start, truncated after ``max_steps`` actions."""
+STARTS = ("task", "random")
+START_TEXT = {"task": "the task's start", "random": "random starts (the same for every row)"}
+
+
+def make_trial_envs(world, count: int, max_steps: int, backend: str = "auto", starts: str = "task") -> list:
+    """``count`` envs of ``world`` starting at the task's start (``starts="random"``: at a pose drawn
+    uniformly from those that can reach the goal, from the trial's seed), truncated after ``max_steps``."""
     from distnav.env import NavEnv
 
     world.ensure_cache(backend, progress=True)
-    return [NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps, start="task")
+    return [NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps, start=starts)
             for _ in range(count)]
 
 
@@ -322,7 +328,8 @@ class EvaluationReport:
         settings = self.settings
         lines.append("")
         lines.append(
-            f"{settings['trials']} trials per row from the task's start, at most {settings['max_steps']} actions, "
+            f"{settings['trials']} trials per row from {START_TEXT[settings.get('starts', 'task')]}, "
+            f"at most {settings['max_steps']} actions, "
             f"actions sampled, seed {settings['seed']}; hitting times and length over successful trials only; "
             "distance left in actions."
         )
@@ -351,17 +358,21 @@ def evaluate(
     backend: str = "auto",
     progress: bool = True,
     echo=None,
+    starts: str = "task",
 ) -> EvaluationReport:
     """Evaluate every run (default: :func:`default_run_dirs`) and the reference rows on ``task``.
 
     Each run's navigator acts in a world with the run's own agent and regions; the run must have been
     trained on this task's scene, start and goal. The references use the first run's world (the
-    task's own world without runs).
+    task's own world without runs). ``starts="random"`` starts trial i at a random pose drawn from
+    seed + i, the same poses for every run and reference row.
     """
     from distnav.config import load_task
     from distnav.nav.navigator import Navigator, open_run
     from distnav.world.world import World
 
+    if starts not in STARTS:
+        raise DistnavError(f"starts: {starts!r} is not one of {', '.join(map(repr, STARTS))}")
     if trials < 1 or max_steps < 1 or batch < 1:
         raise DistnavError(f"trials, max-steps and batch must be at least 1 (got {trials}, {max_steps}, {batch})")
     task_cfg = load_task(task)
@@ -384,21 +395,21 @@ def evaluate(
     for name, t, nav in zip(names, trained, navigators):
         echo(f"evaluating {name} ({t.run_dir}): {trials} trials")
         rows.append(_evaluate_policy(nav, name, "run", t.world, size, trials, max_steps, seed, backend, progress,
-                                     str(t.run_dir)))
+                                     str(t.run_dir), starts=starts))
     if references:
         world = trained[0].world if trained else World.load(task_cfg)
-        envs = make_trial_envs(world, size, max_steps, backend)
+        envs = make_trial_envs(world, size, max_steps, backend, starts)
         for policy in (OraclePolicy(envs), RandomPolicy()):
             rows.append(_evaluate_policy(policy, policy.name, "reference", world, size, trials, max_steps,
                                                     seed, backend, progress, envs=envs))
     settings = {"trials": trials, "max_steps": max_steps, "seed": seed, "batch": size, "smooth_k": smooth_k,
-                "switch_rule": switch_rule, "sample": True}
+                "switch_rule": switch_rule, "sample": True, "starts": starts}
     return EvaluationReport(task_cfg.name, settings, rows)
 
 
 def _evaluate_policy(policy, name, kind, world, size, trials, max_steps, seed, backend, progress, run_dir=None,
-                     envs=None) -> EvaluationRow:
-    envs = envs or make_trial_envs(world, size, max_steps, backend)
+                     envs=None, starts="task") -> EvaluationRow:
+    envs = envs or make_trial_envs(world, size, max_steps, backend, starts)
     start = time.perf_counter()
     results = run_trials(policy, envs, trials, seed=seed, progress=progress, desc=name)
     elapsed = time.perf_counter() - start
