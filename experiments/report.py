@@ -1,5 +1,6 @@
 """experiments/results/REPORT.md, generated from what `make reproduce` left: the evaluation JSON files
-(``task<N>.json``, written by ``distnav evaluate --json``), each run's checkpoint counters,
+(``task<N>.json`` from the task's start and ``task<N>-random.json`` from random starts, written by
+``distnav evaluate --json``), each run's checkpoint counters,
 config.yaml, episodes.csv and selector.pt. Nothing in the report is typed by hand except the
 optional ``notes.md`` beside it, which is included verbatim under its own heading.
 """
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.reproduce import run_parts
+from experiments.reproduce import results_json, run_parts
 
 ROLLING = 50
 """Window (episodes) of the rolling success rate that 'episodes to 50 % / 80 %' is read from."""
@@ -119,6 +120,41 @@ def _spread(values: list[float | None], spec: str, scale: float = 1.0) -> str:
     return f"{format(float(np.mean(vals)), spec)} ({format(min(vals), spec)}–{format(max(vals), spec)})"
 
 
+def table_ii(data: dict, parts: dict, title: str, intro: str = "") -> list[str]:
+    """Table II with every run as the evaluation printed it, the reference rows, and the mean over seeds."""
+    runs = data["runs"]
+    lines = [title, "", *([intro, ""] if intro else []),
+             "| profile | run | Success rate | Average hitting times | Average length | SPL | Distance left | Selector accuracy |",
+             "|---|---|---|---|---|---|---|---|"]
+
+    def cells(e: dict) -> str:
+        return (f"{e['successes']}/{e['trials']} | {_num(e['avg_collisions'], '.2f')} | {_num(e['avg_length'], '.1f')} | "
+                f"{_num(e['spl'], '.3f')} | {_num(e['final_distance'], '.1f')} | {_pct(e['selector_accuracy'])}")
+
+    for name, e in runs.items():
+        lines.append(f"| {parts[name][0]} | {Path(e['run']).name} | {cells(e)} |")
+    for name, e in data["references"].items():
+        lines.append(f"| reference | *{name}* | {cells(e)} |")
+    lines += ["", "Hitting times (collisions) and length are averaged over successful trials only; distance left "
+              "is the geodesic distance to the goal, in actions, where the trials stopped.", ""]
+
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for name, e in runs.items():
+        groups.setdefault(parts[name][:2], []).append(e)
+    if any(len(g) > 1 for g in groups.values()):
+        lines += ["Mean over seeds (min–max):", "",
+                  "| profile | method | seeds | Success rate | SPL | Average length | Selector accuracy |",
+                  "|---|---|---|---|---|---|---|"]
+        for (profile, method), entries in groups.items():
+            lines.append(
+                f"| {profile} | {method} | {len(entries)} | {_spread([e['success_rate'] for e in entries], '.0f', 100)}% | "
+                f"{_spread([e['spl'] for e in entries], '.3f')} | {_spread([e['avg_length'] for e in entries], '.0f')} | "
+                f"{_spread([e['selector_accuracy'] for e in entries], '.0f', 100)}"
+                f"{'%' if any(e['selector_accuracy'] is not None for e in entries) else ''} |")
+        lines.append("")
+    return lines
+
+
 def task_section(task: str, data: dict, results: Path) -> list[str]:
     from distnav.errors import DistnavError
     from distnav.train.plot import plot_runs
@@ -152,36 +188,18 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
               f"--{'seeds' if task == '1' else 'task2-seeds'} {len(seeds)} --trials {settings['trials']}` "
               "(it trains every configuration with as many seeds as the most-seeded one above).", ""]
 
-    # ---- Table II, every run as the evaluation printed it
-    lines += ["### Table II (every run)", "",
-              "| profile | run | Success rate | Average hitting times | Average length | SPL | Distance left | Selector accuracy |",
-              "|---|---|---|---|---|---|---|---|"]
-    def cells(e: dict) -> str:
-        return (f"{e['successes']}/{e['trials']} | {_num(e['avg_collisions'], '.2f')} | {_num(e['avg_length'], '.1f')} | "
-                f"{_num(e['spl'], '.3f')} | {_num(e['final_distance'], '.1f')} | {_pct(e['selector_accuracy'])}")
-
-    for name, e in runs.items():
-        lines.append(f"| {parts[name][0]} | {Path(e['run']).name} | {cells(e)} |")
-    for name, e in data["references"].items():
-        lines.append(f"| reference | *{name}* | {cells(e)} |")
-    lines += ["", "Hitting times (collisions) and length are averaged over successful trials only; distance left "
-              "is the geodesic distance to the goal, in actions, where the trials stopped.", ""]
-
-    # ---- mean and spread over seeds
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for name, e in runs.items():
-        groups.setdefault(parts[name][:2], []).append(e)
-    if any(len(g) > 1 for g in groups.values()):
-        lines += ["### Mean over seeds (min–max)", "",
-                  "| profile | method | seeds | Success rate | SPL | Average length | Selector accuracy |",
-                  "|---|---|---|---|---|---|---|"]
-        for (profile, method), entries in groups.items():
-            lines.append(
-                f"| {profile} | {method} | {len(entries)} | {_spread([e['success_rate'] for e in entries], '.0f', 100)}% | "
-                f"{_spread([e['spl'] for e in entries], '.3f')} | {_spread([e['avg_length'] for e in entries], '.0f')} | "
-                f"{_spread([e['selector_accuracy'] for e in entries], '.0f', 100)}"
-                f"{'%' if any(e['selector_accuracy'] is not None for e in entries) else ''} |")
-        lines.append("")
+    lines += table_ii(data, parts, "### Table II (every run)")
+    random_path = results_json(results, task, "random")
+    if random_path.is_file():
+        random_data = json.loads(random_path.read_text())
+        random_parts = {name: run_parts(e["run"]) for name, e in random_data["runs"].items()}
+        lines += table_ii(
+            random_data, random_parts, "### Table II from random starts",
+            f"{random_data['settings']['trials']} trials per run from random starts anywhere in the task (poses "
+            "that can reach the goal, drawn from the evaluation seed: the same starts for every run), at most "
+            f"{random_data['settings']['max_steps']} actions. The regional heads are trained from random starts "
+            "in their regions (a quarter at the region's entry in the shaped profile); the A3C baseline from "
+            "random starts in the whole task (a quarter at the task's start).")
 
     # ---- training: frames, episodes, episodes to 50 % / 80 %
     lines += ["### Training", "",
@@ -269,7 +287,7 @@ def write_report(args) -> Path:
              "compete (README, 'Profiles'). Seeds: worker k of a run uses the run's seed + k.", ""]
     found = False
     for task in ("1", "2"):
-        path = results / f"task{task}.json"
+        path = results_json(results, task)
         if not path.is_file():
             continue
         found = True

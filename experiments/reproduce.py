@@ -3,8 +3,8 @@
 For each task, profile and seed it trains three runs with the same wall-clock budget and the same
 number of worker processes — the regional method with the auxiliary task, without it, and the
 plain A3C baseline — then builds each run's database and selector, evaluates every run of a task
-from the task's start (100 trials each, plus the shortest-path oracle and uniform random rows) and
-writes ``experiments/results/REPORT.md`` from what the evaluation printed.
+from the task's start (100 trials each, plus the shortest-path oracle and uniform random rows), again
+from 100 random starts anywhere in the task (the same for every run), and writes ``experiments/results/REPORT.md`` from what the evaluation printed.
 
 It drives the same commands a user types (``distnav train``, ``build-db``, ``evaluate``), and every
 stage skips what is already done: a run that has its budget is kept, an interrupted one is resumed
@@ -79,6 +79,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
     p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 (default 1)")
     p.add_argument("--trials", type=int, default=100, help="evaluation trials per run (default 100)")
+    p.add_argument("--starts", nargs="+", default=["task", "random"], choices=["task", "random"],
+                   help="evaluations to run: from the task's start (Table II) and from random starts (default: both)")
     p.add_argument("--runs", type=Path, default=Path("runs/reproduce"), help="where the runs go (not committed)")
     p.add_argument("--results", type=Path, default=RESULTS, help="where REPORT.md, the JSON and figures go")
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES, help="what to do (default: all)")
@@ -159,16 +161,23 @@ def trained_runs(root: Path, task: str) -> list[Path]:
     return sorted((p.parent for p in (root / f"task{task}").glob("*/*/checkpoint.pt")), key=key)
 
 
-def evaluate(task: str, root: Path, trials: int, results: Path) -> None:
+def results_json(results: Path, task: str, starts: str = "task") -> Path:
+    """RESULTS/task<N>.json (trials from the task's start) or task<N>-random.json (random starts)."""
+    return results / (f"task{task}.json" if starts == "task" else f"task{task}-{starts}.json")
+
+
+def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str]) -> None:
     runs = trained_runs(root, task)
     if not runs:
         print(f"task {task}: no trained runs to evaluate", flush=True)
         return
     results.mkdir(parents=True, exist_ok=True)
-    args = ["evaluate", "--task", task, "--trials", str(trials), "--json", str(results / f"task{task}.json")]
-    for run in runs:
-        args += ["--run", str(run)]
-    distnav(*args)
+    for start in starts:
+        args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start,
+                "--json", str(results_json(results, task, start))]
+        for run in runs:
+            args += ["--run", str(run)]
+        distnav(*args)
 
 
 def record_command(results: Path, tasks: list[str], argv: list[str]) -> None:
@@ -201,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
                     if (spec.path / "checkpoint.pt").is_file():
                         build_db(spec)
             if "evaluate" in args.stages:
-                evaluate(task, args.runs, args.trials, args.results)
+                evaluate(task, args.runs, args.trials, args.results, args.starts)
     except subprocess.CalledProcessError as err:
         print(f"reproduce: a step failed with exit status {err.returncode}", file=sys.stderr)
         return err.returncode

@@ -88,6 +88,9 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     code, out = run("evaluate", "--task", task, "--trials", 4, "--max-steps", 30, "--json", results / "task1.json",
                     *sum((["--run", root / m] for m in ("regional-s1", "regional-noaux-s1", "a3c-s1")), []))
     assert code == 0, out
+    code, out = run("evaluate", "--task", task, "--trials", 3, "--max-steps", 30, "--starts", "random",
+                    "--json", results / "task1-random.json", "--run", root / "regional-s1", "--run", root / "a3c-s1")
+    assert code == 0, out
     (results / "notes.md").write_text("Hand-written reading of the numbers.")
     report = write_report(SimpleNamespace(results=results, runs=Path("runs/reproduce")))
     text = report.read_text()
@@ -95,6 +98,9 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     for entry in data["runs"].values():  # every run's evaluated success appears as printed
         assert f"| paper | {Path(entry['run']).name} | {entry['successes']}/{entry['trials']} |" in text
     assert "shortest-path oracle" in text and "uniform random" in text
+    random_table = text[text.index("### Table II from random starts"):]
+    for entry in json.loads((results / "task1-random.json").read_text())["runs"].values():
+        assert f"| paper | {Path(entry['run']).name} | {entry['successes']}/3 |" in random_table
     assert "Machine:" in text and "commit" in text and "python -m experiments.reproduce --tasks 1" in text
     assert "frames/s" in text and "Hand-written reading" in text
     assert "The auxiliary task: episodes to 50 % / 80 %" in text
