@@ -53,6 +53,9 @@ def train_config_options(func):
 @click.option("--head-last-action/--no-head-last-action", default=None,
               help="Feed the last action's displacement (zeros after a blocked forward) to each head too  "
                    "[default: the profile's: off for paper, on for shaped]")
+@click.option("--head-bump/--no-head-bump", default=None,
+              help="Feed each head a bump bit (1 when the last action moved nothing) too  "
+                   "[default: the profile's]")
 @click.option("--no-tensorboard", is_flag=True, help="Do not write TensorBoard event files.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run directory  [default: runs/<task>/<method>, method = regional, a3c, regional-noaux]")
@@ -61,7 +64,7 @@ def train_config_options(func):
               help="Continue the run in this directory from its last checkpoint (only the budgets may change).")
 @agent_options
 @click.pass_context
-def train(ctx, task, no_aux, head_last_action, no_tensorboard, out, force, resume_dir, **kwargs):
+def train(ctx, task, no_aux, head_last_action, head_bump, no_tensorboard, out, force, resume_dir, **kwargs):
     """Train one model per region, all sharing one encoder, with Hogwild A3C (or the A3C baseline: --regions none).
 
     Stops at the first budget reached (--max-frames, --time-budget, --episodes per region; none
@@ -86,8 +89,9 @@ def train(ctx, task, no_aux, head_last_action, no_tensorboard, out, force, resum
         # The profile sets its fields unless the command line gives them.
         fields = {k: v for k, v in kwargs.items()
                   if k not in PROFILES[profile] or ctx.get_parameter_source(k) == ParameterSource.COMMANDLINE}
-        if head_last_action is not None:
-            fields["model.head_last_action"] = head_last_action
+        for name, value in (("head_last_action", head_last_action), ("head_bump", head_bump)):
+            if value is not None:
+                fields[f"model.{name}"] = value
         cfg = profile_config(profile, task=str(task), out=str(out) if out else "", tensorboard=not no_tensorboard,
                              **fields)
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, aux=not no_aux))

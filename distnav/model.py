@@ -14,7 +14,9 @@
   coordinates of order one and a heading without the 2π jump. With ``head_last_action`` the last
   action's displacement (x_r, y_r, θ_r) enters too — zeros after a blocked forward, so the head can
   tell that it hit something (the paper gives it to the decoder only; Mirowski et al. 2017 feed the
-  last action to the LSTM).
+  last action to the LSTM). With ``head_bump`` a bump bit enters too: 1 when the last action
+  moved nothing, as a bumper would report (the displacement carries the same fact, but as an
+  all-zeros pattern that one linear layer cannot pick out from turns of either sign).
 * :class:`RegionModels` — the container: ``encoder``, ``decoder`` (None without the auxiliary
   task) and ``heads[name]``, with the small inference API navigation uses (``embed``, ``act``,
   ``initial_hidden``, ``from_checkpoint``).
@@ -57,6 +59,8 @@ class ModelConfig:
     """Metres that map to 1 when the goal's x and y enter the head."""
     head_last_action: bool = False
     """Feed the last action's displacement (x_r, y_r, θ_r; zeros after a blocked forward) to each head too."""
+    head_bump: bool = False
+    """Feed each head a bump bit too: 1 when the last action moved nothing (a blocked forward, or the episode's start)."""
     num_actions: int = 3
     """Discrete actions: forward, left, right."""
 
@@ -146,7 +150,9 @@ class RegionHead(nn.Module):
         super().__init__()
         self.goal_scale = cfg.goal_scale
         self.uses_last_action = cfg.head_last_action
-        self.fc = nn.Linear(cfg.embedding_dim + 4 + (3 if cfg.head_last_action else 0), cfg.hidden_dim)
+        self.uses_bump = cfg.head_bump
+        extra = (3 if cfg.head_last_action else 0) + (1 if cfg.head_bump else 0)
+        self.fc = nn.Linear(cfg.embedding_dim + 4 + extra, cfg.hidden_dim)
         self.lstm = nn.LSTMCell(cfg.hidden_dim, cfg.hidden_dim)
         self.actor = nn.Linear(cfg.hidden_dim, cfg.num_actions)
         self.critic = nn.Linear(cfg.hidden_dim, 1)
@@ -160,10 +166,14 @@ class RegionHead(nn.Module):
         self, embedding: torch.Tensor, goal: torch.Tensor, hidden: Hidden, last_action: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
         """→ logits (B, A), value (B,), new hidden. ``last_action`` (B, 3) is read only by a head built with
-        ``head_last_action`` (None there: zeros, as after a reset)."""
+        ``head_last_action`` or ``head_bump`` (None there: zeros, as after a reset)."""
         inputs = [embedding, goal_features(goal, self.goal_scale)]
-        if self.uses_last_action:
-            inputs.append(embedding.new_zeros(len(embedding), 3) if last_action is None else last_action)
+        if self.uses_last_action or self.uses_bump:
+            last = embedding.new_zeros(len(embedding), 3) if last_action is None else last_action
+            if self.uses_last_action:
+                inputs.append(last)
+            if self.uses_bump:
+                inputs.append((last.abs().sum(1, keepdim=True) == 0).to(embedding.dtype))
         x = F.relu(self.fc(torch.cat(inputs, dim=1)))
         h, c = self.lstm(x, hidden)
         return self.actor(h), self.critic(h).squeeze(1), (h, c)

@@ -84,6 +84,22 @@ def test_a_head_with_head_last_action_reads_the_last_action_and_the_others_ignor
         assert torch.equal(plain.act("a", emb, goal, hidden, moved)[0], plain.act("a", emb, goal, hidden)[0])
 
 
+def test_a_head_with_head_bump_reads_one_bit_set_when_the_last_action_moved_nothing():
+    models = RegionModels(ModelConfig(resolution=32, head_bump=True), ["a"])
+    head = models.heads["a"]
+    assert head.fc.in_features == 256 + 4 + 1
+    seen = []
+    head.fc.register_forward_hook(lambda module, inputs, output: seen.append(inputs[0][:, -1].tolist()))
+    emb, goal = torch.rand(4, 256), torch.zeros(4, 3)
+    last = torch.tensor([[0.0, 0.0, 0.0], [0.4, 0.0, 0.0], [0.0, 0.0, 1.57], [0.0, 0.0, -1.57]])
+    with torch.no_grad():
+        models.act("a", emb, goal, models.initial_hidden(4), last)
+        models.act("a", emb, goal, models.initial_hidden(4))  # None: as after a reset
+    assert seen == [[1.0, 0.0, 0.0, 0.0], [1.0] * 4]
+    both = RegionModels(ModelConfig(resolution=32, head_bump=True, head_last_action=True), ["a"])
+    assert both.heads["a"].fc.in_features == 256 + 4 + 3 + 1
+
+
 def test_flops_follow_the_layers():
     small = count_flops(RegionModels(ModelConfig(resolution=64), ["a"]))
     big = count_flops(RegionModels(ModelConfig(resolution=128), ["a"]))
