@@ -160,7 +160,7 @@ class TrainConfig:
 PROFILES: dict[str, dict] = {
     "paper": {},
     "shaped": {"reward_shaping": 0.1, "leave_region": "fail", "lr": 3e-4, "entry_starts": 0.25,
-               "model.head_last_action": True},
+               "model.head_last_action": True, "region_target": "past-exit"},
 }
 """Named settings: field values that differ from the defaults (which are the paper's setting);
 ``model.<name>`` keys set a :class:`ModelConfig` field.
@@ -171,8 +171,9 @@ bootstrapping from the critic's guess for a state outside its region, lowers the
 from the old A3C repositories' 1e-3 to 3e-4 (at 1e-3 heads collapsed in some seeds), starts a
 quarter of the episodes where the route enters the region (from random starts alone a start-room
 head never learned to leave the pocket the task's start lies in), and feeds the last action's
-displacement to the heads (a blocked forward reads as zeros). README, 'Profiles', has the
-measurements."""
+displacement to the heads (a blocked forward reads as zeros), and ends a region episode one step
+past its exit, so the step across the door is trained (with the exit inside the region no head
+ever learned it). README, 'Profiles', has the measurements."""
 
 
 def setting(cfg: TrainConfig, key: str):
