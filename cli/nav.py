@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from distnav.nav import SMOOTH_K
 from distnav_cli.options import backend_option, task_option
 
 run_dir_type = click.Path(file_okay=False, path_type=Path)
@@ -58,8 +59,8 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
 @click.option("--max-steps", type=int, default=1000, show_default=True, help="Actions before a trial fails.")
 @click.option("--seed", type=int, default=0, show_default=True,
               help="Seed of the sampled actions (the same seed and --batch give the same trials).")
-@click.option("--smooth-k", type=int, default=1, show_default=True,
-              help="Act with the majority of the selector's last k answers (1: no smoothing).")
+@click.option("--smooth-k", type=int, default=SMOOTH_K, show_default=True,
+              help="Act with the majority of the selector's last k answers (1: the paper's per-frame choice).")
 @click.option("--switch-rule", type=click.Choice(["reset", "keep"]), default="reset", show_default=True,
               help="reset: a region head's LSTM state restarts on entering its region; keep: it persists.")
 @click.option("--batch", type=int, default=100, show_default=True, help="Trials stepped in lockstep.")

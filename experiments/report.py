@@ -175,7 +175,9 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
     lines.append(f"Budget {', '.join(budgets)} of wall-clock training per run, {', '.join(map(str, workers))} worker "
                  f"processes per run, {', '.join(f'{r}²' for r in resolutions)} images; "
                  f"{settings['trials']} trials per run from the task's start, at most {settings['max_steps']} actions, "
-                 f"actions sampled (evaluation seed {settings['seed']}).")
+                 f"actions sampled (evaluation seed {settings['seed']}); "
+                 + (f"a regional run acts with the majority of its selector's last {settings['smooth_k']} answers."
+                    if settings.get("smooth_k", 1) > 1 else "a regional run acts with its selector's answer for each frame."))
     lines.append("")
     commands = results / "commands.txt"
     ran = [line.split(": ", 1)[1] for line in (commands.read_text().splitlines() if commands.is_file() else [])

@@ -79,6 +79,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
     p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 (default 1)")
     p.add_argument("--trials", type=int, default=100, help="evaluation trials per run (default 100)")
+    p.add_argument("--smooth-k", type=int, default=5,
+                   help="regional runs act with the majority of the selector's last k answers (default 5; "
+                        "1: the paper's per-frame choice)")
     p.add_argument("--starts", nargs="+", default=["task", "random"], choices=["task", "random"],
                    help="evaluations to run: from the task's start (Table II) and from random starts (default: both)")
     p.add_argument("--runs", type=Path, default=Path("runs/reproduce"), help="where the runs go (not committed)")
@@ -166,14 +169,14 @@ def results_json(results: Path, task: str, starts: str = "task") -> Path:
     return results / (f"task{task}.json" if starts == "task" else f"task{task}-{starts}.json")
 
 
-def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str]) -> None:
+def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = 1) -> None:
     runs = trained_runs(root, task)
     if not runs:
         print(f"task {task}: no trained runs to evaluate", flush=True)
         return
     results.mkdir(parents=True, exist_ok=True)
     for start in starts:
-        args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start,
+        args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start, "--smooth-k", str(smooth_k),
                 "--json", str(results_json(results, task, start))]
         for run in runs:
             args += ["--run", str(run)]
@@ -210,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
                     if (spec.path / "checkpoint.pt").is_file():
                         build_db(spec)
             if "evaluate" in args.stages:
-                evaluate(task, args.runs, args.trials, args.results, args.starts)
+                evaluate(task, args.runs, args.trials, args.results, args.starts, args.smooth_k)
     except subprocess.CalledProcessError as err:
         print(f"reproduce: a step failed with exit status {err.returncode}", file=sys.stderr)
         return err.returncode

@@ -168,3 +168,15 @@ def test_sampling_is_seeded(models):
 
     assert run(1) == run(1)
     assert run(1) != run(2)
+
+
+def test_a_runs_navigator_and_the_evaluation_vote_over_five_selector_answers_by_default():
+    import inspect
+
+    from distnav.nav import SMOOTH_K
+    from distnav.nav.evaluate import evaluate
+
+    assert SMOOTH_K == 5
+    assert inspect.signature(Navigator.from_run).parameters["smooth_k"].default == SMOOTH_K
+    assert inspect.signature(Navigator).parameters["smooth_k"].default == 1  # the low-level class: as given
+    assert inspect.signature(evaluate).parameters["smooth_k"].default is None  # None: SMOOTH_K

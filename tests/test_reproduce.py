@@ -103,6 +103,7 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
         assert f"| paper | {Path(entry['run']).name} | {entry['successes']}/3 |" in random_table
     assert "Machine:" in text and "commit" in text and "python -m experiments.reproduce --tasks 1" in text
     assert "frames/s" in text and "Hand-written reading" in text
+    assert "the majority of its selector's last 5 answers" in text  # evaluate's default --smooth-k
     assert "The auxiliary task: episodes to 50 % / 80 %" in text
     figure = results / "task1_paper_aux.png"
     assert figure.is_file() and figure.name in text

@@ -351,7 +351,7 @@ def evaluate(
     trials: int = 100,
     max_steps: int = 1000,
     seed: int = 0,
-    smooth_k: int = 1,
+    smooth_k: int | None = None,
     switch_rule: str = "reset",
     references: bool = True,
     batch: int = 100,
@@ -368,6 +368,7 @@ def evaluate(
     seed + i, the same poses for every run and reference row.
     """
     from distnav.config import load_task
+    from distnav.nav import SMOOTH_K
     from distnav.nav.navigator import Navigator, open_run
     from distnav.world.world import World
 
@@ -385,6 +386,7 @@ def evaluate(
                 "(and `--regions none` for the baseline), or pass --run DIR"
             )
     echo = echo or (lambda _: None)
+    smooth_k = SMOOTH_K if smooth_k is None else smooth_k
     trained = [open_run(r, task_cfg) for r in runs]
     navigators = [Navigator.from_run(t, smooth_k=smooth_k, switch_rule=switch_rule, seed=seed) for t in trained]
     names = [t.method for t in trained]

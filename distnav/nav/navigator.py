@@ -19,7 +19,11 @@ Region switching rule (``switch_rule``):
 * ``"keep"`` — each head's state persists between its visits and only :meth:`reset` clears it.
 
 Smoothing (``smooth_k``): the region acted on is the most frequent of the selector's last ``k``
-answers (ties go to the most recent of the tied regions); ``k = 1`` follows the selector as is.
+answers (ties go to the most recent of the tied regions); ``k = 1`` follows the selector as is,
+as in the paper. :meth:`Navigator.from_run` and ``distnav evaluate`` default to ``k = 5``
+(:data:`SMOOTH_K`): the selector's answers flicker in doorways, where a view from a region's last
+cell already looks into the next one, and a head switched in one step early acted from a pose it
+never trained in (README, 'Navigating the whole route').
 
 A baseline run (``distnav train --regions none``) has a single head and no selector: the same API
 acts with that head every step. :meth:`act_batch` steps ``B`` independent episodes at once (one
@@ -38,8 +42,10 @@ import torch
 import torch.nn.functional as F
 
 from distnav.errors import DistnavError
+from distnav.nav import SMOOTH_K
 
 SWITCH_RULES = ("reset", "keep")
+
 
 
 @dataclass
@@ -178,13 +184,15 @@ class Navigator:
         run: str | Path | TrainedRun,
         *,
         task: Any = None,
-        smooth_k: int = 1,
+        smooth_k: int = SMOOTH_K,
         switch_rule: str = "reset",
         sample: bool = True,
         seed: int = 0,
     ) -> "Navigator":
         """The navigator of a trained run: its checkpoint, and (several regions) its ``selector.pt``,
-        checked to be fit on this checkpoint's encoder and scene."""
+        checked to be fit on this checkpoint's encoder and scene. It acts on the majority of the
+        selector's last :data:`SMOOTH_K` answers unless ``smooth_k`` says otherwise (1: the paper's
+        per-frame choice)."""
         from distnav.nav.database import encoder_digest
         from distnav.nav.selector import SELECTOR_NAME, load_selector
 
