@@ -185,10 +185,14 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
     if ran:
         lines += ["The commands that produced these runs and numbers, in order (each skips what is done):", "",
                   "```", *ran, "```", ""]
-    lines += [f"In one command: `python -m experiments.reproduce --tasks {task} "
-              f"--budget {budgets[0] if budgets else '8m'} --resolution {resolutions[0] if resolutions else 64} "
-              f"--{'seeds' if task == '1' else 'task2-seeds'} {len(seeds)} --trials {settings['trials']}` "
-              "(it trains every configuration with as many seeds as the most-seeded one above).", ""]
+    if len(budgets) > 1:
+        lines += [f"The runs have different budgets ({', '.join(budgets)}; per run in the training table): the "
+                  "commands above, in order, are the way to the same runs.", ""]
+    else:
+        lines += [f"In one command: `python -m experiments.reproduce --tasks {task} "
+                  f"--budget {budgets[0] if budgets else '8m'} --resolution {resolutions[0] if resolutions else 64} "
+                  f"--{'seeds' if task == '1' else 'task2-seeds'} {len(seeds)} --trials {settings['trials']}` "
+                  "(it trains every configuration with as many seeds as the most-seeded one above).", ""]
 
     lines += table_ii(data, parts, "### Table II (every run)")
     random_path = results_json(results, task, "random")
@@ -207,8 +211,8 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
     lines += ["### Training", "",
               f"Episodes to reach 50 % / 80 % rolling success (window {ROLLING} episodes of that region; "
               "random starts in the region, or in the whole task for A3C); '–' = not reached within the budget.", "",
-              "| profile | run | seed | frames | frames/s | region: episodes (to 50 % / 80 %) | selector (held-out acc.) |",
-              "|---|---|---|---|---|---|---|"]
+              "| profile | run | seed | budget | frames | frames/s | region: episodes (to 50 % / 80 %) | selector (held-out acc.) |",
+              "|---|---|---|---|---|---|---|---|"]
     for name, f in facts.items():
         regions = "; ".join(
             f"{r}: {n:,} ({_num(f['to'].get(r, [None, None])[0], ',d').replace('N/A', '–')} / "
@@ -219,7 +223,8 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
             alls = ", ".join(f"{k} {_pct(v)}" for k, v in f["selector"]["all"].items())
             sel = f"{f['selector']['kind']} ({alls})"
         fps = f["frames"] / max(f["elapsed_s"], 1e-9)
-        lines.append(f"| {parts[name][0]} | {Path(runs[name]['run']).name} | {f['seed']} | {f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
+        lines.append(f"| {parts[name][0]} | {Path(runs[name]['run']).name} | {f['seed']} | {f['budget'] or '–'} | "
+                     f"{f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
     lines.append("")
 
     # ---- the auxiliary task: episodes to 50 % / 80 %, with and without, mean over seeds
