@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from distnav.nav import SMOOTH_K
+from distnav.nav import SMOOTH_K, STARTS
 from distnav_cli.options import backend_option, task_option
 
 run_dir_type = click.Path(file_okay=False, path_type=Path)
@@ -53,7 +53,7 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
 @click.option("--run", "runs", multiple=True, type=run_dir_type,
               help="Run directory (repeat for several)  [default: runs/<task>/regional and runs/<task>/a3c]")
 @click.option("--trials", type=int, default=100, show_default=True, help="Trials per run.")
-@click.option("--starts", type=click.Choice(["task", "random"]), default="task", show_default=True,
+@click.option("--starts", type=click.Choice(STARTS), default="task", show_default=True,
               help="Where trials start: the task's start, or random poses (the same for every run) anywhere "
                    "the goal can be reached from.")
 @click.option("--max-steps", type=int, default=1000, show_default=True, help="Actions before a trial fails.")

@@ -32,6 +32,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from distnav.errors import DistnavError
+from distnav.nav import STARTS
 from distnav.world.scene import atomic_write
 
 JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "spl", "final_distance",
@@ -160,7 +161,6 @@ class ConstantPolicy:
 # --------------------------------------------------------------------------------------------
 # The trial loop
 # --------------------------------------------------------------------------------------------
-STARTS = ("task", "random")
 START_TEXT = {"task": "the task's start", "random": "random starts (the same for every row)"}
 
 

@@ -166,12 +166,14 @@ class World:
         if self.next_region[k] < 0:
             return self.goal_poses
         h = self.grid.num_headings
-        cells = self.exit_cells[k]
-        if past_exit:
-            ahead = self.grid.next_pose[(cells[:, None] * h + np.arange(h)[None]).ravel(), FORWARD]
-            ahead = ahead[ahead >= 0]
-            cells = np.unique(ahead[self.pose_region[ahead] == self.next_region[k]] // h)
+        cells = np.unique(self._past_exit_poses(k) // h) if past_exit else self.exit_cells[k]
         return (cells[:, None] * h + np.arange(h)[None]).ravel()
+
+    def _past_exit_poses(self, k: int) -> np.ndarray:
+        """The poses one forward move past region ``k``'s exit cells that lie in its next region."""
+        ahead = self.grid.next_pose[self.target_poses(self.region_names[k]), FORWARD]
+        ahead = ahead[ahead >= 0]
+        return ahead[self.pose_region[ahead] == self.next_region[k]]
 
     def entry_poses(self, region: str | None = None) -> np.ndarray:
         """Poses where a route to the goal enters ``region``: the task's start if it lies there, and the poses
@@ -181,11 +183,8 @@ class World:
         k = self.region_index(region)
         poses = [self.start_pose] if self.pose_region[self.start_pose] == k else []
         for j, nxt in enumerate(self.next_region):
-            if nxt != k:
-                continue
-            ahead = self.grid.next_pose[self.target_poses(self.region_names[j]), FORWARD]
-            ahead = ahead[ahead >= 0]
-            poses.extend(ahead[self.pose_region[ahead] == k].tolist())
+            if nxt == k:
+                poses.extend(self._past_exit_poses(j).tolist())
         return np.unique(np.array(poses, dtype=np.int64))
 
     def distances(self, region: str | None = None, past_exit: bool = False) -> np.ndarray:
