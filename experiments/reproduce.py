@@ -4,7 +4,8 @@ For each task, profile and seed it trains three runs with the same wall-clock bu
 number of worker processes — the regional method with the auxiliary task, without it, and the
 plain A3C baseline — then builds each run's database and selector, evaluates every run of a task
 from the task's start (100 trials each, plus the shortest-path oracle and uniform random rows), again
-from 100 random starts anywhere in the task (the same for every run), and writes ``experiments/results/REPORT.md`` from what the evaluation printed.
+from 100 random starts anywhere in the task (the same for every run), and writes
+``experiments/results/REPORT.md`` from what the evaluation printed.
 
 It drives the same commands a user types (``distnav train``, ``build-db``, ``evaluate``), and every
 stage skips what is already done: a run that has its budget is kept, an interrupted one is resumed
@@ -26,6 +27,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from distnav.nav import SMOOTH_K, STARTS
 from experiments.commands import distnav
 
 METHODS = ("regional", "regional-noaux", "a3c")
@@ -79,10 +81,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
     p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 (default 1)")
     p.add_argument("--trials", type=int, default=100, help="evaluation trials per run (default 100)")
-    p.add_argument("--smooth-k", type=int, default=5,
-                   help="regional runs act with the majority of the selector's last k answers (default 5; "
+    p.add_argument("--smooth-k", type=int, default=SMOOTH_K,
+                   help=f"regional runs act with the majority of the selector's last k answers (default {SMOOTH_K}; "
                         "1: the paper's per-frame choice)")
-    p.add_argument("--starts", nargs="+", default=["task", "random"], choices=["task", "random"],
+    p.add_argument("--starts", nargs="+", default=list(STARTS), choices=STARTS,
                    help="evaluations to run: from the task's start (Table II) and from random starts (default: both)")
     p.add_argument("--runs", type=Path, default=Path("runs/reproduce"), help="where the runs go (not committed)")
     p.add_argument("--results", type=Path, default=RESULTS, help="where REPORT.md, the JSON and figures go")
@@ -169,7 +171,7 @@ def results_json(results: Path, task: str, starts: str = "task") -> Path:
     return results / (f"task{task}.json" if starts == "task" else f"task{task}-{starts}.json")
 
 
-def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = 1) -> None:
+def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
     runs = trained_runs(root, task)
     if not runs:
         print(f"task {task}: no trained runs to evaluate", flush=True)
