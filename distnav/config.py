@@ -17,7 +17,7 @@ import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, Sequence, Union
 
 import yaml
 
@@ -30,8 +30,17 @@ BUILTIN_TASKS = {"1": "task1.yaml", "2": "task2.yaml", "real": "real.yaml"}
 # --------------------------------------------------------------------------------------------
 # The strict loader
 # --------------------------------------------------------------------------------------------
-def _type_name(tp: Any) -> str:
-    return getattr(tp, "__name__", str(tp))
+def key_path(where: str, key: str) -> str:
+    """``where`` and ``key`` joined into the key path an error names: ``"FILE: agent"`` + ``"step"`` →
+    ``"FILE: agent.step"``; ``"FILE: "`` + ``"regions"`` → ``"FILE: regions"``; ``""`` + ``"lr"`` → ``"lr"``."""
+    sep = "." if where and not where.endswith(": ") else ""
+    return f"{where}{sep}{key}"
+
+
+def did_you_mean(name: str, choices: Sequence[str], known: str = "known") -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``choices``, or `` (known: a, b, c)`` when none is close."""
+    close = difflib.get_close_matches(str(name), list(choices), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else f" ({known}: {', '.join(map(str, choices))})"
 
 
 def _coerce(value: Any, tp: Any, where: str) -> Any:
@@ -110,15 +119,12 @@ def from_dict(cls: type, data: Any, where: str = "") -> Any:
         raise ConfigError(f"{where or cls.__name__}: expected a mapping, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    sep = "." if where and not where.endswith(": ") else ""
     for key in data:
         if key not in fields:
-            close = difflib.get_close_matches(str(key), list(fields), n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else f" (known keys: {', '.join(fields)})"
-            raise ConfigError(f"{where}{sep}{key}: unknown key{hint}")
+            raise ConfigError(f"{key_path(where, str(key))}: unknown key{did_you_mean(key, list(fields), 'known keys')}")
     kwargs = {}
     for name, f in fields.items():
-        path = f"{where}{sep}{name}"
+        path = key_path(where, name)
         if name in data:
             kwargs[name] = _coerce(data[name], hints[name], path)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
