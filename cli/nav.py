@@ -30,8 +30,8 @@ run_dir_type = click.Path(file_okay=False, path_type=Path)
 def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
     """Embed every scene image with the run's shared encoder into RUN/embeddings.h5 and fit the model selector."""
     from distnav.nav.database import build_run_database
-    from distnav.nav.navigator import open_run
-    from distnav.nav.selector import EMBEDDING_KINDS, KINDS, SELECTOR_NAME, fit_run_selector
+    from distnav.nav.selector import EMBEDDING_KINDS, KINDS, fit_run_selector
+    from distnav.runs import SELECTOR_NAME, open_run
 
     run = open_run(run_dir)
     click.echo(f"{run_dir}: {run.method} run on task '{run.world.task.name}', "
@@ -51,7 +51,7 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
 @click.command()
 @task_option
 @click.option("--run", "runs", multiple=True, type=run_dir_type,
-              help="Run directory (repeat for several)  [default: runs/<task>/regional and runs/<task>/a3c]")
+              help="Run directory (repeat for several)  [default: every trained run among runs/<task>/<profile>/<method>]")
 @click.option("--trials", type=int, default=100, show_default=True, help="Trials per run.")
 @click.option("--starts", type=click.Choice(STARTS), default="task", show_default=True,
               help="Where trials start: the task's start, or random poses (the same for every run) anywhere "
@@ -76,6 +76,7 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
              plot_path, gif_path, backend):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
     from distnav.nav import evaluate as ev
+    from distnav.nav import figures
 
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
     report = ev.evaluate(
@@ -87,6 +88,6 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
     if json_path is not None:
         click.echo(f"wrote {ev.write_json(report, json_path)}", err=True)
     if plot_path is not None:
-        click.echo(f"wrote {ev.save_plot(report, plot_path)}", err=True)
+        click.echo(f"wrote {figures.save_plot(report, plot_path)}", err=True)
     if gif_path is not None:
-        click.echo(f"wrote {ev.save_gif(report, gif_path, backend=backend)}", err=True)
+        click.echo(f"wrote {figures.save_gif(report, gif_path, backend=backend)}", err=True)

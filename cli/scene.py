@@ -57,7 +57,7 @@ def show(task, pose, out, backend, **kwargs):
     import numpy as np
     from PIL import Image
 
-    from distnav.world.scene import atomic_write
+    from distnav.io import atomic_write
     from distnav.world.world import World
 
     world = World.load(task, **agent_overrides(kwargs))

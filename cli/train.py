@@ -1,6 +1,7 @@
 """`distnav train` and `distnav plot`: train the region models (or the A3C baseline), plot the curves.
 
-Every TrainConfig field is an option here, with the field's default and its doc line as help.
+Every TrainConfig field is an option here, with the field's default and its doc line as help; the
+profile's values and the resume rules are the library's (distnav.train.config).
 """
 
 from __future__ import annotations
@@ -11,21 +12,21 @@ import typing
 from pathlib import Path
 
 import click
-from click.core import ParameterSource
 
-from distnav.train.config import PROFILES, TrainConfig, field_docs, profile_config
-from distnav_cli.options import agent_options, agent_overrides, task_option
+from distnav.config import field_docs
+from distnav.train.config import PROFILES, TrainConfig, profile_values
+from distnav_cli.options import agent_options, agent_overrides, given_on_command_line, option_type, task_option
 
-# TrainConfig fields that get a --option of their own (task, out and model are handled apart).
-BUDGETS = ("max_frames", "time_budget", "episodes")
 SKIP = {"task", "out", "model", "tensorboard"}
+"""TrainConfig fields without an option of their own (task, out and the model's are written below)."""
+PROFILE_KEYS = set().union(*PROFILES.values())
 
 
-def _option_type(annotation):
-    if typing.get_origin(annotation) is typing.Literal:
-        return click.Choice(typing.get_args(annotation))
-    optional = [a for a in typing.get_args(annotation) if a is not type(None)]  # int | None → int
-    return optional[0] if optional else annotation
+def _default_text(key: str, default) -> str | bool:
+    """The [default: ...] text of an option a profile sets: each profile's value."""
+    if key not in PROFILE_KEYS:
+        return default is not None
+    return ", ".join(f"{name}: {value}" for name, value in profile_values(key).items())
 
 
 def train_config_options(func):
@@ -36,12 +37,10 @@ def train_config_options(func):
         if f.name in SKIP:
             continue
         default = f.default if f.default is not dataclasses.MISSING else None
-        help_text = docs.get(f.name, "")
-        if default is None:
-            help_text += "  [default: none]"
+        help_text = docs.get(f.name, "") + ("  [default: none]" if default is None else "")
         func = click.option(
-            f"--{f.name.replace('_', '-')}", f.name, type=_option_type(hints[f.name]), default=default,
-            show_default=default is not None, help=help_text,
+            f"--{f.name.replace('_', '-')}", f.name, type=option_type(hints[f.name]), default=default,
+            show_default=_default_text(f.name, default), help=help_text,
         )(func)
     return func
 
@@ -52,48 +51,39 @@ def train_config_options(func):
 @click.option("--no-aux", is_flag=True, help="Drop the auxiliary decoder (the ablation of Fig. 11–12).")
 @click.option("--head-last-action/--no-head-last-action", default=None,
               help="Feed the last action's displacement (zeros after a blocked forward) to each head too  "
-                   "[default: the profile's: off for paper, on for shaped]")
-@click.option("--head-bump/--no-head-bump", default=None,
-              help="Feed each head a bump bit (1 when the last action moved nothing) too  "
-                   "[default: the profile's]")
+                   f"[default: {_default_text('model.head_last_action', None)}]")
 @click.option("--no-tensorboard", is_flag=True, help="Do not write TensorBoard event files.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Run directory  [default: runs/<task>/<method>, method = regional, a3c, regional-noaux]")
+              help="Run directory  [default: runs/<task>/<profile>/<method>, method = regional, regional-noaux, a3c]")
 @click.option("--force", is_flag=True, help="Overwrite an existing run directory.")
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Continue the run in this directory from its last checkpoint (only the budgets may change).")
 @agent_options
 @click.pass_context
-def train(ctx, task, no_aux, head_last_action, head_bump, no_tensorboard, out, force, resume_dir, **kwargs):
+def train(ctx, task, no_aux, head_last_action, no_tensorboard, out, force, resume_dir, **kwargs):
     """Train one model per region, all sharing one encoder, with Hogwild A3C (or the A3C baseline: --regions none).
+
+    The shaped profile (the default) learns the built-in tasks in minutes; --profile paper is the
+    paper's setting (Eq. 1's sparse reward), which crossed them 0-1 times in 100 at these budgets.
+    Options given on the command line override the profile's values.
 
     Stops at the first budget reached (--max-frames, --time-budget, --episodes per region; none
     given: 1200 episodes per region). Ctrl-C saves a checkpoint; --resume RUN continues it.
     """
     from distnav.train import trainer
+    from distnav.train.config import profile_config
 
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
+    given = given_on_command_line(ctx, [p.name for p in ctx.command.params if p.name != "resume_dir"])
     if resume_dir is not None:
-        given = [p.name for p in ctx.command.params
-                 if ctx.get_parameter_source(p.name) == ParameterSource.COMMANDLINE
-                 and p.name not in BUDGETS + ("resume_dir",)]
-        if given:
-            from distnav.errors import ConfigError
-
-            names = ", ".join("--" + n.replace("_", "-") for n in given)
-            raise ConfigError(f"--resume continues a run as configured; only the budgets can change, not {names}")
-        result = _run(lambda: trainer.resume(resume_dir, echo=echo, **{k: kwargs[k] for k in BUDGETS}))
+        result = _run(lambda: trainer.resume(resume_dir, echo=echo, **{k: ctx.params[k] for k in given}))
     else:
         overrides = agent_overrides(kwargs)
-        profile = kwargs.pop("profile")
-        # The profile sets its fields unless the command line gives them.
-        fields = {k: v for k, v in kwargs.items()
-                  if k not in PROFILES[profile] or ctx.get_parameter_source(k) == ParameterSource.COMMANDLINE}
-        for name, value in (("head_last_action", head_last_action), ("head_bump", head_bump)):
-            if value is not None:
-                fields[f"model.{name}"] = value
-        cfg = profile_config(profile, task=str(task), out=str(out) if out else "", tensorboard=not no_tensorboard,
-                             **fields)
+        fields = {k: kwargs[k] for k in given if k in kwargs}
+        if head_last_action is not None:
+            fields["model.head_last_action"] = head_last_action
+        cfg = profile_config(kwargs["profile"], task=str(task), out=str(out) if out else "",
+                             tensorboard=not no_tensorboard, **{k: v for k, v in fields.items() if k != "profile"})
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, aux=not no_aux))
         result = _run(lambda: trainer.train(cfg, overrides, force=force, echo=echo))
     click.echo(result.summary())
@@ -124,3 +114,4 @@ def plot(runs, labels, smooth, out):
 
     path = plot_runs(list(runs), out, list(labels) or None, smooth)
     click.echo(f"wrote {path}")
+

@@ -1,6 +1,6 @@
 """Typed, validated configuration for tasks: the scene, the agent, the regions, start and goal.
 
-A task YAML (``experiments/task1.yaml``) is loaded into :class:`TaskConfig`. Every section is a
+A task YAML (``distnav/tasks/task1.yaml``, or a user's own) is loaded into :class:`TaskConfig`. Every section is a
 dataclass whose fields carry their defaults and a one-line doc; unknown keys are errors, with a
 suggestion for the likely misspelling. :func:`from_dict` is the one strict loader every config
 dataclass in distnav uses (the layout of the procedural generator, the trainer's config).
@@ -8,11 +8,15 @@ dataclass in distnav uses (the layout of the procedural generator, the trainer's
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import difflib
+import functools
 import hashlib
+import inspect
 import json
 import math
+import textwrap
 import types
 import typing
 from dataclasses import dataclass, field
@@ -23,7 +27,8 @@ import yaml
 
 from distnav.errors import ConfigError
 
-EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
+TASKS_DIR = Path(__file__).resolve().parent / "tasks"
+"""The built-in task YAMLs, shipped inside the package (so a wheel or non-editable install finds them)."""
 BUILTIN_TASKS = {"1": "task1.yaml", "2": "task2.yaml", "real": "real.yaml"}
 
 
@@ -147,6 +152,19 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
+@functools.cache
+def field_docs(cls: type) -> dict[str, str]:
+    """The one-line doc written under each field of a dataclass (the CLI's help text comes from here)."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body
+    docs = {}
+    for node, nxt in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
+                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+            docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
 def stable_hash(*parts: Any) -> str:
     """A short sha256 of JSON-serialisable parts, stable across processes and runs."""
     text = json.dumps([to_dict(p) for p in parts], sort_keys=True, default=str)
@@ -190,20 +208,19 @@ class AgentConfig:
     """Image width and height, pixels (the CPU profile uses 64)."""
 
     def validate(self, where: str) -> None:
-        sep = "." if where else ""
         for name in ("radius", "height", "step", "camera_height", "fov_deg"):
             if getattr(self, name) <= 0:
-                raise ConfigError(f"{where}{sep}{name}: must be positive, got {getattr(self, name)}")
+                raise ConfigError(f"{key_path(where, name)}: must be positive, got {getattr(self, name)}")
         if self.turn_deg not in (45.0, 90.0):
-            raise ConfigError(f"{where}{sep}turn_deg: must be 90 or 45, got {self.turn_deg}")
+            raise ConfigError(f"{key_path(where, 'turn_deg')}: must be 90 or 45, got {self.turn_deg}")
         if not 8 <= self.resolution <= 2048:
-            raise ConfigError(f"{where}{sep}resolution: must be between 8 and 2048, got {self.resolution}")
+            raise ConfigError(f"{key_path(where, 'resolution')}: must be between 8 and 2048, got {self.resolution}")
         if not 0 < self.camera_height < self.height + 1e-9:
             raise ConfigError(
-                f"{where}{sep}camera_height: {self.camera_height} must lie within the agent's height {self.height}"
+                f"{key_path(where, 'camera_height')}: {self.camera_height} must lie within the agent's height {self.height}"
             )
         if not 1 <= self.fov_deg < 180:
-            raise ConfigError(f"{where}{sep}fov_deg: must be between 1 and 180, got {self.fov_deg}")
+            raise ConfigError(f"{key_path(where, 'fov_deg')}: must be between 1 and 180, got {self.fov_deg}")
 
     @property
     def num_headings(self) -> int:
@@ -311,15 +328,90 @@ class TaskConfig:
         return [r.name for r in self.regions]
 
 
+# --------------------------------------------------------------------------------------------
+# The environment's options (distnav.env.NavEnv; TrainConfig sets them for its workers)
+# --------------------------------------------------------------------------------------------
+LEAVE_REGION = ("truncate", "fail")
+"""A region episode leaving its region other than by the exit: bootstrap from the critic, or fail."""
+REGION_TARGET = ("exit", "past-exit")
+"""Where a region episode succeeds: the region's exit cells, or one forward move past them."""
+START_MODES = ("task", "random")
+"""Where a whole-task episode starts: the task's start pose, or a random pose that can reach the goal."""
+
+
+def check_env_options(where: str = "", *, reward_shaping: float = 0.0, leave_region: str = "truncate",
+                      region_target: str = "exit", entry_starts: float = 0.0, max_episode_steps: int = 1000,
+                      start: str = "task") -> None:
+    """Refuse invalid NavEnv options with one :class:`ConfigError` naming the option (``where`` prefixes it).
+    The one check of these values: the env runs it, and so does TrainConfig.validate before a run starts."""
+    choices = {"leave_region": (leave_region, LEAVE_REGION), "region_target": (region_target, REGION_TARGET),
+               "start": (start, START_MODES)}
+    for name, (value, allowed) in choices.items():
+        if value not in allowed:
+            raise ConfigError(f"{key_path(where, name)}: {value!r} is not one of {', '.join(map(repr, allowed))}")
+    if reward_shaping < 0:
+        raise ConfigError(f"{key_path(where, 'reward_shaping')}: must not be negative, got {reward_shaping}")
+    if not 0.0 <= entry_starts <= 1.0:
+        raise ConfigError(f"{key_path(where, 'entry_starts')}: must lie in [0, 1], got {entry_starts}")
+    if max_episode_steps < 1:
+        raise ConfigError(f"{key_path(where, 'max_episode_steps')}: must be at least 1, got {max_episode_steps}")
+
+
+# --------------------------------------------------------------------------------------------
+# The model
+# --------------------------------------------------------------------------------------------
+@dataclass
+class ModelConfig:
+    """Sizes of the local region model. Saved with every checkpoint, so a checkpoint rebuilds its model."""
+
+    resolution: int = 64
+    """Input image width and height, pixels (filled in from the task's agent by the trainer)."""
+    embedding_dim: int = 256
+    """Size of the shared image embedding (paper: 256)."""
+    hidden_dim: int = 256
+    """Width of the head's fully connected layer and of its LSTM."""
+    encoder_channels: tuple[int, ...] = (32, 32, 64, 64, 64, 64)
+    """Output channels of the encoder's convolutions, first to last (unused tail entries are ignored)."""
+    decoder_resolution: int = 32
+    """Size the previous frame is reconstructed at (capped at the input resolution; a power of two)."""
+    aux: bool = True
+    """Build the auxiliary decoder (False: the no-auxiliary ablation of Fig. 11–12)."""
+    goal_scale: float = 10.0
+    """Metres that map to 1 when the goal's x and y enter the head."""
+    head_last_action: bool = True
+    """Feed the last action's displacement (x_r, y_r, θ_r; zeros after a blocked forward) to each head too (the paper: no)."""
+    num_actions: int = 3
+    """Discrete actions: forward, left, right."""
+
+    def validate(self, where: str = "") -> None:
+        if self.resolution < 8:
+            raise ConfigError(f"{key_path(where, 'resolution')}: must be at least 8, got {self.resolution}")
+        if not self.encoder_channels or min(self.encoder_channels) < 1:
+            raise ConfigError(f"{key_path(where, 'encoder_channels')}: needs at least one positive entry")
+        d = self.decoder_resolution
+        if d < 4 or d & (d - 1):
+            raise ConfigError(f"{key_path(where, 'decoder_resolution')}: must be a power of two ≥ 4, got {d}")
+        for name in ("embedding_dim", "hidden_dim", "num_actions"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{key_path(where, name)}: must be positive, got {getattr(self, name)}")
+        if self.goal_scale <= 0:
+            raise ConfigError(f"{key_path(where, 'goal_scale')}: must be positive, got {self.goal_scale}")
+
+    @property
+    def target_resolution(self) -> int:
+        """Resolution of the decoder's output: decoder_resolution, or the largest power of two ≤ the input."""
+        return min(self.decoder_resolution, 1 << (int(self.resolution).bit_length() - 1))
+
+
 def resolve_task_path(task: str | int | Path) -> Path:
     """``1``, ``2``, ``real`` or a YAML path → the task file's path."""
     key = str(task)
     if key in BUILTIN_TASKS:
-        return EXPERIMENTS_DIR / BUILTIN_TASKS[key]
+        return TASKS_DIR / BUILTIN_TASKS[key]
     path = Path(key).expanduser()
     if path.suffix.lower() in (".yaml", ".yml") or path.exists():
         return path
-    raise ConfigError(f"unknown task '{task}': give 1, 2, real, or the path of a task YAML")
+    raise ConfigError(f"unknown task '{task}': give {', '.join(BUILTIN_TASKS)}, or the path of a task YAML")
 
 
 def load_task(task: str | int | Path | TaskConfig, **agent_overrides: Any) -> TaskConfig:
@@ -348,3 +440,19 @@ def load_task(task: str | int | Path | TaskConfig, **agent_overrides: Any) -> Ta
         merged = {**to_dict(cfg.agent), **overrides}
         cfg = dataclasses.replace(cfg, agent=from_dict(AgentConfig, merged, f"{cfg.source or cfg.name}: agent"))
     return cfg
+
+
+def load_regions_file(path: str | Path, task: TaskConfig) -> TaskConfig:
+    """The task with its regions replaced by a user's regions YAML (a list, or a mapping with ``regions``)."""
+    data = load_yaml(Path(path))
+    if isinstance(data, dict) and "regions" in data:
+        extra = set(data) - {"regions"}
+        if extra:
+            raise ConfigError(f"{path}: unknown key(s) {', '.join(sorted(extra))} (a regions file holds 'regions' only)")
+        data = data["regions"]
+    if not isinstance(data, list) or not data:
+        raise ConfigError(f"{path}: expected a list of regions, e.g. '- {{name: hall, box: [0, 0, 5, 4]}}'")
+    regions = [from_dict(RegionConfig, item, f"{path}: regions[{i}]") for i, item in enumerate(data)]
+    replaced = dataclasses.replace(task, regions=regions)
+    replaced.validate(f"{path}: ")
+    return replaced

@@ -9,11 +9,10 @@
   after a blocked forward.
 * Action — Discrete(3): 0 forward one step, 1 turn left, 2 turn right. A blocked forward does
   nothing and counts as a hit (collision).
-* Reward — +10 on reaching the target, −0.01 otherwise (paper Eq. 1). With ``shaping=c > 0``, plus
-  c·(d(s) − d(s')), d the geodesic distance to the target in actions (Habitat's PointNav progress
-  reward; it telescopes to c·d(start) along any path, so it cannot be farmed). With
-  ``collision_penalty=p``, minus p for a blocked forward. Terminated at the
-  target; truncated at ``max_episode_steps``. A region env that the robot leaves another way than
+* Reward — +10 on reaching the target, −0.01 otherwise (paper Eq. 1). With ``reward_shaping=c > 0``,
+  plus c·(d(s) − d(s')), d the geodesic distance to the target in actions (Habitat's PointNav
+  progress reward; it telescopes to c·d(start) along any path, so it cannot be farmed). Terminated
+  at the target; truncated at ``max_episode_steps``. A region env that the robot leaves another way than
   by its exit truncates the episode (``leave_region="truncate"``, the learner bootstraps from the
   critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap).
 * Frame — z up, x/y metres, θ radians counterclockwise from +x (turning left adds the turn angle).
@@ -36,16 +35,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from distnav.config import TaskConfig
+from distnav.config import TaskConfig, check_env_options, load_task, stable_hash, to_dict
 from distnav.errors import ConfigError
+from distnav.registration import register_envs
 from distnav.world.grid import FORWARD, LEFT, RIGHT
 from distnav.world.world import World
 
 GOAL_REWARD = 10.0
 STEP_REWARD = -0.01
 ACTION_NAMES = ("forward", "left", "right")
-LEAVE_REGION = ("truncate", "fail")
-REGION_TARGET = ("exit", "past-exit")
 
 
 _WORLDS: dict[str, World] = {}
@@ -54,8 +52,6 @@ _WORLDS: dict[str, World] = {}
 
 def load_world(task: Any, resolution: int | None = None) -> World:
     """The process-wide :class:`World` of ``task`` (loaded once per task and resolution)."""
-    from distnav.config import load_task, stable_hash, to_dict
-
     cfg = load_task(task, resolution=resolution)
     key = stable_hash(to_dict(cfg))
     if key not in _WORLDS:
@@ -79,26 +75,13 @@ class NavEnv(gym.Env):
         start: str = "task",
         render_mode: str | None = None,
         world: World | None = None,
-        shaping: float = 0.0,
+        reward_shaping: float = 0.0,
         leave_region: str = "truncate",
         entry_starts: float = 0.0,
-        collision_penalty: float = 0.0,
         region_target: str = "exit",
     ):
-        if leave_region not in LEAVE_REGION:
-            raise ConfigError(f"leave_region: {leave_region!r} is not one of {', '.join(map(repr, LEAVE_REGION))}")
-        if region_target not in REGION_TARGET:
-            raise ConfigError(
-                f"region_target: {region_target!r} is not one of {', '.join(map(repr, REGION_TARGET))}"
-            )
-        if shaping < 0:
-            raise ConfigError(f"shaping: must not be negative, got {shaping}")
-        if collision_penalty < 0:
-            raise ConfigError(f"collision_penalty: must not be negative, got {collision_penalty}")
-        if not 0.0 <= entry_starts <= 1.0:
-            raise ConfigError(f"entry_starts: must lie in [0, 1], got {entry_starts}")
-        if start not in ("task", "random"):
-            raise ConfigError(f"start: {start!r} is not one of 'task', 'random'")
+        check_env_options(reward_shaping=reward_shaping, leave_region=leave_region, region_target=region_target,
+                          entry_starts=entry_starts, max_episode_steps=max_episode_steps, start=start)
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode: {render_mode!r} is not supported (use 'rgb_array')")
         self.world = world if world is not None else load_world(task, resolution)
@@ -110,9 +93,8 @@ class NavEnv(gym.Env):
         self.start_mode = "random" if region is not None else start
         self.render_mode = render_mode
         self.backend = backend
-        self.shaping = float(shaping)
+        self.reward_shaping = float(reward_shaping)
         self.leave_region = leave_region
-        self.collision_penalty = float(collision_penalty)
         res = self.task.agent.resolution
         lo, hi = self.grid.positions.min(axis=0), self.grid.positions.max(axis=0)
         reach = 1.5 * self.grid.step  # a diagonal step is √2 steps long
@@ -238,18 +220,17 @@ class NavEnv(gym.Env):
         self.steps += 1
         success = bool(self._targets[self.pose])
         reward = GOAL_REWARD if success else STEP_REWARD
-        if self.shaping:
-            reward += self.shaping * float(self._dist[before] - self._dist[self.pose])
-        if nxt < 0:
-            reward -= self.collision_penalty
-        left_region = (
+        if self.reward_shaping:
+            reward += self.reward_shaping * float(self._dist[before] - self._dist[self.pose])
+        left_region = bool(
             self.region_id is not None and not success and self.world.pose_region[self.pose] != self.region_id
         )
-        terminated = success or (left_region and self.leave_region == "fail")
-        truncated = (not terminated) and (left_region or self.steps >= self.max_episode_steps)
+        # Python bools and float, not NumPy scalars: Gymnasium's API says bool, and checkers (SB3's) insist.
+        terminated = bool(success or (left_region and self.leave_region == "fail"))
+        truncated = bool((not terminated) and (left_region or self.steps >= self.max_episode_steps))
         info = self._info()
-        info["left_region"] = bool(left_region)
-        return self._obs(moved), reward, terminated, truncated, info
+        info["left_region"] = left_region
+        return self._obs(moved), float(reward), terminated, truncated, info
 
     def _forward_scale(self) -> float:
         """1 for axis moves, √2 for diagonal ones (45° turns)."""
@@ -280,12 +261,4 @@ class NavEnv(gym.Env):
         super().close()
 
 
-def register_envs() -> None:
-    """Register the distnav environments with Gymnasium (idempotent)."""
-    for env_id, kwargs in (
-        ("distnav/Task1-v0", {"task": 1}),
-        ("distnav/Task2-v0", {"task": 2}),
-        ("distnav/Nav-v0", {}),
-    ):
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="distnav.env:NavEnv", kwargs=kwargs, disable_env_checker=True)
+register_envs()  # importing the env module alone (e.g. a spawned worker) also registers the ids

@@ -14,18 +14,14 @@
   coordinates of order one and a heading without the 2π jump. With ``head_last_action`` the last
   action's displacement (x_r, y_r, θ_r) enters too — zeros after a blocked forward, so the head can
   tell that it hit something (the paper gives it to the decoder only; Mirowski et al. 2017 feed the
-  last action to the LSTM). With ``head_bump`` a bump bit enters too: 1 when the last action
-  moved nothing, as a bumper would report (the displacement carries the same fact, but as an
-  all-zeros pattern that one linear layer cannot pick out from turns of either sign).
+  last action to the LSTM).
 * :class:`RegionModels` — the container: ``encoder``, ``decoder`` (None without the auxiliary
   task) and ``heads[name]``, with the small inference API navigation uses (``embed``, ``act``,
-  ``initial_hidden``, ``from_checkpoint``).
+  ``initial_hidden``; :func:`distnav.runs.load_models` loads them from a checkpoint).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,56 +29,11 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from distnav.errors import ConfigError, DistnavError
+from distnav.config import ModelConfig
+from distnav.errors import DistnavError
 
 Hidden = tuple[torch.Tensor, torch.Tensor]
 """LSTM state (h, c), each (B, hidden_dim) float32."""
-
-
-@dataclass
-class ModelConfig:
-    """Sizes of the local region model. Saved with every checkpoint, so a checkpoint rebuilds its model."""
-
-    resolution: int = 64
-    """Input image width and height, pixels (filled in from the task's agent by the trainer)."""
-    embedding_dim: int = 256
-    """Size of the shared image embedding (paper: 256)."""
-    hidden_dim: int = 256
-    """Width of the head's fully connected layer and of its LSTM."""
-    encoder_channels: tuple[int, ...] = (32, 32, 64, 64, 64, 64)
-    """Output channels of the encoder's convolutions, first to last (unused tail entries are ignored)."""
-    decoder_resolution: int = 32
-    """Size the previous frame is reconstructed at (capped at the input resolution; a power of two)."""
-    aux: bool = True
-    """Build the auxiliary decoder (False: the no-auxiliary ablation of Fig. 11–12)."""
-    goal_scale: float = 10.0
-    """Metres that map to 1 when the goal's x and y enter the head."""
-    head_last_action: bool = False
-    """Feed the last action's displacement (x_r, y_r, θ_r; zeros after a blocked forward) to each head too."""
-    head_bump: bool = False
-    """Feed each head a bump bit too: 1 when the last action moved nothing (a blocked forward, or the episode's start)."""
-    num_actions: int = 3
-    """Discrete actions: forward, left, right."""
-
-    def validate(self, where: str = "") -> None:
-        sep = "." if where else ""
-        if self.resolution < 8:
-            raise ConfigError(f"{where}{sep}resolution: must be at least 8, got {self.resolution}")
-        if not self.encoder_channels or min(self.encoder_channels) < 1:
-            raise ConfigError(f"{where}{sep}encoder_channels: needs at least one positive entry")
-        d = self.decoder_resolution
-        if d < 4 or d & (d - 1):
-            raise ConfigError(f"{where}{sep}decoder_resolution: must be a power of two ≥ 4, got {d}")
-        for name in ("embedding_dim", "hidden_dim", "num_actions"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{where}{sep}{name}: must be positive, got {getattr(self, name)}")
-        if self.goal_scale <= 0:
-            raise ConfigError(f"{where}{sep}goal_scale: must be positive, got {self.goal_scale}")
-
-    @property
-    def target_resolution(self) -> int:
-        """Resolution of the decoder's output: decoder_resolution, or the largest power of two ≤ the input."""
-        return min(self.decoder_resolution, 1 << (int(self.resolution).bit_length() - 1))
 
 
 def images_to_tensor(images: Any) -> torch.Tensor:
@@ -150,8 +101,7 @@ class RegionHead(nn.Module):
         super().__init__()
         self.goal_scale = cfg.goal_scale
         self.uses_last_action = cfg.head_last_action
-        self.uses_bump = cfg.head_bump
-        extra = (3 if cfg.head_last_action else 0) + (1 if cfg.head_bump else 0)
+        extra = 3 if cfg.head_last_action else 0
         self.fc = nn.Linear(cfg.embedding_dim + 4 + extra, cfg.hidden_dim)
         self.lstm = nn.LSTMCell(cfg.hidden_dim, cfg.hidden_dim)
         self.actor = nn.Linear(cfg.hidden_dim, cfg.num_actions)
@@ -166,14 +116,10 @@ class RegionHead(nn.Module):
         self, embedding: torch.Tensor, goal: torch.Tensor, hidden: Hidden, last_action: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
         """→ logits (B, A), value (B,), new hidden. ``last_action`` (B, 3) is read only by a head built with
-        ``head_last_action`` or ``head_bump`` (None there: zeros, as after a reset)."""
+        ``head_last_action`` (None there: zeros, as after a reset)."""
         inputs = [embedding, goal_features(goal, self.goal_scale)]
-        if self.uses_last_action or self.uses_bump:
-            last = embedding.new_zeros(len(embedding), 3) if last_action is None else last_action
-            if self.uses_last_action:
-                inputs.append(last)
-            if self.uses_bump:
-                inputs.append((last.abs().sum(1, keepdim=True) == 0).to(embedding.dtype))
+        if self.uses_last_action:
+            inputs.append(embedding.new_zeros(len(embedding), 3) if last_action is None else last_action)
         x = F.relu(self.fc(torch.cat(inputs, dim=1)))
         h, c = self.lstm(x, hidden)
         return self.actor(h), self.critic(h).squeeze(1), (h, c)
@@ -185,7 +131,7 @@ class RegionModels(nn.Module):
     In training this object lives in shared memory and each worker keeps a local copy of the
     parts it uses (see distnav.train.worker). For navigation it is the inference API::
 
-        models = RegionModels.from_checkpoint("runs/task1/regional/checkpoint.pt")
+        models = distnav.runs.load_models("runs/task1/shaped/regional/checkpoint.pt")
         emb = models.embed(images)                           # (B, H, W, 3) uint8 → (B, 256)
         hidden = models.initial_hidden(len(images))
         logits, value, hidden = models.act("corridor", emb, goal, hidden)
@@ -237,13 +183,6 @@ class RegionModels(nn.Module):
         """Zero LSTM state for ``batch`` episodes."""
         zeros = torch.zeros(batch, self.config.hidden_dim)
         return zeros, zeros.clone()
-
-    @classmethod
-    def from_checkpoint(cls, path: str | Path, task_hash: str | None = None) -> "RegionModels":
-        """Rebuild every region model of a checkpoint; ``task_hash`` given, refuse a checkpoint of another task."""
-        from distnav.train.checkpoint import load_checkpoint
-
-        return load_checkpoint(path, task_hash=task_hash).models
 
 
 def _rows3(values: Any) -> torch.Tensor:

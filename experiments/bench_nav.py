@@ -41,12 +41,27 @@ def build_db_throughput(world, models, extra: int = 256) -> dict[str, float]:
     return {"cached embeddings/s": cached, "off-grid render+embed/s": extra_rate, "database": db}
 
 
+def selector_latency(selector, dim: int, calls: int = 200, batch: int = 1, image: int = 64) -> float:
+    """Mean seconds of one ``predict`` call on a batch of ``batch`` random embeddings (and ``image``² random
+    views, for a selector that reads images)."""
+    import numpy as np
+    import torch
+
+    x = torch.rand(batch, dim)
+    views = np.random.default_rng(0).integers(0, 256, (batch, image, image, 3), dtype=np.uint8)
+    selector.predict(x, views)
+    start = time.perf_counter()
+    for _ in range(calls):
+        selector.predict(x, views)
+    return (time.perf_counter() - start) / calls
+
+
 def selector_latencies(db, region_names) -> dict[str, float]:
     """Seconds per predict() of one embedding, for kNN over this database, kNN over 40,000 entries
     (a paper-sized scene at 256², with off-grid views), and the MLP."""
     import numpy as np
 
-    from distnav.nav.selector import KNNSelector, MLPSelector, selector_latency
+    from distnav.nav.selector import KNNSelector, MLPSelector
 
     labels = np.arange(len(db)) % len(region_names)
     out = {}
@@ -70,8 +85,8 @@ def selector_latencies(db, region_names) -> dict[str, float]:
 
 def navigator_steps_per_second(world, models, selector, batch: int, trials: int, max_steps: int) -> float:
     """Navigator steps/s inside the evaluation loop (env steps included), ``batch`` trials in lockstep."""
-    from distnav.nav.evaluate import make_trial_envs, run_trials
     from distnav.nav.navigator import Navigator
+    from distnav.nav.trials import make_trial_envs, run_trials
 
     nav = Navigator(models, selector)
     envs = make_trial_envs(world, batch, max_steps)

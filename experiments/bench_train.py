@@ -83,7 +83,8 @@ def plain_loop_fps(resolution: int, envs: int, aux: bool = True) -> float:
 
 def _plain_loop_fps(resolution: int, envs: int, aux: bool = True) -> float:
     from distnav.model import RegionModels
-    from distnav.train.worker import EnvBatch, WorkerSpec, make_envs, rollout_loss
+    from distnav.train.rollout import EnvBatch
+    from distnav.train.worker import WorkerSpec, make_envs, rollout_loss
 
     torch.set_num_threads(1)
     task, cfg = _setup(resolution, envs, aux)

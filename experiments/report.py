@@ -16,7 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.reproduce import results_json, run_parts
+import torch
+import yaml
+
+from distnav.errors import DistnavError
+from distnav.io import atomic_write
+from distnav.runs import load_checkpoint
+from distnav.train.plot import plot_runs, read_episodes
+from experiments.matrix import results_json, run_parts
 
 ROLLING = 50
 """Window (episodes) of the rolling success rate that 'episodes to 50 % / 80 %' is read from."""
@@ -38,8 +45,6 @@ def machine() -> str:
         memory = f", {kib / 2**20:.0f} GiB RAM"
     except (OSError, ValueError, IndexError):
         pass
-    import torch
-
     return (f"{cpu}, {os.cpu_count()} cores{memory}, no GPU used; Python {platform.python_version()}, "
             f"torch {torch.__version__}, {platform.system()} {platform.release()}")
 
@@ -64,11 +69,6 @@ def episodes_to(success: np.ndarray, threshold: float, window: int = ROLLING) ->
 
 def run_facts(run: Path) -> dict:
     """Frames, time, episodes per region, seeds, budget, selector of one run directory."""
-    import yaml
-
-    from distnav.train.checkpoint import load_checkpoint
-    from distnav.train.plot import read_episodes
-
     config = yaml.safe_load((run / "config.yaml").read_text())
     ckpt = load_checkpoint(run / "checkpoint.pt")
     train = config["train"]
@@ -93,8 +93,6 @@ def run_facts(run: Path) -> dict:
         facts["to"][region] = [episodes_to(c["success"], t) for t in THRESHOLDS]
     selector = run / "selector.pt"
     if selector.is_file():
-        import torch
-
         payload = torch.load(selector, map_location="cpu", weights_only=True)
         rep = payload.get("report", {})
         best = rep.get("best")
@@ -156,9 +154,6 @@ def table_ii(data: dict, parts: dict, title: str, intro: str = "") -> list[str]:
 
 
 def task_section(task: str, data: dict, results: Path) -> list[str]:
-    from distnav.errors import DistnavError
-    from distnav.train.plot import plot_runs
-
     settings = data["settings"]
     runs = data["runs"]
     facts = {}
@@ -276,8 +271,6 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
 
 def write_report(args) -> Path:
     """Write ``args.results``/REPORT.md from the task JSON files there; → its path."""
-    from distnav.world.scene import atomic_write
-
     results = Path(args.results)
     results.mkdir(parents=True, exist_ok=True)
     lines = ["# distnav: the paper's Table II and Fig. 11–12 on a CPU", "",

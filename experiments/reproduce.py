@@ -24,56 +24,24 @@ import shlex
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
+from distnav.errors import DistnavError
 from distnav.nav import SMOOTH_K, STARTS
+from distnav.runs import load_checkpoint, read_run_config
+from distnav.train.config import PROFILES, TrainConfig, parse_duration, setting
 from experiments.commands import distnav
+from experiments.matrix import METHODS, PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts
+from experiments.report import write_report
 
-METHODS = ("regional", "regional-noaux", "a3c")
-PROFILES = ("paper", "shaped")
 STAGES = ("train", "db", "evaluate", "report")
-RESULTS = Path("experiments/results")
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One training run of the matrix: task × profile × method × seed."""
-
-    task: str
-    profile: str
-    method: str
-    seed: int
-    root: Path
-
-    @property
-    def path(self) -> Path:
-        return self.root / f"task{self.task}" / self.profile / f"{self.method}-s{self.seed}"
-
-    @property
-    def base_seed(self) -> int:
-        """The run's --seed: worker k seeds with base + k, so seeds 1, 1001, 2001… never share a stream."""
-        return 1 + 1000 * (self.seed - 1)
-
-    def train_args(self, budget: str, resolution: int) -> list[str]:
-        args = ["train", "--task", self.task, "--regions", "none" if self.method == "a3c" else "task",
-                "--profile", self.profile, "--seed", str(self.base_seed), "--resolution", str(resolution),
-                "--time-budget", budget, "--out", str(self.path), "--no-tensorboard", "--progress-interval", "30"]
-        return args + (["--no-aux"] if self.method.endswith("-noaux") else [])
-
-
-def run_parts(run: str | Path) -> tuple[str, str, str]:
-    """The inverse of :attr:`RunSpec.path`: ``…/task<N>/<profile>/<method>-s<seed>`` → (profile, method, seed)."""
-    run = Path(run)
-    method, _, seed = run.name.rpartition("-s")
-    return run.parent.name, method, seed
-
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
     p.add_argument("--tasks", nargs="+", default=["1", "2"], choices=["1", "2"], help="tasks to run (default: 1 2)")
-    p.add_argument("--profiles", nargs="+", default=list(PROFILES), choices=PROFILES,
-                   help="training profiles: paper (Eq. 1 reward) and shaped (default: both)")
+    p.add_argument("--profiles", nargs="+", default=list(PROFILE_ORDER), choices=PROFILE_ORDER,
+                   help=f"training profiles (default: all, in this order: {' '.join(PROFILE_ORDER)}; shaped is "
+                        "distnav train's default, paper is the paper's Eq. 1 setting)")
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     p.add_argument("--budget", default="8m",
                    help="wall-clock training budget of every run (default 8m: 18 runs and their selectors ≈ 3 h on 2 cores)")
@@ -100,9 +68,6 @@ def matrix(args: argparse.Namespace, task: str) -> list[RunSpec]:
 
 def trained_seconds(run: Path) -> float | None:
     """Wall time a run's last checkpoint has trained for (None: no loadable checkpoint)."""
-    from distnav.errors import DistnavError
-    from distnav.train.checkpoint import load_checkpoint
-
     if not (run / "checkpoint.pt").is_file():
         return None
     try:
@@ -113,10 +78,6 @@ def trained_seconds(run: Path) -> float | None:
 
 def profile_changes(run: Path, profile: str) -> list[str]:
     """The fields of ``profile`` whose current value differs from the one ``run`` was trained with."""
-    from distnav.errors import DistnavError
-    from distnav.train.config import PROFILES, TrainConfig, setting
-    from distnav.train.trainer import read_run_config
-
     try:
         cfg, _, _ = read_run_config(run)
     except DistnavError:
@@ -126,8 +87,6 @@ def profile_changes(run: Path, profile: str) -> list[str]:
 
 
 def train(spec: RunSpec, budget: str, resolution: int) -> None:
-    from distnav.train.config import parse_duration
-
     done = trained_seconds(spec.path)
     changes = profile_changes(spec.path, spec.profile) if done is not None else []
     if changes:
@@ -164,11 +123,6 @@ def trained_runs(root: Path, task: str) -> list[Path]:
         return profile, int(seed) if seed.isdigit() else 0, order, run.name
 
     return sorted((p.parent for p in (root / f"task{task}").glob("*/*/checkpoint.pt")), key=key)
-
-
-def results_json(results: Path, task: str, starts: str = "task") -> Path:
-    """RESULTS/task<N>.json (trials from the task's start) or task<N>-random.json (random starts)."""
-    return results / (f"task{task}.json" if starts == "task" else f"task{task}-{starts}.json")
 
 
 def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
@@ -220,8 +174,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reproduce: a step failed with exit status {err.returncode}", file=sys.stderr)
         return err.returncode
     if "report" in args.stages:
-        from experiments.report import write_report
-
         path = write_report(args)
         print(f"wrote {path}")
     print(f"\nreproduce finished in {(time.perf_counter() - started) / 60:.1f} min", flush=True)

@@ -1,11 +1,37 @@
+"""Fixtures and helpers every test file shares (scene builders live in tests/scenes.py)."""
+
 import os
 
 import pytest
+from click.testing import CliRunner
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from distnav_cli.main import main  # noqa: E402  (after the thread setting)
+
+TINY_TRAIN = ["--max-frames", "120", "--envs-per-worker", "2", "--n-steps", "10", "--no-tensorboard",
+              "--max-episode-steps", "60", "--checkpoint-interval", "600"]
+"""`distnav train` options of a run that takes a few seconds on a tiny task."""
 
 
 @pytest.fixture(autouse=True)
 def _isolated_cache(tmp_path_factory, monkeypatch):
     """Every test session writes derived worlds into its own cache folder, never ~/.cache."""
     monkeypatch.setenv("DISTNAV_CACHE", str(tmp_path_factory.getbasetemp() / "distnav-cache"))
+
+
+def run(*args) -> tuple[int, str]:
+    """The `distnav` CLI in this process: (exit code, stdout and stderr together)."""
+    result = CliRunner().invoke(main, [str(a) for a in args])
+    return result.exit_code, result.output
+
+
+def assert_error(args, *needles) -> str:
+    """The command exits with status 2 and prints one ``error:`` line containing every needle; → that line."""
+    code, out = run(*args)
+    lines = [line for line in out.strip().splitlines() if line.startswith("error:")]
+    assert code == 2, out
+    assert len(lines) == 1, out
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]

@@ -82,3 +82,36 @@ def write_task(
     path = folder / f"{name}.yaml"
     path.write_text(yaml.safe_dump(task, sort_keys=False))
     return path
+
+
+def tiny_room(width: float = 2.0, depth: float = 1.2) -> trimesh.Trimesh:
+    """A 2 × 1.2 m room, each wall its own colour: 4 × 2 cells at 0.4 m, 32 poses."""
+    t, h = 0.1, 2.5
+    return trimesh.util.concatenate([
+        box([0, 0, -0.05], [width, depth, 0], (120, 120, 120)),
+        box([-t / 2, -t / 2, 0], [width + t / 2, t / 2, h], (200, 40, 40)),
+        box([-t / 2, depth - t / 2, 0], [width + t / 2, depth + t / 2, h], (40, 200, 40)),
+        box([-t / 2, 0, 0], [t / 2, depth, h], (40, 40, 200)),
+        box([width - t / 2, 0, 0], [width + t / 2, depth, h], (220, 220, 40)),
+    ])
+
+
+def tiny_task(folder: Path, regions=None) -> Path:
+    """The tiny room as a task YAML at 32²: one region (default), goal in the far corner."""
+    return write_task(folder, tiny_room(), name="tiny", mesh_name="room.glb", start=(0.4, 0.4, 0.0),
+                      goal=(1.6, 0.8, 0.0), regions=regions or [{"name": "room", "box": [0, 0, 2.0, 1.2]}])
+
+
+def distinct_rooms() -> trimesh.Trimesh:
+    """The geometry of two_rooms, but every surface of room A is red and of room B blue
+    (walls on both sides of the doorway too): regions that look clearly different from any view."""
+    red, blue, t, h = (190, 50, 50), (50, 60, 190), 0.1, 3.0
+    parts = [
+        box([0, 0, -0.05], [3, 3, 0], (150, 60, 60)), box([3, 0, -0.05], [6, 3, 0], (60, 60, 150)),
+        box([-t / 2, -t / 2, 0], [3, t / 2, h], red), box([3, -t / 2, 0], [6 + t / 2, t / 2, h], blue),
+        box([-t / 2, 3 - t / 2, 0], [3, 3 + t / 2, h], red), box([3, 3 - t / 2, 0], [6 + t / 2, 3 + t / 2, h], blue),
+        box([-t / 2, 0, 0], [t / 2, 3, h], red), box([6 - t / 2, 0, 0], [6 + t / 2, 3, h], blue),
+        box([2.95, 0, 0], [3.0, 1.05, h], red), box([3.0, 0, 0], [3.05, 1.05, h], blue),
+        box([2.95, 1.95, 0], [3.0, 3, h], red), box([3.0, 1.95, 0], [3.05, 3, h], blue),
+    ]
+    return trimesh.util.concatenate(parts)

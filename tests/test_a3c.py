@@ -8,7 +8,8 @@ import torch
 
 from distnav.errors import ConfigError
 from distnav.train.a3c import a3c_loss, gae, next_state_values, reconstruction_loss
-from distnav.train.config import TrainConfig, field_docs, format_duration, parse_duration
+from distnav.config import field_docs
+from distnav.train.config import TrainConfig, format_duration, parse_duration
 
 
 def reference_gae(rewards, values, last_value, terminated, truncated, truncated_values, gamma, lam):

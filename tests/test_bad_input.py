@@ -4,26 +4,10 @@ leaves what exists untouched."""
 import numpy as np
 import pytest
 import yaml
-from click.testing import CliRunner
 
 from distnav.errors import RenderError
-from distnav_cli.main import main
+from conftest import assert_error, run
 from scenes import box, two_rooms, walls_around, write_task
-
-
-def run(*args):
-    result = CliRunner().invoke(main, list(args))
-    return result.exit_code, result.output
-
-
-def assert_error(args, *needles):
-    code, out = run(*args)
-    lines = [line for line in out.strip().splitlines() if line.startswith("error:")]
-    assert code == 2, out
-    assert len(lines) == 1, out
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
 
 
 @pytest.fixture()

@@ -10,7 +10,7 @@ import torch
 from distnav.errors import DistnavError
 from distnav.model import ModelConfig, RegionModels
 from distnav.nav.database import DB_FORMAT, build_database, encoder_digest, load_database, model_embed_fn
-from distnav.train.checkpoint import task_hash
+from distnav.runs import task_hash
 from distnav.world.world import World
 from scenes import two_rooms, write_task
 

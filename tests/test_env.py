@@ -152,7 +152,7 @@ def test_cached_and_live_pixels_are_identical(task_path):
 
 
 def test_progress_shaping_adds_the_geodesic_progress_and_telescopes(task_path):
-    plain, shaped = NavEnv(task_path), NavEnv(task_path, shaping=0.1)
+    plain, shaped = NavEnv(task_path), NavEnv(task_path, reward_shaping=0.1)
     for env in (plain, shaped):
         env.reset(seed=0)
     start_distance = shaped._dist[shaped.pose]
@@ -184,8 +184,8 @@ def test_leaving_a_region_can_end_the_episode_as_a_failure(task_path):
     assert reward == STEP_REWARD
     with pytest.raises(Exception, match="leave_region"):
         NavEnv(task_path, region="room_b", leave_region="bounce")
-    with pytest.raises(Exception, match="shaping"):
-        NavEnv(task_path, shaping=-1.0)
+    with pytest.raises(Exception, match="reward_shaping"):
+        NavEnv(task_path, reward_shaping=-1.0)
 
 
 def test_entry_starts_put_episodes_where_the_route_enters_the_region(task_path):
@@ -203,16 +203,6 @@ def test_entry_starts_put_episodes_where_the_route_enters_the_region(task_path):
     assert 60 < starts.count(door_east) < 140 and len(set(starts)) > 20  # the rest stay uniform
     with pytest.raises(Exception, match="entry_starts"):
         NavEnv(task_path, region="room_b", entry_starts=1.5)
-
-
-def test_a_collision_penalty_is_charged_for_blocked_forwards_only(task_path):
-    env = NavEnv(task_path, collision_penalty=0.1)
-    env.reset(seed=0)  # at (0.6, 1.4) facing +x, as in test_forward_left_right_and_hits
-    rewards = [env.step(action)[1] for action in (LEFT, LEFT, FORWARD)]  # turn to −x, into the wall
-    assert rewards == [STEP_REWARD, STEP_REWARD, pytest.approx(STEP_REWARD - 0.1)] and env.collisions == 1
-    assert env.step(RIGHT)[1] == STEP_REWARD
-    with pytest.raises(Exception, match="collision_penalty"):
-        NavEnv(task_path, collision_penalty=-1.0)
 
 
 def test_a_past_exit_target_makes_the_step_across_the_door_part_of_the_region(task_path):

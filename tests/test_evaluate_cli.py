@@ -9,7 +9,7 @@ import torch
 from click.testing import CliRunner
 from PIL import Image
 
-from distnav.nav.evaluate import JSON_KEYS
+from distnav.nav.metrics import JSON_KEYS
 from distnav_cli.main import main
 from scenes import two_rooms, write_task
 from test_selector import distinct_rooms
@@ -35,10 +35,12 @@ def assert_error(args, *needles):
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    """Two tiny runs in the default layout runs/<task>/{regional,a3c} under ``base``, with the database built."""
+    """Two tiny runs in the default layout runs/<task>/<profile>/{regional,a3c} under ``base`` (the default
+    profile, shaped), with the database built."""
     base = tmp_path_factory.mktemp("e2e")
     task = write_task(base / "task", distinct_rooms(), name="distinct")
-    regional, a3c = base / "runs" / "distinct" / "regional", base / "runs" / "distinct" / "a3c"
+    runs = base / "runs" / "distinct" / "shaped"
+    regional, a3c = runs / "regional", runs / "a3c"
     for out, regions in ((regional, "task"), (a3c, "none")):
         code, output = run("train", "--task", task, "--regions", regions, "--out", out, *TINY_TRAIN)
         assert code == 0, output
@@ -116,7 +118,7 @@ def test_missing_runs_are_one_line(trained, tmp_path, monkeypatch):
     _, task, _, _ = trained
     assert_error(["evaluate", "--task", task, "--run", tmp_path / "nope"], "nope", "no such run directory")
     monkeypatch.chdir(tmp_path)
-    assert_error(["evaluate", "--task", task], "runs/distinct/regional", "distnav train")
+    assert_error(["evaluate", "--task", task], "runs/distinct/shaped/regional", "distnav train")
     (tmp_path / "empty").mkdir()
     assert_error(["build-db", "--run", tmp_path / "empty"], "empty", "config.yaml")
 

@@ -5,20 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from distnav.nav.evaluate import (
-    JSON_KEYS,
-    ConstantPolicy,
-    OraclePolicy,
-    RandomPolicy,
-    TrialResult,
-    evaluate,
-    make_trial_envs,
-    mean_over_successes,
-    run_trials,
-    selector_accuracy,
-    spl,
-    summarize,
-)
+from distnav.nav.evaluate import evaluate
+from distnav.nav.metrics import JSON_KEYS, TrialResult, mean_over_successes, selector_accuracy, spl, summarize
+from distnav.nav.policies import ConstantPolicy, OraclePolicy, RandomPolicy
+from distnav.nav.trials import make_trial_envs, run_trials
 from distnav.world.world import World
 from scenes import two_rooms, write_task
 

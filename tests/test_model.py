@@ -9,7 +9,9 @@ import torch
 from distnav.config import load_task
 from distnav.errors import DistnavError
 from distnav.model import ModelConfig, RegionModels, count_flops, goal_features, images_to_tensor
-from distnav.train.checkpoint import load_checkpoint, save_checkpoint
+from distnav.runs import load_checkpoint, load_models, save_checkpoint
+from distnav.train.config import TrainConfig
+from scenes import two_rooms, write_task
 
 
 @pytest.mark.parametrize("resolution, target", [(32, 32), (64, 32), (128, 32), (256, 32), (96, 32), (16, 16)])
@@ -79,25 +81,9 @@ def test_a_head_with_head_last_action_reads_the_last_action_and_the_others_ignor
         after_block = reads.act("a", emb, goal, hidden, blocked)[0]
         assert torch.equal(reads.act("a", emb, goal, hidden)[0], after_block)  # None reads as zeros
         assert not torch.allclose(reads.act("a", emb, goal, hidden, moved)[0], after_block)
-        plain = RegionModels(ModelConfig(resolution=32), ["a"])
+        plain = RegionModels(ModelConfig(resolution=32, head_last_action=False), ["a"])
         hidden = plain.initial_hidden(2)
         assert torch.equal(plain.act("a", emb, goal, hidden, moved)[0], plain.act("a", emb, goal, hidden)[0])
-
-
-def test_a_head_with_head_bump_reads_one_bit_set_when_the_last_action_moved_nothing():
-    models = RegionModels(ModelConfig(resolution=32, head_bump=True), ["a"])
-    head = models.heads["a"]
-    assert head.fc.in_features == 256 + 4 + 1
-    seen = []
-    head.fc.register_forward_hook(lambda module, inputs, output: seen.append(inputs[0][:, -1].tolist()))
-    emb, goal = torch.rand(4, 256), torch.zeros(4, 3)
-    last = torch.tensor([[0.0, 0.0, 0.0], [0.4, 0.0, 0.0], [0.0, 0.0, 1.57], [0.0, 0.0, -1.57]])
-    with torch.no_grad():
-        models.act("a", emb, goal, models.initial_hidden(4), last)
-        models.act("a", emb, goal, models.initial_hidden(4))  # None: as after a reset
-    assert seen == [[1.0, 0.0, 0.0, 0.0], [1.0] * 4]
-    both = RegionModels(ModelConfig(resolution=32, head_bump=True, head_last_action=True), ["a"])
-    assert both.heads["a"].fc.in_features == 256 + 4 + 3 + 1
 
 
 def test_flops_follow_the_layers():
@@ -108,13 +94,11 @@ def test_flops_follow_the_layers():
     assert small["encoder"] == encoder_64
     assert small["decoder"] == big["decoder"] and small["head"] == big["head"]
     assert 3 < big["encoder"] / small["encoder"] < 5  # four times the pixels
-    head = 2 * (260 * 256 + 4 * 256 * 512 + 256 * 3 + 256)
+    head = 2 * (263 * 256 + 4 * 256 * 512 + 256 * 3 + 256)  # FC over embedding, goal (4) and last action (3)
     assert small["head"] == head
 
 
 def _task(tmp_path):
-    from scenes import two_rooms, write_task
-
     return load_task(write_task(tmp_path, two_rooms()))
 
 
@@ -123,8 +107,8 @@ def test_checkpoint_rebuilds_every_region_model_and_refuses_another_task(tmp_pat
     models = RegionModels(ModelConfig(resolution=32), ["room_a", "room_b"])
     path = tmp_path / "checkpoint.pt"
     counters = {"frames": 123, "episodes": [4, 5]}
-    save_checkpoint(path, models, None, counters, task, "hash-1", {"lr": 1.0}, status="budget")
-    loaded = RegionModels.from_checkpoint(path, task_hash="hash-1")
+    save_checkpoint(path, models, None, counters, task, "hash-1", TrainConfig(), status="budget")
+    loaded = load_models(path, task_hash="hash-1")
     assert loaded.region_names == ["room_a", "room_b"]
     images = np.random.default_rng(2).integers(0, 256, (2, 32, 32, 3), dtype=np.uint8)
     with torch.no_grad():
@@ -135,7 +119,7 @@ def test_checkpoint_rebuilds_every_region_model_and_refuses_another_task(tmp_pat
     ckpt = load_checkpoint(tmp_path)  # a run directory works too
     assert ckpt.counters == counters and ckpt.status == "budget" and ckpt.task.name == task.name
     with pytest.raises(DistnavError, match="another task"):
-        RegionModels.from_checkpoint(path, task_hash="hash-2")
+        load_models(path, task_hash="hash-2")
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a checkpoint")
     with pytest.raises(DistnavError, match="not a readable checkpoint"):

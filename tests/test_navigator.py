@@ -1,5 +1,7 @@
 """The navigator: which region head acts, its LSTM state on switching, smoothing, the baseline, batches."""
 
+import inspect
+
 import numpy as np
 import pytest
 import torch
@@ -7,6 +9,9 @@ import torch
 from distnav.errors import DistnavError
 from distnav.model import ModelConfig, RegionModels
 from distnav.nav.navigator import Navigator, majority_recent
+from distnav.nav.policies import ConstantPolicy, OraclePolicy, RandomPolicy
+from distnav.nav.protocols import Policy, Selector
+from distnav.nav.selector import SELECTOR_CLASSES, CNNSelector, KNNSelector, MLPSelector, RegionSelector
 
 RES = 16
 GOAL = np.array([5.4, 1.4, 0.0], np.float32)
@@ -19,8 +24,8 @@ class ScriptedSelector:
         self.region_names = region_names
         self.answers = list(answers)
 
-    def predict(self, embedding):
-        return np.full(len(embedding), self.answers.pop(0), dtype=np.int64)
+    def predict(self, embeddings, images=None):
+        return np.full(len(embeddings), self.answers.pop(0), dtype=np.int64)
 
 
 def recording(models):
@@ -48,7 +53,7 @@ def image(seed=0):
 
 def test_the_robots_last_action_reaches_the_head(models):
     calls = recording(models)
-    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 1]))
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 1]), smooth_k=1)
     nav.reset()
     nav.act(image(0), GOAL)
     nav.act(image(1), GOAL, last_action=(0.4, 0.0, 0.0))
@@ -57,7 +62,7 @@ def test_the_robots_last_action_reaches_the_head(models):
 
 def test_switches_heads_and_resets_the_entered_heads_state(models):
     calls = recording(models)
-    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 1, 0]))
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 1, 0]), smooth_k=1)
     nav.reset()
     for step in range(5):
         action = nav.act(image(step), GOAL)
@@ -70,7 +75,7 @@ def test_switches_heads_and_resets_the_entered_heads_state(models):
 
 def test_keep_rule_resumes_a_heads_state_on_returning(models):
     calls = recording(models)
-    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 0]), switch_rule="keep", sample=False)
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 0]), switch_rule="keep", sample=False, smooth_k=1)
     nav.reset()
     saved = []
     for step in range(4):
@@ -130,8 +135,8 @@ class EmbeddingSelector:
 
     region_names = ["room_a", "room_b"]
 
-    def predict(self, embedding):
-        return (embedding[:, 0] > embedding[:, 0].new_tensor(0.05)).long().numpy()
+    def predict(self, embeddings, images=None):
+        return (embeddings[:, 0] > embeddings[:, 0].new_tensor(0.05)).long().numpy()
 
 
 def test_a_batch_steps_like_separate_robots(models):
@@ -170,13 +175,66 @@ def test_sampling_is_seeded(models):
     assert run(1) != run(2)
 
 
-def test_a_runs_navigator_and_the_evaluation_vote_over_five_selector_answers_by_default():
-    import inspect
+def test_a_navigator_votes_over_the_selectors_last_five_answers_unless_told_otherwise(models):
+    """One flicker of the selector (0, 0, 0, 1) does not switch heads by default; with smooth_k=1 it does."""
+    answers = [0, 0, 0, 1]
+    chosen = {}
+    for name, kwargs in (("default", {}), ("per-frame", {"smooth_k": 1})):
+        nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], answers), **kwargs)
+        nav.reset()
+        chosen[name] = []
+        for t in range(len(answers)):
+            nav.act(image(t), GOAL)
+            chosen[name].append(int(nav.selected[0]))
+        assert int(nav.raw[0]) == 1
+    assert chosen == {"default": [0, 0, 0, 0], "per-frame": [0, 0, 0, 1]}
 
-    from distnav.nav import SMOOTH_K
-    from distnav.nav.evaluate import evaluate
 
-    assert SMOOTH_K == 5
-    assert inspect.signature(Navigator.from_run).parameters["smooth_k"].default == SMOOTH_K
-    assert inspect.signature(Navigator).parameters["smooth_k"].default == 1  # the low-level class: as given
-    assert inspect.signature(evaluate).parameters["smooth_k"].default is None  # None: SMOOTH_K
+class ImageSelector:
+    """Region from the mean brightness of the image itself (as the cnn kind reads views, not embeddings)."""
+
+    region_names = ["room_a", "room_b"]
+
+    def __init__(self):
+        self.calls = []
+
+    def predict(self, embeddings, images=None):
+        self.calls.append((embeddings.shape, None if images is None else images.shape))
+        return (images.reshape(len(images), -1).mean(axis=1) > 127).astype(np.int64)
+
+
+def test_the_navigator_gives_every_selector_the_embeddings_and_the_images(models):
+    selector = ImageSelector()
+    nav = Navigator(models, selector, smooth_k=1)
+    nav.reset(batch=2)
+    dark, bright = np.zeros((RES, RES, 3), np.uint8), np.full((RES, RES, 3), 255, np.uint8)
+    nav.act_batch(np.stack([dark, bright]), np.stack([GOAL] * 2))
+    assert selector.calls == [((2, 32), (2, RES, RES, 3))]
+    assert nav.selected.tolist() == [0, 1] and nav.raw.tolist() == [0, 1]
+
+
+def test_navigator_reference_policies_and_selectors_satisfy_the_protocols(models):
+    # Policies: the navigator (with and without a selector) and every reference policy.
+    with_selector = Navigator(models, ScriptedSelector(["room_a", "room_b"], []))
+    torch.manual_seed(0)
+    baseline = Navigator(RegionModels(ModelConfig(resolution=RES, hidden_dim=32, embedding_dim=32), ["all"]))
+    references = [OraclePolicy([]), RandomPolicy(), ConstantPolicy(0)]
+    for policy in [with_selector, baseline, *references]:
+        assert isinstance(policy, Policy), type(policy).__name__
+        act = inspect.signature(policy.act_batch).parameters
+        assert list(act)[:4] == ["images", "goals", "rows", "last_actions"], type(policy).__name__
+        assert list(inspect.signature(policy.reset).parameters)[:2] == ["batch", "seed"], type(policy).__name__
+    assert with_selector.has_selector and with_selector.region_names == ["room_a", "room_b"]
+    assert not baseline.has_selector
+    for policy in references:
+        assert policy.has_selector is False and policy.selected is None and list(policy.region_names) == []
+    # Selectors: every kind (and the scripted ones above) takes both the embeddings and the images.
+    assert set(SELECTOR_CLASSES.values()) == {KNNSelector, MLPSelector, CNNSelector}
+    for cls in SELECTOR_CLASSES.values():
+        assert issubclass(cls, RegionSelector)
+        assert isinstance(cls(["room_a", "room_b"]), Selector), cls.__name__
+        assert list(inspect.signature(cls.predict).parameters)[1:3] == ["embeddings", "images"], cls.__name__
+    for selector in (ScriptedSelector(["room_a"], []), EmbeddingSelector(), ImageSelector()):
+        assert isinstance(selector, Selector)
+        assert list(inspect.signature(selector.predict).parameters)[:2] == ["embeddings", "images"]
+    assert not isinstance(object(), Selector) and not isinstance(KNNSelector(["a"]), Policy)

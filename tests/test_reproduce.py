@@ -3,27 +3,25 @@
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 from types import SimpleNamespace
 
-import yaml
-from click.testing import CliRunner
+import csv
 
-from distnav.train.config import PROFILES
-from distnav_cli.main import main
+import torch
+import yaml
+
+from distnav.config import ModelConfig, load_task
+from distnav.model import RegionModels
+from distnav.runs import save_checkpoint, write_run_config
+from distnav.train.config import PROFILES, TrainConfig
+from distnav.train.runlog import EPISODE_FIELDS
 from experiments import reproduce
 from experiments.report import episodes_to, write_report
-from scenes import write_task
-from test_evaluate_cli import TINY_TRAIN
-from test_selector import distinct_rooms
+from conftest import TINY_TRAIN, run
+from scenes import distinct_rooms, write_task
 
 import numpy as np
-
-
-def run(*args):
-    result = CliRunner().invoke(main, [str(a) for a in args])
-    return result.exit_code, result.output
 
 
 def test_the_matrix_has_every_method_profile_and_seed_with_the_same_workers():
@@ -55,14 +53,14 @@ def test_the_shaped_profile_sets_its_fields_and_options_override_it(tmp_path):
                     "--out", tmp_path / "run", *TINY_TRAIN)
     assert code == 0, out
     config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
-    assert config["train"]["profile"] == "shaped" and config["method"] == "regional-shaped"
+    assert config["train"]["profile"] == "shaped" and config["method"] == "regional"
     assert config["train"]["reward_shaping"] == 0.05 and config["train"]["leave_region"] == "fail"
     assert config["train"]["lr"] == 3e-4 and config["train"]["model"]["head_last_action"] is True
     # make reproduce retrains a run whose profile has changed since: here the shaping given on the command line.
     assert reproduce.profile_changes(tmp_path / "run", "shaped") == ["reward_shaping 0.05 → 0.1"]
     changes = reproduce.profile_changes(tmp_path / "run", "paper")
     assert {"leave_region fail → truncate", "reward_shaping 0.05 → 0.0"} <= set(changes)
-    assert len(changes) == len(PROFILES["shaped"])  # every field the shaped profile sets differs from the paper's
+    assert len(changes) == len(PROFILES["paper"])  # every field the paper profile sets differs from the shaped one
     code, out = run("train", "--task", task, "--profile", "shaped", "--no-head-last-action", "--lr", 1e-3,
                     "--out", tmp_path / "run2", *TINY_TRAIN)
     assert code == 0, out
@@ -72,39 +70,76 @@ def test_the_shaped_profile_sets_its_fields_and_options_override_it(tmp_path):
     assert code == 2 and "papr" in out
 
 
+def _fixture_run(run: Path, task, method: str, episodes: dict[str, list[int]], selector: bool) -> None:
+    """A run directory as `distnav train` and `build-db` leave it, written without training: config.yaml,
+    a checkpoint of tiny untrained models, episodes.csv with the given per-region successes, selector.pt."""
+    regions = list(episodes)
+    cfg = TrainConfig(task=str(task.source), regions="none" if method == "a3c" else "task", time_budget="2m",
+                      out=str(run), model=ModelConfig(resolution=8, aux=method != "regional-noaux", embedding_dim=8,
+                                                      hidden_dim=8))
+    workers = [{"rank": k, "region": r, "seed": 1 + k} for k, r in enumerate(regions)]
+    write_run_config(run, cfg, task, "hash", regions, workers)
+    counters = {"frames": 4000, "elapsed_s": 120.0, "episodes": [len(v) for v in episodes.values()]}
+    save_checkpoint(run / "checkpoint.pt", RegionModels(cfg.model, regions), None, counters, task, "hash", cfg, "budget")
+    with open(run / "episodes.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=EPISODE_FIELDS)
+        writer.writeheader()
+        for region, successes in episodes.items():
+            for k, success in enumerate(successes):
+                writer.writerow({"worker": 0, "region": region, "episode": k + 1, "length": 40 - 20 * success,
+                                 "return": 10.0 * success - 0.4, "success": success, "collisions": 0,
+                                 "frames": 100 * k, "wall_time": float(k)})
+    if selector:
+        scores = {"knn": {"accuracy": 0.9}, "mlp": {"accuracy": 0.8}}
+        torch.save({"report": {"best": "knn", "scores": scores}}, run / "selector.pt")
+
+
+def _row(run: Path | None, successes: int, trials: int, spl: float) -> dict:
+    return {"run": None if run is None else str(run), "success_rate": successes / trials, "successes": successes,
+            "trials": trials, "avg_collisions": 1.5 if successes else None, "avg_length": 60.0 if successes else None,
+            "spl": spl, "final_distance": 3.0, "selector_accuracy": 0.95 if run and "a3c" not in run.name else None,
+            "steps_per_second": 100.0}
+
+
 def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
+    """REPORT.md from small fixture files: the evaluation JSON and the run folders it names."""
     monkeypatch.chdir(tmp_path)
-    task = write_task(tmp_path / "task", distinct_rooms(), name="distinct")
+    task = load_task(write_task(tmp_path / "task", distinct_rooms(), name="distinct"))
     root = Path("runs/reproduce/task1/paper")
-    for method, regions in (("regional-s1", "task"), ("regional-noaux-s1", "task"), ("a3c-s1", "none")):
-        extra = ["--no-aux"] if "noaux" in method else []
-        code, out = run("train", "--task", task, "--regions", regions, "--out", root / method, *TINY_TRAIN, *extra,
-                        "--max-frames", 400, "--max-episode-steps", 15)  # a few finished episodes for the curves
-        assert code == 0, out
-        if regions == "task":
-            assert run("build-db", "--run", root / method, "--selector", "embedding")[0] == 0
+    curves = {"regional-s1": {"room_a": [0] * 30 + [1] * 70, "room_b": [0] * 60 + [1] * 60},
+              "regional-noaux-s1": {"room_a": [0] * 50 + [1] * 50, "room_b": [0] * 90 + [1] * 40},
+              "a3c-s1": {"all": [0] * 80 + [1] * 20}}
+    for name, episodes in curves.items():
+        _fixture_run(root / name, task, name.rsplit("-s", 1)[0], episodes, selector="a3c" not in name)
     results = Path("results")
     results.mkdir()
-    code, out = run("evaluate", "--task", task, "--trials", 4, "--max-steps", 30, "--json", results / "task1.json",
-                    *sum((["--run", root / m] for m in ("regional-s1", "regional-noaux-s1", "a3c-s1")), []))
-    assert code == 0, out
-    code, out = run("evaluate", "--task", task, "--trials", 3, "--max-steps", 30, "--starts", "random",
-                    "--json", results / "task1-random.json", "--run", root / "regional-s1", "--run", root / "a3c-s1")
-    assert code == 0, out
+    settings = {"trials": 4, "max_steps": 30, "seed": 0, "batch": 4, "smooth_k": 5, "switch_rule": "reset",
+                "sample": True}
+    references = {"shortest-path oracle": _row(None, 4, 4, 1.0), "uniform random": _row(None, 0, 4, 0.0)}
+    task1 = {"task": "distinct", "settings": {**settings, "starts": "task"}, "references": references,
+             "runs": {str(root / n): _row(root / n, s, 4, spl) for n, s, spl in
+                      (("regional-s1", 4, 0.81), ("regional-noaux-s1", 3, 0.52), ("a3c-s1", 1, 0.07))}}
+    random = {"task": "distinct", "settings": {**settings, "trials": 3, "starts": "random"}, "references": references,
+              "runs": {str(root / n): _row(root / n, s, 3, 0.5) for n, s in (("regional-s1", 2), ("a3c-s1", 1))}}
+    (results / "task1.json").write_text(json.dumps(task1))
+    (results / "task1-random.json").write_text(json.dumps(random))
     (results / "notes.md").write_text("Hand-written reading of the numbers.")
-    report = write_report(SimpleNamespace(results=results, runs=Path("runs/reproduce")))
-    text = report.read_text()
-    data = json.loads((results / "task1.json").read_text())
-    for entry in data["runs"].values():  # every run's evaluated success appears as printed
+    (results / "commands.txt").write_text("task1: python -m experiments.reproduce --tasks 1 --budget 2m\n")
+
+    text = write_report(SimpleNamespace(results=results, runs=Path("runs/reproduce"))).read_text()
+    for entry in task1["runs"].values():  # every run's evaluated success appears as the JSON has it
         assert f"| paper | {Path(entry['run']).name} | {entry['successes']}/{entry['trials']} |" in text
+    assert "| paper | regional-s1 | 4/4 | 1.50 | 60.0 | 0.810 |" in text
     assert "shortest-path oracle" in text and "uniform random" in text
     random_table = text[text.index("### Table II from random starts"):]
-    for entry in json.loads((results / "task1-random.json").read_text())["runs"].values():
+    for entry in random["runs"].values():
         assert f"| paper | {Path(entry['run']).name} | {entry['successes']}/3 |" in random_table
-    assert "Machine:" in text and "commit" in text and "python -m experiments.reproduce --tasks 1" in text
-    assert "frames/s" in text and "Hand-written reading" in text
-    assert "the majority of its selector's last 5 answers" in text  # evaluate's default --smooth-k
+    assert "Machine:" in text and "commit" in text and "python -m experiments.reproduce --tasks 1 --budget 2m" in text
+    assert "Hand-written reading" in text
+    assert "the majority of its selector's last 5 answers" in text
+    # The training table: frames and frames/s from the checkpoint, episodes to 50 % / 80 % from episodes.csv.
+    assert "| paper | regional-s1 | 1 | 2m | 4,000 | 33 | room_a: 100 (55 / 70); room_b: 120 (85 / 100) |" in text
+    assert "knn (knn 90%, mlp 80%)" in text
     assert "The auxiliary task: episodes to 50 % / 80 %" in text
     figure = results / "task1_paper_aux.png"
     assert figure.is_file() and figure.name in text
-    shutil.rmtree("runs")

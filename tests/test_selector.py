@@ -7,7 +7,7 @@ import trimesh
 
 from distnav.errors import DistnavError
 from distnav.model import ModelConfig, RegionModels
-from distnav.nav.database import build_database, encoder_digest, model_embed_fn
+from distnav.nav.database import build_database, model_embed_fn
 from distnav.nav.selector import (
     KNNSelector,
     MLPSelector,
@@ -18,6 +18,7 @@ from distnav.nav.selector import (
     precision_recall,
     save_selector,
 )
+from distnav.runs import encoder_digest
 from distnav.world.world import World
 from scenes import box, write_task
 

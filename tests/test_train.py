@@ -17,41 +17,11 @@ import yaml
 from distnav.config import load_task
 from distnav.errors import ConfigError
 from distnav.model import ModelConfig, RegionModels
-from distnav.train.checkpoint import load_checkpoint
-from distnav.train.config import TrainConfig
-from distnav.train.trainer import _handle_messages, train
+from distnav.runs import load_checkpoint
+from distnav.train.config import TrainConfig, profile_config
+from distnav.train.trainer import handle_messages, train
 from distnav.train.worker import SharedCounters, WorkerSpec, run_worker
-from scenes import box
-
-
-def tiny_room(width: float = 2.0, depth: float = 1.2) -> trimesh.Trimesh:
-    """A 2 × 1.2 m room, each wall its own colour: 4 × 2 cells at 0.4 m, 32 poses."""
-    t, h = 0.1, 2.5
-    return trimesh.util.concatenate([
-        box([0, 0, -0.05], [width, depth, 0], (120, 120, 120)),
-        box([-t / 2, -t / 2, 0], [width + t / 2, t / 2, h], (200, 40, 40)),
-        box([-t / 2, depth - t / 2, 0], [width + t / 2, depth + t / 2, h], (40, 200, 40)),
-        box([-t / 2, 0, 0], [t / 2, depth, h], (40, 40, 200)),
-        box([width - t / 2, 0, 0], [width + t / 2, depth, h], (220, 220, 40)),
-    ])
-
-
-def tiny_task(folder: Path, regions=None) -> Path:
-    """The tiny room as a task YAML at 32²: one region (default), goal in the far corner."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    tiny_room().export(folder / "room.glb")
-    task = {
-        "name": "tiny",
-        "scene": {"mesh": "room.glb", "up_axis": "z", "scale": 1.0, "floor_height": 0.0},
-        "agent": {"resolution": 32},
-        "regions": regions or [{"name": "room", "box": [0, 0, 2.0, 1.2]}],
-        "start": [0.4, 0.4, 0.0],
-        "goal": [1.6, 0.8, 0.0],
-    }
-    path = folder / "tiny.yaml"
-    path.write_text(yaml.safe_dump(task, sort_keys=False))
-    return path
+from scenes import tiny_task
 
 
 @pytest.fixture(scope="module")
@@ -59,11 +29,12 @@ def task_path(tmp_path_factory):
     return tiny_task(tmp_path_factory.mktemp("tiny"))
 
 
-def small(task_path, out, **kw) -> TrainConfig:
-    """A small, fast config: 4 envs × 10 steps per update, short episodes, no TensorBoard."""
+def small(task_path, out, profile="paper", **kw) -> TrainConfig:
+    """A small, fast config of the paper's profile (Eq. 1 reward, lr 1e-3: it learns the tiny room in the
+    fewest frames): 4 envs × 10 steps per update, short episodes, no TensorBoard."""
     base = dict(task=str(task_path), out=str(out), envs_per_worker=4, n_steps=10, max_episode_steps=15,
                 progress_interval=60.0, tensorboard=False)
-    return TrainConfig(**{**base, **kw})
+    return profile_config(profile, **{**base, **kw})
 
 
 def read_rows(run_dir) -> list[dict]:
@@ -170,7 +141,7 @@ def test_a_worker_that_raises_reports_its_traceback(task_path):
     exited = types.SimpleNamespace(exitcode=1)  # what the trainer sees of that process
     failure = None
     for _ in range(100):
-        failure = failure or _handle_messages([exited], [messages], Log(), [spec])
+        failure = failure or handle_messages([exited], [messages], Log(), [spec])
         if failure:
             break
         time.sleep(0.05)

@@ -17,10 +17,10 @@ import yaml
 from click.testing import CliRunner
 
 from distnav.model import RegionModels
-from distnav.train.checkpoint import load_checkpoint
-from distnav.train.trainer import EPISODE_FIELDS
+from distnav.runs import load_checkpoint, load_models
+from distnav.train.runlog import EPISODE_FIELDS
 from distnav_cli.main import main
-from test_train import tiny_task
+from scenes import tiny_task
 
 DISTNAV = str(Path(sys.executable).parent / "distnav")
 FAST = ["--envs-per-worker", "2", "--n-steps", "10", "--max-episode-steps", "15", "--no-tensorboard"]
@@ -63,7 +63,7 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
         assert config["train"]["episodes"] == 25 and config["train"]["max_frames"] is None and config["train"]["seed"] == 1
         assert [w["seed"] for w in config["workers"]] == [1, 2]  # same number of workers for both methods
         assert config["distnav_version"] and config["task"]["agent"]["resolution"] == 32
-        models = RegionModels.from_checkpoint(run / "checkpoint.pt", task_hash=config["task_hash"])
+        models = load_models(run / "checkpoint.pt", task_hash=config["task_hash"])
         assert models.region_names == heads
         assert all(load_checkpoint(p).models.region_names == heads for p in (run / "checkpoints").glob("frames-*.pt"))
         assert load_checkpoint(run).counters["frames"] >= 200  # a few hundred frames
@@ -88,7 +88,7 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
     assert float(rows[-1]["wall_time"]) >= float(old_rows[-1]["wall_time"])
 
     done = in_process("train", "--resume", regional, "--lr", 0.1)
-    assert done.exit_code == 2 and "only the budgets can change, not --lr" in done.stderr
+    assert done.exit_code == 2 and "can change, not --lr" in done.stderr
     done = in_process("train", "--resume", regional, "--episodes", 30)
     assert done.exit_code == 2 and "every region has its 30 episodes already" in done.stderr
     done = in_process("train", *common, "--out", regional)

@@ -8,7 +8,7 @@
 * ``cells`` (N,) int32 — the lattice cell of the pose (for an off-grid view, the nearest one);
 * ``pose_index`` (N,) int32 — the lattice pose, or −1 for an extra live render off the lattice;
 * attributes ``format``, ``region_names`` (JSON), ``scene_hash`` (the task hash of
-  :func:`distnav.train.checkpoint.task_hash`: scene geometry, agent and camera, regions, goal),
+  :func:`distnav.runs.task_hash`: scene geometry, agent and camera, regions, goal),
   ``encoder_checkpoint`` (the file the encoder came from, or a description), ``encoder_sha256``
   (a digest of the encoder's weights), ``task``, ``extra`` and ``seed``.
 
@@ -20,7 +20,6 @@ The region of an off-grid view is its nearest cell's region.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,12 +28,13 @@ from typing import Callable
 import h5py
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from distnav.errors import DistnavError
-from distnav.world.scene import atomic_write
+from distnav.io import atomic_write
+from distnav.runs import DB_NAME, TrainedRun, check_provenance, encoder_digest, open_run, task_hash
 
 DB_FORMAT = "distnav-embeddings-v1"
-DB_NAME = "embeddings.h5"
 EmbedFn = Callable[[np.ndarray], np.ndarray]
 """(B, H, W, 3) uint8 images → (B, D) float32 embeddings."""
 
@@ -67,29 +67,6 @@ class EmbeddingDatabase:
     @property
     def encoder_sha256(self) -> str:
         return str(self.attrs.get("encoder_sha256", ""))
-
-
-def check_provenance(path: Path, recorded: dict, scene_hash: str | None, encoder_sha256: str | None) -> None:
-    """Refuse a database or selector file (``path``) whose ``recorded`` scene hash or encoder digest is
-    not the expected one (None: not checked); one line naming the file, and the command that rebuilds it."""
-    rebuild = f"rebuild it with `distnav build-db --run {Path(path).parent}`"
-    if scene_hash is not None and recorded.get("scene_hash") != scene_hash:
-        raise DistnavError(
-            f"{path}: made for another scene (scene hash {recorded.get('scene_hash')}, expected {scene_hash}); {rebuild}"
-        )
-    if encoder_sha256 is not None and recorded.get("encoder_sha256") != encoder_sha256:
-        made_with = recorded.get("encoder_checkpoint") or "this run"
-        raise DistnavError(f"{path}: made with another encoder than {made_with}'s; {rebuild}")
-
-
-def encoder_digest(encoder: torch.nn.Module) -> str:
-    """sha256 of an encoder's weights (names, shapes and bytes): which encoder made a database."""
-    digest = hashlib.sha256()
-    for name, tensor in sorted(encoder.state_dict().items()):
-        digest.update(name.encode())
-        digest.update(str(tuple(tensor.shape)).encode())
-        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
-    return digest.hexdigest()
 
 
 def model_embed_fn(models) -> EmbedFn:
@@ -160,10 +137,6 @@ def build_database(
     The observation cache is built first when missing. ``scene_hash`` defaults to the world's task
     hash. Returns the database as written.
     """
-    from tqdm import tqdm
-
-    from distnav.train.checkpoint import task_hash
-
     if extra < 0:
         raise DistnavError(f"--extra must not be negative, got {extra}")
     world.ensure_cache(backend, progress=progress)
@@ -261,8 +234,6 @@ def build_run_database(
 
     The backend defaults to the one the run trained with, so the views are the ones it saw.
     """
-    from distnav.nav.navigator import TrainedRun, open_run
-
     trained = run if isinstance(run, TrainedRun) else open_run(run)
     models = trained.models.eval()
     return build_database(

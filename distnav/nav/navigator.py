@@ -20,8 +20,8 @@ Region switching rule (``switch_rule``):
 
 Smoothing (``smooth_k``): the region acted on is the most frequent of the selector's last ``k``
 answers (ties go to the most recent of the tied regions); ``k = 1`` follows the selector as is,
-as in the paper. :meth:`Navigator.from_run` and ``distnav evaluate`` default to ``k = 5``
-(:data:`SMOOTH_K`): the selector's answers flicker in doorways, where a view from a region's last
+as in the paper. The navigator, :meth:`Navigator.from_run` and ``distnav evaluate`` default to
+``k = 5`` (:data:`SMOOTH_K`, the one place the default is set): the selector's answers flicker in doorways, where a view from a region's last
 cell already looks into the next one, and a head switched in one step early acted from a pose it
 never trained in (README, 'Navigating the whole route').
 
@@ -32,8 +32,6 @@ batched forward per step), which is how evaluation runs its trials.
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,79 +40,14 @@ import torch
 import torch.nn.functional as F
 
 from distnav.errors import DistnavError
+from distnav.model import RegionModels
 from distnav.nav import SMOOTH_K
+from distnav.nav.protocols import Selector
+from distnav.nav.selector import load_selector
+from distnav.runs import SELECTOR_NAME, TrainedRun, encoder_digest, open_run
 
 SWITCH_RULES = ("reset", "keep")
 
-
-
-@dataclass
-class TrainedRun:
-    """A checked run directory: its configs, checkpoint and world (see :func:`open_run`)."""
-
-    run_dir: Path
-    train: Any
-    """The run's TrainConfig (distnav.train.config)."""
-    checkpoint: Any
-    """Its loaded Checkpoint (distnav.train.checkpoint)."""
-    world: Any
-    """The World of the run's task (its regions and agent)."""
-
-    @property
-    def models(self):
-        return self.checkpoint.models
-
-    @property
-    def single_model(self) -> bool:
-        """One model for the whole task (the A3C baseline): no selector needed."""
-        return len(self.models.region_names) == 1
-
-    @property
-    def method(self) -> str:
-        return self.train.method
-
-
-def open_run(run_dir: str | Path, task: Any = None) -> TrainedRun:
-    """Load ``RUN/config.yaml`` and ``RUN/checkpoint.pt`` and check that they belong together.
-
-    With ``task`` (a task id, path or TaskConfig) the run must have been trained on that task's scene,
-    start and goal; the agent, camera and regions are the run's own. Any mismatch, missing or foreign
-    file is one :class:`DistnavError` line naming the file.
-    """
-    from distnav.config import load_task
-    from distnav.train.checkpoint import load_checkpoint, task_hash
-    from distnav.train.trainer import read_run_config
-    from distnav.world.world import World
-
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise DistnavError(f"{run_dir}: no such run directory (train one with `distnav train --out {run_dir}`)")
-    train_cfg, _, saved = read_run_config(run_dir)
-    checkpoint = load_checkpoint(run_dir / "checkpoint.pt")
-    heads = saved.get("heads")
-    if heads is not None and list(heads) != checkpoint.models.region_names:
-        raise DistnavError(
-            f"{run_dir / 'checkpoint.pt'}: its region models {checkpoint.models.region_names} are not the ones "
-            f"config.yaml lists ({heads}); the files come from different runs"
-        )
-    if task is not None:
-        wanted = load_task(task)
-        # The run's own agent and regions on the requested task's scene, start and goal.
-        run_task = dataclasses.replace(wanted, agent=checkpoint.task.agent, regions=checkpoint.task.regions)
-    else:
-        run_task = checkpoint.task
-    world = World.load(run_task)
-    if task_hash(world) != checkpoint.task_hash:
-        trained_on = checkpoint.task.source or checkpoint.task.name
-        if task is not None:
-            what = f"the task given ({run_task.source or run_task.name})"
-        else:
-            what = "that task file as it is now"
-        raise DistnavError(
-            f"{run_dir / 'checkpoint.pt'}: trained on the task in {trained_on}, which does not match {what}: "
-            "the scene, start or goal differ; evaluate with the task the run was trained on, or train again"
-        )
-    return TrainedRun(run_dir, train_cfg, checkpoint, world)
 
 
 def majority_recent(history: np.ndarray, count: np.ndarray, num_regions: int) -> np.ndarray:
@@ -140,10 +73,10 @@ class Navigator:
 
     def __init__(
         self,
-        models,
-        selector=None,
+        models: RegionModels,
+        selector: Selector | None = None,
         *,
-        smooth_k: int = 1,
+        smooth_k: int = SMOOTH_K,
         switch_rule: str = "reset",
         sample: bool = True,
         seed: int = 0,
@@ -193,9 +126,6 @@ class Navigator:
         checked to be fit on this checkpoint's encoder and scene. It acts on the majority of the
         selector's last :data:`SMOOTH_K` answers unless ``smooth_k`` says otherwise (1: the paper's
         per-frame choice)."""
-        from distnav.nav.database import encoder_digest
-        from distnav.nav.selector import SELECTOR_NAME, load_selector
-
         trained = run if isinstance(run, TrainedRun) else open_run(run, task)
         models = trained.models
         selector = None
@@ -223,6 +153,11 @@ class Navigator:
         """(B,) the selector's last answer, before smoothing."""
         self._history = np.zeros((self.batch, self.smooth_k), dtype=np.int64)
         self._count = np.zeros(self.batch, dtype=np.int64)
+
+    @property
+    def has_selector(self) -> bool:
+        """True when a selector picks the acting head (False for a baseline run's single head)."""
+        return self.selector is not None
 
     @property
     def selected(self) -> np.ndarray:
@@ -253,9 +188,8 @@ class Navigator:
         if self.selector is None:
             raw = np.zeros(len(rows), dtype=np.int64)
         else:
-            # A selector that reads the view itself (the cnn kind) gets the images too.
-            uses_images = getattr(self.selector, "uses_images", False)
-            raw = self.selector.predict(embedding, images) if uses_images else self.selector.predict(embedding)
+            # Every selector gets both and reads what it classifies (the cnn kind the images).
+            raw = self.selector.predict(embedding, images)
         self.raw[rows] = raw
         chosen = self._smooth(rows, raw)
         previous = self.current[rows]

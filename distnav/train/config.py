@@ -8,20 +8,24 @@ the field's default here), what is saved, fully resolved, in ``RUN/config.yaml``
 
 from __future__ import annotations
 
-import ast
 import dataclasses
-import functools
-import inspect
 import re
-import textwrap
 import typing
 from dataclasses import dataclass, field
 
+from distnav.config import LEAVE_REGION, REGION_TARGET, START_MODES, ModelConfig, check_env_options, key_path
 from distnav.errors import ConfigError
-from distnav.model import ModelConfig
 
 A3C_HEAD = "all"
 """Name of the single model of the A3C baseline (``--regions none``), trained over the whole task."""
+METHODS = ("regional", "regional-noaux", "a3c")
+"""What a run trains (:attr:`TrainConfig.method`): the distributed method, the same without the auxiliary
+decoder (the ablation of Fig. 11–12), and plain A3C over the whole task (the paper's baseline)."""
+PROFILE_NAMES = ("shaped", "paper")
+"""The named settings (:data:`PROFILES`); the first is the default."""
+DEFAULT_PROFILE = PROFILE_NAMES[0]
+BUDGETS = ("max_frames", "time_budget", "episodes")
+"""The fields a resumed run may change."""
 
 
 @dataclass
@@ -54,28 +58,26 @@ class TrainConfig:
     """Gradient clipping: the largest L2 norm of one worker's gradient."""
     optimizer: typing.Literal["adam", "rmsprop"] = "adam"
     """Shared optimizer, stepped lock-free by every worker."""
-    lr: float = 1e-3
-    """Learning rate."""
+    lr: float = 3e-4
+    """Learning rate (the paper's A3C: 1e-3)."""
     eps: float | None = None
     """Optimizer epsilon (None: 1e-8 for Adam, 0.1 for RMSprop)."""
     seed: int = 1
     """Base seed; worker k uses seed + k."""
     # ---- reward and episodes
-    profile: typing.Literal["paper", "shaped"] = "paper"
-    """Named setting the run starts from (PROFILES): 'paper' (Eq. 1 reward) or 'shaped'; options given override it."""
-    reward_shaping: float = 0.0
+    profile: typing.Literal[PROFILE_NAMES] = DEFAULT_PROFILE
+    """Named setting the run starts from (PROFILES): 'shaped' (learns in minutes) or 'paper' (the paper's Eq. 1 reward and setting); options given override it."""
+    reward_shaping: float = 0.1
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
-    leave_region: typing.Literal["truncate", "fail"] = "truncate"
-    """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic) or 'fail' (ends it)."""
-    region_target: typing.Literal["exit", "past-exit"] = "exit"
-    """Where a region episode succeeds: 'exit' (the region's last cells before the next region) or 'past-exit' (the next region's first cells, so the step across the door is trained too)."""
-    collision_penalty: float = 0.0
-    """Reward subtracted for a blocked forward move, besides Eq. 1's step cost (0: the paper)."""
-    entry_starts: float = 0.0
-    """Probability that an episode starts where the route enters its region (the task's start, or one step past the previous region's exit) instead of a random pose."""
+    leave_region: typing.Literal[LEAVE_REGION] = "fail"
+    """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic, the paper) or 'fail' (ends it)."""
+    region_target: typing.Literal[REGION_TARGET] = "past-exit"
+    """Where a region episode succeeds: 'exit' (the region's last cells before the next region, the paper) or 'past-exit' (the next region's first cells, so the step across the door is trained too)."""
+    entry_starts: float = 0.25
+    """Probability that an episode starts where the route enters its region (the task's start, or one step past the previous region's exit) instead of a random pose (0: the paper)."""
     max_episode_steps: int = 1000
     """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""
-    start: typing.Literal["random", "task"] = "random"
+    baseline_start: typing.Literal[START_MODES] = "random"
     """Starts of the A3C baseline's whole-task episodes ('random', like the regions' random starts, or the task's start)."""
     backend: str = "auto"
     """OpenGL backend for the observation cache (auto, egl, osmesa)."""
@@ -88,7 +90,7 @@ class TrainConfig:
     """Episodes per region (the paper: 1200); a region's workers stop when it has them."""
     # ---- the run directory
     out: str = ""
-    """Run directory (empty: runs/<task name>/<method>)."""
+    """Run directory (empty: runs/<task name>/<profile>/<method>)."""
     checkpoint_interval: float = 300.0
     """Seconds of wall time between periodic checkpoints."""
     keep_checkpoints: int = 3
@@ -101,37 +103,36 @@ class TrainConfig:
     """Network sizes (the resolution is the task's)."""
 
     def validate(self, where: str = "") -> None:
-        sep = "." if where and not where.endswith(": ") else ""
-        positive_ints = ["workers_per_region", "envs_per_worker", "n_steps", "max_episode_steps"]
+        positive_ints = ["workers_per_region", "envs_per_worker", "n_steps"]
         for name in positive_ints + ["max_frames", "episodes"]:
             value = getattr(self, name)
             if value is not None and value < 1:
-                raise ConfigError(f"{where}{sep}{name}: must be at least 1, got {value}")
-        for name in ("gamma", "gae_lambda", "entry_starts"):
+                raise ConfigError(f"{key_path(where, name)}: must be at least 1, got {value}")
+        for name in ("gamma", "gae_lambda"):
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ConfigError(f"{where}{sep}{name}: must lie in [0, 1], got {getattr(self, name)}")
-        for name in ("value_coef", "entropy_coef", "aux_weight", "reward_shaping", "collision_penalty"):
+                raise ConfigError(f"{key_path(where, name)}: must lie in [0, 1], got {getattr(self, name)}")
+        check_env_options(where, **self.env_options())
+        for name in ("value_coef", "entropy_coef", "aux_weight"):
             if getattr(self, name) < 0:
-                raise ConfigError(f"{where}{sep}{name}: must not be negative, got {getattr(self, name)}")
+                raise ConfigError(f"{key_path(where, name)}: must not be negative, got {getattr(self, name)}")
         for name in ("max_grad_norm", "lr", "checkpoint_interval", "progress_interval"):
             if getattr(self, name) <= 0:
-                raise ConfigError(f"{where}{sep}{name}: must be positive, got {getattr(self, name)}")
+                raise ConfigError(f"{key_path(where, name)}: must be positive, got {getattr(self, name)}")
         if self.eps is not None and self.eps <= 0:
-            raise ConfigError(f"{where}{sep}eps: must be positive, got {self.eps}")
+            raise ConfigError(f"{key_path(where, 'eps')}: must be positive, got {self.eps}")
         if self.keep_checkpoints < 0:
-            raise ConfigError(f"{where}{sep}keep_checkpoints: must not be negative, got {self.keep_checkpoints}")
+            raise ConfigError(f"{key_path(where, 'keep_checkpoints')}: must not be negative, got {self.keep_checkpoints}")
         if self.time_budget is not None:
-            parse_duration(self.time_budget, f"{where}{sep}time_budget")
-        self.model.validate(f"{where}{sep}model")
+            parse_duration(self.time_budget, f"{key_path(where, 'time_budget')}")
+        self.model.validate(f"{key_path(where, 'model')}")
 
     # ---- derived values
     @property
     def method(self) -> str:
-        """'regional' or 'a3c', then '-noaux' without the auxiliary task and '-<profile>' for a profile other
-        than the paper's (the default run folder's name)."""
-        name = "a3c" if self.regions == "none" else "regional"
-        name += "" if self.model.aux else "-noaux"
-        return name if self.profile == "paper" else f"{name}-{self.profile}"
+        """One of :data:`METHODS`: 'a3c' (``regions: none``), 'regional', or 'regional-noaux' without the decoder."""
+        if self.regions == "none":
+            return "a3c"
+        return "regional" if self.model.aux else "regional-noaux"
 
     @property
     def optimizer_eps(self) -> float:
@@ -144,11 +145,13 @@ class TrainConfig:
     def time_budget_s(self) -> float | None:
         return None if self.time_budget is None else parse_duration(self.time_budget, "time_budget")
 
-    def env_kwargs(self) -> dict:
-        """The NavEnv options this config sets: the workers' envs and the trainer's up-front check use the same."""
-        return {"max_episode_steps": self.max_episode_steps, "start": self.start, "shaping": self.reward_shaping,
-                "leave_region": self.leave_region, "entry_starts": self.entry_starts,
-                "collision_penalty": self.collision_penalty, "region_target": self.region_target}
+    def env_options(self) -> dict:
+        """The NavEnv options this config sets (keyword arguments of NavEnv and of check_env_options): the
+        workers' envs and the trainer's up-front check use the same. ``start`` only matters to the baseline's
+        whole-task envs (a region env starts at random)."""
+        return {"max_episode_steps": self.max_episode_steps, "start": self.baseline_start,
+                "reward_shaping": self.reward_shaping, "leave_region": self.leave_region,
+                "entry_starts": self.entry_starts, "region_target": self.region_target}
 
     def with_default_budget(self) -> "TrainConfig":
         """This config, with the paper's 1200 episodes per region when no budget was given."""
@@ -158,22 +161,24 @@ class TrainConfig:
 
 
 PROFILES: dict[str, dict] = {
-    "paper": {},
-    "shaped": {"reward_shaping": 0.1, "leave_region": "fail", "lr": 3e-4, "entry_starts": 0.25,
-               "model.head_last_action": True, "region_target": "past-exit"},
+    "shaped": {},
+    "paper": {"reward_shaping": 0.0, "leave_region": "truncate", "lr": 1e-3, "entry_starts": 0.0,
+              "model.head_last_action": False, "region_target": "exit"},
 }
-"""Named settings: field values that differ from the defaults (which are the paper's setting);
+"""Named settings: field values that differ from the defaults (which are the 'shaped' setting);
 ``model.<name>`` keys set a :class:`ModelConfig` field.
 
-'shaped' adds Habitat's geodesic-progress reward (0.1 per action of progress: the +10 goal reward
-stays the largest term), ends a region episode that leaves by a wrong door as a failure instead of
-bootstrapping from the critic's guess for a state outside its region, lowers the learning rate
-from the old A3C repositories' 1e-3 to 3e-4 (at 1e-3 heads collapsed in some seeds), starts a
-quarter of the episodes where the route enters the region (from random starts alone a start-room
-head never learned to leave the pocket the task's start lies in), and feeds the last action's
-displacement to the heads (a blocked forward reads as zeros), and ends a region episode one step
-past its exit, so the step across the door is trained (with the exit inside the region no head
-ever learned it). README, 'Profiles', has the measurements."""
+'paper' is the paper's setting: Eq. 1's sparse reward (+10 at the target, −0.01 a step), region
+episodes from random starts that end at the region's last cells and bootstrap from the critic when
+they leave by another door, lr 1e-3 as in the A3C repositories, heads that see image and goal only.
+In our runs it crossed 0–1 of 100 times at 4–8 minutes (experiments/results/REPORT.md).
+
+'shaped' (the default) adds Habitat's geodesic-progress reward (0.1 per action of progress: the +10
+goal reward stays the largest term), ends a region episode that leaves by a wrong door as a failure,
+lowers the learning rate to 3e-4 (at 1e-3 heads collapsed in some seeds), starts a quarter of the
+episodes where the route enters the region, feeds the last action's displacement to the heads (a
+blocked forward reads as zeros), and ends a region episode one step past its exit, so the step
+across the door is trained. experiments/results/notes.md has the measurements behind each."""
 
 
 def setting(cfg: TrainConfig, key: str):
@@ -181,15 +186,33 @@ def setting(cfg: TrainConfig, key: str):
     return getattr(cfg.model, key[len("model."):]) if key.startswith("model.") else getattr(cfg, key)
 
 
-def profile_config(profile: str = "paper", **fields) -> TrainConfig:
-    """A TrainConfig from a named profile; ``fields`` (TrainConfig fields, or ``model.<name>`` keys) override
-    the profile's values."""
+def profile_config(profile: str = DEFAULT_PROFILE, **given) -> TrainConfig:
+    """A TrainConfig from a named profile and the values a user gave (TrainConfig fields, or ``model.<name>``
+    keys): defaults, then the profile's values, then ``given`` — what the user gave always wins."""
     if profile not in PROFILES:
         raise ConfigError(f"profile: {profile!r} is not one of {', '.join(map(repr, PROFILES))}")
-    values = {**PROFILES[profile], **fields, "profile": profile}
+    values = {**PROFILES[profile], **given, "profile": profile}
     model = {k[len("model."):]: values.pop(k) for k in [k for k in values if k.startswith("model.")]}
     values["model"] = dataclasses.replace(values.get("model") or ModelConfig(), **model)
+    unknown = set(values) - {f.name for f in dataclasses.fields(TrainConfig)}
+    if unknown:
+        raise ConfigError(f"unknown training option(s): {', '.join(sorted(unknown))}")
     return TrainConfig(**values)
+
+
+def profile_values(key: str) -> dict[str, typing.Any]:
+    """The value each profile gives a PROFILES key (a TrainConfig field, or ``model.<name>``), for the help text."""
+    default = setting(TrainConfig(), key)
+    return {name: values.get(key, default) for name, values in PROFILES.items()}
+
+
+def check_resume_options(given: typing.Iterable[str]) -> None:
+    """A resumed run continues as configured: refuse any option ``given`` but the budgets."""
+    changed = sorted(set(given) - set(BUDGETS))
+    if changed:
+        flags = lambda names: ", ".join("--" + n.replace("_", "-") for n in names)  # noqa: E731
+        raise ConfigError(f"--resume continues a run as configured; only the budgets ({flags(BUDGETS)}) can "
+                          f"change, not {flags(changed)}")
 
 
 _DURATION = re.compile(r"(\d+(?:\.\d+)?)\s*(h|m|s)")
@@ -223,16 +246,3 @@ def format_duration(seconds: float) -> str:
     if m:
         return f"{m}m{s:02d}s"
     return f"{s}s"
-
-
-@functools.cache
-def field_docs(cls: type) -> dict[str, str]:
-    """The one-line doc written under each field of a dataclass (the CLI's help text comes from here)."""
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
-    docs = {}
-    for node, nxt in zip(body, body[1:]):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
-                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
-            docs[node.target.id] = " ".join(nxt.value.value.split())
-    return docs

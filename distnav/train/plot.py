@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from distnav.errors import DistnavError
-from distnav.world.scene import atomic_write
+from distnav.io import atomic_write
 
 
 def read_episodes(run_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:

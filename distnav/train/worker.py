@@ -21,14 +21,14 @@ import traceback
 from dataclasses import dataclass
 from typing import Any, Callable
 
-import numpy as np
 import torch
-import torch.nn.functional as F
 
 from distnav.config import TaskConfig
-from distnav.model import RegionModels, images_to_tensor, previous_frame_target
+from distnav.env import NavEnv, load_world
+from distnav.model import RegionModels
 from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, reconstruction_loss
 from distnav.train.config import TrainConfig
+from distnav.train.rollout import EnvBatch, Rollout
 from distnav.train.shared_optim import SharedOptimizer, clear_gradients, pull_parameters, push_gradients
 
 
@@ -97,130 +97,14 @@ class WorkerSpec:
         return self.train.seed + self.rank
 
 
-def make_envs(spec: WorkerSpec) -> list:
+def make_envs(spec: WorkerSpec) -> list[NavEnv]:
     """The worker's B environments, reading the prebuilt observation cache."""
-    from distnav.env import NavEnv, load_world
-
     world = load_world(spec.task)
     cfg = spec.train
     return [
-        NavEnv(spec.task, region=spec.region, backend=cfg.backend, cache=True, world=world, **cfg.env_kwargs())
+        NavEnv(spec.task, region=spec.region, backend=cfg.backend, cache=True, world=world, **cfg.env_options())
         for _ in range(cfg.envs_per_worker)
     ]
-
-
-def _stack(observations: list[dict], key: str) -> np.ndarray:
-    return np.stack([o[key] for o in observations])
-
-
-def _act_on(model: RegionModels, head, observations: list[dict], hidden):
-    """``head``'s (logits, value, hidden) on a list of observations, from ``hidden`` (for bootstrap values)."""
-    return head(model.encoder(images_to_tensor(_stack(observations, "image"))),
-                torch.from_numpy(_stack(observations, "goal")), hidden,
-                torch.from_numpy(_stack(observations, "last_action")))
-
-
-@dataclass
-class Rollout:
-    """T steps of B environments, stacked (T, B, ...); logits, values and embeddings carry gradients."""
-
-    logits: torch.Tensor
-    values: torch.Tensor
-    actions: torch.Tensor
-    rewards: torch.Tensor
-    terminated: torch.Tensor
-    ended: torch.Tensor
-    """Terminated or truncated at this step."""
-    truncated_values: torch.Tensor
-    """Critic's value of the state a truncated episode stopped in (0 elsewhere)."""
-    last_value: torch.Tensor
-    """(B,) value of the state after the last step."""
-    embeddings: torch.Tensor | None
-    """(T·B, E) for the auxiliary decoder (None without it), with the matching inputs and targets below."""
-    last_actions: torch.Tensor | None
-    previous_frames: torch.Tensor | None
-    has_previous: torch.Tensor | None
-
-
-class EnvBatch:
-    """B environments stepped in lockstep, and what carries over between rollouts: observations,
-    LSTM state, the previous frames, the running episode statistics."""
-
-    def __init__(self, envs: list, seed: int, model: RegionModels):
-        self.envs = envs
-        seeds = np.random.SeedSequence(seed).generate_state(len(envs))
-        self.obs = [env.reset(seed=int(s))[0] for env, s in zip(envs, seeds)]
-        self.hidden = model.initial_hidden(len(envs))
-        self.previous = images_to_tensor(_stack(self.obs, "image"))  # the frame before each env's current one
-        self.has_previous = torch.zeros(len(envs), dtype=torch.bool)  # False right after a reset
-        self.episode_return = np.zeros(len(envs))
-        self.episode_length = np.zeros(len(envs), dtype=np.int64)
-
-    def collect(self, model: RegionModels, head_name: str, steps: int, sampler: torch.Generator,
-                on_episode_end: Callable[[int, float, dict], None], aux: bool) -> Rollout:
-        """Roll out ``steps`` steps of every env with one batched forward pass per step."""
-        head = model.head(head_name)
-        B = len(self.envs)
-        hidden = (self.hidden[0].detach(), self.hidden[1].detach())  # carried over, cut from the last graph
-        logits_, values_, actions_, rewards_, terminated_, ended_, truncated_values_ = [], [], [], [], [], [], []
-        embeddings_, last_actions_, previous_, valid_ = [], [], [], []
-        for _ in range(steps):
-            images = images_to_tensor(_stack(self.obs, "image"))
-            embedding = model.encoder(images)
-            last_action = torch.from_numpy(_stack(self.obs, "last_action"))
-            logits, value, hidden = head(embedding, torch.from_numpy(_stack(self.obs, "goal")), hidden, last_action)
-            if aux:  # decoded after the rollout, in one batch (it does not feed back into acting)
-                embeddings_.append(embedding)
-                last_actions_.append(last_action)
-                previous_.append(previous_frame_target(self.previous, model.config.target_resolution))
-                valid_.append(self.has_previous)
-            actions = torch.multinomial(F.softmax(logits.detach(), dim=-1), 1, generator=sampler).squeeze(1)
-
-            rewards, terminated, truncated = np.zeros(B, np.float32), np.zeros(B, bool), np.zeros(B, bool)
-            for i, env in enumerate(self.envs):
-                self.obs[i], rewards[i], terminated[i], truncated[i], info = env.step(int(actions[i]))
-                self.episode_return[i] += rewards[i]
-                self.episode_length[i] += 1
-                if terminated[i] or truncated[i]:
-                    on_episode_end(int(self.episode_length[i]), float(self.episode_return[i]), info)
-                    self.episode_return[i], self.episode_length[i] = 0.0, 0
-            ended = terminated | truncated
-
-            # A truncated episode bootstraps from the value of the state it stopped in, before the reset.
-            truncated_values = torch.zeros(B)
-            if truncated.any():
-                idx = torch.from_numpy(np.flatnonzero(truncated))
-                with torch.no_grad():
-                    _, v, _ = _act_on(model, head, [self.obs[i] for i in idx], (hidden[0][idx], hidden[1][idx]))
-                truncated_values[idx] = v
-            for i in np.flatnonzero(ended):
-                self.obs[i], _ = self.envs[i].reset()
-            self.previous = images
-            self.has_previous = torch.from_numpy(~ended)
-            keep = self.has_previous.float().unsqueeze(1)  # a new episode starts from a zero LSTM state
-            hidden = (hidden[0] * keep, hidden[1] * keep)
-
-            logits_.append(logits)
-            values_.append(value)
-            actions_.append(actions)
-            rewards_.append(torch.from_numpy(rewards))
-            terminated_.append(torch.from_numpy(terminated))
-            ended_.append(torch.from_numpy(ended))
-            truncated_values_.append(truncated_values)
-
-        self.hidden = hidden
-        with torch.no_grad():  # the state after the last step bootstraps the unfinished episodes
-            _, last_value, _ = _act_on(model, head, self.obs, hidden)
-        cat = lambda items: torch.cat(items) if aux else None  # noqa: E731
-        return Rollout(
-            torch.stack(logits_), torch.stack(values_), torch.stack(actions_), torch.stack(rewards_),
-            torch.stack(terminated_), torch.stack(ended_), torch.stack(truncated_values_), last_value,
-            cat(embeddings_), cat(last_actions_), cat(previous_), cat(valid_),
-        )
-
-    def close(self) -> None:
-        for env in self.envs:
-            env.close()
 
 
 def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig) -> LossTerms:

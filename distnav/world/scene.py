@@ -9,8 +9,6 @@ renderer (geometry plus colours and textures) read the same file through the sam
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +16,7 @@ import numpy as np
 import trimesh
 
 from distnav.config import TaskConfig
+from distnav.io import atomic_write
 from distnav.errors import SceneError
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf")
@@ -53,23 +52,6 @@ def up_axis_transform(up_axis: str, scale: float) -> np.ndarray:
         transform[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
     transform[:3, :3] *= scale
     return transform
-
-
-def atomic_write(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` then rename the temporary file onto ``path`` (never half-written)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def export_procedural(mesh: trimesh.Trimesh, folder: Path) -> Path:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from distnav.world.grid import RASTER_RES
-from distnav.world.scene import atomic_write
+from distnav.io import atomic_write
 
 REGION_COLOURS = ["#4C72B0", "#55A868", "#C44E52", "#8172B2", "#CCB974", "#64B5CD", "#DD8452", "#937860"]
 

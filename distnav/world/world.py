@@ -25,7 +25,8 @@ from distnav.world import cache as obs_cache
 from distnav.world.grid import FORWARD, GRID_VERSION, RASTER_RES, Grid, build_grid
 from distnav.world.regions import label_cells, region_exits
 from distnav.world.render import RENDER_VERSION, Renderer, select_backend
-from distnav.world.scene import SceneSource, atomic_write, detect_floor_height, load_geometry, scene_source
+from distnav.io import atomic_write
+from distnav.world.scene import SceneSource, detect_floor_height, load_geometry, scene_source
 
 
 def cache_root() -> Path:

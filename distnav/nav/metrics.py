@@ -1,0 +1,89 @@
+"""Evaluation metrics (paper section V-B, Table II) as pure functions of the trials of one policy.
+
+A :class:`TrialResult` records one trial (:mod:`distnav.nav.trials` runs them). Over the trials of
+one policy (:func:`summarize`, keys :data:`JSON_KEYS`):
+
+* success — successes / trials;
+* average hitting times and average length — mean collisions and mean actions over the
+  *successful* trials only, as the paper defines them (None when no trial succeeded);
+* SPL (Anderson et al. 2018) — mean over all trials of S_i · l_i / max(p_i, l_i), with l_i the
+  shortest path length and p_i the actions taken;
+* final distance — mean geodesic distance (actions) from the last pose to the goal;
+* selector accuracy — over every step of every trial, how often the region whose head acted was
+  the true region of the pose (None for a policy without a selector).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "spl", "final_distance",
+             "selector_accuracy")
+"""The keys of :func:`summarize` (and of each row of ``distnav evaluate --json``)."""
+
+
+@dataclass
+class TrialResult:
+    """One trial: outcome, counts and the poses it visited."""
+
+    success: bool
+    actions: int
+    """Actions taken (p_i)."""
+    collisions: int
+    """Blocked forward moves ("hitting times")."""
+    shortest: int
+    """Fewest actions from the start to the goal (l_i)."""
+    final_distance: int
+    """Fewest actions from the last pose to the goal (0 on success)."""
+    poses: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """(actions + 1,) pose indices visited, the start first."""
+    selected: np.ndarray | None = None
+    """(actions,) world region index whose head chose each action; None without a selector."""
+    true_regions: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """(actions,) world region index of the pose each action was chosen at."""
+
+
+def spl(success: Sequence[bool], shortest: Sequence[float], taken: Sequence[float]) -> float:
+    """Success weighted by path length: mean of S_i · l_i / max(p_i, l_i) (1.0 for a perfect agent)."""
+    s = np.asarray(success, dtype=np.float64)
+    l = np.asarray(shortest, dtype=np.float64)  # noqa: E741
+    p = np.asarray(taken, dtype=np.float64)
+    if len(s) == 0:
+        return float("nan")
+    ratio = np.divide(l, np.maximum(p, l), out=np.ones_like(l), where=np.maximum(p, l) > 0)
+    return float(np.mean(s * ratio))
+
+
+def mean_over_successes(values: Sequence[float], success: Sequence[bool]) -> float | None:
+    """Mean of ``values`` over the successful trials; None when there is none (printed N/A)."""
+    v, s = np.asarray(values, dtype=np.float64), np.asarray(success, dtype=bool)
+    return float(v[s].mean()) if s.any() else None
+
+
+def selector_accuracy(trials: Sequence[TrialResult]) -> float | None:
+    """Fraction of steps, over all trials, whose acting region was the true region of the pose."""
+    steps = [t for t in trials if t.selected is not None]
+    if not steps:
+        return None
+    hits = sum(int((t.selected == t.true_regions).sum()) for t in steps)
+    total = sum(len(t.selected) for t in steps)
+    return hits / total if total else None
+
+
+def summarize(trials: Sequence[TrialResult]) -> dict[str, Any]:
+    """Table II's numbers and ours for one policy's trials (keys: :data:`JSON_KEYS`)."""
+    success = [t.success for t in trials]
+    n, wins = len(trials), int(sum(success))
+    return {
+        "trials": n,
+        "successes": wins,
+        "success_rate": wins / n if n else float("nan"),
+        "avg_collisions": mean_over_successes([t.collisions for t in trials], success),
+        "avg_length": mean_over_successes([t.actions for t in trials], success),
+        "spl": spl(success, [t.shortest for t in trials], [t.actions for t in trials]),
+        "final_distance": float(np.mean([t.final_distance for t in trials])) if n else float("nan"),
+        "selector_accuracy": selector_accuracy(trials),
+    }

@@ -1,0 +1,83 @@
+"""Fitting a selector: compare kinds on held-out cells, keep the best, refit it on the whole database."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from distnav.errors import DistnavError
+from distnav.model import RegionModels
+from distnav.nav.database import EmbeddingDatabase
+from distnav.nav.selector.base import RegionSelector
+from distnav.nav.selector.files import save_selector
+from distnav.nav.selector.kinds import EMBEDDING_KINDS, KINDS, make_selector
+from distnav.nav.selector.scoring import SelectorReport, SelectorScore, holdout_cells, score_selector
+from distnav.runs import SELECTOR_NAME, TrainedRun
+
+
+def fit_selector(
+    embeddings: np.ndarray,
+    labels: np.ndarray,
+    cells: np.ndarray,
+    region_names: list[str],
+    kinds: tuple[str, ...] = EMBEDDING_KINDS,
+    holdout_fraction: float = 0.2,
+    seed: int = 0,
+    images: np.ndarray | None = None,
+    models: RegionModels | None = None,
+) -> SelectorReport:
+    """Compare ``kinds`` on held-out cells, keep the most accurate, refit it on everything
+    (see :mod:`distnav.nav.selector`).
+
+    The cnn kind needs ``images`` (one view per entry) and the run's ``models`` (its encoder is the start).
+    """
+    embeddings = np.asarray(embeddings, dtype=np.float32)
+    labels = np.asarray(labels, dtype=np.int64)
+    held = holdout_cells(np.asarray(cells), holdout_fraction, seed)
+    if "cnn" in kinds and (images is None or len(images) != len(labels)):
+        raise DistnavError("the cnn selector is fit on the views themselves: give one image per database entry")
+
+    def new(kind: str, rows: np.ndarray) -> RegionSelector:
+        selector = make_selector(kind, region_names, seed, models)
+        data = images[rows] if selector.uses_images else embeddings[rows]
+        return selector.fit(data, labels[rows])
+
+    scores: dict[str, SelectorScore] = {}
+    held_images = None if images is None else images[held]
+    for kind in kinds:
+        start = time.perf_counter()
+        selector = new(kind, np.flatnonzero(~held))
+        scores[kind] = score_selector(selector, embeddings[held], labels[held], time.perf_counter() - start,
+                                      held_images)
+    best = max(kinds, key=lambda k: (scores[k].accuracy, -kinds.index(k)))
+    final = new(best, np.arange(len(labels)))
+    return SelectorReport(final, scores, list(region_names), int((~held).sum()), int(held.sum()), seed)
+
+
+def fit_run_selector(
+    run_dir: Path, database: EmbeddingDatabase, kinds: tuple[str, ...] = KINDS, holdout_fraction: float = 0.2,
+    seed: int = 0, run: TrainedRun | None = None,
+) -> SelectorReport:
+    """Fit the selector of a run on its database (see :func:`fit_selector`) and save ``RUN/selector.pt``.
+
+    The cnn kind (it needs ``run``, a TrainedRun) is fit on the cached views the database embedded;
+    it is left out of the comparison for a database with off-grid views (``--extra``), whose images
+    are not kept."""
+    images = None
+    if "cnn" in kinds:
+        if run is None or database.is_extra.any():
+            if kinds == ("cnn",):
+                raise DistnavError(f"{database.path}: the cnn selector is fit on the cached views only; "
+                                   "build the database without --extra")
+            kinds = tuple(k for k in kinds if k != "cnn")
+        else:
+            images = np.asarray(run.world.open_cache(database.attrs.get("backend", "auto")).images)[
+                database.pose_index]
+    report = fit_selector(
+        database.embeddings, database.regions, database.cells, database.region_names, kinds, holdout_fraction, seed,
+        images, None if run is None else run.models,
+    )
+    save_selector(Path(run_dir) / SELECTOR_NAME, report, database.attrs)
+    return report

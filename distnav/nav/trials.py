@@ -1,0 +1,117 @@
+"""The trial loop of evaluation: trials of one policy in lockstep batches.
+
+A *trial* starts at the task's start pose (or, with ``starts="random"``, at a pose drawn from the
+trial's seed among all that can reach the goal) and ends at the goal (success) or after ``max_steps``
+actions; the policy samples its actions. Trials run in lockstep batches (one env per trial, one
+batched forward per step; the same seed and batch size give the same trials). A policy is any
+:class:`~distnav.nav.protocols.Policy`, such as the :class:`~distnav.nav.navigator.Navigator` and
+the reference policies of :mod:`distnav.nav.policies`; each trial is one
+:class:`~distnav.nav.metrics.TrialResult`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from distnav.env import NavEnv
+from distnav.errors import DistnavError
+from distnav.nav.metrics import TrialResult
+from distnav.nav.protocols import Policy
+from distnav.world.world import World
+
+START_TEXT = {"task": "the task's start", "random": "random starts (the same for every row)"}
+"""How the report names each kind of start (:data:`distnav.nav.STARTS`)."""
+
+
+def make_trial_envs(world: World, count: int, max_steps: int, backend: str = "auto", starts: str = "task") -> list:
+    """``count`` envs of ``world`` starting at the task's start (``starts="random"``: at a pose drawn
+    uniformly from those that can reach the goal, from the trial's seed), truncated after ``max_steps``."""
+    world.ensure_cache(backend, progress=True)
+    return [NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps, start=starts)
+            for _ in range(count)]
+
+
+def _region_map(policy: Policy, world: World) -> np.ndarray | None:
+    """Selector class index → world region index, or None for a policy without a selector."""
+    if not policy.has_selector:
+        return None
+    names = list(policy.region_names)
+    unknown = [n for n in names if n not in world.region_names]
+    if unknown:
+        raise DistnavError(f"the selector's regions {unknown} are not regions of task '{world.task.name}'")
+    return np.array([world.region_names.index(n) for n in names], dtype=np.int64)
+
+
+def run_trials(
+    policy: Policy, envs: list, trials: int, seed: int = 0, progress: bool = True, desc: str = ""
+) -> list[TrialResult]:
+    """Run ``trials`` trials of ``policy`` in lockstep batches of ``len(envs)``.
+
+    Each batch reseeds the policy with ``seed`` + the index of its first trial, so the same seed and
+    batch size give the same trials.
+    """
+    world = envs[0].unwrapped.world
+    region_map = _region_map(policy, world)
+    pose_region = world.pose_region
+    results: list[TrialResult] = []
+    # The bar counts the step budget (trials × max steps); a trial ending early adds its unused steps.
+    max_steps = envs[0].unwrapped.max_episode_steps
+    # The bar's label: ``desc``, else the policy's name if it has one (the reference policies do).
+    bar = tqdm(total=trials * max_steps, desc=desc or getattr(policy, "name", "trials"), unit="step",
+               disable=not progress, leave=False, unit_scale=True)
+    finished, successes = 0, 0
+    try:
+        for first in range(0, trials, len(envs)):
+            n = min(len(envs), trials - first)
+            policy.reset(n, seed + first)
+            obs, poses, selected, shortest = [], [], [], np.zeros(n, np.int64)
+            for i in range(n):
+                o, info = envs[i].reset(seed=seed + first + i)
+                obs.append(o)
+                poses.append([info["pose_index"]])
+                selected.append([])
+                shortest[i] = info["geodesic_distance"]
+            batch_results: list[TrialResult | None] = [None] * n
+            active = np.ones(n, dtype=bool)
+            while active.any():
+                rows = np.flatnonzero(active)
+                images = np.stack([obs[i]["image"] for i in rows])
+                goals = np.stack([obs[i]["goal"] for i in rows])
+                last_actions = np.stack([obs[i]["last_action"] for i in rows])
+                actions = np.asarray(policy.act_batch(images, goals, rows, last_actions=last_actions))
+                chosen = None if region_map is None else region_map[np.asarray(policy.selected)[rows]]
+                for k, i in enumerate(rows):
+                    if chosen is not None:
+                        selected[i].append(chosen[k])
+                    obs[i], _, terminated, truncated, info = envs[i].step(int(actions[k]))
+                    poses[i].append(info["pose_index"])
+                    if terminated or truncated:
+                        active[i] = False
+                        batch_results[i] = _trial_result(info, poses[i], int(shortest[i]),
+                                                         None if chosen is None else selected[i], pose_region)
+                        bar.update(max_steps - batch_results[i].actions)
+                        finished += 1
+                        successes += int(batch_results[i].success)
+                bar.update(len(rows))
+                bar.set_postfix_str(f"{finished}/{trials} trials, {successes} successes", refresh=False)
+            results.extend(batch_results)
+    finally:
+        bar.close()
+    return results
+
+
+def _trial_result(info: dict, poses: list[int], shortest: int, selected: list[int] | None,
+                  pose_region: np.ndarray) -> TrialResult:
+    """The record of a trial that just ended with the env's ``info``."""
+    visited = np.asarray(poses, dtype=np.int64)
+    return TrialResult(
+        success=bool(info["is_success"]),
+        actions=len(visited) - 1,
+        collisions=int(info["collisions"]),
+        shortest=shortest,
+        final_distance=int(info["geodesic_distance"]),
+        poses=visited,
+        selected=None if selected is None else np.asarray(selected, dtype=np.int64),
+        true_regions=pose_region[visited[:-1]].astype(np.int64),
+    )

@@ -1,0 +1,318 @@
+"""The run directory, as a file format: the one module that reads and writes it.
+
+A run directory (``distnav train --out RUN``; by default :func:`default_run_dir`)::
+
+    config.yaml          the resolved task and TrainConfig, seeds, versions (format_version 2)
+    checkpoint.pt        the latest checkpoint (periodic or final): weights, optimizer, counters
+    checkpoints/         the last few periodic checkpoints, frames-<N>.pt
+    episodes.csv         one row per finished episode
+    tensorboard/         event files (when the tensorboard package is installed)
+    embeddings.h5        the embedding database (distnav build-db; distnav.nav.database)
+    selector.pt          the region selector fit on it (distnav.nav.selector)
+
+:func:`write_run_config` / :func:`read_run_config` and :func:`save_checkpoint` /
+:func:`load_checkpoint` are the only code that touches config.yaml and checkpoint.pt;
+:func:`open_run` loads a finished run for build-db, evaluation and deployment and checks that its
+files belong together. Older run folders stay readable: :func:`upgrade_train_config` turns the
+``train`` section of an earlier format into the current one (a removed option is dropped with one
+warning line, a renamed one renamed), so a later cleanup never breaks a user's runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import hashlib
+import logging
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+from distnav import __version__
+from distnav.config import TaskConfig, from_dict, load_task, load_yaml, stable_hash, to_dict
+from distnav.errors import ConfigError, DistnavError
+from distnav.io import atomic_write
+from distnav.model import ModelConfig, RegionModels
+from distnav.train.config import DEFAULT_PROFILE, METHODS, PROFILES, TrainConfig
+from distnav.world.world import World
+
+log = logging.getLogger("distnav")
+
+FORMAT_VERSION = 2
+"""Version of config.yaml's and checkpoint.pt's layout. 1: until distnav 0.1 (no version key);
+2: ``collision_penalty`` and ``model.head_bump`` removed, ``start`` renamed ``baseline_start``."""
+CHECKPOINT_FORMAT = "distnav-region-models-v1"
+CONFIG_NAME = "config.yaml"
+CHECKPOINT_NAME = "checkpoint.pt"
+CHECKPOINTS_DIR = "checkpoints"
+EPISODES_NAME = "episodes.csv"
+TENSORBOARD_DIR = "tensorboard"
+DB_NAME = "embeddings.h5"
+SELECTOR_NAME = "selector.pt"
+TRAINING_FILES = (CONFIG_NAME, CHECKPOINT_NAME, CHECKPOINTS_DIR, EPISODES_NAME, TENSORBOARD_DIR)
+"""What `distnav train` writes: a folder holding any of them already has a run."""
+RUNS_ROOT = Path("runs")
+
+# Options of an earlier format: (version they left in, key path in the train section).
+REMOVED_OPTIONS = {"collision_penalty": 2, "model.head_bump": 2}
+"""Removed options and the format that removed them (they did not help: experiments/results/notes.md)."""
+RENAMED_OPTIONS = {"start": ("baseline_start", 2)}
+"""Renamed options: old key → (new key, the format that renamed it)."""
+
+
+# -------------------------------------------------------------------------------------------- names and places
+def default_run_dir(task_name: str, profile: str, method: str) -> Path:
+    """Where a run goes without ``--out``: ``runs/<task>/<profile>/<method>`` (e.g. runs/task1/shaped/regional)."""
+    return RUNS_ROOT / (task_name or "task") / profile / method
+
+
+def default_run_dirs(task_name: str) -> list[Path]:
+    """Every default run folder of a task, the default profile first, then the others; methods in
+    :data:`METHODS` order. ``distnav evaluate --task T`` evaluates those that exist."""
+    profiles = [DEFAULT_PROFILE] + [p for p in PROFILES if p != DEFAULT_PROFILE]
+    return [default_run_dir(task_name, p, m) for p in profiles for m in METHODS]
+
+
+def run_dir_of(cfg: TrainConfig, task: TaskConfig) -> Path:
+    """The run directory of ``cfg`` on ``task``: its ``out``, or the default."""
+    return Path(cfg.out) if cfg.out else default_run_dir(task.name, cfg.profile, cfg.method)
+
+
+def task_hash(world: World) -> str:
+    """What a run is tied to: the scene geometry, the agent and camera, the regions and the goal."""
+    task = world.task
+    return stable_hash(world.folder.name, to_dict(task.agent), to_dict(task.regions), list(task.goal))
+
+
+def encoder_digest(encoder: torch.nn.Module) -> str:
+    """sha256 of an encoder's weights (names, shapes and bytes): which encoder made a database or selector."""
+    digest = hashlib.sha256()
+    for name, tensor in sorted(encoder.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(str(tuple(tensor.shape)).encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()
+
+
+def check_provenance(path: Path, recorded: dict, scene_hash: str | None, encoder_sha256: str | None) -> None:
+    """Refuse a database or selector file (``path``) whose ``recorded`` scene hash or encoder digest is
+    not the expected one (None: not checked); one line naming the file, and the command that rebuilds it."""
+    rebuild = f"rebuild it with `distnav build-db --run {Path(path).parent}`"
+    if scene_hash is not None and recorded.get("scene_hash") != scene_hash:
+        raise DistnavError(
+            f"{path}: made for another scene (scene hash {recorded.get('scene_hash')}, expected {scene_hash}); {rebuild}"
+        )
+    if encoder_sha256 is not None and recorded.get("encoder_sha256") != encoder_sha256:
+        made_with = recorded.get("encoder_checkpoint") or "this run"
+        raise DistnavError(f"{path}: made with another encoder than {made_with}'s; {rebuild}")
+
+
+# -------------------------------------------------------------------------------------------- config.yaml
+def upgrade_train_config(train: dict, version: int, where: str) -> dict:
+    """The ``train`` section of a config of format ``version``, in the current format.
+
+    Removed options are dropped (one warning line naming them and ``where``), renamed ones renamed.
+    A removed option whose value would change the model (a head built with the bump bit) cannot be
+    honoured: that is an error, not a warning.
+    """
+    train = dict(train)
+    model = dict(train.get("model") or {})
+    dropped = []
+    for key, removed_in in REMOVED_OPTIONS.items():
+        if version >= removed_in:
+            continue
+        section, name = (model, key[len("model."):]) if key.startswith("model.") else (train, key)
+        if name in section:
+            value = section.pop(name)
+            if key == "model.head_bump" and value:
+                raise ConfigError(f"{where}: trained with head_bump, an option removed in distnav's run format "
+                                  f"{removed_in}; this run cannot be loaded by this version (retrain it)")
+            dropped.append(f"{key}={value}")
+    for old, (new, renamed_in) in RENAMED_OPTIONS.items():
+        if version < renamed_in and old in train:
+            train[new] = train.pop(old)
+    if "model" in train:
+        train["model"] = model
+    if dropped:
+        log.warning("%s: format %d: dropped the removed option(s) %s", where, version, ", ".join(dropped))
+    return train
+
+
+def write_run_config(run_dir: Path, cfg: TrainConfig, task: TaskConfig, task_hash_value: str, heads: list[str],
+                     workers: list[dict]) -> Path:
+    """Write ``RUN/config.yaml`` (atomically): everything needed to rebuild, resume and evaluate the run."""
+    data = {
+        "format_version": FORMAT_VERSION,
+        "distnav_version": __version__,
+        "torch_version": str(torch.__version__),
+        "python_version": sys.version.split()[0],
+        "written": datetime.datetime.now().isoformat(timespec="seconds"),
+        "method": cfg.method,
+        "task_hash": task_hash_value,
+        "heads": list(heads),
+        "workers": workers,
+        "train": to_dict(cfg),
+        "task": to_dict(task),
+    }
+    text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+    path = Path(run_dir) / CONFIG_NAME
+    atomic_write(path, lambda tmp: tmp.write_text(text))
+    return path
+
+
+def read_run_config(run_dir: str | Path) -> tuple[TrainConfig, TaskConfig, dict]:
+    """The TrainConfig and task saved in ``RUN/config.yaml`` (any format version), and the raw mapping."""
+    path = Path(run_dir) / CONFIG_NAME
+    if not path.is_file():
+        raise ConfigError(f"{run_dir}: not a run directory (no {CONFIG_NAME}); start one with `distnav train`")
+    data = load_yaml(path)
+    if not isinstance(data, dict) or "train" not in data or "task" not in data:
+        raise ConfigError(f"{path}: not a distnav run config (expected 'train' and 'task')")
+    version = data.get("format_version", 1)
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise ConfigError(f"{path}: format_version {version!r} is newer than this distnav reads ({FORMAT_VERSION}); "
+                          "upgrade distnav")
+    train = upgrade_train_config(data["train"], version, str(path))
+    cfg = from_dict(TrainConfig, train, f"{path}: train")
+    task = from_dict(TaskConfig, data["task"], f"{path}: task")
+    return cfg, task, data
+
+
+# -------------------------------------------------------------------------------------------- checkpoint.pt
+@dataclass
+class Checkpoint:
+    """A loaded checkpoint: one self-contained file that rebuilds every region model of a run and resumes it."""
+
+    path: Path
+    models: RegionModels
+    task: TaskConfig
+    task_hash: str
+    train: dict
+    """The resolved TrainConfig, as saved (in the current format)."""
+    counters: dict
+    """frames, episodes (per head), worker_episodes, updates, elapsed_s, episodes_logged."""
+    optimizer: dict | None
+    """The shared optimizer's state_dict."""
+    status: str
+    """Why it was written: 'periodic', 'budget' (training finished), 'interrupted' (Ctrl-C) or 'failed' (a worker died)."""
+
+
+def save_checkpoint(path: Path, models: RegionModels, optimizer: torch.optim.Optimizer | None, counters: dict,
+                    task: TaskConfig, task_hash_value: str, cfg: TrainConfig, status: str = "periodic") -> None:
+    """Write a checkpoint atomically (the weights are copied first: workers may be stepping them)."""
+    weights = {k: v.detach().clone() for k, v in models.state_dict().items()}
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "format_version": FORMAT_VERSION,
+        "distnav_version": __version__,
+        "model_config": to_dict(models.config),
+        "region_names": models.region_names,
+        "model": weights,
+        "optimizer": optimizer.state_dict() if optimizer is not None else None,
+        "counters": counters,
+        "task": to_dict(task),
+        "task_hash": task_hash_value,
+        "train": to_dict(cfg),
+        "status": status,
+    }
+    atomic_write(Path(path), lambda tmp: torch.save(payload, tmp))
+
+
+def load_checkpoint(path: str | Path, task_hash: str | None = None) -> Checkpoint:
+    """Load a checkpoint (a file, or a run directory's ``checkpoint.pt``); with ``task_hash``, refuse another task's."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / CHECKPOINT_NAME
+    if not path.is_file():
+        raise DistnavError(f"{path}: no such checkpoint (train first, or give RUN/{CHECKPOINT_NAME})")
+    try:
+        payload: dict[str, Any] = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:
+        first_line = (str(err).strip().splitlines() or [""])[0]
+        raise DistnavError(f"{path}: not a readable checkpoint ({type(err).__name__}: {first_line})") from None
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise DistnavError(f"{path}: not a distnav checkpoint (expected format {CHECKPOINT_FORMAT})")
+    if task_hash is not None and payload["task_hash"] != task_hash:
+        task_name = payload["task"].get("name", "?")
+        raise DistnavError(
+            f"{path}: this checkpoint was trained on another task or agent (task '{task_name}', hash "
+            f"{payload['task_hash']}, expected {task_hash}); train on this task or pass the matching checkpoint"
+        )
+    version = int(payload.get("format_version", 1))
+    train = upgrade_train_config({**payload["train"], "model": payload["model_config"]}, version, str(path))
+    config = from_dict(ModelConfig, train.pop("model"), f"{path}: model_config")
+    models = RegionModels(config, list(payload["region_names"]))
+    models.load_state_dict(payload["model"])
+    task = from_dict(TaskConfig, payload["task"], f"{path}: task")
+    return Checkpoint(path=path, models=models, task=task, task_hash=payload["task_hash"],
+                      train={**train, "model": to_dict(config)}, counters=payload["counters"],
+                      optimizer=payload["optimizer"], status=payload["status"])
+
+
+def load_models(path: str | Path, task_hash: str | None = None) -> RegionModels:
+    """Every region model of a checkpoint (or run directory), for inference; see :func:`load_checkpoint`."""
+    return load_checkpoint(path, task_hash=task_hash).models
+
+
+# -------------------------------------------------------------------------------------------- a finished run
+@dataclass
+class TrainedRun:
+    """A checked run directory: its configs, checkpoint and world (see :func:`open_run`)."""
+
+    run_dir: Path
+    train: TrainConfig
+    checkpoint: Checkpoint
+    world: World
+    """The World of the run's task (its regions and agent)."""
+
+    @property
+    def models(self) -> RegionModels:
+        return self.checkpoint.models
+
+    @property
+    def single_model(self) -> bool:
+        """One model for the whole task (the A3C baseline): no selector needed."""
+        return len(self.models.region_names) == 1
+
+    @property
+    def method(self) -> str:
+        return self.train.method
+
+
+def open_run(run_dir: str | Path, task: Any = None) -> TrainedRun:
+    """Load ``RUN/config.yaml`` and ``RUN/checkpoint.pt`` and check that they belong together.
+
+    With ``task`` (a task id, path or TaskConfig) the run must have been trained on that task's scene,
+    start and goal; the agent, camera and regions are the run's own. Any mismatch, missing or foreign
+    file is one :class:`DistnavError` line naming the file.
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise DistnavError(f"{run_dir}: no such run directory (train one with `distnav train --out {run_dir}`)")
+    train_cfg, _, saved = read_run_config(run_dir)
+    checkpoint = load_checkpoint(run_dir / CHECKPOINT_NAME)
+    heads = saved.get("heads")
+    if heads is not None and list(heads) != checkpoint.models.region_names:
+        raise DistnavError(
+            f"{run_dir / CHECKPOINT_NAME}: its region models {checkpoint.models.region_names} are not the ones "
+            f"{CONFIG_NAME} lists ({heads}); the files come from different runs"
+        )
+    if task is not None:
+        wanted = load_task(task)
+        # The run's own agent and regions on the requested task's scene, start and goal.
+        run_task = dataclasses.replace(wanted, agent=checkpoint.task.agent, regions=checkpoint.task.regions)
+    else:
+        run_task = checkpoint.task
+    world = World.load(run_task)
+    if task_hash(world) != checkpoint.task_hash:
+        trained_on = checkpoint.task.source or checkpoint.task.name
+        what = f"the task given ({run_task.source or run_task.name})" if task is not None else "that task file as it is now"
+        raise DistnavError(
+            f"{run_dir / CHECKPOINT_NAME}: trained on the task in {trained_on}, which does not match {what}: "
+            "the scene, start or goal differ; evaluate with the task the run was trained on, or train again"
+        )
+    return TrainedRun(run_dir, train_cfg, checkpoint, world)

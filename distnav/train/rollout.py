@@ -1,0 +1,148 @@
+"""Collecting one A3C rollout: B environments stepped in lockstep for T steps, one batched forward per step.
+
+:class:`EnvBatch` holds what carries over from one rollout to the next (observations, LSTM state,
+the previous frames, the running episode statistics); :meth:`EnvBatch.collect` returns a
+:class:`Rollout`, the (T, B, ...) tensors the loss needs. Three rules of the collection matter for
+correctness, and the unit tests check each with a scripted env:
+
+* a new episode starts from a zero LSTM state (the state is zeroed on the step after an episode ends);
+* a truncated episode (time limit, or a region left the 'truncate' way) bootstraps from the critic's
+  value of the state it stopped in, computed *before* the env is reset;
+* the auxiliary decoder reconstructs each step's previous frame, except on the first step of an
+  episode, which has none (``has_previous`` masks it).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from distnav.model import Hidden, RegionHead, RegionModels, images_to_tensor, previous_frame_target
+
+EpisodeEnd = Callable[[int, float, dict], None]
+"""Called as ``on_episode_end(length, total_reward, info)`` when an episode ends."""
+
+
+@dataclass
+class Rollout:
+    """T steps of B environments, stacked (T, B, ...); logits, values and embeddings carry gradients."""
+
+    logits: torch.Tensor
+    """(T, B, A) actor logits."""
+    values: torch.Tensor
+    """(T, B) critic values."""
+    actions: torch.Tensor
+    """(T, B) int64 sampled actions."""
+    rewards: torch.Tensor
+    """(T, B) float32."""
+    terminated: torch.Tensor
+    """(T, B) bool: the episode ended at this step with no future (target reached, or a 'fail' exit)."""
+    ended: torch.Tensor
+    """(T, B) bool: terminated or truncated at this step."""
+    truncated_values: torch.Tensor
+    """(T, B) critic's value of the state a truncated episode stopped in (0 elsewhere)."""
+    last_value: torch.Tensor
+    """(B,) value of the state after the last step."""
+    embeddings: torch.Tensor | None = None
+    """(T·B, E) for the auxiliary decoder (None without it), with the matching inputs and targets below."""
+    last_actions: torch.Tensor | None = None
+    """(T·B, 3) the displacement of the action that led to each step's frame."""
+    previous_frames: torch.Tensor | None = None
+    """(T·B, 3, r, r) the frame before each step's, at the decoder's resolution."""
+    has_previous: torch.Tensor | None = None
+    """(T·B,) bool: False on an episode's first step (no previous frame to reconstruct)."""
+
+
+def _stack(observations: list[dict], key: str) -> np.ndarray:
+    return np.stack([o[key] for o in observations])
+
+
+def _act_on(model: RegionModels, head: RegionHead, observations: list[dict], hidden: Hidden):
+    """``head``'s (logits, value, hidden) on a list of observations, from ``hidden`` (for bootstrap values)."""
+    return head(model.encoder(images_to_tensor(_stack(observations, "image"))),
+                torch.from_numpy(_stack(observations, "goal")), hidden,
+                torch.from_numpy(_stack(observations, "last_action")))
+
+
+class EnvBatch:
+    """B environments stepped in lockstep, and what carries over between rollouts: observations,
+    LSTM state, the previous frames, the running episode statistics."""
+
+    def __init__(self, envs: list, seed: int, model: RegionModels):
+        self.envs = envs
+        seeds = np.random.SeedSequence(seed).generate_state(len(envs))
+        self.obs = [env.reset(seed=int(s))[0] for env, s in zip(envs, seeds)]
+        self.hidden = model.initial_hidden(len(envs))
+        self.previous = images_to_tensor(_stack(self.obs, "image"))  # the frame before each env's current one
+        self.has_previous = torch.zeros(len(envs), dtype=torch.bool)  # False right after a reset
+        self.episode_return = np.zeros(len(envs))
+        self.episode_length = np.zeros(len(envs), dtype=np.int64)
+
+    def collect(self, model: RegionModels, head_name: str, steps: int, sampler: torch.Generator,
+                on_episode_end: EpisodeEnd, aux: bool) -> Rollout:
+        """Roll out ``steps`` steps of every env with one batched forward pass per step."""
+        head = model.head(head_name)
+        B = len(self.envs)
+        hidden = (self.hidden[0].detach(), self.hidden[1].detach())  # carried over, cut from the last graph
+        record: dict[str, list[torch.Tensor]] = defaultdict(list)
+        for _ in range(steps):
+            images = images_to_tensor(_stack(self.obs, "image"))
+            embedding = model.encoder(images)
+            last_action = torch.from_numpy(_stack(self.obs, "last_action"))
+            logits, value, hidden = head(embedding, torch.from_numpy(_stack(self.obs, "goal")), hidden, last_action)
+            if aux:  # decoded after the rollout, in one batch (it does not feed back into acting)
+                record["embeddings"].append(embedding)
+                record["last_actions"].append(last_action)
+                record["previous_frames"].append(previous_frame_target(self.previous, model.config.target_resolution))
+                record["has_previous"].append(self.has_previous)
+            actions = torch.multinomial(F.softmax(logits.detach(), dim=-1), 1, generator=sampler).squeeze(1)
+
+            rewards, terminated, truncated = np.zeros(B, np.float32), np.zeros(B, bool), np.zeros(B, bool)
+            for i, env in enumerate(self.envs):
+                self.obs[i], rewards[i], terminated[i], truncated[i], info = env.step(int(actions[i]))
+                self.episode_return[i] += rewards[i]
+                self.episode_length[i] += 1
+                if terminated[i] or truncated[i]:
+                    on_episode_end(int(self.episode_length[i]), float(self.episode_return[i]), info)
+                    self.episode_return[i], self.episode_length[i] = 0.0, 0
+            ended = terminated | truncated
+
+            # A truncated episode bootstraps from the value of the state it stopped in, before the reset.
+            truncated_values = torch.zeros(B)
+            if truncated.any():
+                idx = torch.from_numpy(np.flatnonzero(truncated))
+                with torch.no_grad():
+                    _, v, _ = _act_on(model, head, [self.obs[i] for i in idx], (hidden[0][idx], hidden[1][idx]))
+                truncated_values[idx] = v
+            for i in np.flatnonzero(ended):
+                self.obs[i], _ = self.envs[i].reset()
+            self.previous = images
+            self.has_previous = torch.from_numpy(~ended)
+            keep = self.has_previous.float().unsqueeze(1)  # a new episode starts from a zero LSTM state
+            hidden = (hidden[0] * keep, hidden[1] * keep)
+
+            record["logits"].append(logits)
+            record["values"].append(value)
+            record["actions"].append(actions)
+            record["rewards"].append(torch.from_numpy(rewards))
+            record["terminated"].append(torch.from_numpy(terminated))
+            record["ended"].append(torch.from_numpy(ended))
+            record["truncated_values"].append(truncated_values)
+
+        self.hidden = hidden
+        with torch.no_grad():  # the state after the last step bootstraps the unfinished episodes
+            _, last_value, _ = _act_on(model, head, self.obs, hidden)
+        per_step = ("logits", "values", "actions", "rewards", "terminated", "ended", "truncated_values")
+        decoder_inputs = ("embeddings", "last_actions", "previous_frames", "has_previous")
+        return Rollout(last_value=last_value,
+                       **{key: torch.stack(record[key]) for key in per_step},
+                       **({key: torch.cat(record[key]) for key in decoder_inputs} if aux else {}))
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()

@@ -1,0 +1,87 @@
+"""The log of a training run: ``RUN/episodes.csv``, TensorBoard, and the rolling statistics of the progress line.
+
+Written by the trainer's main process only, from the workers' messages. On resume, the rows written
+after the checkpoint being resumed are dropped (their training is not in it).
+"""
+
+from __future__ import annotations
+
+import collections
+import csv
+from pathlib import Path
+
+from distnav.io import atomic_write
+from distnav.runs import EPISODES_NAME, TENSORBOARD_DIR
+
+EPISODE_FIELDS = ["worker", "region", "episode", "length", "return", "success", "collisions", "frames", "wall_time"]
+"""Columns of episodes.csv: one row per finished episode."""
+ROLLING = 100
+"""Episodes the rolling success rate of the progress line and the summary is taken over."""
+
+
+class RunLog:
+    """episodes.csv, TensorBoard and the rolling statistics of the progress line (main process only)."""
+
+    def __init__(self, run_dir: Path, heads: list[str], tensorboard: bool, keep_rows: int | None = None):
+        self.path = run_dir / EPISODES_NAME
+        if keep_rows is not None and self.path.is_file():
+            self._truncate(keep_rows)
+        new = not self.path.is_file()
+        self.file = open(self.path, "a", newline="")
+        self.writer = csv.DictWriter(self.file, fieldnames=EPISODE_FIELDS)
+        if new:
+            self.writer.writeheader()
+        self.rows = keep_rows or 0
+        self.episodes = {h: 0 for h in heads}
+        self.recent = {h: collections.deque(maxlen=ROLLING) for h in heads}
+        self.tb = None
+        if tensorboard:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+
+                self.tb = SummaryWriter(str(run_dir / TENSORBOARD_DIR))
+            except Exception:  # the optional tensorboard package is absent
+                self.tb = None
+
+    def _truncate(self, keep: int) -> None:
+        """Drop rows written after the checkpoint being resumed (their training is not in it)."""
+        with open(self.path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        if len(rows) <= keep:
+            return
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "w", newline="") as out:
+                w = csv.DictWriter(out, fieldnames=EPISODE_FIELDS)
+                w.writeheader()
+                w.writerows(rows[:keep])
+
+        atomic_write(self.path, write)
+
+    def episode(self, row: dict) -> None:
+        self.writer.writerow(row)
+        self.rows += 1
+        head = row["region"]
+        self.episodes[head] = max(self.episodes[head], row["episode"])
+        self.recent[head].append(row["success"])
+        if self.tb is not None:
+            for key in ("length", "return", "success", "collisions"):
+                self.tb.add_scalar(f"{head}/{key}", row[key], row["frames"])
+
+    def update(self, stats: dict) -> None:
+        if self.tb is not None:
+            for key in ("loss", "policy_loss", "value_loss", "entropy", "aux_loss", "grad_norm"):
+                self.tb.add_scalar(f"{stats['region']}/train/{key}", stats[key], stats["frames"])
+
+    def success(self) -> dict[str, float]:
+        return {h: sum(r) / len(r) for h, r in self.recent.items() if r}
+
+    def flush(self) -> None:
+        self.file.flush()
+        if self.tb is not None:
+            self.tb.flush()
+
+    def close(self) -> None:
+        self.file.close()
+        if self.tb is not None:
+            self.tb.close()

@@ -1,0 +1,55 @@
+"""The experiment matrix of `make reproduce` (task × profile × method × seed), and where its files go.
+
+Shared by the reproduction script (which trains and evaluates the runs) and the report (which reads
+them back): the method and profile names are distnav's own (distnav.train.config).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from distnav.train.config import DEFAULT_PROFILE, METHODS, PROFILES
+
+PROFILE_ORDER = (DEFAULT_PROFILE, *(p for p in PROFILES if p != DEFAULT_PROFILE))
+"""The profiles in the order `make reproduce` trains them: distnav train's default first."""
+RESULTS = Path("experiments/results")
+__all__ = ["METHODS", "PROFILE_ORDER", "RESULTS", "RunSpec", "results_json", "run_parts"]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of the matrix: task × profile × method × seed."""
+
+    task: str
+    profile: str
+    method: str
+    seed: int
+    root: Path
+
+    @property
+    def path(self) -> Path:
+        return self.root / f"task{self.task}" / self.profile / f"{self.method}-s{self.seed}"
+
+    @property
+    def base_seed(self) -> int:
+        """The run's --seed: worker k seeds with base + k, so seeds 1, 1001, 2001… never share a stream."""
+        return 1 + 1000 * (self.seed - 1)
+
+    def train_args(self, budget: str, resolution: int) -> list[str]:
+        args = ["train", "--task", self.task, "--regions", "none" if self.method == "a3c" else "task",
+                "--profile", self.profile, "--seed", str(self.base_seed), "--resolution", str(resolution),
+                "--time-budget", budget, "--out", str(self.path), "--no-tensorboard", "--progress-interval", "30"]
+        return args + (["--no-aux"] if self.method.endswith("-noaux") else [])
+
+
+def run_parts(run: str | Path) -> tuple[str, str, str]:
+    """The inverse of :attr:`RunSpec.path`: ``…/task<N>/<profile>/<method>-s<seed>`` → (profile, method, seed)."""
+    run = Path(run)
+    method, _, seed = run.name.rpartition("-s")
+    return run.parent.name, method, seed
+
+
+def results_json(results: Path, task: str, starts: str = "task") -> Path:
+    """RESULTS/task<N>.json (trials from the task's start) or task<N>-random.json (random starts)."""
+    return results / (f"task{task}.json" if starts == "task" else f"task{task}-{starts}.json")

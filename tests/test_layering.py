@@ -1,0 +1,70 @@
+"""The packages import one way (world → env → model → train → runs → nav → cli, experiments on top):
+no import cycle among distnav's, the CLI's and the experiments' modules, counting imports inside functions too."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = {"distnav": ROOT / "distnav", "distnav_cli": ROOT / "cli", "experiments": ROOT / "experiments"}
+
+
+def module_files() -> dict[str, Path]:
+    modules = {}
+    for package, folder in PACKAGES.items():
+        for path in folder.rglob("*.py"):
+            parts = [package, *path.relative_to(folder).with_suffix("").parts]
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            modules[".".join(parts)] = path
+    return modules
+
+
+def imports_of(name: str, path: Path, known: set[str]) -> set[str]:
+    """The project modules ``name`` imports, anywhere in the file (``from a import b`` counts a.b if it is a module)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            targets = [node.module] + [f"{node.module}.{alias.name}" for alias in node.names]
+        else:
+            continue
+        for target in targets:
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            # A module importing its own package's __init__ (or a parent package) is not a cycle worth naming.
+            if target and target != name and not name.startswith(target + "."):
+                found.add(target)
+    return found
+
+
+def test_no_import_cycles():
+    modules = module_files()
+    graph = {name: imports_of(name, path, set(modules)) for name, path in modules.items()}
+    state: dict[str, int] = {}
+    cycles = []
+
+    def visit(node: str, stack: list[str]) -> None:
+        state[node] = 1
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                cycles.append(stack[stack.index(nxt):] + [nxt] if nxt in stack else [node, nxt])
+            elif nxt not in state:
+                visit(nxt, stack + [nxt])
+        state[node] = 2
+
+    for name in sorted(graph):
+        if name not in state:
+            visit(name, [name])
+    assert not cycles, "\n".join(" → ".join(c) for c in cycles)
+
+
+def test_the_library_never_imports_the_cli_or_the_experiments():
+    modules = module_files()
+    for name, path in modules.items():
+        if name.startswith("distnav."):
+            bad = {m for m in imports_of(name, path, set(modules)) if not m.startswith("distnav")
+                   or m.startswith("distnav_cli")}
+            assert not bad, f"{name} imports {bad}"
