@@ -7,9 +7,14 @@ from pathlib import Path
 import click
 
 from distnav.nav import SMOOTH_K, STARTS
+from distnav.config import PRECISIONS
 from distnav_cli.options import backend_option, task_option
 
 run_dir_type = click.Path(file_okay=False, path_type=Path)
+precision_option = click.option(
+    "--precision", type=click.Choice(PRECISIONS), default=None,
+    help="Numeric precision of the encoder and heads (bf16: autocast on CPUs with bf16 matrix engines)  "
+         "[default: the run's training precision]")
 
 
 @click.command("build-db")
@@ -27,7 +32,8 @@ run_dir_type = click.Path(file_okay=False, path_type=Path)
 @click.option("--batch-size", type=int, default=256, show_default=True, help="Images per encoder forward pass.")
 @click.option("--backend", type=click.Choice(["auto", "egl", "osmesa"]), default=None,
               help="OpenGL backend  [default: the run's]")
-def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
+@precision_option
+def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision):
     """Embed every scene image with the run's shared encoder into RUN/embeddings.h5 and fit the model selector."""
     from distnav.nav.database import build_run_database
     from distnav.nav.selector import EMBEDDING_KINDS, KINDS, fit_run_selector
@@ -36,6 +42,8 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
     run = open_run(run_dir)
     click.echo(f"{run_dir}: {run.method} run on task '{run.world.task.name}', "
                f"{run.world.num_poses} cached poses + {extra} off-grid views", err=True)
+    if precision is not None:
+        run.models.use_precision(precision)
     db = build_run_database(run, extra=extra, seed=seed, backend=backend, batch_size=batch_size)
     click.echo(f"wrote {db.path}: {len(db)} embeddings of size {db.embeddings.shape[1]} "
                f"over {len(db.region_names)} regions")
@@ -72,8 +80,9 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend):
 @click.option("--gif", "gif_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="GIF of one trial of the first run: first-person frames beside the map.")
 @backend_option
+@precision_option
 def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, no_references, json_path,
-             plot_path, gif_path, backend):
+             plot_path, gif_path, backend, precision):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
     from distnav.nav import evaluate as ev
     from distnav.nav import figures
@@ -82,7 +91,7 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
     report = ev.evaluate(
         task, list(runs) or None, trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
         switch_rule=switch_rule, references=not no_references, batch=batch, backend=backend, echo=echo,
-        starts=starts,
+        starts=starts, precision=precision,
     )
     click.echo(report.to_markdown())
     if json_path is not None:

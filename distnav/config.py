@@ -335,6 +335,8 @@ LEAVE_REGION = ("truncate", "fail")
 """A region episode leaving its region other than by the exit: bootstrap from the critic, or fail."""
 REGION_TARGET = ("exit", "past-exit")
 """Where a region episode succeeds: the region's exit cells, or one forward move past them."""
+PRECISIONS = ("auto", "fp32", "bf16")
+"""Numeric precisions of training and inference (distnav.precision)."""
 START_MODES = ("task", "random")
 """Where a whole-task episode starts: the task's start pose, or a random pose that can reach the goal."""
 

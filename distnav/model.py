@@ -31,6 +31,7 @@ import torch.nn.functional as F
 
 from distnav.config import ModelConfig
 from distnav.errors import DistnavError
+from distnav.precision import autocast, memory_format, resolve_precision
 
 Hidden = tuple[torch.Tensor, torch.Tensor]
 """LSTM state (h, c), each (B, hidden_dim) float32."""
@@ -143,6 +144,14 @@ class RegionModels(nn.Module):
         self.encoder = Encoder(cfg)
         self.decoder = Decoder(cfg) if cfg.aux else None
         self.heads = nn.ModuleDict({name: RegionHead(cfg) for name in region_names})
+        self.precision = "fp32"
+        """The precision :meth:`embed` and :meth:`act` compute in ('fp32' or 'bf16'; see :meth:`use_precision`)."""
+
+    def use_precision(self, precision: str) -> "RegionModels":
+        """Compute :meth:`embed` and :meth:`act` in ``precision`` ('auto', 'fp32', 'bf16'; distnav.precision):
+        weights stay fp32, outputs are fp32. → self."""
+        self.precision = resolve_precision(precision)[0]
+        return self.to(memory_format=memory_format(self.precision))
 
     @property
     def region_names(self) -> list[str]:
@@ -164,14 +173,18 @@ class RegionModels(nn.Module):
     # ---------------------------------------------------------------------------------------- inference API
     def embed(self, images: Any) -> torch.Tensor:
         """(B, H, W, 3) uint8 ndarray or tensor → (B, embedding_dim) float32 embedding."""
-        return self.encoder(images_to_tensor(images))
+        with autocast(self.precision):
+            return self.encoder(images_to_tensor(images)).float()
 
     def act(
         self, name: str, embedding: torch.Tensor, goal: Any, hidden: Hidden, last_action: Any = None
     ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
         """Region ``name``'s policy: → logits (B, 3), value (B,), new hidden. ``goal`` is (B, 3) x, y, θ;
         ``last_action`` (B, 3) x_r, y_r, θ_r, read by heads built with ``head_last_action``."""
-        return self.head(name)(embedding, _rows3(goal), hidden, None if last_action is None else _rows3(last_action))
+        with autocast(self.precision):
+            logits, value, (h, c) = self.head(name)(embedding, _rows3(goal), hidden,
+                                                    None if last_action is None else _rows3(last_action))
+        return logits.float(), value.float(), (h.float(), c.float())
 
     def reconstruct(self, embedding: torch.Tensor, last_action: torch.Tensor) -> torch.Tensor:
         """The decoder's estimate of the previous frame, (B, 3, T, T) in [0, 1]."""
@@ -193,8 +206,11 @@ def _rows3(values: Any) -> torch.Tensor:
 
 def previous_frame_target(images: torch.Tensor, resolution: int) -> torch.Tensor:
     """(B, 3, H, W) float previous frames → the decoder's target, area-downsampled to (B, 3, r, r)."""
-    if images.shape[-1] == resolution and images.shape[-2] == resolution:
+    size = images.shape[-1]
+    if size == resolution and images.shape[-2] == resolution:
         return images
+    if size % resolution == 0 and images.shape[-2] == size:  # whole blocks: the same means, several times faster
+        return F.avg_pool2d(images, size // resolution)
     return F.adaptive_avg_pool2d(images, resolution)
 
 

@@ -137,6 +137,8 @@ def upgrade_train_config(train: dict, version: int, where: str) -> dict:
             train[new] = train.pop(old)
     if "model" in train:
         train["model"] = model
+    if version < 2:
+        train.setdefault("precision", "fp32")  # runs before format 2 all trained in fp32
     if dropped:
         log.warning("%s: format %d: dropped the removed option(s) %s", where, version, ", ".join(dropped))
     return train
@@ -283,8 +285,11 @@ class TrainedRun:
         return self.train.method
 
 
-def open_run(run_dir: str | Path, task: Any = None) -> TrainedRun:
+def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None) -> TrainedRun:
     """Load ``RUN/config.yaml`` and ``RUN/checkpoint.pt`` and check that they belong together.
+
+    The models compute in ``precision`` ('auto', 'fp32', 'bf16'; default: the one the run trained in),
+    which build-db, the navigator and evaluation then inherit.
 
     With ``task`` (a task id, path or TaskConfig) the run must have been trained on that task's scene,
     start and goal; the agent, camera and regions are the run's own. Any mismatch, missing or foreign
@@ -315,4 +320,5 @@ def open_run(run_dir: str | Path, task: Any = None) -> TrainedRun:
             f"{run_dir / CHECKPOINT_NAME}: trained on the task in {trained_on}, which does not match {what}: "
             "the scene, start or goal differ; evaluate with the task the run was trained on, or train again"
         )
+    checkpoint.models.use_precision(precision or train_cfg.precision)
     return TrainedRun(run_dir, train_cfg, checkpoint, world)

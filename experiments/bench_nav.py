@@ -37,7 +37,7 @@ def build_db_throughput(world, models, extra: int = 256) -> dict[str, float]:
         start = time.perf_counter()
         db = build_database(world, embed, Path(tmp) / "b.h5", extra=extra, progress=False)
         with_extra = time.perf_counter() - start
-    extra_rate = extra / max(with_extra - world.num_poses / cached, 1e-9)
+    extra_rate = extra / max(with_extra - world.num_poses / cached, 1e-9) if extra else 0.0
     return {"cached embeddings/s": cached, "off-grid render+embed/s": extra_rate, "database": db}
 
 
@@ -118,7 +118,14 @@ def main() -> None:
         print(f"  {name:32s} {1e3 * seconds:8.3f} ms")
 
     selector = KNNSelector(world.region_names).fit(db.embeddings, db.regions)
-    print("\nnavigator in evaluate (encoder + selector + head + env step)")
+    print("\nfp32 against bf16 (RegionModels.use_precision; the run's training precision by default)")
+    for precision in ("fp32", "bf16"):
+        models.use_precision(precision)
+        embed = build_db_throughput(world, models, extra=0)["cached embeddings/s"]
+        nav = navigator_steps_per_second(world, models, selector, 100, 100, 100)
+        print(f"  {precision}: build-db {embed:10,.0f} embeddings/s; navigator, 100 trials in lockstep {nav:10,.0f} steps/s")
+    models.use_precision("fp32")
+    print("\nnavigator in evaluate (encoder + selector + head + env step), fp32")
     for batch, trials, steps in ((1, 2, 300), (100, 100, 100)):
         sps = navigator_steps_per_second(world, models, selector, batch, trials, steps)
         per_step = 1e3 / sps * batch

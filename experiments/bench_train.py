@@ -26,10 +26,10 @@ WINDOWS = 3
 WARMUP_UPDATES = 2
 
 
-def matmul_gflops(n: int = 1024, seconds: float = 2.0) -> float:
-    """This CPU's fp32 matrix-multiply throughput on one thread, GFLOP/s."""
+def matmul_gflops(n: int = 1024, seconds: float = 2.0, dtype: torch.dtype = torch.float32) -> float:
+    """This CPU's matrix-multiply throughput on one thread in ``dtype`` (fp32 or bf16), GFLOP/s."""
     torch.set_num_threads(1)
-    a, b = torch.rand(n, n), torch.rand(n, n)
+    a, b = torch.rand(n, n).to(dtype), torch.rand(n, n).to(dtype)
     a @ b
     count, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -38,14 +38,14 @@ def matmul_gflops(n: int = 1024, seconds: float = 2.0) -> float:
     return 2 * n**3 * count / (time.perf_counter() - start) / 1e9
 
 
-def _setup(resolution: int, envs: int, aux: bool = True):
+def _setup(resolution: int, envs: int, aux: bool = True, precision: str = "fp32"):
     from distnav.config import load_task
     from distnav.env import load_world
     from distnav.train.config import TrainConfig
 
     task = load_task(TASK, resolution=resolution)
     load_world(task).ensure_cache(progress=False)
-    cfg = TrainConfig(task=TASK, envs_per_worker=envs)
+    cfg = TrainConfig(task=TASK, envs_per_worker=envs, precision=precision)
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, resolution=resolution, aux=aux))
     return task, cfg
 
@@ -64,40 +64,42 @@ def _timed(step, frames_per_call: int) -> float:
     return best
 
 
-def _plain_loop(resolution: int, envs: int, aux: bool, out) -> None:
-    out.put(_plain_loop_fps(resolution, envs, aux))
+def _plain_loop(resolution: int, envs: int, aux: bool, precision: str, out) -> None:
+    out.put(_plain_loop_fps(resolution, envs, aux, precision))
 
 
-def plain_loop_fps(resolution: int, envs: int, aux: bool = True) -> float:
+def plain_loop_fps(resolution: int, envs: int, aux: bool = True, precision: str = "fp32") -> float:
     """The same model, rollout and loss with torch.optim.Adam and no sharing at all, in a fresh
     process like a worker's (so both start from the same state)."""
     ctx = mp.get_context("spawn")
     out = ctx.Queue()
     os.environ["OMP_NUM_THREADS"] = "1"
-    p = ctx.Process(target=_plain_loop, args=(resolution, envs, aux, out), daemon=True)
+    p = ctx.Process(target=_plain_loop, args=(resolution, envs, aux, precision, out), daemon=True)
     p.start()
     fps = out.get(timeout=600)
     p.join(60)
     return fps
 
 
-def _plain_loop_fps(resolution: int, envs: int, aux: bool = True) -> float:
+def _plain_loop_fps(resolution: int, envs: int, aux: bool = True, precision: str = "fp32") -> float:
     from distnav.model import RegionModels
+    from distnav.precision import autocast, memory_format
     from distnav.train.rollout import EnvBatch
     from distnav.train.worker import WorkerSpec, make_envs, rollout_loss
 
     torch.set_num_threads(1)
-    task, cfg = _setup(resolution, envs, aux)
+    task, cfg = _setup(resolution, envs, aux, precision)
     region = task.region_names[0]
     spec = WorkerSpec(0, region, 0, region, task, cfg, time.time())
-    model = RegionModels(cfg.model, [region])
+    model = RegionModels(cfg.model, [region]).to(memory_format=memory_format(precision))
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     batch = EnvBatch(make_envs(spec), spec.seed, model)
     sampler = torch.Generator().manual_seed(0)
 
     def step():
-        rollout = batch.collect(model, region, cfg.n_steps, sampler, lambda *a: None, aux)
-        loss = rollout_loss(model, rollout, cfg)
+        with autocast(precision):  # as the worker does
+            rollout = batch.collect(model, region, cfg.n_steps, sampler, lambda *a: None, aux)
+            loss = rollout_loss(model, rollout, cfg)
         optimizer.zero_grad()
         loss.total.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.max_grad_norm)
@@ -115,13 +117,13 @@ def _worker_process(spec, shared, optimizer, counters, stop):
     train_worker(spec, shared, optimizer, counters, report=lambda message: None, should_stop=stop.is_set)
 
 
-def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True) -> float:
+def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True, precision: str = "fp32") -> float:
     """Total frames/s of ``workers`` spawned Hogwild worker processes (the trainer's own worker loop)."""
     from distnav.model import RegionModels
     from distnav.train.shared_optim import make_optimizer
     from distnav.train.worker import SharedCounters, WorkerSpec
 
-    task, cfg = _setup(resolution, envs, aux)
+    task, cfg = _setup(resolution, envs, aux, precision)
     regions = task.region_names
     shared = RegionModels(cfg.model, regions)
     shared.share_memory()
@@ -166,21 +168,23 @@ def flops_per_frame(resolution: int, aux: bool = True) -> dict[str, int]:
 
 
 def main() -> None:
-    peak = matmul_gflops()
-    print(f"task {TASK}; one-thread fp32 matmul: {peak:.0f} GFLOP/s; best of {WINDOWS} windows of {SECONDS:g} s")
-    print("\n| resolution | B | plain loop frames/s | Hogwild worker frames/s | overhead | forward MFLOP/frame "
-          "| training GFLOP/s (≈3× fwd) | of matmul peak |")
-    print("|---|---|---|---|---|---|---|---|")
+    peak = {"fp32": matmul_gflops(), "bf16": matmul_gflops(dtype=torch.bfloat16)}
+    print(f"task {TASK}; one-thread 1024² matmul: fp32 {peak['fp32']:.0f} GFLOP/s, bf16 {peak['bf16']:.0f} GFLOP/s; "
+          f"best of {WINDOWS} windows of {SECONDS:g} s")
+    print("\n| resolution | B | plain loop fp32 / bf16 frames/s | Hogwild worker fp32 frames/s | bf16 frames/s "
+          "| bf16 ÷ fp32 | forward MFLOP/frame | bf16 training GFLOP/s (≈3× fwd) | of the bf16 matmul peak |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for resolution in (64, 128, 256):
         flops = sum(flops_per_frame(resolution).values())
         for envs in (1, 4, 16):
-            plain = plain_loop_fps(resolution, envs)
-            hog = hogwild_fps(resolution, envs)
-            achieved = 3 * flops * hog / 1e9
-            print(f"| {resolution}² | {envs} | {plain:,.0f} | {hog:,.0f} | {100 * (plain / hog - 1):+.1f}% "
-                  f"| {flops / 1e6:.1f} | {achieved:.1f} | {100 * achieved / peak:.0f}% |", flush=True)
+            plain = {p: plain_loop_fps(resolution, envs, precision=p) for p in ("fp32", "bf16")}
+            hog = {p: hogwild_fps(resolution, envs, precision=p) for p in ("fp32", "bf16")}
+            achieved = 3 * flops * hog["bf16"] / 1e9
+            print(f"| {resolution}² | {envs} | {plain['fp32']:,.0f} / {plain['bf16']:,.0f} | {hog['fp32']:,.0f} "
+                  f"| {hog['bf16']:,.0f} | {hog['bf16'] / hog['fp32']:.2f}× | {flops / 1e6:.1f} | {achieved:.1f} "
+                  f"| {100 * achieved / peak['bf16']:.1f}% |", flush=True)
     noaux = hogwild_fps(64, 16, aux=False)
-    print(f"\n64², B = 16, without the auxiliary decoder: {noaux:,.0f} frames/s per worker")
+    print(f"\n64², B = 16, without the auxiliary decoder: {noaux:,.0f} frames/s per worker (fp32)")
     one = hogwild_fps(64, 16, workers=1)
     two = hogwild_fps(64, 16, workers=2)
     print(f"\nworkers at 64², B = 16: 1 → {one:,.0f} frames/s, 2 → {two:,.0f} frames/s, speed-up {two / one:.2f}×"

@@ -228,13 +228,15 @@ def load_database(
 
 
 def build_run_database(
-    run, *, extra: int = 0, seed: int = 0, backend: str | None = None, batch_size: int = 256, progress: bool = True
+    run, *, extra: int = 0, seed: int = 0, backend: str | None = None, batch_size: int = 256, progress: bool = True,
+    precision: str | None = None,
 ) -> EmbeddingDatabase:
     """``RUN/embeddings.h5`` from the run's trained shared encoder (``run``: a directory or TrainedRun).
 
-    The backend defaults to the one the run trained with, so the views are the ones it saw.
+    The backend defaults to the one the run trained with, so the views are the ones it saw; the
+    precision (fp32 or bf16) too, unless ``precision`` says otherwise.
     """
-    trained = run if isinstance(run, TrainedRun) else open_run(run)
+    trained = run if isinstance(run, TrainedRun) else open_run(run, precision=precision)
     models = trained.models.eval()
     return build_database(
         trained.world,

@@ -119,6 +119,7 @@ def evaluate(
     progress: bool = True,
     echo=None,
     starts: str = "task",
+    precision: str | None = None,
 ) -> EvaluationReport:
     """Evaluate every run (default: those of :func:`distnav.runs.default_run_dirs` that exist) and the
     reference rows on ``task``.
@@ -142,7 +143,7 @@ def evaluate(
                 f"train with `distnav train --task {task}` (and `--regions none` for the baseline), or pass --run DIR"
             )
     echo = echo or (lambda _: None)
-    trained = [open_run(r, task_cfg) for r in runs]
+    trained = [open_run(r, task_cfg, precision) for r in runs]
     navigators = [Navigator.from_run(t, smooth_k=smooth_k, switch_rule=switch_rule, seed=seed) for t in trained]
     names = [t.method for t in trained]
     if len(set(names)) < len(names):

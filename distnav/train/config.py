@@ -13,7 +13,7 @@ import re
 import typing
 from dataclasses import dataclass, field
 
-from distnav.config import LEAVE_REGION, REGION_TARGET, START_MODES, ModelConfig, check_env_options, key_path
+from distnav.config import LEAVE_REGION, PRECISIONS, REGION_TARGET, START_MODES, ModelConfig, check_env_options, key_path
 from distnav.errors import ConfigError
 
 A3C_HEAD = "all"
@@ -81,6 +81,8 @@ class TrainConfig:
     """Starts of the A3C baseline's whole-task episodes ('random', like the regions' random starts, or the task's start)."""
     backend: str = "auto"
     """OpenGL backend for the observation cache (auto, egl, osmesa)."""
+    precision: typing.Literal[PRECISIONS] = "auto"
+    """Numeric precision of the workers' forward and backward: 'bf16' autocast (fp32 weights, optimizer and losses), 'fp32', or 'auto' (bf16 where the CPU has bf16 matrix engines; saved resolved)."""
     # ---- budgets: training stops at the first one reached; none given means `episodes: 1200`
     max_frames: int | None = None
     """Total environment frames over all workers."""

@@ -100,6 +100,7 @@ class EnvBatch:
                 record["last_actions"].append(last_action)
                 record["previous_frames"].append(previous_frame_target(self.previous, model.config.target_resolution))
                 record["has_previous"].append(self.has_previous)
+            logits, value = logits.float(), value.float()  # fp32 from here on, also under bf16 autocast
             actions = torch.multinomial(F.softmax(logits.detach(), dim=-1), 1, generator=sampler).squeeze(1)
 
             rewards, terminated, truncated = np.zeros(B, np.float32), np.zeros(B, bool), np.zeros(B, bool)
@@ -118,7 +119,7 @@ class EnvBatch:
                 idx = torch.from_numpy(np.flatnonzero(truncated))
                 with torch.no_grad():
                     _, v, _ = _act_on(model, head, [self.obs[i] for i in idx], (hidden[0][idx], hidden[1][idx]))
-                truncated_values[idx] = v
+                truncated_values[idx] = v.float()
             for i in np.flatnonzero(ended):
                 self.obs[i], _ = self.envs[i].reset()
             self.previous = images
@@ -139,7 +140,7 @@ class EnvBatch:
             _, last_value, _ = _act_on(model, head, self.obs, hidden)
         per_step = ("logits", "values", "actions", "rewards", "terminated", "ended", "truncated_values")
         decoder_inputs = ("embeddings", "last_actions", "previous_frames", "has_previous")
-        return Rollout(last_value=last_value,
+        return Rollout(last_value=last_value.float(),
                        **{key: torch.stack(record[key]) for key in per_step},
                        **({key: torch.cat(record[key]) for key in decoder_inputs} if aux else {}))
 

@@ -38,6 +38,7 @@ from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError
 from distnav.io import atomic_write
 from distnav.model import RegionModels
+from distnav.precision import resolve_precision
 from distnav.runs import (CHECKPOINT_NAME, CHECKPOINTS_DIR, CONFIG_NAME, TRAINING_FILES, Checkpoint, load_checkpoint,
                           read_run_config, run_dir_of, save_checkpoint, task_hash, write_run_config)
 from distnav.train.config import A3C_HEAD, TrainConfig, check_resume_options, format_duration
@@ -161,6 +162,7 @@ def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool =
         cfg.with_default_budget(),
         out=str(run_dir),
         eps=cfg.optimizer_eps,
+        precision=resolve_precision(cfg.precision)[0],
         model=dataclasses.replace(cfg.model, resolution=task.agent.resolution),
     )
     resolved.validate("train")
@@ -328,8 +330,8 @@ class _Session:
                 signal.signal(signal.SIGINT, restore)
         cfg, heads = self.cfg, self.setup.heads
         self.echo(f"training {cfg.method} ({cfg.profile} profile): {len(heads)} model(s) {', '.join(heads)}; "
-                  f"{len(self.specs)} workers × {cfg.envs_per_worker} envs at {cfg.model.resolution}²; "
-                  f"run directory {self.setup.run_dir}")
+                  f"{len(self.specs)} workers × {cfg.envs_per_worker} envs at {cfg.model.resolution}², "
+                  f"{cfg.precision}; run directory {self.setup.run_dir}")
         if cfg.tensorboard and self.log.tb is None:
             self.echo("note: no TensorBoard event files (install the 'tensorboard' package, or pass --no-tensorboard)")
 

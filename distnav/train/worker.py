@@ -26,6 +26,7 @@ import torch
 from distnav.config import TaskConfig
 from distnav.env import NavEnv, load_world
 from distnav.model import RegionModels
+from distnav.precision import autocast, memory_format
 from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, reconstruction_loss
 from distnav.train.config import TrainConfig
 from distnav.train.rollout import EnvBatch, Rollout
@@ -115,7 +116,7 @@ def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig) -> Los
     )
     aux = torch.zeros(())
     if rollout.embeddings is not None:
-        predicted = model.decoder(rollout.embeddings, rollout.last_actions)
+        predicted = model.decoder(rollout.embeddings, rollout.last_actions).float()
         aux = reconstruction_loss(predicted, rollout.previous_frames, rollout.has_previous)
     return a3c_loss(rollout.logits, rollout.actions, rollout.values, advantages, returns, aux,
                     cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
@@ -135,7 +136,7 @@ def train_worker(
     torch.manual_seed(spec.seed)
     sampler = torch.Generator().manual_seed(spec.seed)
     optimizer.check_parameters(shared.parameters())
-    local = RegionModels(shared.config, [spec.head])
+    local = RegionModels(shared.config, [spec.head]).to(memory_format=memory_format(cfg.precision))
     local_parts, shared_parts = local.region_modules(spec.head), shared.region_modules(spec.head)
     aux = local.decoder is not None and cfg.aux_weight > 0
     envs = EnvBatch(make_envs(spec), spec.seed, local)
@@ -153,10 +154,11 @@ def train_worker(
     while not should_stop():
         # 1. Pull the shared weights into the local copy: the rollout acts on one snapshot.
         pull_parameters(local_parts, shared_parts)
-        # 2. Roll out n steps of all B environments.
-        rollout = envs.collect(local, spec.head, cfg.n_steps, sampler, episode_end, aux)
-        # 3. Returns, loss, local gradients.
-        loss = rollout_loss(local, rollout, cfg)
+        # 2. Roll out n steps of all B environments (bf16: forward passes under autocast, weights fp32).
+        with autocast(cfg.precision):
+            rollout = envs.collect(local, spec.head, cfg.n_steps, sampler, episode_end, aux)
+            # 3. Returns, loss (in fp32: the rollout's tensors are), local gradients.
+            loss = rollout_loss(local, rollout, cfg)
         local.zero_grad()
         loss.total.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm)

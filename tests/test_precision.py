@@ -1,0 +1,77 @@
+"""bf16 autocast for training and inference: the same model in bf16 agrees with fp32, learns, and
+'auto' never picks bf16 on a CPU without bf16 matrix engines."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from distnav import precision as prec
+from distnav.model import ModelConfig, RegionModels
+from distnav.runs import load_checkpoint, open_run
+from distnav.train.config import profile_config
+from distnav.train.trainer import prepare, train
+from scenes import tiny_task
+
+
+def test_bf16_and_fp32_forward_passes_agree_on_the_same_weights():
+    torch.manual_seed(0)
+    models = RegionModels(ModelConfig(resolution=64), ["a"]).eval()
+    images = np.random.default_rng(0).integers(0, 256, (8, 64, 64, 3), dtype=np.uint8)
+    goal, hidden = np.tile([1.0, 2.0, 0.5], (8, 1)), models.initial_hidden(8)
+    with torch.no_grad():
+        emb32 = models.embed(images)
+        logits32, value32, _ = models.act("a", emb32, goal, hidden)
+        models.use_precision("bf16")
+        emb16 = models.embed(images)
+        logits16, value16, (h16, _) = models.act("a", emb16, goal, hidden)
+    assert models.precision == "bf16" and emb16.dtype == logits16.dtype == h16.dtype == torch.float32
+    assert models.encoder.fc.weight.dtype == torch.float32  # the weights stay fp32
+    scale = emb32.abs().max()
+    assert not torch.equal(emb16, emb32)  # it did compute in bf16 ...
+    assert (emb16 - emb32).abs().max() < 0.02 * scale  # ... within bf16's 8-bit mantissa
+    assert torch.allclose(logits16, logits32, atol=2e-3) and torch.allclose(value16, value32, atol=2e-3)
+
+
+def test_auto_resolves_to_fp32_without_bf16_engines_and_to_bf16_with_them(monkeypatch):
+    monkeypatch.setattr(prec, "cpu_has_bf16_engines", lambda: False)
+    assert prec.resolve_precision("auto")[0] == "fp32"
+    assert prec.resolve_precision("bf16")[0] == "bf16"  # asked for explicitly: honoured
+    monkeypatch.setattr(prec, "cpu_has_bf16_engines", lambda: True)
+    assert prec.resolve_precision("auto")[0] == "bf16"
+    assert prec.resolve_precision("fp32")[0] == "fp32"
+
+
+def test_auto_is_saved_resolved_in_the_run_config(tmp_path, monkeypatch):
+    monkeypatch.setattr(prec, "cpu_has_bf16_engines", lambda: False)
+    setup = prepare(profile_config(task=str(tiny_task(tmp_path / "task")), out=str(tmp_path / "run")))
+    assert setup.cfg.precision == "fp32"
+
+
+def test_a_bf16_run_learns_the_tiny_room_is_saved_and_resumes_in_bf16(tmp_path):
+    """The frame-budget learning test of tests/test_train.py, in bf16."""
+    task = tiny_task(tmp_path / "task")
+    cfg = profile_config("paper", task=str(task), out=str(tmp_path / "run"), envs_per_worker=4, n_steps=10,
+                         max_episode_steps=15, progress_interval=60.0, tensorboard=False, max_frames=30_000,
+                         precision="bf16")
+    result = train(cfg)
+    assert result.status == "budget"
+    rows = (tmp_path / "run" / "episodes.csv").read_text().splitlines()[1:]
+    success = [int(r.split(",")[5]) for r in rows]
+    assert sum(success[:100]) / 100 < 0.6 and sum(success[-100:]) / 100 >= 0.9
+    config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert config["train"]["precision"] == "bf16"
+    assert open_run(tmp_path / "run").models.precision == "bf16"  # evaluation inherits it
+    from distnav.train.trainer import resume
+
+    resume(tmp_path / "run", max_frames=31_000)
+    assert load_checkpoint(tmp_path / "run").train["precision"] == "bf16"
+    assert yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["train"]["precision"] == "bf16"
+
+
+@pytest.mark.parametrize("bad", ["fp16", "double"])
+def test_an_unknown_precision_is_refused(bad):
+    with pytest.raises(Exception, match="precision"):
+        prec.resolve_precision(bad)
