@@ -1,6 +1,7 @@
 """Fixtures and helpers every test file shares (scene builders live in tests/scenes.py)."""
 
 import os
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -8,6 +9,9 @@ from click.testing import CliRunner
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from distnav_cli.main import main  # noqa: E402  (after the thread setting)
+
+ROOT = Path(__file__).resolve().parent.parent
+"""The repository's root folder."""
 
 TINY_TRAIN = ["--max-frames", "120", "--envs-per-worker", "2", "--n-steps", "10", "--no-tensorboard",
               "--max-episode-steps", "60", "--checkpoint-interval", "600"]
@@ -35,3 +39,15 @@ def assert_error(args, *needles) -> str:
     for needle in needles:
         assert needle in lines[0], lines[0]
     return lines[0]
+
+
+def oracle_episode(env, limit: int = 500) -> list[tuple]:
+    """Step ``env`` (a NavEnv, or a gymnasium wrapper of one) with its oracle action until the episode
+    ends; → every step's (obs, reward, terminated, truncated, info). An episode still running after
+    ``limit`` steps fails the test instead of hanging it."""
+    steps = []
+    for _ in range(limit):
+        steps.append(env.step(env.unwrapped.oracle_action()))
+        if steps[-1][2] or steps[-1][3]:
+            return steps
+    pytest.fail(f"the oracle's episode did not end within {limit} steps")

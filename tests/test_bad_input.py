@@ -1,13 +1,12 @@
 """Every bad input gives one clear line naming the file and the problem, exit status 2, and
 leaves what exists untouched."""
 
-import numpy as np
 import pytest
 import yaml
 
-from distnav.errors import RenderError
 from conftest import assert_error, run
-from scenes import box, two_rooms, walls_around, write_task
+from distnav.errors import RenderError
+from scenes import two_rooms, write_task
 
 
 @pytest.fixture()

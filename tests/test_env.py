@@ -6,6 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import distnav  # noqa: F401  (registers the envs)
+from conftest import oracle_episode
 from distnav.env import GOAL_REWARD, STEP_REWARD, NavEnv
 from scenes import two_rooms, write_task
 
@@ -71,15 +72,11 @@ def test_forward_left_right_and_hits(env):
 def test_oracle_reaches_goal_in_exactly_the_shortest_path_length(env):
     obs, info = env.reset(seed=0)
     expected = info["geodesic_distance"]
-    steps, total = 0, 0.0
-    while True:
-        obs, reward, terminated, truncated, info = env.step(env.unwrapped.oracle_action())
-        steps += 1
-        total += reward
-        if terminated or truncated:
-            break
+    steps = oracle_episode(env, limit=2 * expected)
+    obs, reward, terminated, truncated, info = steps[-1]
+    total = sum(step[1] for step in steps)
     assert terminated and not truncated and info["is_success"]
-    assert steps == expected and reward == GOAL_REWARD
+    assert len(steps) == expected and reward == GOAL_REWARD
     assert total == pytest.approx(GOAL_REWARD + STEP_REWARD * (expected - 1))
     assert info["collisions"] == 0
 
@@ -88,12 +85,10 @@ def test_oracle_from_random_starts(task_path):
     env = NavEnv(task_path, start="random")
     for seed in range(5):
         obs, info = env.reset(seed=seed)
-        d, n = info["geodesic_distance"], 0
-        terminated = False
-        while not terminated:
-            *_, terminated, truncated, info = env.step(env.oracle_action())
-            n += 1
-        assert n == d
+        d = info["geodesic_distance"]
+        steps = oracle_episode(env, limit=2 * d + 2)
+        *_, terminated, truncated, info = steps[-1]
+        assert terminated and not truncated and info["is_success"] and len(steps) == d
 
 
 def test_truncation_at_step_limit(task_path):
@@ -117,10 +112,7 @@ def test_region_env_exit_and_leaving(task_path):
     assert seen_regions == {"room_a"}
     # Walk the oracle: success at the doorway, +10, terminated.
     obs, info = env.reset(seed=3)
-    while True:
-        obs, reward, terminated, truncated, info = env.step(env.oracle_action())
-        if terminated or truncated:
-            break
+    obs, reward, terminated, truncated, info = oracle_episode(env, limit=2 * info["geodesic_distance"] + 2)[-1]
     assert terminated and reward == GOAL_REWARD and info["cell"] == exit_cell[0]
     # The goal region: start there, step out through the doorway → truncated without bonus.
     env_b = NavEnv(task_path, region="room_b")
@@ -163,7 +155,7 @@ def test_progress_shaping_adds_the_geodesic_progress_and_telescopes(task_path):
         _, r_shaped, *_, info = shaped.step(action)
         assert r_shaped == pytest.approx(r_plain + 0.1 * (before - info["geodesic_distance"]))
         total_plain, total_shaped = total_plain + r_plain, total_shaped + r_shaped
-    while True:
+    for _ in range(2 * start_distance + 10):  # a step limit: an oracle that never arrives fails, not hangs
         action = shaped.oracle_action()
         _, r_plain, *_ = plain.step(action)
         _, r_shaped, terminated, truncated, info = shaped.step(action)
@@ -221,9 +213,9 @@ def test_a_past_exit_target_makes_the_step_across_the_door_part_of_the_region(ta
     for seed in range(5):
         ends = []
         for e in (env, exit_env):
-            e.reset(seed=seed)
-            while not (e.step(e.oracle_action())[2]):
-                pass
+            _, info = e.reset(seed=seed)
+            *_, terminated, truncated, _ = oracle_episode(e, limit=2 * info["geodesic_distance"] + 2)[-1]
+            assert terminated and not truncated
             ends.append(e.pose)
         assert [pose // 4 for pose in ends] == [cells[(7, 0)], cells[(6, 0)]]
     # The goal region's target is the goal either way.

@@ -6,31 +6,11 @@ import shutil
 import h5py
 import pytest
 import torch
-from click.testing import CliRunner
 from PIL import Image
 
+from conftest import TINY_TRAIN, assert_error, run
 from distnav.nav.metrics import JSON_KEYS
-from distnav_cli.main import main
-from scenes import two_rooms, write_task
-from test_selector import distinct_rooms
-
-TINY_TRAIN = ["--max-frames", "120", "--envs-per-worker", "2", "--n-steps", "10", "--no-tensorboard",
-              "--max-episode-steps", "60", "--checkpoint-interval", "600"]
-
-
-def run(*args):
-    result = CliRunner().invoke(main, [str(a) for a in args])
-    return result.exit_code, result.output
-
-
-def assert_error(args, *needles):
-    code, out = run(*args)
-    lines = [line for line in out.strip().splitlines() if line.strip()]
-    assert code == 2, out
-    assert len(lines) == 1 and lines[0].startswith("error:"), out  # one line, nothing else
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
+from scenes import distinct_rooms, two_rooms, write_task
 
 
 @pytest.fixture(scope="module")
@@ -116,11 +96,18 @@ def test_evaluate_finds_the_default_run_directories(trained, monkeypatch):
 
 def test_missing_runs_are_one_line(trained, tmp_path, monkeypatch):
     _, task, _, _ = trained
-    assert_error(["evaluate", "--task", task, "--run", tmp_path / "nope"], "nope", "no such run directory")
     monkeypatch.chdir(tmp_path)
-    assert_error(["evaluate", "--task", task], "runs/distinct/shaped/regional", "distnav train")
     (tmp_path / "empty").mkdir()
-    assert_error(["build-db", "--run", tmp_path / "empty"], "empty", "config.yaml")
+    for args, needles in [
+        (["evaluate", "--task", task, "--run", tmp_path / "nope"], ["nope", "no such run directory"]),
+        (["evaluate", "--task", task], ["runs/distinct/shaped/regional", "distnav train"]),
+        (["build-db", "--run", tmp_path / "empty"], ["empty", "config.yaml"]),
+    ]:
+        code, out = run(*args)
+        lines = out.strip().splitlines()
+        assert code == 2, out
+        assert len(lines) == 1 and lines[0].startswith("error:"), out  # one line, nothing else: no traceback
+        assert all(needle in lines[0] for needle in needles), lines[0]
 
 
 def copy_run(src, dst):

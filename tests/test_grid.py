@@ -1,7 +1,6 @@
 """The traversable grid on meshes with known answers."""
 
 import numpy as np
-import pytest
 import trimesh
 
 from distnav.world.grid import FORWARD, LEFT, RIGHT, bfs_to_targets, build_grid

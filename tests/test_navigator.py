@@ -29,13 +29,14 @@ class ScriptedSelector:
 
 
 def recording(models):
-    """Wrap models.act to record (head name, incoming h) of every call."""
+    """Wrap models.act to record (head name, incoming h, last action, outgoing logits) of every call."""
     calls = []
     original = models.act
 
     def act(name, embedding, goal, hidden, last_action=None):
-        calls.append((name, hidden[0].clone(), last_action))
-        return original(name, embedding, goal, hidden, last_action)
+        out = original(name, embedding, goal, hidden, last_action)
+        calls.append((name, hidden[0].clone(), last_action, out[0].clone()))
+        return out
 
     models.act = act
     return calls
@@ -62,13 +63,12 @@ def test_the_robots_last_action_reaches_the_head(models):
 
 def test_switches_heads_and_resets_the_entered_heads_state(models):
     calls = recording(models)
-    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 1, 0]), smooth_k=1)
+    nav = Navigator(models, ScriptedSelector(["room_a", "room_b"], [0, 0, 1, 1, 0]), smooth_k=1, sample=False)
     nav.reset()
-    for step in range(5):
-        action = nav.act(image(step), GOAL)
-        assert action in (0, 1, 2)
+    actions = [nav.act(image(step), GOAL) for step in range(5)]
     assert [name for name, *_ in calls] == ["room_a", "room_a", "room_b", "room_b", "room_a"]
-    entering = [h.abs().sum().item() == 0 for _, h, _ in calls]
+    assert actions == [int(logits.argmax()) for *_, logits in calls]  # the selected head's choice is the action
+    entering = [h.abs().sum().item() == 0 for _, h, *_ in calls]
     assert entering == [True, False, True, False, True]  # zero state on entering, carried within a visit
     assert nav.selected.tolist() == [0]
 
@@ -111,10 +111,18 @@ def test_majority_recent_pure():
 def test_baseline_has_one_head_and_no_selector():
     torch.manual_seed(0)
     models = RegionModels(ModelConfig(resolution=RES, hidden_dim=32, embedding_dim=32), ["all"])
-    nav = Navigator(models)
+    calls = recording(models)
+    nav = Navigator(models, sample=False)
     nav.reset()
-    assert nav.act(image(), GOAL) in (0, 1, 2) and nav.selected.tolist() == [0]
-    assert nav.region_names == ["all"]
+    actions = []
+    for step in range(4):
+        actions.append(nav.act(image(step), GOAL))
+        assert nav.selected.tolist() == [0] and nav.raw.tolist() == [0]
+    assert not nav.has_selector and nav.region_names == ["all"]
+    assert [name for name, *_ in calls] == ["all"] * 4  # the one head acts every step
+    assert actions == [int(logits.argmax()) for *_, logits in calls]
+    entering = [h.abs().sum().item() == 0 for _, h, *_ in calls]
+    assert entering == [True, False, False, False]  # never "switched into" again: its state carries on
 
 
 def test_bad_combinations_are_refused(models):

@@ -14,14 +14,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import TINY_TRAIN, run
+from conftest import ROOT, TINY_TRAIN, run
 from distnav.env import NavEnv
 from distnav.runs import FORMAT_VERSION, read_run_config
 from distnav.train import trainer
 from distnav.train.config import DEFAULT_PROFILE, profile_config
 from scenes import distinct_rooms, tiny_task, two_rooms, write_task
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture(scope="module")

@@ -4,26 +4,24 @@ import json
 
 import h5py
 import numpy as np
-from click.testing import CliRunner
 from PIL import Image
 
+from conftest import run
 from distnav.world.world import World
-from distnav_cli.main import main
 from scenes import two_rooms, write_task
 
 
 def test_build_show_info(tmp_path):
     task = write_task(tmp_path / "task", two_rooms(table=True), name="cli_build")  # its own cache folder
-    runner = CliRunner()
     out = tmp_path / "out"
-    result = runner.invoke(main, ["scene", "build", "--task", str(task), "--out", str(out), "--jobs", "2"])
-    assert result.exit_code == 0, result.output
+    code, output = run("scene", "build", "--task", task, "--out", out, "--jobs", "2")
+    assert code == 0, output
     assert {"grid.npz", "map.png"} <= {p.name for p in out.iterdir()}  # a user's mesh stays where it is
     assert Image.open(out / "map.png").size[0] > 400
 
-    result = runner.invoke(main, ["scene", "info", "--task", str(task), "--json"])
-    assert result.exit_code == 0, result.output
-    info = json.loads(result.output)
+    code, output = run("scene", "info", "--task", task, "--json")
+    assert code == 0, output
+    info = json.loads(output)
     assert info["cells_per_region"] == {"room_a": 28, "room_b": 36}
     assert info["route_actions"] == 12 and info["route_regions"] == ["room_a", "room_b"]
     assert len(info["cache"]) == 1
@@ -37,9 +35,9 @@ def test_build_show_info(tmp_path):
         assert json.loads(f.attrs["agent"])["resolution"] == 32
 
     view = tmp_path / "view.png"
-    result = runner.invoke(main, ["scene", "show", "--task", str(task), "--pose", "0.6", "1.4", "0",
-                                  "--out", str(view), "--resolution", "64"])
-    assert result.exit_code == 0, result.output
+    code, output = run("scene", "show", "--task", task, "--pose", "0.6", "1.4", "0", "--out", view,
+                       "--resolution", "64")
+    assert code == 0, output
     image = np.asarray(Image.open(view))
     assert image.shape == (64, 64, 3) and image.std() > 5
 

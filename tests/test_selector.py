@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import torch
-import trimesh
 
 from distnav.errors import DistnavError
 from distnav.model import ModelConfig, RegionModels
@@ -20,22 +19,7 @@ from distnav.nav.selector import (
 )
 from distnav.runs import encoder_digest
 from distnav.world.world import World
-from scenes import box, write_task
-
-
-def distinct_rooms() -> trimesh.Trimesh:
-    """The geometry of scenes.two_rooms, but every surface of room A is red and of room B blue
-    (walls on both sides of the doorway too): regions that look clearly different from any view."""
-    red, blue, t, h = (190, 50, 50), (50, 60, 190), 0.1, 3.0
-    parts = [
-        box([0, 0, -0.05], [3, 3, 0], (150, 60, 60)), box([3, 0, -0.05], [6, 3, 0], (60, 60, 150)),
-        box([-t / 2, -t / 2, 0], [3, t / 2, h], red), box([3, -t / 2, 0], [6 + t / 2, t / 2, h], blue),
-        box([-t / 2, 3 - t / 2, 0], [3, 3 + t / 2, h], red), box([3, 3 - t / 2, 0], [6 + t / 2, 3 + t / 2, h], blue),
-        box([-t / 2, 0, 0], [t / 2, 3, h], red), box([6 - t / 2, 0, 0], [6 + t / 2, 3, h], blue),
-        box([2.95, 0, 0], [3.0, 1.05, h], red), box([3.0, 0, 0], [3.05, 1.05, h], blue),
-        box([2.95, 1.95, 0], [3.0, 3, h], red), box([3.0, 1.95, 0], [3.05, 3, h], blue),
-    ]
-    return trimesh.util.concatenate(parts)
+from scenes import distinct_rooms, write_task
 
 
 def clusters(n_per=60, dim=16, regions=3, seed=0, spread=0.3):
@@ -74,7 +58,8 @@ def test_both_kinds_separate_clusters(cls):
     held = holdout_cells(cells, 0.25, 0)
     sel = cls(["a", "b", "c"]).fit(x[~held], y[~held])
     assert (sel.predict(x[held]) == y[held]).mean() >= 0.95
-    assert sel.predict(torch.from_numpy(x[:3])).dtype == np.int64  # tensors work too
+    from_tensor = sel.predict(torch.from_numpy(x[:3]))  # tensors work too, with the same answers
+    assert from_tensor.dtype == np.int64 and np.array_equal(from_tensor, sel.predict(x[:3]))
 
 
 def test_knn_votes_by_cosine_similarity_not_distance():
@@ -84,16 +69,30 @@ def test_knn_votes_by_cosine_similarity_not_distance():
 
 
 def test_fit_selector_keeps_the_more_accurate_and_refits_on_everything():
-    x, y, cells = clusters(spread=1.2, seed=3)
-    report = fit_selector(x, y, cells, ["a", "b", "c"], seed=0)
-    scores = report.scores
-    assert set(scores) == {"knn", "mlp"}
-    assert report.best == max(scores, key=lambda k: (scores[k].accuracy, -("knn", "mlp").index(k)))
-    assert report.train_size + report.holdout_size == len(y)
-    best = report.selector
-    assert len(best.bank if best.kind == "knn" else best.mean) > 0
+    # Two regions whose embeddings point the same way and differ only in length: the cosine kNN cannot
+    # tell them apart, the MLP (it standardises its input) can. The MLP must be kept.
+    rng = np.random.default_rng(0)
+    direction = rng.normal(size=16)
+    length = np.concatenate([rng.uniform(1, 2, 120), rng.uniform(4, 5, 120)])
+    x = (length[:, None] * direction / np.linalg.norm(direction) + 0.01 * rng.normal(size=(240, 16)))
+    x, y, cells = x.astype(np.float32), np.repeat([0, 1], 120), np.arange(240) // 4
+    report = fit_selector(x, y, cells, ["near", "far"], seed=0)
+    assert set(report.scores) == {"knn", "mlp"}
+    assert report.scores["mlp"].accuracy == 1.0 and report.scores["knn"].accuracy < 0.8, report.format()
+    assert report.best == "mlp" and report.selector.kind == "mlp"
+    assert report.train_size + report.holdout_size == len(y) and report.holdout_size > 0
+    assert (report.selector.predict(x) == y).all()
     text = report.format()
     assert "confusion matrix" in text and "precision" in text and "(kept)" in text
+    # Well-separated clusters: both kinds score 100 %, and the tie goes to the first kind given.
+    x, y, cells = clusters()
+    for kinds in (("knn", "mlp"), ("mlp", "knn")):
+        report = fit_selector(x, y, cells, ["a", "b", "c"], kinds=kinds, seed=0)
+        assert report.scores["knn"].accuracy == report.scores["mlp"].accuracy == 1.0
+        assert report.best == kinds[0] and report.selector.kind == kinds[0]
+    # The kept kNN is refit on every entry, the held-out ones included.
+    knn = fit_selector(x, y, cells, ["a", "b", "c"], seed=0)
+    assert knn.best == "knn" and len(knn.selector.bank) == len(y) > knn.train_size
 
 
 def test_selector_file_roundtrip_and_refusals(tmp_path):

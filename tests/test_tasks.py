@@ -4,6 +4,7 @@ import gymnasium as gym
 import pytest
 
 import distnav  # noqa: F401
+from conftest import oracle_episode
 from distnav.world.world import World
 
 
@@ -37,11 +38,9 @@ def test_real_task_uses_a_one_metre_step():
 def test_task1_oracle_with_live_rendering_reaches_the_goal():
     env = gym.make("distnav/Task1-v0", resolution=32, cache=False)
     obs, info = env.reset(seed=0)
-    steps, expected = 0, info["geodesic_distance"]
-    terminated = truncated = False
-    while not (terminated or truncated):
-        obs, reward, terminated, truncated, info = env.step(env.unwrapped.oracle_action())
-        steps += 1
-    assert terminated and steps == expected and info["region"] == "goal_room"
+    expected = info["geodesic_distance"]
+    steps = oracle_episode(env, limit=2 * expected + 2)
+    obs, reward, terminated, truncated, info = steps[-1]
+    assert terminated and len(steps) == expected and info["region"] == "goal_room"
     assert obs["image"].shape == (32, 32, 3) and obs["image"].std() > 5
     env.close()

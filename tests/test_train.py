@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 import torch
-import trimesh
 import yaml
 
 from distnav.config import load_task

@@ -16,7 +16,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from distnav.model import RegionModels
+from conftest import assert_error, run
 from distnav.runs import load_checkpoint, load_models
 from distnav.train.runlog import EPISODE_FIELDS
 from distnav_cli.main import main
@@ -37,11 +37,6 @@ def distnav(*args, timeout=120) -> subprocess.CompletedProcess:
     return subprocess.run([DISTNAV, *map(str, args)], capture_output=True, text=True, timeout=timeout)
 
 
-def in_process(*args):
-    """The CLI in this process, for the checks that fail before anything is spawned."""
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
 def rows_of(run_dir) -> list[dict]:
     with open(Path(run_dir) / "episodes.csv", newline="") as f:
         return list(csv.DictReader(f))
@@ -58,16 +53,16 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
     done = distnav("train", *common, "--regions", "none", "--out", a3c)
     assert done.returncode == 0, done.stderr
 
-    for run, heads in ((regional, ["west", "east"]), (a3c, ["all"])):
-        config = yaml.safe_load((run / "config.yaml").read_text())
+    for run_dir, heads in ((regional, ["west", "east"]), (a3c, ["all"])):
+        config = yaml.safe_load((run_dir / "config.yaml").read_text())
         assert config["train"]["episodes"] == 25 and config["train"]["max_frames"] is None and config["train"]["seed"] == 1
         assert [w["seed"] for w in config["workers"]] == [1, 2]  # same number of workers for both methods
         assert config["distnav_version"] and config["task"]["agent"]["resolution"] == 32
-        models = load_models(run / "checkpoint.pt", task_hash=config["task_hash"])
+        models = load_models(run_dir / "checkpoint.pt", task_hash=config["task_hash"])
         assert models.region_names == heads
-        assert all(load_checkpoint(p).models.region_names == heads for p in (run / "checkpoints").glob("frames-*.pt"))
-        assert load_checkpoint(run).counters["frames"] >= 200  # a few hundred frames
-        rows = rows_of(run)
+        assert all(load_checkpoint(p).models.region_names == heads for p in (run_dir / "checkpoints").glob("frames-*.pt"))
+        assert load_checkpoint(run_dir).counters["frames"] >= 200  # a few hundred frames
+        rows = rows_of(run_dir)
         assert list(rows[0]) == EPISODE_FIELDS and {r["region"] for r in rows} == set(heads)
     assert config["method"] == "a3c"
 
@@ -87,12 +82,9 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
     assert yaml.safe_load((regional / "config.yaml").read_text())["train"]["episodes"] == 40
     assert float(rows[-1]["wall_time"]) >= float(old_rows[-1]["wall_time"])
 
-    done = in_process("train", "--resume", regional, "--lr", 0.1)
-    assert done.exit_code == 2 and "can change, not --lr" in done.stderr
-    done = in_process("train", "--resume", regional, "--episodes", 30)
-    assert done.exit_code == 2 and "every region has its 30 episodes already" in done.stderr
-    done = in_process("train", *common, "--out", regional)
-    assert done.exit_code == 2 and "a run already exists" in done.stderr and "--force" in done.stderr
+    assert_error(["train", "--resume", regional, "--lr", 0.1], "can change, not --lr")
+    assert_error(["train", "--resume", regional, "--episodes", 30], "every region has its 30 episodes already")
+    assert_error(["train", *common, "--out", regional], "a run already exists", "--force")
 
     figure = tmp_path / "curves.png"
     done = distnav("plot", "--run", regional, "--run", a3c, "--out", figure)
@@ -107,10 +99,14 @@ def test_bad_input_is_one_line_and_status_2(task_path, tmp_path):
         (["--task", task_path, "--time-budget", "soon"], "time_budget"),
         (["--task", task_path, "--resolution", 4], "resolution"),
     ]:
-        done = in_process("train", *args, "--out", tmp_path / "run")
-        assert done.exit_code == 2, done.stderr
-        assert done.stderr.startswith("error: ") and message in done.stderr and done.stderr.count("\n") == 1
+        code, out = run("train", *args, "--out", tmp_path / "run")
+        lines = out.strip().splitlines()
+        assert code == 2, out
+        assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], out  # nothing else
     assert not (tmp_path / "run").exists()
+    # The error line goes to stderr: stdout stays empty for a script that reads it.
+    done = CliRunner().invoke(main, ["train", "--task", "nowhere", "--out", str(tmp_path / "run")])
+    assert done.exit_code == 2 and done.stdout == "" and done.stderr.startswith("error: unknown task"), done.output
 
 
 class Training:
@@ -148,10 +144,10 @@ class Training:
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM])
 def test_ctrl_c_saves_a_loadable_checkpoint_and_prints_a_summary(task_path, tmp_path, stop_signal):
-    run = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
-    run.wait_for_progress()
-    run.proc.send_signal(stop_signal)
-    code, out, err = run.finish()
+    training = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
+    training.wait_for_progress()
+    training.proc.send_signal(stop_signal)
+    code, out, err = training.finish()
     assert code == 130, err
     assert "interrupted" in out and "frames" in out
     ckpt = load_checkpoint(tmp_path / "r")
@@ -161,25 +157,25 @@ def test_ctrl_c_saves_a_loadable_checkpoint_and_prints_a_summary(task_path, tmp_
 
 
 def test_a_killed_worker_stops_the_run_with_an_error(task_path, tmp_path):
-    run = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
-    run.wait_for_progress()
-    workers = run.workers()
+    training = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
+    training.wait_for_progress()
+    workers = training.workers()
     assert len(workers) == 2
     started = time.time()
     os.kill(workers[1], signal.SIGKILL)
-    code, out, err = run.finish(timeout=45)
+    code, out, err = training.finish(timeout=45)
     assert code == 1 and time.time() - started < 30
     assert "worker 1 (region east) was killed by signal 9" in err
     assert load_checkpoint(tmp_path / "r").status == "failed"
 
 
 def test_workers_stop_when_the_trainer_is_killed_outright(task_path, tmp_path):
-    run = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
-    run.wait_for_progress()
-    workers = run.workers()
+    training = Training("--task", task_path, *FAST, "--max-frames", 10**9, "--progress-interval", 0.5, "--out", tmp_path / "r")
+    training.wait_for_progress()
+    workers = training.workers()
     assert len(workers) == 2
-    run.proc.kill()  # SIGKILL: no handler runs, no stop flag is set
-    run.finish()
+    training.proc.kill()  # SIGKILL: no handler runs, no stop flag is set
+    training.finish()
 
     def running(pid: int) -> bool:
         try:
