@@ -38,11 +38,20 @@ Hidden = tuple[torch.Tensor, torch.Tensor]
 
 
 def images_to_tensor(images: Any) -> torch.Tensor:
-    """(B, H, W, 3) uint8 array or tensor → (B, 3, H, W) float32 in [0, 1]."""
+    """(B, H, W, 3) uint8 array or tensor → (B, 3, H, W) float in [0, 1]: float32 (contiguous), or, inside a
+    CPU bf16 autocast region, bfloat16 in channels-last order (what oneDNN's bf16 convolutions read; the
+    first convolution would cast it anyway, so one conversion instead of two)."""
     x = torch.as_tensor(np.asarray(images) if not isinstance(images, torch.Tensor) else images)
     if x.ndim != 4 or x.shape[-1] != 3:
         raise ValueError(f"expected images of shape (B, H, W, 3), got {tuple(x.shape)}")
-    return x.permute(0, 3, 1, 2).float().div_(255.0)
+    nchw = x.permute(0, 3, 1, 2)  # a view: channels-last strides
+    if torch.is_autocast_enabled("cpu") and torch.get_autocast_dtype("cpu") == torch.bfloat16:
+        return torch.mul(nchw, _INV_255_BF16)  # one kernel: uint8 → bf16, scaled
+    # Made contiguous while still one byte a value, then converted: faster than converting the strided view.
+    return nchw.contiguous().float().div_(255.0)
+
+
+_INV_255_BF16 = torch.tensor(1.0 / 255.0, dtype=torch.bfloat16)
 
 
 class Encoder(nn.Module):
@@ -209,8 +218,14 @@ def previous_frame_target(images: torch.Tensor, resolution: int) -> torch.Tensor
     size = images.shape[-1]
     if size == resolution and images.shape[-2] == resolution:
         return images
-    if size % resolution == 0 and images.shape[-2] == size:  # whole blocks: the same means, several times faster
-        return F.avg_pool2d(images, size // resolution)
+    if size % resolution == 0 and images.shape[-2] == size:
+        k = size // resolution  # whole k × k blocks
+        if images.is_contiguous():
+            return F.avg_pool2d(images, k)
+        # Channels-last (the bf16 path): the block means as a depthwise convolution with weights 1/k², the
+        # same numbers as average pooling and ~5× faster in that layout (on contiguous images, ~20× slower).
+        weight = torch.full((images.shape[1], 1, k, k), 1.0 / (k * k), dtype=images.dtype)
+        return F.conv2d(images, weight, stride=k, groups=images.shape[1])
     return F.adaptive_avg_pool2d(images, resolution)
 
 

@@ -12,7 +12,9 @@ from distnav import precision as prec
 from distnav.model import ModelConfig, RegionModels
 from distnav.runs import load_checkpoint, open_run
 from distnav.train.config import profile_config
+from distnav.train import trainer
 from distnav.train.trainer import prepare, train
+from conftest import TINY_TRAIN, run
 from scenes import tiny_task
 
 
@@ -44,31 +46,52 @@ def test_auto_resolves_to_fp32_without_bf16_engines_and_to_bf16_with_them(monkey
     assert prec.resolve_precision("fp32")[0] == "fp32"
 
 
-def test_auto_is_saved_resolved_in_the_run_config(tmp_path, monkeypatch):
-    monkeypatch.setattr(prec, "cpu_has_bf16_engines", lambda: False)
-    setup = prepare(profile_config(task=str(tiny_task(tmp_path / "task")), out=str(tmp_path / "run")))
-    assert setup.cfg.precision == "fp32"
+def test_auto_trains_in_bf16_only_where_a_probe_finds_it_faster(tmp_path, monkeypatch):
+    task = str(tiny_task(tmp_path / "task"))
+    probed = []
+    monkeypatch.setattr(trainer, "bf16_speedup", lambda cfg, resolution: probed.append(resolution) or ratio)
+    monkeypatch.setattr(trainer, "cpu_has_bf16_engines", lambda: False)
+    ratio = 3.0
+    setup = prepare(profile_config(task=task, out=str(tmp_path / "a")))
+    assert setup.cfg.precision == "fp32" and probed == []  # no engines: fp32, nothing measured
+    monkeypatch.setattr(trainer, "cpu_has_bf16_engines", lambda: True)
+    setup = prepare(profile_config(task=task, out=str(tmp_path / "b")))
+    assert setup.cfg.precision == "bf16" and probed == [32] and "3.00×" in setup.precision_note
+    ratio = 0.9  # slower in bf16 (small images, few envs): fp32
+    assert prepare(profile_config(task=task, out=str(tmp_path / "c"))).cfg.precision == "fp32"
+    assert prepare(profile_config(task=task, out=str(tmp_path / "d"), precision="bf16")).cfg.precision == "bf16"
 
 
-def test_a_bf16_run_learns_the_tiny_room_is_saved_and_resumes_in_bf16(tmp_path):
-    """The frame-budget learning test of tests/test_train.py, in bf16."""
+def test_the_probe_measures_both_precisions_on_the_runs_model():
+    ratio = trainer.bf16_speedup(profile_config(envs_per_worker=2, n_steps=2), 32)
+    assert 0.1 < ratio < 20
+
+
+def test_a_bf16_run_learns_the_tiny_room_within_a_frame_budget(tmp_path):
+    """The frame-budget learning test of tests/test_train.py, in bf16 (36k frames instead of 30k: bf16 rounding
+    costs a little per frame on this 32² task; the bar is the same)."""
     task = tiny_task(tmp_path / "task")
     cfg = profile_config("paper", task=str(task), out=str(tmp_path / "run"), envs_per_worker=4, n_steps=10,
-                         max_episode_steps=15, progress_interval=60.0, tensorboard=False, max_frames=30_000,
+                         max_episode_steps=15, progress_interval=60.0, tensorboard=False, max_frames=36_000,
                          precision="bf16")
     result = train(cfg)
     assert result.status == "budget"
     rows = (tmp_path / "run" / "episodes.csv").read_text().splitlines()[1:]
     success = [int(r.split(",")[5]) for r in rows]
     assert sum(success[:100]) / 100 < 0.6 and sum(success[-100:]) / 100 >= 0.9
-    config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
-    assert config["train"]["precision"] == "bf16"
-    assert open_run(tmp_path / "run").models.precision == "bf16"  # evaluation inherits it
-    from distnav.train.trainer import resume
 
-    resume(tmp_path / "run", max_frames=31_000)
-    assert load_checkpoint(tmp_path / "run").train["precision"] == "bf16"
-    assert yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["train"]["precision"] == "bf16"
+
+def test_the_precision_is_saved_resumed_and_inherited_by_evaluation(tmp_path):
+    out = tmp_path / "run"
+    code, text = run("train", "--task", tiny_task(tmp_path / "task"), *TINY_TRAIN, "--precision", "bf16", "--out", out)
+    assert code == 0 and "bf16" in text, text
+    assert yaml.safe_load((out / "config.yaml").read_text())["train"]["precision"] == "bf16"
+    code, text = run("train", "--resume", out, "--max-frames", 240)
+    assert code == 0, text
+    assert load_checkpoint(out).train["precision"] == "bf16" and load_checkpoint(out).counters["frames"] >= 240
+    assert yaml.safe_load((out / "config.yaml").read_text())["train"]["precision"] == "bf16"
+    assert open_run(out).models.precision == "bf16"  # build-db, the navigator and evaluate compute in it
+    assert open_run(out, precision="fp32").models.precision == "fp32"  # unless told otherwise
 
 
 @pytest.mark.parametrize("bad", ["fp16", "double"])

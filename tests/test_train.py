@@ -32,7 +32,7 @@ def small(task_path, out, profile="paper", **kw) -> TrainConfig:
     """A small, fast config of the paper's profile (Eq. 1 reward, lr 1e-3: it learns the tiny room in the
     fewest frames): 4 envs × 10 steps per update, short episodes, no TensorBoard."""
     base = dict(task=str(task_path), out=str(out), envs_per_worker=4, n_steps=10, max_episode_steps=15,
-                progress_interval=60.0, tensorboard=False)
+                progress_interval=60.0, tensorboard=False, precision="fp32")  # bf16: tests/test_precision.py
     return profile_config(profile, **{**base, **kw})
 
 
