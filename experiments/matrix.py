@@ -26,10 +26,15 @@ class RunSpec:
     method: str
     seed: int
     root: Path
+    variant: str = ""
+    """A study's label (e.g. 'bf16-256'): the run folder is <profile>-<variant>, the report's profile column."""
+    extra: tuple[str, ...] = ()
+    """More `distnav train` options of this run (e.g. --precision bf16)."""
 
     @property
     def path(self) -> Path:
-        return self.root / f"task{self.task}" / self.profile / f"{self.method}-s{self.seed}"
+        group = f"{self.profile}-{self.variant}" if self.variant else self.profile
+        return self.root / f"task{self.task}" / group / f"{self.method}-s{self.seed}"
 
     @property
     def base_seed(self) -> int:
@@ -40,7 +45,7 @@ class RunSpec:
         args = ["train", "--task", self.task, "--regions", "none" if self.method == "a3c" else "task",
                 "--profile", self.profile, "--seed", str(self.base_seed), "--resolution", str(resolution),
                 "--time-budget", budget, "--out", str(self.path), "--no-tensorboard", "--progress-interval", "30"]
-        return args + (["--no-aux"] if self.method.endswith("-noaux") else [])
+        return args + (["--no-aux"] if self.method.endswith("-noaux") else []) + list(self.extra)
 
 
 def run_parts(run: str | Path) -> tuple[str, str, str]:

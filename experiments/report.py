@@ -269,6 +269,30 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
     return lines
 
 
+def precision_section(data: dict) -> list[str]:
+    """bf16 against fp32 (`python -m experiments.precision`): Table II of each run, and what each run got from
+    its budget (frames, frames/s), from the evaluation JSON and the run folders it names."""
+    runs = data["runs"]
+    parts = {name: run_parts(e["run"]) for name, e in runs.items()}
+    lines = ["## Precision: bf16 against fp32 on Task 1 (`python -m experiments.precision`)", "",
+             "The regional method, shaped profile, trained at equal wall clock in fp32 and in bf16 (autocast, "
+             "fp32 weights and optimizer) at 64², and in bf16 at the paper's 256²; "
+             f"{data['settings']['trials']} trials from the task's start, actions sampled, vote of "
+             f"{data['settings'].get('smooth_k', 1)}. The profile column names the precision and resolution.", ""]
+    lines += table_ii(data, parts, "### Table II, bf16 and fp32")
+    lines += ["### What each run got from its budget", "",
+              "| run | precision | resolution | budget | trained | frames | frames/s |", "|---|---|---|---|---|---|---|"]
+    for name, entry in runs.items():
+        run = Path(entry["run"])
+        if not (run / "checkpoint.pt").is_file():
+            continue
+        f = run_facts(run)
+        precision = yaml.safe_load((run / "config.yaml").read_text())["train"].get("precision", "fp32")
+        lines.append(f"| {parts[name][0]}/{run.name} | {precision} | {f['resolution']}² | {f['budget'] or '–'} | "
+                     f"{f['elapsed_s'] / 60:.1f} min | {f['frames']:,} | {f['frames'] / max(f['elapsed_s'], 1e-9):,.0f} |")
+    return lines + [""]
+
+
 def write_report(args) -> Path:
     """Write ``args.results``/REPORT.md from the task JSON files there; → its path."""
     results = Path(args.results)
@@ -294,6 +318,9 @@ def write_report(args) -> Path:
         lines += task_section(task, json.loads(path.read_text()), results)
     if not found:
         lines += ["No results yet: run `make reproduce`.", ""]
+    precision = results_json(results / "precision", "1")
+    if precision.is_file():
+        lines += precision_section(json.loads(precision.read_text()))
     notes = results / "notes.md"
     if notes.is_file():
         lines += ["## Notes (written by hand, after reading the numbers above)", "", notes.read_text().strip(), ""]
