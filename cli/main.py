@@ -1,4 +1,8 @@
-"""`distnav`: the command-line entry point. Thin: parse, build the config, call the library, print."""
+"""`distnav`: the command-line entry point. Thin: parse, build the config, call the library, print.
+
+Each command imports the library parts it runs inside its own function, so that `distnav --help`
+(and a typo's error) loads no torch, trimesh or pyrender.
+"""
 
 from __future__ import annotations
 

@@ -37,7 +37,6 @@ from gymnasium import spaces
 
 from distnav.config import TaskConfig, check_env_options, load_task, stable_hash, to_dict
 from distnav.errors import ConfigError
-from distnav.registration import register_envs
 from distnav.world.grid import FORWARD, LEFT, RIGHT
 from distnav.world.world import World
 
@@ -260,5 +259,3 @@ class NavEnv(gym.Env):
             self._renderer = None
         super().close()
 
-
-register_envs()  # importing the env module alone (e.g. a spawned worker) also registers the ids

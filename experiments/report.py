@@ -308,7 +308,8 @@ def write_report(args) -> Path:
              "goal) and selectors on the embeddings; *shaped* = adds the geodesic-progress reward, ends a region "
              "episode that leaves by a wrong door, lr 3e-4, starts a quarter of the episodes at the region's entry "
              "(the task's start for A3C), gives the heads the last action, and lets the fine-tuned CNN selector "
-             "compete (README, 'Profiles'). Seeds: worker k of a run uses the run's seed + k.", ""]
+             "compete (README, 'Profiles'); *sparse* = *shaped* without the progress reward (Eq. 1's reward). "
+             "Seeds: worker k of a run uses the run's seed + k.", ""]
     found = False
     for task in ("1", "2"):
         path = results_json(results, task)

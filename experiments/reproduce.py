@@ -44,7 +44,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "distnav train's default, paper is the paper's Eq. 1 setting)")
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     p.add_argument("--budget", default="8m",
-                   help="wall-clock training budget of every run (default 8m: 18 runs and their selectors ≈ 3 h on 2 cores)")
+                   help="wall-clock training budget of every run (default 8m: 27 runs and their selectors ≈ 4 h on 2 cores)")
     p.add_argument("--resolution", type=int, default=64, help="image size (default 64, the CPU profile)")
     p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
     p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 (default 1)")

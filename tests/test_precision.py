@@ -12,7 +12,7 @@ from distnav import precision as prec
 from distnav.model import ModelConfig, RegionModels
 from distnav.runs import load_checkpoint, open_run
 from distnav.train.config import profile_config
-from distnav.train import trainer
+from distnav.train import precision_probe as probe
 from distnav.train.trainer import prepare, train
 from conftest import TINY_TRAIN, run
 from scenes import tiny_task
@@ -49,12 +49,12 @@ def test_auto_resolves_to_fp32_without_bf16_engines_and_to_bf16_with_them(monkey
 def test_auto_trains_in_bf16_only_where_a_probe_finds_it_faster(tmp_path, monkeypatch):
     task = str(tiny_task(tmp_path / "task"))
     probed = []
-    monkeypatch.setattr(trainer, "bf16_speedup", lambda cfg, resolution: probed.append(resolution) or ratio)
-    monkeypatch.setattr(trainer, "cpu_has_bf16_engines", lambda: False)
+    monkeypatch.setattr(probe, "bf16_speedup", lambda cfg, resolution: probed.append(resolution) or ratio)
+    monkeypatch.setattr(probe, "cpu_has_bf16_engines", lambda: False)
     ratio = 3.0
     setup = prepare(profile_config(task=task, out=str(tmp_path / "a")))
     assert setup.cfg.precision == "fp32" and probed == []  # no engines: fp32, nothing measured
-    monkeypatch.setattr(trainer, "cpu_has_bf16_engines", lambda: True)
+    monkeypatch.setattr(probe, "cpu_has_bf16_engines", lambda: True)
     setup = prepare(profile_config(task=task, out=str(tmp_path / "b")))
     assert setup.cfg.precision == "bf16" and probed == [32] and "3.00×" in setup.precision_note
     ratio = 0.9  # slower in bf16 (small images, few envs): fp32
@@ -63,7 +63,7 @@ def test_auto_trains_in_bf16_only_where_a_probe_finds_it_faster(tmp_path, monkey
 
 
 def test_the_probe_measures_both_precisions_on_the_runs_model():
-    ratio = trainer.bf16_speedup(profile_config(envs_per_worker=2, n_steps=2), 32)
+    ratio = probe.bf16_speedup(profile_config(envs_per_worker=2, n_steps=2), 32)
     assert 0.1 < ratio < 20
 
 

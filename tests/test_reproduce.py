@@ -27,7 +27,7 @@ import numpy as np
 def test_the_matrix_has_every_method_profile_and_seed_with_the_same_workers():
     args = reproduce.parse_args(["--tasks", "1", "--budget", "2m"])
     specs = reproduce.matrix(args, "1")
-    assert len(specs) == 2 * 3 * 2  # profiles × methods × seeds
+    assert len(specs) == len(PROFILES) * 3 * 2  # profiles × methods × seeds
     assert len({s.path for s in specs}) == len(specs)
     assert {s.base_seed for s in specs} == {1, 1001}
     for spec in specs:
@@ -36,7 +36,8 @@ def test_the_matrix_has_every_method_profile_and_seed_with_the_same_workers():
         assert ("--no-aux" in argv) == spec.method.endswith("noaux")
         assert argv[argv.index("--regions") + 1] == ("none" if spec.method == "a3c" else "task")
         assert "--workers-per-region" not in argv  # the baseline runs as many workers as there are regions
-    assert len(reproduce.matrix(args, "2")) == 2 * 3  # one seed on Task 2 by default
+    assert len(reproduce.matrix(args, "2")) == len(PROFILES) * 3  # one seed on Task 2 by default
+    assert [s.profile for s in specs[::3]][:3] == ["shaped", "shaped", "sparse"]  # distnav train's default first
 
 
 def test_episodes_to_reach_a_rolling_success_rate():

@@ -21,7 +21,7 @@ A3C_HEAD = "all"
 METHODS = ("regional", "regional-noaux", "a3c")
 """What a run trains (:attr:`TrainConfig.method`): the distributed method, the same without the auxiliary
 decoder (the ablation of Fig. 11–12), and plain A3C over the whole task (the paper's baseline)."""
-PROFILE_NAMES = ("shaped", "paper")
+PROFILE_NAMES = ("shaped", "sparse", "paper")
 """The named settings (:data:`PROFILES`); the first is the default."""
 DEFAULT_PROFILE = PROFILE_NAMES[0]
 BUDGETS = ("max_frames", "time_budget", "episodes")
@@ -66,7 +66,7 @@ class TrainConfig:
     """Base seed; worker k uses seed + k."""
     # ---- reward and episodes
     profile: typing.Literal[PROFILE_NAMES] = DEFAULT_PROFILE
-    """Named setting the run starts from (PROFILES): 'shaped' (learns in minutes) or 'paper' (the paper's Eq. 1 reward and setting); options given override it."""
+    """Named setting the run starts from (PROFILES): 'shaped' (learns in minutes), 'sparse' (shaped without the progress reward: Eq. 1's reward) or 'paper' (the paper's Eq. 1 reward and setting); options given override it."""
     reward_shaping: float = 0.1
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
     leave_region: typing.Literal[LEAVE_REGION] = "fail"
@@ -164,6 +164,7 @@ class TrainConfig:
 
 PROFILES: dict[str, dict] = {
     "shaped": {},
+    "sparse": {"reward_shaping": 0.0},
     "paper": {"reward_shaping": 0.0, "leave_region": "truncate", "lr": 1e-3, "entry_starts": 0.0,
               "model.head_last_action": False, "region_target": "exit"},
 }
@@ -180,7 +181,11 @@ goal reward stays the largest term), ends a region episode that leaves by a wron
 lowers the learning rate to 3e-4 (at 1e-3 heads collapsed in some seeds), starts a quarter of the
 episodes where the route enters the region, feeds the last action's displacement to the heads (a
 blocked forward reads as zeros), and ends a region episode one step past its exit, so the step
-across the door is trained. experiments/results/notes.md has the measurements behind each."""
+across the door is trained. experiments/results/notes.md has the measurements behind each.
+
+'sparse' is 'shaped' without the progress reward: the paper's Eq. 1 reward (+10 / −0.01) with every
+other fix kept — the setting in which to ask whether regions make a sparse-reward task learnable
+(shaped tells even plain A3C the way to the goal at every step)."""
 
 
 def setting(cfg: TrainConfig, key: str):

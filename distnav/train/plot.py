@@ -6,6 +6,7 @@ import csv
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
@@ -32,8 +33,6 @@ def read_episodes(run_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
 def _heads(run_dir: str | Path) -> list[str]:
     """The run's region models in the task's order, from its config.yaml (empty if unreadable)."""
     try:
-        import yaml
-
         heads = yaml.safe_load((Path(run_dir) / "config.yaml").read_text()).get("heads", [])
         return [str(h) for h in heads]
     except Exception:

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from tqdm import tqdm
 
 from distnav.errors import DistnavError
 
@@ -106,8 +107,6 @@ def build_cache(
     attrs: h5 attributes to store; arrays: small datasets (poses, cells, next_pose, regions);
     job_template: RenderJob fields shared by all processes (mesh, camera, backend, floor).
     """
-    from tqdm import tqdm
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")

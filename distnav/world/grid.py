@@ -29,6 +29,8 @@ import numpy as np
 import trimesh
 from scipy import ndimage
 
+from distnav.errors import SceneError
+
 FORWARD, LEFT, RIGHT = 0, 1, 2
 RASTER_RES = 0.02
 """Resolution of the obstacle and floor rasters, metres per pixel."""
@@ -333,8 +335,6 @@ def build_grid(
     hi = triangles.reshape(-1, 3)[:, :2].max(axis=0) + margin
     shape = (int(np.ceil((hi[1] - lo[1]) / res)) + 1, int(np.ceil((hi[0] - lo[0]) / res)) + 1)
     if shape[0] * shape[1] > 40_000_000:
-        from distnav.errors import SceneError
-
         raise SceneError(
             f"the scene spans {hi[0] - lo[0]:.0f} × {hi[1] - lo[1]:.0f} m, too large for a {res} m raster; "
             "check scene.scale (mesh units must become metres)"

@@ -16,8 +16,9 @@ import numpy as np
 import trimesh
 
 from distnav.config import TaskConfig
-from distnav.io import atomic_write
 from distnav.errors import SceneError
+from distnav.io import atomic_write
+from distnav.world.layout import build_layout, parse_layout
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf")
 FLOOR_BIN = 0.05
@@ -69,8 +70,6 @@ def scene_source(task: TaskConfig, folder: Path | None = None) -> SceneSource:
     if task.scene.layout is not None:
         if folder is None:
             raise ValueError("a procedural scene needs the world folder to be generated into")
-        from distnav.world.layout import build_layout, parse_layout
-
         glb = folder / "scene.glb"
         if not glb.exists():
             layout = parse_layout(task.scene.layout, f"{task.source or task.name}: scene.layout")
