@@ -10,6 +10,7 @@ import yaml
 
 from distnav import precision as prec
 from distnav.model import ModelConfig, RegionModels
+from distnav.nav.selector import CNNSelector, make_selector
 from distnav.runs import load_checkpoint, open_run
 from distnav.train.config import profile_config
 from distnav.train import precision_probe as probe
@@ -98,3 +99,16 @@ def test_the_precision_is_saved_resumed_and_inherited_by_evaluation(tmp_path):
 def test_an_unknown_precision_is_refused(bad):
     with pytest.raises(Exception, match="precision"):
         prec.resolve_precision(bad)
+
+
+def test_the_cnn_selector_fits_and_predicts_in_the_runs_precision():
+    rng = np.random.default_rng(0)
+    views = np.concatenate([rng.integers(0, 100, (24, 32, 32, 3)), rng.integers(150, 256, (24, 32, 32, 3))])
+    labels = np.array([0] * 24 + [1] * 24)
+    models = RegionModels(ModelConfig(resolution=32), ["a", "b"]).use_precision("bf16")
+    selector = make_selector("cnn", ["a", "b"], models=models)
+    assert selector.precision == "bf16"
+    selector.steps = 10
+    selector.fit(views.astype(np.uint8), labels)
+    assert (selector.predict(None, views.astype(np.uint8)) == labels).mean() == 1.0
+    assert CNNSelector.from_state(["a", "b"], selector.state()).precision == "bf16"  # saved in selector.pt

@@ -11,6 +11,7 @@ from distnav.config import ModelConfig, from_dict, to_dict
 from distnav.errors import DistnavError
 from distnav.model import Encoder, images_to_tensor
 from distnav.nav.selector.base import RegionSelector, class_weights
+from distnav.precision import autocast, memory_format
 
 
 class CNNSelector(RegionSelector):
@@ -19,7 +20,8 @@ class CNNSelector(RegionSelector):
     ``steps`` Adam steps of ``batch_size`` views (600 × 64: about 47 passes over Task 1's 812
     training views; 86–94 % held-out accuracy after 4 minutes of shaped training). Training jitters
     each view's brightness and contrast (±20 %) so that the classifier leans on layout rather than
-    exact pixel values; inverse-frequency class weights.
+    exact pixel values; inverse-frequency class weights. ``precision`` 'bf16' fits and predicts under
+    bf16 autocast (fp32 weights), like the run's own encoder.
     """
 
     kind = "cnn"
@@ -27,11 +29,12 @@ class CNNSelector(RegionSelector):
 
     def __init__(self, region_names: list[str], model_config: ModelConfig | None = None,
                  encoder_state: dict | None = None, steps: int = 600, lr: float = 1e-3, batch_size: int = 64,
-                 seed: int = 0):
+                 seed: int = 0, precision: str = "fp32"):
         super().__init__(region_names)
         self.model_config = model_config
         self.encoder_state = encoder_state
         self.steps, self.lr, self.batch_size, self.seed = int(steps), float(lr), int(batch_size), int(seed)
+        self.precision = precision
         self.net: nn.Sequential | None = None
 
     def _build(self) -> nn.Sequential:
@@ -40,7 +43,8 @@ class CNNSelector(RegionSelector):
         encoder = Encoder(self.model_config)
         if self.encoder_state is not None:
             encoder.load_state_dict(self.encoder_state)
-        return nn.Sequential(encoder, nn.Linear(self.model_config.embedding_dim, self.num_regions))
+        net = nn.Sequential(encoder, nn.Linear(self.model_config.embedding_dim, self.num_regions))
+        return net.to(memory_format=memory_format(self.precision))
 
     def fit(self, images, labels) -> "CNNSelector":
         images = np.asarray(images)
@@ -60,7 +64,9 @@ class CNNSelector(RegionSelector):
                 x = images_to_tensor(images[batch.numpy()])
                 gain = 0.8 + 0.4 * torch.rand(len(batch), 1, 1, 1, generator=generator)
                 bias = 0.1 * (torch.rand(len(batch), 1, 1, 1, generator=generator) - 0.5)
-                loss = F.cross_entropy(self.net((x * gain + bias).clamp_(0.0, 1.0)), y[batch], weight=weight)
+                with autocast(self.precision):
+                    logits = self.net((x * gain + bias).clamp_(0.0, 1.0)).float()
+                loss = F.cross_entropy(logits, y[batch], weight=weight)
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
@@ -73,17 +79,19 @@ class CNNSelector(RegionSelector):
     def scores(self, images) -> torch.Tensor:
         if self.net is None:
             raise RuntimeError("CNNSelector.scores called before fit")
-        with torch.no_grad():
-            return self.net(images_to_tensor(images))
+        with torch.no_grad(), autocast(self.precision):
+            return self.net(images_to_tensor(images)).float()
 
     def state(self) -> dict:
         return {"model_config": to_dict(self.model_config), "steps": self.steps, "lr": self.lr,
-                "batch_size": self.batch_size, "seed": self.seed, "net": self.net.state_dict()}
+                "batch_size": self.batch_size, "seed": self.seed, "precision": self.precision,
+                "net": self.net.state_dict()}
 
     @classmethod
     def from_state(cls, region_names, state) -> "CNNSelector":
         config = from_dict(ModelConfig, state["model_config"], "selector: model_config")
-        sel = cls(region_names, config, None, **{k: state[k] for k in ("steps", "lr", "batch_size", "seed")})
+        sel = cls(region_names, config, None, **{k: state[k] for k in ("steps", "lr", "batch_size", "seed")},
+                  precision=state.get("precision", "fp32"))  # selectors before bf16 were fp32
         sel.net = sel._build()
         sel.net.load_state_dict(state["net"])
         sel.net.eval()

@@ -24,5 +24,5 @@ def make_selector(kind: str, region_names: list[str], seed: int = 0,
         if models is None:
             raise DistnavError("the cnn selector starts from the run's encoder: give models=")
         state = {k: v.detach().clone() for k, v in models.encoder.state_dict().items()}
-        return CNNSelector(region_names, models.config, state, seed=seed)
+        return CNNSelector(region_names, models.config, state, seed=seed, precision=models.precision)
     return MLPSelector(region_names, seed=seed) if kind == "mlp" else KNNSelector(region_names)
