@@ -112,10 +112,10 @@ def check_provenance(path: Path, recorded: dict, scene_hash: str | None, encoder
 
 
 # -------------------------------------------------------------------------------------------- config.yaml
-def upgrade_train_config(train: dict, version: int, where: str) -> dict:
+def upgrade_train_config(train: dict, version: int, where: str, warn: bool = True) -> dict:
     """The ``train`` section of a config of format ``version``, in the current format.
 
-    Removed options are dropped (one warning line naming them and ``where``), renamed ones renamed.
+    Removed options are dropped (with ``warn``, one warning line naming them and ``where``), renamed ones renamed.
     A removed option whose value would change the model (a head built with the bump bit) cannot be
     honoured: that is an error, not a warning.
     """
@@ -139,7 +139,7 @@ def upgrade_train_config(train: dict, version: int, where: str) -> dict:
         train["model"] = model
     if version < 2:
         train.setdefault("precision", "fp32")  # runs before format 2 all trained in fp32
-    if dropped:
+    if dropped and warn:
         log.warning("%s: format %d: dropped the removed option(s) %s", where, version, ", ".join(dropped))
     return train
 
@@ -245,7 +245,9 @@ def load_checkpoint(path: str | Path, task_hash: str | None = None) -> Checkpoin
             f"{payload['task_hash']}, expected {task_hash}); train on this task or pass the matching checkpoint"
         )
     version = int(payload.get("format_version", 1))
-    train = upgrade_train_config({**payload["train"], "model": payload["model_config"]}, version, str(path))
+    # No second warning: the run's config.yaml, read first by open_run and resume, already names what it drops.
+    train = upgrade_train_config({**payload["train"], "model": payload["model_config"]}, version, str(path),
+                                 warn=False)
     config = from_dict(ModelConfig, train.pop("model"), f"{path}: model_config")
     models = RegionModels(config, list(payload["region_names"]))
     models.load_state_dict(payload["model"])

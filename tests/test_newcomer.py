@@ -164,3 +164,21 @@ def test_an_older_run_folder_still_loads_with_one_warning_line(tmp_path, caplog)
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     code, text = run("build-db", "--run", tmp_path / "run")
     assert code == 2 and "head_bump" in text and "retrain" in text
+
+
+def test_an_older_run_warns_once_when_opened_for_evaluation(tmp_path, caplog):
+    import torch
+
+    from distnav.runs import open_run
+
+    _old_config(tmp_path / "run")
+    checkpoint = tmp_path / "run" / "checkpoint.pt"
+    payload = torch.load(checkpoint, weights_only=True)  # the checkpoint as format 1 wrote it, too
+    del payload["format_version"]
+    payload["model_config"]["head_bump"] = False
+    payload["train"]["collision_penalty"] = 0.0
+    torch.save(payload, checkpoint)
+    with caplog.at_level(logging.WARNING, logger="distnav"):
+        run_ = open_run(tmp_path / "run")
+    assert run_.models.region_names == ["room"] and run_.train.precision == "fp32"
+    assert len(caplog.records) == 1 and "config.yaml" in caplog.records[0].getMessage()
