@@ -1,6 +1,6 @@
 """The bf16 study (issue 15): Task 1, shaped profile, the regional method in fp32 and bf16 at equal wall
 clock (2 seeds, 64²), and in bf16 at the paper's 256²; evaluated like Table II and written to
-experiments/results/precision/task1.json, which the report reads.
+experiments/results/precision/task1.json and, from it, experiments/results/precision/REPORT.md.
 
 Every stage skips what is done and resumes what was interrupted (the reproduce script's own stages):
 
@@ -18,6 +18,7 @@ from pathlib import Path
 
 from experiments import reproduce
 from experiments.matrix import RESULTS, RunSpec
+from experiments.report import write_precision_report
 
 ROOT = Path("runs/precision")
 OUT = RESULTS / "precision"
@@ -53,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"precision: a step failed with exit status {err.returncode}", file=sys.stderr)
         return err.returncode
     if "report" in args.stages:
-        print(f"wrote {reproduce.write_report(argparse.Namespace(results=RESULTS, runs=Path('runs/reproduce')))}")
+        print(f"wrote {write_precision_report(RESULTS)}")
     return 0
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shutil
 import subprocess
 import sys
 import warnings
@@ -75,10 +76,13 @@ def test_a_bare_evaluate_finds_what_the_readme_train_lines_wrote(distinct, tmp_p
 
 
 def test_a_non_editable_install_finds_the_built_in_tasks(tmp_path):
-    target = tmp_path / "site"
+    # From a copy of the source: setuptools writes build/ and *.egg-info beside the sources it installs.
+    source, target = tmp_path / "source", tmp_path / "site"
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "runs", "build", "*.egg-info", ".distnav-cache", "__pycache__", ".pytest_cache"))
     install = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "--target",
-         str(target), str(ROOT)], capture_output=True, text=True, timeout=240)
+         str(target), str(source)], capture_output=True, text=True, timeout=240)
     assert install.returncode == 0, install.stderr
     assert (target / "distnav" / "tasks" / "task1.yaml").is_file()
     code = "import distnav.config as c; t = c.load_task(1); print(c.__file__); print(t.name, len(t.regions))"

@@ -175,7 +175,7 @@ def train_worker(
     envs.close()
 
 
-def budget_reached(spec: WorkerSpec, counters: SharedCounters) -> bool:
+def worker_budget_used(spec: WorkerSpec, counters: SharedCounters) -> bool:
     """The frame budget (all workers) or this region's episode budget is used up."""
     cfg = spec.train
     if cfg.max_frames is not None and counters.frames.value >= cfg.max_frames:
@@ -192,7 +192,7 @@ def run_worker(spec: WorkerSpec, shared: RegionModels, optimizer: SharedOptimize
     try:
         train_worker(
             spec, shared, optimizer, counters, report=messages.put,
-            should_stop=lambda: stop.is_set() or budget_reached(spec, counters)
+            should_stop=lambda: stop.is_set() or worker_budget_used(spec, counters)
             or (parent is not None and not parent.is_alive()),
         )
     except BaseException as err:
