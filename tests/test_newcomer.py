@@ -46,7 +46,7 @@ def test_the_default_profile_is_the_one_that_learns_and_help_says_so(distinct, t
     code, out = run("train", "--help")
     out = " ".join(out.split())  # click wraps the help text
     assert code == 0 and "The shaped profile (the default) learns" in out and "paper is the paper's setting" in out
-    assert "--lr FLOAT Learning rate (the paper's A3C: 1e-3). [default: (shaped: 0.0003, paper: 0.001)]" in out
+    assert "--lr FLOAT Learning rate (the paper's A3C: 1e-3). [default: (shaped: 0.0003, sparse: 0.0003, paper: 0.001)]" in out
     assert DEFAULT_PROFILE == "shaped" and profile_config().reward_shaping > 0
     code, out = run("train", "--task", distinct, *TINY_TRAIN)
     assert code == 0, out
