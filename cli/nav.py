@@ -39,11 +39,9 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
     from distnav.nav.selector import EMBEDDING_KINDS, KINDS, fit_run_selector
     from distnav.runs import SELECTOR_NAME, open_run
 
-    run = open_run(run_dir)
+    run = open_run(run_dir, precision=precision)
     click.echo(f"{run_dir}: {run.method} run on task '{run.world.task.name}', "
                f"{run.world.num_poses} cached poses + {extra} off-grid views", err=True)
-    if precision is not None:
-        run.models.use_precision(precision)
     db = build_run_database(run, extra=extra, seed=seed, backend=backend, batch_size=batch_size)
     click.echo(f"wrote {db.path}: {len(db)} embeddings of size {db.embeddings.shape[1]} "
                f"over {len(db.region_names)} regions")

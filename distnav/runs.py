@@ -37,7 +37,7 @@ from distnav.config import TaskConfig, from_dict, load_task, load_yaml, stable_h
 from distnav.errors import ConfigError, DistnavError
 from distnav.io import atomic_write
 from distnav.model import ModelConfig, RegionModels
-from distnav.train.config import DEFAULT_PROFILE, METHODS, PROFILES, TrainConfig
+from distnav.train.config import METHODS, PROFILE_NAMES, TrainConfig
 from distnav.world.world import World
 
 log = logging.getLogger("distnav")
@@ -57,7 +57,6 @@ TRAINING_FILES = (CONFIG_NAME, CHECKPOINT_NAME, CHECKPOINTS_DIR, EPISODES_NAME, 
 """What `distnav train` writes: a folder holding any of them already has a run."""
 RUNS_ROOT = Path("runs")
 
-# Options of an earlier format: (version they left in, key path in the train section).
 REMOVED_OPTIONS = {"collision_penalty": 2, "model.head_bump": 2}
 """Removed options and the format that removed them (they did not help: experiments/results/notes.md)."""
 RENAMED_OPTIONS = {"start": ("baseline_start", 2)}
@@ -73,8 +72,7 @@ def default_run_dir(task_name: str, profile: str, method: str) -> Path:
 def default_run_dirs(task_name: str) -> list[Path]:
     """Every default run folder of a task, the default profile first, then the others; methods in
     :data:`METHODS` order. ``distnav evaluate --task T`` evaluates those that exist."""
-    profiles = [DEFAULT_PROFILE] + [p for p in PROFILES if p != DEFAULT_PROFILE]
-    return [default_run_dir(task_name, p, m) for p in profiles for m in METHODS]
+    return [default_run_dir(task_name, p, m) for p in PROFILE_NAMES for m in METHODS]
 
 
 def run_dir_of(cfg: TrainConfig, task: TaskConfig) -> Path:

@@ -9,9 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from distnav.train.config import DEFAULT_PROFILE, METHODS, PROFILES
+from distnav.train.config import METHODS, PROFILE_NAMES
 
-PROFILE_ORDER = (DEFAULT_PROFILE, *(p for p in PROFILES if p != DEFAULT_PROFILE))
+PROFILE_ORDER = PROFILE_NAMES
 """The profiles in the order `make reproduce` trains them: distnav train's default first."""
 RESULTS = Path("experiments/results")
 __all__ = ["METHODS", "PROFILE_ORDER", "RESULTS", "RunSpec", "results_json", "run_parts"]

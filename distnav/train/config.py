@@ -21,8 +21,34 @@ A3C_HEAD = "all"
 METHODS = ("regional", "regional-noaux", "a3c")
 """What a run trains (:attr:`TrainConfig.method`): the distributed method, the same without the auxiliary
 decoder (the ablation of Fig. 11–12), and plain A3C over the whole task (the paper's baseline)."""
-PROFILE_NAMES = ("shaped", "sparse", "paper")
-"""The named settings (:data:`PROFILES`); the first is the default."""
+PROFILES: dict[str, dict] = {
+    "shaped": {},
+    "sparse": {"reward_shaping": 0.0},
+    "paper": {"reward_shaping": 0.0, "leave_region": "truncate", "lr": 1e-3, "entry_starts": 0.0,
+              "model.head_last_action": False, "region_target": "exit"},
+}
+"""Named settings: field values that differ from the defaults (which are the 'shaped' setting);
+``model.<name>`` keys set a :class:`ModelConfig` field.
+
+'paper' is the paper's setting: Eq. 1's sparse reward (+10 at the target, −0.01 a step), region
+episodes from random starts that end at the region's last cells and bootstrap from the critic when
+they leave by another door, lr 1e-3 as in the A3C repositories, heads that see image and goal only.
+In our runs it crossed 0–1 of 100 times at 4–8 minutes (experiments/results/REPORT.md).
+
+'shaped' (the default) adds Habitat's geodesic-progress reward (0.1 per action of progress: the +10
+goal reward stays the largest term), ends a region episode that leaves by a wrong door as a failure,
+lowers the learning rate to 3e-4 (at 1e-3 heads collapsed in some seeds), starts a quarter of the
+episodes where the route enters the region, feeds the last action's displacement to the heads (a
+blocked forward reads as zeros), and ends a region episode one step past its exit, so the step
+across the door is trained. experiments/results/notes.md has the measurements behind each.
+
+'sparse' is 'shaped' without the progress reward: the paper's Eq. 1 reward (+10 / −0.01) with every
+other fix kept — the setting in which to ask whether regions make a sparse-reward task learnable
+(shaped tells even plain A3C the way to the goal at every step)."""
+
+
+PROFILE_NAMES = tuple(PROFILES)
+"""The named settings, in order; the first is the default."""
 DEFAULT_PROFILE = PROFILE_NAMES[0]
 BUDGETS = ("max_frames", "time_budget", "episodes")
 """The fields a resumed run may change."""
@@ -160,32 +186,6 @@ class TrainConfig:
         if self.max_frames is None and self.time_budget is None and self.episodes is None:
             return dataclasses.replace(self, episodes=1200)
         return self
-
-
-PROFILES: dict[str, dict] = {
-    "shaped": {},
-    "sparse": {"reward_shaping": 0.0},
-    "paper": {"reward_shaping": 0.0, "leave_region": "truncate", "lr": 1e-3, "entry_starts": 0.0,
-              "model.head_last_action": False, "region_target": "exit"},
-}
-"""Named settings: field values that differ from the defaults (which are the 'shaped' setting);
-``model.<name>`` keys set a :class:`ModelConfig` field.
-
-'paper' is the paper's setting: Eq. 1's sparse reward (+10 at the target, −0.01 a step), region
-episodes from random starts that end at the region's last cells and bootstrap from the critic when
-they leave by another door, lr 1e-3 as in the A3C repositories, heads that see image and goal only.
-In our runs it crossed 0–1 of 100 times at 4–8 minutes (experiments/results/REPORT.md).
-
-'shaped' (the default) adds Habitat's geodesic-progress reward (0.1 per action of progress: the +10
-goal reward stays the largest term), ends a region episode that leaves by a wrong door as a failure,
-lowers the learning rate to 3e-4 (at 1e-3 heads collapsed in some seeds), starts a quarter of the
-episodes where the route enters the region, feeds the last action's displacement to the heads (a
-blocked forward reads as zeros), and ends a region episode one step past its exit, so the step
-across the door is trained. experiments/results/notes.md has the measurements behind each.
-
-'sparse' is 'shaped' without the progress reward: the paper's Eq. 1 reward (+10 / −0.01) with every
-other fix kept — the setting in which to ask whether regions make a sparse-reward task learnable
-(shaped tells even plain A3C the way to the goal at every step)."""
 
 
 def setting(cfg: TrainConfig, key: str):

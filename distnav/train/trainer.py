@@ -160,15 +160,14 @@ def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool =
     if cfg.regions not in ("task", "none"):
         task = load_regions_file(cfg.regions, task)
     run_dir = run_dir_of(cfg, task)
-    precision, why = training_precision(dataclasses.replace(
-        cfg, model=dataclasses.replace(cfg.model, resolution=task.agent.resolution)))
     resolved = dataclasses.replace(
         cfg.with_default_budget(),
         out=str(run_dir),
         eps=cfg.optimizer_eps,
-        precision=precision,
         model=dataclasses.replace(cfg.model, resolution=task.agent.resolution),
     )
+    precision, why = training_precision(resolved)  # probed at the task's resolution
+    resolved = dataclasses.replace(resolved, precision=precision)
     resolved.validate("train")
     setup = _setup(resolved, task, run_dir)
     setup.precision_note = why
