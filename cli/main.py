@@ -38,6 +38,7 @@ main.add_command(scene)
 from distnav_cli.train import plot, train  # noqa: E402
 main.add_command(train)
 main.add_command(plot)
-from distnav_cli.nav import build_db, evaluate  # noqa: E402
+from distnav_cli.nav import build_db, curve, evaluate  # noqa: E402
 main.add_command(build_db)
 main.add_command(evaluate)
+main.add_command(curve)

@@ -1,4 +1,5 @@
-"""`distnav build-db` and `distnav evaluate`: the embedding database and selector of a run, and Table II."""
+"""`distnav build-db`, `distnav evaluate` and `distnav curve`: the embedding database and selector of a run,
+Table II, and whole-route success against training time."""
 
 from __future__ import annotations
 
@@ -98,3 +99,48 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
         click.echo(f"wrote {figures.save_plot(report, plot_path)}", err=True)
     if gif_path is not None:
         click.echo(f"wrote {figures.save_gif(report, gif_path, backend=backend)}", err=True)
+
+
+@click.command()
+@task_option
+@click.option("--run", "runs", multiple=True, required=True, type=run_dir_type,
+              help="Run directory; every checkpoint it kept in RUN/checkpoints/ and its last (repeat for several).")
+@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trials per checkpoint.")
+@click.option("--max-steps", type=click.IntRange(min=1), default=1000, show_default=True,
+              help="Actions before a trial fails.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the sampled actions and the selectors.")
+@click.option("--smooth-k", type=click.IntRange(min=1), default=SMOOTH_K, show_default=True,
+              help="Act with the majority of the selector's last k answers.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the points as JSON.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="PNG of whole-route success against training time, one line per run.")
+@backend_option
+@precision_option
+def curve(task, runs, trials, max_steps, seed, smooth_k, json_path, plot_path, backend, precision):
+    """Whole-route success of every kept checkpoint against training time (train with --checkpoint-interval 60
+    --keep-checkpoints 1000 to keep one a minute); a regional checkpoint gets a kNN/MLP selector fit on its own
+    encoder, in a temporary folder."""
+    import json
+
+    from distnav.io import atomic_write
+    from distnav.nav.curve import evaluate_checkpoints, plot_success_against_time
+
+    echo = lambda text: click.echo(text, err=True)  # noqa: E731
+    result = {"task": str(task), "settings": {"trials": trials, "max_steps": max_steps, "seed": seed,
+                                              "smooth_k": smooth_k, "starts": "task"}, "runs": {}}
+    click.echo("| run | checkpoint | minutes | frames | success | SPL |\n|---|---|---|---|---|---|")
+    for run in runs:
+        points = evaluate_checkpoints(run, task, trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
+                                      backend=backend, precision=precision, echo=echo)
+        result["runs"][str(run)] = {"run": str(run), "points": points}
+        for p in points:
+            click.echo(f"| {run} | {p['checkpoint']} | {p['elapsed_s'] / 60:.1f} | {p['frames']:,} | "
+                       f"{p['successes']}/{p['trials']} | {p['spl']:.3f} |")
+    if json_path is not None:
+        text = json.dumps(result, indent=2) + "\n"
+        atomic_write(json_path, lambda tmp: tmp.write_text(text))
+        echo(f"wrote {json_path}")
+    if plot_path is not None:
+        panels = {f"task {task}": {str(run): [result["runs"][str(run)]["points"]] for run in runs}}
+        echo(f"wrote {plot_success_against_time(panels, plot_path, trials)}")

@@ -285,8 +285,10 @@ class TrainedRun:
         return self.train.method
 
 
-def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None) -> TrainedRun:
-    """Load ``RUN/config.yaml`` and ``RUN/checkpoint.pt`` and check that they belong together.
+def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None,
+             checkpoint: str | Path | None = None) -> TrainedRun:
+    """Load ``RUN/config.yaml`` and ``RUN/checkpoint.pt`` (or ``checkpoint``, e.g. one of the periodic
+    ones in RUN/checkpoints/) and check that they belong together.
 
     The models compute in ``precision`` ('auto', 'fp32', 'bf16'; default: the one the run trained in),
     which build-db, the navigator and evaluation then inherit.
@@ -299,11 +301,11 @@ def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None
     if not run_dir.is_dir():
         raise DistnavError(f"{run_dir}: no such run directory (train one with `distnav train --out {run_dir}`)")
     train_cfg, _, saved = read_run_config(run_dir)
-    checkpoint = load_checkpoint(run_dir / CHECKPOINT_NAME)
+    checkpoint = load_checkpoint(run_dir / CHECKPOINT_NAME if checkpoint is None else Path(checkpoint))
     heads = saved.get("heads")
     if heads is not None and list(heads) != checkpoint.models.region_names:
         raise DistnavError(
-            f"{run_dir / CHECKPOINT_NAME}: its region models {checkpoint.models.region_names} are not the ones "
+            f"{checkpoint.path}: its region models {checkpoint.models.region_names} are not the ones "
             f"{CONFIG_NAME} lists ({heads}); the files come from different runs"
         )
     if task is not None:
@@ -317,7 +319,7 @@ def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None
         trained_on = checkpoint.task.source or checkpoint.task.name
         what = f"the task given ({run_task.source or run_task.name})" if task is not None else "that task file as it is now"
         raise DistnavError(
-            f"{run_dir / CHECKPOINT_NAME}: trained on the task in {trained_on}, which does not match {what}: "
+            f"{checkpoint.path}: trained on the task in {trained_on}, which does not match {what}: "
             "the scene, start or goal differ; evaluate with the task the run was trained on, or train again"
         )
     checkpoint.models.use_precision(precision or train_cfg.precision)

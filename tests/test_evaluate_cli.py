@@ -58,6 +58,9 @@ def test_evaluate_both_runs_with_json_plot_and_gif(trained, tmp_path):
         assert set(JSON_KEYS) <= set(entry)
         assert entry["trials"] == 6 and 0 <= entry["success_rate"] <= 1
     assert 0 <= data["runs"]["regional"]["selector_accuracy"] <= 1
+    for entry in data["runs"].values():  # where the failed trials stopped: regions of the task, counts that add up
+        assert sum(entry["failed_in"].values()) == entry["trials"] - entry["successes"]
+        assert set(entry["failed_in"]) <= {"room_a", "room_b"}
     assert data["runs"]["a3c"]["selector_accuracy"] is None
     assert data["references"]["shortest-path oracle"]["spl"] == 1.0
     assert data["settings"]["seed"] == 3
@@ -163,3 +166,29 @@ def test_a_task_that_does_not_match_the_run(trained, tmp_path):
     _, _, regional, _ = trained
     other = write_task(tmp_path / "other", two_rooms(), name="distinct", goal=(4.6, 1.4, 0.0))
     assert_error(["evaluate", "--task", other, "--run", regional], "checkpoint.pt", "does not match")
+
+
+def test_curve_evaluates_every_kept_checkpoint_without_touching_the_run(trained, tmp_path):
+    """`distnav curve`: one point per kept checkpoint (and the last), each regional one with a selector fit on
+    its own encoder in a temporary folder; the run's database and selector stay as they were."""
+    _, task, regional, a3c = trained
+    for run_dir in (regional, a3c):  # an earlier periodic checkpoint, as --keep-checkpoints leaves them
+        (run_dir / "checkpoints").mkdir(exist_ok=True)
+        shutil.copyfile(run_dir / "checkpoint.pt", run_dir / "checkpoints" / "frames-000000000060.pt")
+    before = {f: (regional / f).stat().st_mtime_ns for f in ("embeddings.h5", "selector.pt")}
+    out_json, out_png = tmp_path / "curve.json", tmp_path / "curve.png"
+    code, output = run("curve", "--task", task, "--run", regional, "--run", a3c, "--trials", "3", "--max-steps", "30",
+                       "--json", out_json, "--plot", out_png)
+    assert code == 0, output
+    data = json.loads(out_json.read_text())
+    for run_dir in (regional, a3c):
+        points = data["runs"][str(run_dir)]["points"]
+        assert [p["checkpoint"] for p in points] == ["frames-000000000060.pt", "checkpoint.pt"]
+        for p in points:
+            assert p["trials"] == 3 and 0 <= p["success_rate"] <= 1 and p["frames"] > 0 and p["elapsed_s"] > 0
+            assert (p["selector"] in ("knn", "mlp")) == (run_dir == regional)
+        assert f"| {run_dir} | checkpoint.pt |" in output
+    assert out_png.stat().st_size > 0
+    assert {f: (regional / f).stat().st_mtime_ns for f in before} == before
+    for run_dir in (regional, a3c):
+        shutil.rmtree(run_dir / "checkpoints")

@@ -65,7 +65,7 @@ class EvaluationReport:
 
         def entry(r):
             return {"run": r.run_dir, **{k: clean(v) for k, v in r.summary.items()},
-                    "steps_per_second": round(r.steps_per_second, 1)}
+                    "steps_per_second": round(r.steps_per_second, 1), "failed_in": failed_in(r)}
 
         return {
             "task": self.task,
@@ -102,6 +102,16 @@ class EvaluationReport:
             "distance left in actions."
         )
         return "\n".join(lines)
+
+
+def failed_in(row: EvaluationRow) -> dict[str, int] | None:
+    """Where the failed trials of ``row`` stopped: {region of the last pose: trials}, in the task's order."""
+    if row.world is None:
+        return None
+    names = list(row.world.region_names)
+    last = [int(row.world.pose_region[t.poses[-1]]) for t in row.trials if not t.success and len(t.poses)]
+    counts = np.bincount(np.asarray(last, dtype=np.int64), minlength=len(names))
+    return {name: int(n) for name, n in zip(names, counts) if n}
 
 
 def evaluate(
