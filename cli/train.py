@@ -104,14 +104,18 @@ def _run(start):
 @click.command()
 @click.option("--run", "runs", multiple=True, required=True, type=click.Path(file_okay=False, path_type=Path),
               help="A run directory (repeat to overlay runs).")
-@click.option("--label", "labels", multiple=True, help="Legend label per --run  [default: the run folder's name]")
+@click.option("--label", "labels", multiple=True,
+              help="Legend label per --run; runs with the same label are drawn as their mean with a min–max band "
+                   "(e.g. the seeds of one method)  [default: the run folder's name]")
 @click.option("--smooth", type=int, default=20, show_default=True, help="Rolling-mean window, episodes.")
+@click.option("--max-episode", type=click.IntRange(min=1), default=None,
+              help="Cut the x-axis at this episode (the paper's figures: 1200)  [default: the shortest run's]")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=Path("training.png"),
               show_default=True, help="Figure file (.png, .pdf, .svg).")
-def plot(runs, labels, smooth, out):
+def plot(runs, labels, smooth, max_episode, out):
     """Episode length and total reward against episodes, one row per region, runs overlaid (Fig. 11/12)."""
     from distnav.train.plot import plot_runs
 
-    path = plot_runs(list(runs), out, list(labels) or None, smooth)
+    path = plot_runs(list(runs), out, list(labels) or None, smooth, max_episode=max_episode)
     click.echo(f"wrote {path}")
 

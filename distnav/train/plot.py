@@ -1,4 +1,5 @@
-"""Training curves (paper Fig. 11/12): episode length and total reward against episodes, one row per region."""
+"""Training curves (paper Fig. 11/12): episode length and total reward against episodes, one row per region;
+runs with one label (the seeds of a method) drawn as their mean with a min–max band."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from distnav.io import atomic_write
 
 
 def read_episodes(run_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
-    """``RUN/episodes.csv`` → {region: {"episode", "length", "return", "success": arrays sorted by episode}}."""
+    """``RUN/episodes.csv`` → {region: {"episode", "length", "return", "success", "wall_time" (s): arrays sorted
+    by episode}}."""
     path = Path(run_dir) / "episodes.csv"
     if not path.is_file():
         raise DistnavError(f"{run_dir}: no episodes.csv (is this a run directory of `distnav train`?)")
@@ -25,7 +27,8 @@ def read_episodes(run_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
     for region, rows in per_region.items():
         rows.sort(key=lambda r: int(r["episode"]))
         curves[region] = {
-            key: np.array([float(r[key]) for r in rows]) for key in ("episode", "length", "return", "success")
+            key: np.array([float(r.get(key) or "nan") for r in rows])
+            for key in ("episode", "length", "return", "success", "wall_time")
         }
     return curves
 
@@ -49,9 +52,24 @@ def rolling_mean(values: np.ndarray, window: int) -> np.ndarray:
     return (sums[idx] - sums[lo]) / (idx - lo)
 
 
+def group_curve(curves: list[dict[str, np.ndarray]], key: str, smooth: int, max_episode: int | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Several runs' curves of one region as one: each run's ``key`` smoothed (:func:`rolling_mean`),
+    cut to the episodes every run has (and ``max_episode``) → (episode, mean, min, max) over the runs."""
+    n = min(len(c[key]) for c in curves)
+    if max_episode is not None:
+        n = min(n, int(max_episode))
+    smoothed = np.stack([rolling_mean(c[key][:n], smooth) for c in curves])
+    return np.arange(1, n + 1), smoothed.mean(axis=0), smoothed.min(axis=0), smoothed.max(axis=0)
+
+
 def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None = None, smooth: int = 20,
-              dpi: int = 110) -> Path:
-    """Overlay the runs' curves; rows = regions (in order of appearance), columns = length, total reward."""
+              dpi: int = 110, max_episode: int | None = None, title: str | None = None) -> Path:
+    """The runs' curves; rows = regions (in order of appearance), columns = episode length, total reward.
+
+    Runs given the same label are one curve: the mean over them of each run's rolling mean, with a
+    min–max band (e.g. the seeds of one method); a label of one run also shows its raw episodes,
+    faintly. ``max_episode`` cuts the x-axis there."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -70,24 +88,37 @@ def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None 
                 regions.append(name)
     if not regions:
         raise DistnavError(f"plot: the runs {', '.join(map(str, runs))} have no finished episodes yet")
+    groups: dict[str, list[dict]] = {}
+    for curves, label in zip(data, labels):
+        groups.setdefault(label, []).append(curves)
     fig, axes = plt.subplots(len(regions), 2, figsize=(10, 2.8 * len(regions)), squeeze=False)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for row, region in enumerate(regions):
-        for col, (key, title) in enumerate((("length", "episode length"), ("return", "total reward"))):
+        for col, (key, name) in enumerate((("length", "episode length"), ("return", "total reward"))):
             ax = axes[row][col]
-            for k, (curves, label) in enumerate(zip(data, labels)):
-                if region not in curves:
+            for k, (label, members) in enumerate(groups.items()):
+                have = [c[region] for c in members if region in c]
+                if not have:
                     continue
-                c = curves[region]
                 colour = colours[k % len(colours)]
-                ax.plot(c["episode"], c[key], color=colour, alpha=0.2, linewidth=0.8)
-                ax.plot(c["episode"], rolling_mean(c[key], smooth), color=colour, linewidth=1.8, label=label)
-            ax.set_title(f"{region}: {title}")
+                episode, mean, low, high = group_curve(have, key, smooth, max_episode)
+                if len(have) == 1:
+                    ax.plot(episode, have[0][key][: len(episode)], color=colour, alpha=0.2, linewidth=0.8)
+                else:
+                    ax.fill_between(episode, low, high, color=colour, alpha=0.25, linewidth=0)
+                ax.plot(episode, mean, color=colour, linewidth=1.8, label=label)
+            ax.set_title(f"{region}: {name}")
             ax.set_xlabel("episode")
             ax.grid(alpha=0.3)
-    handles = [plt.Line2D([], [], color=colours[k % len(colours)], linewidth=1.8) for k in range(len(runs))]
-    fig.legend(handles, labels, loc="upper center", ncol=min(len(runs), 4), frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / len(regions) / 2.8))
+    handles = [plt.Line2D([], [], color=colours[k % len(colours)], linewidth=1.8) for k in range(len(groups))]
+    legend = [f"{label} ({len(members)} runs: mean, min–max)" if len(members) > 1 else label
+              for label, members in groups.items()]
+    fig.legend(handles, legend, loc="upper center", ncol=min(len(groups), 4), frameon=False)
+    top = 1 - 0.35 / len(regions) / 2.8
+    if title:
+        fig.suptitle(title, y=0.999, fontsize=10)
+        top -= 0.1 / len(regions)
+    fig.tight_layout(rect=(0, 0, 1, top))
     out = Path(out)
     suffix = out.suffix.lstrip(".") or "png"
     atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=dpi, format=suffix))
