@@ -69,15 +69,26 @@ def show(task, pose, out, backend, **kwargs):
 
 @scene.command()
 @task_option
+@click.option("--regions", "regions_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A regions YAML to use instead of the task's regions (as `distnav train --regions FILE`).")
+@click.option("--map", "map_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the top-down map (regions, exits, route) as a PNG here.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @backend_option
 @agent_options
-def info(task, as_json, backend, **kwargs):
+def info(task, regions_file, map_path, as_json, backend, **kwargs):
     """Cells per region, exits, route length and cache status."""
+    from distnav.config import load_regions_file, load_task
     from distnav.world import cache as obs_cache
+    from distnav.world.topdown import save_map
     from distnav.world.world import World
 
-    world = World.load(task, **agent_overrides(kwargs))
+    task_cfg = load_task(task, **agent_overrides(kwargs))
+    if regions_file is not None:
+        task_cfg = load_regions_file(regions_file, task_cfg)
+    world = World.load(task_cfg)
+    if map_path is not None:
+        click.echo(f"wrote {save_map(world, map_path)}", err=True)
     summary = world.summary()
     caches = sorted(p.name for p in world.folder.glob("obs-*.h5"))
     if backend != "auto":

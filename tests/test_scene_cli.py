@@ -25,6 +25,12 @@ def test_build_show_info(tmp_path):
     assert info["cells_per_region"] == {"room_a": 28, "room_b": 36}
     assert info["route_actions"] == 12 and info["route_regions"] == ["room_a", "room_b"]
     assert len(info["cache"]) == 1
+    regions = tmp_path / "one-region.yaml"  # a user's regions file, inspected before training with it
+    regions.write_text("regions:\n  - {name: everywhere, box: [-50, -50, 50, 50]}\n")
+    code, output = run("scene", "info", "--task", task, "--regions", regions, "--map", tmp_path / "one.png")
+    assert code == 0, output
+    assert "{'everywhere': 64}" in output and "route_regions: ['everywhere']" in output
+    assert Image.open(tmp_path / "one.png").size[0] > 400
 
     cache = World.load(task).cache_path(info["cache"][0].split("-")[2])
     with h5py.File(cache) as f:
