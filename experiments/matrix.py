@@ -14,7 +14,7 @@ from distnav.train.config import METHODS, PROFILE_NAMES
 PROFILE_ORDER = PROFILE_NAMES
 """The profiles in the order `make reproduce` trains them: distnav train's default first."""
 RESULTS = Path("experiments/results")
-__all__ = ["METHODS", "PROFILE_ORDER", "RESULTS", "RunSpec", "results_json", "run_parts"]
+__all__ = ["METHODS", "PROFILE_ORDER", "RESULTS", "RunSpec", "results_json", "run_parts", "trajectories_png"]
 
 
 @dataclass(frozen=True)
@@ -30,6 +30,8 @@ class RunSpec:
     """A study's label (e.g. 'bf16-256'): the run folder is <profile>-<variant>, the report's profile column."""
     extra: tuple[str, ...] = ()
     """More `distnav train` options of this run (e.g. --precision bf16)."""
+    regions: str = "task"
+    """The regional methods' --regions: the task's own, or a regions YAML (the A3C baseline has none)."""
 
     @property
     def path(self) -> Path:
@@ -41,10 +43,14 @@ class RunSpec:
         """The run's --seed: worker k seeds with base + k, so seeds 1, 1001, 2001… never share a stream."""
         return 1 + 1000 * (self.seed - 1)
 
-    def train_args(self, budget: str, resolution: int) -> list[str]:
-        args = ["train", "--task", self.task, "--regions", "none" if self.method == "a3c" else "task",
+    def train_args(self, budget: str, resolution: int, checkpoint_every: float | None = None) -> list[str]:
+        """`distnav train`'s arguments; ``checkpoint_every`` seconds: keep a periodic checkpoint that often
+        (RUN/checkpoints/, all of them), which the success-against-time figure evaluates."""
+        args = ["train", "--task", self.task, "--regions", "none" if self.method == "a3c" else self.regions,
                 "--profile", self.profile, "--seed", str(self.base_seed), "--resolution", str(resolution),
                 "--time-budget", budget, "--out", str(self.path), "--no-tensorboard", "--progress-interval", "30"]
+        if checkpoint_every:
+            args += ["--checkpoint-interval", f"{checkpoint_every:g}", "--keep-checkpoints", "1000"]
         return args + (["--no-aux"] if self.method.endswith("-noaux") else []) + list(self.extra)
 
 
@@ -56,5 +62,11 @@ def run_parts(run: str | Path) -> tuple[str, str, str]:
 
 
 def results_json(results: Path, task: str, starts: str = "task") -> Path:
-    """RESULTS/task<N>.json (trials from the task's start) or task<N>-random.json (random starts)."""
+    """RESULTS/task<N>.json (trials from the task's start), task<N>-random.json (random starts) or
+    task<N>-curve.json (``starts="curve"``: every kept checkpoint from the task's start)."""
     return results / (f"task{task}.json" if starts == "task" else f"task{task}-{starts}.json")
+
+
+def trajectories_png(results: Path, task: str) -> Path:
+    """RESULTS/task<N>_trajectories.png: the last evaluation's trajectories from the task's start, a panel per run."""
+    return results / f"task{task}_trajectories.png"

@@ -23,11 +23,17 @@ from distnav.errors import DistnavError
 from distnav.io import atomic_write
 from distnav.runs import load_checkpoint
 from distnav.train.plot import plot_runs, read_episodes
-from experiments.matrix import results_json, run_parts
+from experiments.matrix import PROFILE_ORDER, results_json, run_parts, trajectories_png
 
 ROLLING = 50
 """Window (episodes) of the rolling success rate that 'episodes to 50 % / 80 %' is read from."""
 THRESHOLDS = (0.5, 0.8)
+PAPER_EPISODES = 1200
+"""The x-axis of the paper's Fig. 11–12 (episodes): ours is cut there unless every run converged sooner."""
+PAPER_TABLE_III = {"successes": 76, "trials": 100, "avg_collisions": 299.03, "avg_length": 567.53}
+"""The paper's Table III ('Ours', real environment, Sec. V-C), quoted beside ours."""
+MARGIN = 10
+"""Points of whole-route success by which one method must lead, with the seeds' ranges apart, to 'beat' another."""
 
 
 def machine() -> str:
@@ -113,8 +119,12 @@ def run_facts(run: Path) -> dict:
         curves = read_episodes(run)
     except Exception:
         curves = {}
+    facts["minutes_to"], facts["final_success"] = {}, {}
     for region, c in curves.items():
         facts["to"][region] = [episodes_to(c["success"], t) for t in THRESHOLDS]
+        facts["minutes_to"][region] = [None if e is None or not np.isfinite(c["wall_time"][e - 1])
+                                       else float(c["wall_time"][e - 1]) / 60 for e in facts["to"][region]]
+        facts["final_success"][region] = float(c["success"][-ROLLING:].mean())
     selector = run / "selector.pt"
     if selector.is_file():
         payload = torch.load(selector, map_location="cpu", weights_only=True)
@@ -177,11 +187,236 @@ def table_ii(data: dict, parts: dict, title: str, intro: str = "") -> list[str]:
     return lines
 
 
+def profile_key(profile: str) -> tuple:
+    """Sort key of a run's profile column: the matrix's profiles in make reproduce's order, each before its variants."""
+    base, _, variant = profile.partition("-")
+    return (PROFILE_ORDER.index(base) if base in PROFILE_ORDER else len(PROFILE_ORDER), base, variant)
+
+
+def method_groups(runs: dict, parts: dict) -> dict[tuple[str, str], list[dict]]:
+    """{(profile, method): the evaluation entries of its seeds}, profiles in :func:`profile_key` order."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for name in sorted(runs, key=lambda n: (profile_key(parts[n][0]), parts[n][2])):
+        groups.setdefault(parts[name][:2], []).append(runs[name])
+    return groups
+
+
+def _rates(entries: list[dict]) -> str:
+    """'100 % (seeds 100, 98)' or '100 %' for one seed."""
+    rates = [100 * e["success_rate"] for e in entries]
+    text = f"{np.mean(rates):.0f} %"
+    return text + (f" (seeds: {', '.join(f'{r:.0f}' for r in rates)})" if len(rates) > 1 else "")
+
+
+def _spls(entries: list[dict]) -> str:
+    return _spread([e["spl"] for e in entries], ".2f")
+
+
+def verdict(regional: list[float], baseline: list[float], other: str = "A3C") -> str:
+    """How the regional method's success rates (fractions, one per seed) compare with ``other``'s."""
+    diff = 100 * (float(np.mean(regional)) - float(np.mean(baseline)))
+    if diff >= MARGIN and min(regional) > max(baseline):
+        return f"beats {other} by {diff:.0f} points"
+    if diff <= -MARGIN and max(regional) < min(baseline):
+        return f"falls behind {other} by {-diff:.0f} points"
+    if abs(diff) < MARGIN:
+        return f"matches {other}" + (f" ({diff:+.0f} points)" if round(diff) else "")
+    return f"is {abs(diff):.0f} points {'ahead of' if diff > 0 else 'behind'} {other}, but the seeds overlap"
+
+
+def conclusions(title: str, data: dict, parts: dict) -> list[str]:
+    """One sentence per profile from Table II's numbers: the regional method against A3C (and against
+    itself without the auxiliary task); a variant (e.g. sparse-split-hall) against its plain profile."""
+    groups = method_groups(data["runs"], parts)
+    lines = []
+    for profile in sorted({p for p, _ in groups}, key=profile_key):
+        regional, a3c = groups.get((profile, "regional")), groups.get((profile, "a3c"))
+        noaux = groups.get((profile, "regional-noaux"))
+        base = profile.partition("-")[0]
+        if regional and a3c:
+            text = (f"- **{title}, {profile} profile**: the regional method crosses the route from the start in "
+                    f"{_rates(regional)} of the trials (SPL {_spls(regional)}), A3C in {_rates(a3c)} (SPL {_spls(a3c)}): "
+                    f"the regional method {verdict([e['success_rate'] for e in regional], [e['success_rate'] for e in a3c])}.")
+            if noaux:
+                text += (f" Without the auxiliary task the regional method crosses in {_rates(noaux)} (SPL "
+                         f"{_spls(noaux)}).")
+            lines.append(text)
+        elif regional and base != profile and groups.get((base, "regional")):
+            plain = groups[(base, "regional")]
+            lines.append(f"- **{title}, {profile}**: the regional method crosses in {_rates(regional)} of the trials "
+                         f"(SPL {_spls(regional)}) against {_rates(plain)} with the plain {base} profile: it "
+                         f"{verdict([e['success_rate'] for e in regional], [e['success_rate'] for e in plain], 'the plain run')}.")
+        elif regional or noaux:
+            lines.append(f"- **{title}, {profile} profile**: regional {_rates(regional or noaux)} "
+                         f"(SPL {_spls(regional or noaux)}); no A3C run to compare.")
+    return lines
+
+
+def failure_table(data: dict, parts: dict, facts: dict) -> list[str]:
+    """Where each run's failed trials stopped (region of the last pose), and its weakest head at the end of training."""
+    rows = []
+    for name, e in data["runs"].items():
+        failed = e["trials"] - e["successes"]
+        if not failed:
+            continue
+        where = e.get("failed_in")
+        where_text = "; ".join(f"{r}: {n}" for r, n in where.items()) if where else "N/A"
+        final = (facts.get(name) or {}).get("final_success") or {}
+        weakest = min(final, key=final.get) if final else None
+        head = f"{weakest}: {_pct(final[weakest])}" if weakest else "N/A"
+        rows.append(f"| {parts[name][0]} | {Path(e['run']).name} | {failed}/{e['trials']} | "
+                    f"{_num(e['final_distance'], '.1f')} | {where_text} | {head} |")
+    if not rows:
+        return []
+    return ["### Where the failed trials stopped", "",
+            "The region of the last pose of each failed trial (trials from the task's start), the distance still "
+            "to go (actions, mean over all trials), and the run's weakest region head at the end of training "
+            f"(rolling success over its last {ROLLING} training episodes, random starts in the region).", "",
+            "| profile | run | failed | distance left | stopped in (trials) | weakest head at the end |",
+            "|---|---|---|---|---|---|", *rows, ""]
+
+
+def first_minute(points: list[dict], threshold: float = THRESHOLDS[-1]) -> float | None:
+    """Minutes of training of the first checkpoint whose whole-route success reaches ``threshold``."""
+    for point in points:
+        if point["success_rate"] >= threshold:
+            return point["elapsed_s"] / 60
+    return None
+
+
+def curve_section(task: str, title: str, results: Path) -> tuple[list[str], dict[str, list[dict]]]:
+    """The success-against-time figure and table from RESULTS/task<N>-curve.json; → (lines, {run: points})."""
+    path = results_json(results, task, "curve")
+    if not path.is_file():
+        return [], {}
+    data = json.loads(path.read_text())
+    trials = data["settings"]["trials"]
+    points = {name: entry["points"] for name, entry in data["runs"].items() if entry["points"]}
+    panels: dict[str, dict[str, list[list[dict]]]] = {}
+    for name in sorted(points, key=lambda n: (profile_key(run_parts(n)[0]), run_parts(n)[2])):
+        profile, method, _ = run_parts(name)
+        panels.setdefault(f"{profile} profile", {}).setdefault(method, []).append(points[name])
+    from distnav.nav.curve import plot_success_against_time
+
+    figure = results / f"task{task}_success_time.png"
+    plot_success_against_time(panels, figure, trials)
+    lines = [f"### Whole-route success against training time", "",
+             f"![{title}: whole-route success against training time]({figure.name})", "",
+             f"Every run kept a checkpoint each minute of training; each was evaluated from the task's start with "
+             f"{trials} trials (at most {data['settings']['max_steps']} actions, actions sampled, evaluation seed "
+             f"{data['settings']['seed']}); a regional checkpoint with a selector fit on its own encoder's embeddings "
+             "(kNN or MLP, whichever scores better on held-out cells). Lines: mean over the seeds of a method; band: "
+             "min–max.", "",
+             f"| profile | run | checkpoints | first time at ≥ {THRESHOLDS[-1]:.0%} whole-route success | success at the "
+             "last checkpoint |", "|---|---|---|---|---|"]
+    for name in sorted(points, key=lambda n: (profile_key(run_parts(n)[0]), run_parts(n)[2], run_parts(n)[1])):
+        profile, method, seed = run_parts(name)
+        minute = first_minute(points[name])
+        last = points[name][-1]
+        lines.append(f"| {profile} | {Path(name).name} | {len(points[name])} | "
+                     f"{'–' if minute is None else f'{minute:.1f} min'} | {last['successes']}/{last['trials']} at "
+                     f"{last['elapsed_s'] / 60:.1f} min |")
+    return lines + [""], points
+
+
+def aux_section(parts: dict, facts: dict, runs: dict, curves: dict[str, list[dict]]) -> list[str]:
+    """The auxiliary task at equal episodes (episodes to 80 % rolling success per region) and at equal
+    wall-clock (minutes to 80 %, frames/s, whole-route success at the same budget and over time)."""
+    rows = []
+    for profile in sorted({p for p, _, _ in parts.values()}, key=profile_key):
+        members = {m: [n for n in runs if parts[n][:2] == (profile, m)] for m in ("regional", "regional-noaux")}
+        if not all(members.values()):
+            continue
+
+        def mean_of(values: list, spec: str) -> str:
+            got = [v for v in values if v is not None]
+            return (format(float(np.mean(got)), spec) if got else "–") + f" ({len(got)}/{len(values)})"
+
+        regions = list(facts[members["regional"][0]]["episodes"]) if members["regional"][0] in facts else []
+        for region in regions:
+            cells = []
+            for key, spec in (("to", ",.0f"), ("minutes_to", ".1f")):
+                for method in members:
+                    cells.append(mean_of([(facts[n].get(key) or {}).get(region, [None, None])[-1]
+                                          for n in members[method] if n in facts], spec))
+            rows.append(f"| {profile} | {region} | " + " | ".join(cells) + " |")
+        whole = [mean_of([100 * runs[n]["success_rate"] for n in members[m]], ".0f") for m in members]
+        minute = [mean_of([first_minute(curves[runs[n]["run"]]) if runs[n]["run"] in curves else None
+                           for n in members[m]], ".1f") for m in members]
+        fps = [mean_of([facts[n]["frames"] / max(facts[n]["elapsed_s"], 1e-9) for n in members[m] if n in facts], ",.0f")
+               for m in members]
+        rows.append(f"| {profile} | *whole route* | – | – | {minute[0]} | {minute[1]} |")
+        rows.append(f"| {profile} | *Table II success (%), frames/s* | {whole[0]} | {whole[1]} | {fps[0]} | {fps[1]} |")
+    if not rows:
+        return []
+    return ["### The auxiliary task, at equal episodes and at equal wall-clock", "",
+            f"Per region: episodes, and minutes of training, to {THRESHOLDS[-1]:.0%} rolling success ({ROLLING}-episode "
+            "window, random starts in the region). *Whole route*: minutes to the first checkpoint that crosses the "
+            f"route in ≥ {THRESHOLDS[-1]:.0%} of its trials (the figure above). Last row: Table II's success rate at the "
+            "end of the same budget, and frames per second. Each cell: the mean over the seeds that got there (how many "
+            "did, of how many).", "",
+            "| profile | region | episodes: with aux | episodes: without | minutes: with aux | minutes: without |",
+            "|---|---|---|---|---|---|", *rows, ""]
+
+
+def aux_figures(task: str, title: str, runs: dict, parts: dict, facts: dict, results: Path) -> list[str]:
+    """Fig. 11–12: per profile, the regional method with and without the auxiliary task, each the mean over
+    its seeds with a min–max band, x cut where both converged (or at the paper's 1,200 episodes)."""
+    lines = ["### Training curves with and without the auxiliary task (Fig. 11–12)", ""]
+    for profile in sorted({p for p, _, _ in parts.values()}, key=profile_key):
+        names = [n for n in runs if parts[n][0] == profile and parts[n][1] in ("regional", "regional-noaux")
+                 and (Path(runs[n]["run"]) / "episodes.csv").is_file()]
+        if not names:
+            continue
+        names.sort(key=lambda n: (parts[n][1], parts[n][2]))
+        reached = [e for n in names if n in facts for pair in facts[n]["to"].values() for e in [pair[-1]]]
+        converged = bool(reached) and all(e is not None for e in reached)
+        cut = max(100, int(1.25 * max(reached))) if converged else PAPER_EPISODES
+        figure = results / f"task{task}_{profile}_aux.png"
+        labels = ["with aux" if parts[n][1] == "regional" else "without aux" for n in names]
+        try:
+            plot_runs([Path(runs[n]["run"]) for n in names], figure, labels, smooth=ROLLING, dpi=70, max_episode=cut,
+                      title=f"{title}, {profile} profile")
+        except DistnavError as err:  # e.g. no finished episode yet
+            lines += [f"*{profile} profile*: no figure ({err}).", ""]
+            continue
+        why = (f"1.25 × the last episode at which a region of these runs reached {THRESHOLDS[-1]:.0%} rolling success"
+               if converged else f"the paper's {PAPER_EPISODES:,} episodes (not every region of these runs reached "
+               f"{THRESHOLDS[-1]:.0%} rolling success)")
+        lines += [f"![{title}, {profile} profile: episode length and total reward per region]({figure.name})", "",
+                  f"*{profile} profile*: episode length and total reward against episodes, one row per region; each "
+                  f"line the mean over its seeds of a {ROLLING}-episode rolling mean, the band min–max; the x-axis is "
+                  f"cut at {cut:,} episodes ({why}).", ""]
+    return lines
+
+
+def table_iii(data: dict, parts: dict) -> list[str]:
+    """The paper's Table III (real environment): success, average hitting times, average length, per run, the paper's row beside."""
+    lines = ["### Table III", "",
+             "| profile | run | Success rate | Average hitting times | Average length | SPL |", "|---|---|---|---|---|---|"]
+    for name, e in sorted(data["runs"].items(), key=lambda kv: (profile_key(parts[kv[0]][0]), parts[kv[0]][2])):
+        lines.append(f"| {parts[name][0]} | {Path(e['run']).name} | {e['successes']}/{e['trials']} | "
+                     f"{_num(e['avg_collisions'], '.2f')} | {_num(e['avg_length'], '.2f')} | {_num(e['spl'], '.3f')} |")
+    paper = PAPER_TABLE_III
+    lines += [f"| *the paper* | *Ours (Table III)* | {paper['successes']}/{paper['trials']} | {paper['avg_collisions']:.2f} | "
+              f"{paper['avg_length']:.2f} | – |", "",
+              "Hitting times and length over successful trials; the paper's row is its real robot's, in the real lab "
+              "(ours: the same two regions and step, simulated).", ""]
+    return lines
+
+
+def task_title(task: str) -> str:
+    return "the real environment" if task == "real" else f"Task {task}"
+
+
 def task_section(task: str, data: dict, results: Path) -> list[str]:
+    """One task's section: settings and commands, Table II (Table III for the real environment), training,
+    failures, whole-route success against time, the auxiliary task both ways, Fig. 11–12."""
     settings = data["settings"]
     runs = data["runs"]
     facts = known_facts(results, runs)
-    lines = [f"## Task {task}", ""]
+    title = task_title(task)
+    lines = [f"## {title[0].upper() + title[1:]}" + (" (the paper's Table III)" if task == "real" else ""), ""]
     budgets = sorted({f["budget"] for f in facts.values() if f["budget"]})
     resolutions = sorted({f["resolution"] for f in facts.values()})
     workers = sorted({f["workers"] for f in facts.values()})
@@ -209,7 +444,16 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
                   f"--{'seeds' if task == '1' else 'task2-seeds'} {len(seeds)} --trials {settings['trials']}` "
                   "(it trains every configuration with as many seeds as the most-seeded one above).", ""]
 
-    lines += table_ii(data, parts, "### Table II (every run)")
+    if task == "real":
+        lines += table_iii(data, parts)
+    missing = [name for name in runs if name not in facts]
+    intro = ""
+    if missing:
+        intro = (f"{len(missing)} of these runs were trained and evaluated in an earlier session with the same "
+                 "evaluation settings; their folders are not on this machine, so the training tables below lack "
+                 "them (their budgets were not recorded in the evaluation): "
+                 + ", ".join(f"{parts[n][0]}/{Path(runs[n]['run']).name}" for n in missing) + ".")
+    lines += table_ii(data, parts, "### Table II (every run)", intro)
     random_path = results_json(results, task, "random")
     if random_path.is_file():
         random_data = json.loads(random_path.read_text())
@@ -242,50 +486,16 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
                      f"{f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
     lines.append("")
 
-    # ---- the auxiliary task: episodes to 50 % / 80 %, with and without, mean over seeds
-    aux_rows = []
-    profiles = sorted({profile for profile, _, _ in parts.values()})
-    for profile in profiles:
-        by_method: dict[str, list[dict]] = {}
-        for name, f in facts.items():
-            p, method, _ = parts[name]
-            if p == profile and method in ("regional", "regional-noaux"):
-                by_method.setdefault(method, []).append(f)
-        if len(by_method) < 2:
-            continue
-        regions = list(next(iter(by_method.values()))[0]["episodes"])
-        for region in regions:
-            cells = []
-            for method in ("regional", "regional-noaux"):
-                for k in range(len(THRESHOLDS)):
-                    got = [f["to"].get(region, [None, None])[k] for f in by_method[method]]
-                    reached = [g for g in got if g is not None]
-                    text = f"{np.mean(reached):,.0f}" if reached else "–"
-                    cells.append(f"{text} ({len(reached)}/{len(got)})")
-            aux_rows.append(f"| {profile} | {region} | " + " | ".join(cells) + " |")
-    if aux_rows:
-        lines += ["### The auxiliary task: episodes to 50 % / 80 % rolling success", "",
-                  "Mean over the seeds that reached it (how many did, of how many).", "",
-                  "| profile | region | with aux: 50 % | with aux: 80 % | without: 50 % | without: 80 % |",
-                  "|---|---|---|---|---|---|", *aux_rows, ""]
-
-    # ---- Fig. 11–12: with vs without the auxiliary task, per profile
-    lines += ["### Training curves with and without the auxiliary task (Fig. 11–12)", ""]
-    for profile in profiles:
-        pairs = [Path(e["run"]) for name, e in runs.items()
-                 if parts[name][0] == profile and parts[name][1].startswith("regional")]
-        pairs = sorted(p for p in pairs if (p / "episodes.csv").is_file())
-        if not pairs:
-            continue
-        figure = results / f"task{task}_{profile}_aux.png"
-        try:
-            plot_runs(pairs, figure, [p.name for p in pairs], smooth=ROLLING, dpi=70)
-        except DistnavError as err:  # e.g. no finished episode yet
-            lines += [f"*{profile} profile*: no figure ({err}).", ""]
-            continue
-        lines += [f"![task {task}, {profile} profile: episode length and total reward per region]({figure.name})", "",
-                  f"*{profile} profile*: episode length and total reward against episodes, one row per region, "
-                  f"rolling mean over {ROLLING} episodes.", ""]
+    lines += failure_table(data, parts, facts)
+    trajectories = trajectories_png(results, task)
+    if trajectories.is_file():
+        lines += [f"![{title}: trajectories from the start]({trajectories.name})", "",
+                  "The first 20 trials of each run evaluated in the last evaluation from the task's start, on the map; "
+                  "each point coloured by the region whose head acted there.", ""]
+    curve_lines, curves = curve_section(task, title, results)
+    lines += curve_lines
+    lines += aux_section(parts, facts, runs, curves)
+    lines += aux_figures(task, title, runs, parts, facts, results)
     return lines
 
 
@@ -326,7 +536,7 @@ def write_report(args) -> Path:
     """Write ``args.results``/REPORT.md from the task JSON files there; → its path."""
     results = Path(args.results)
     results.mkdir(parents=True, exist_ok=True)
-    lines = ["# distnav: the paper's Table II and Fig. 11–12 on a CPU", "",
+    lines = ["# distnav: the paper's Table II, Table III and Fig. 11–12 on a CPU", "",
              f"Generated by `python -m experiments.reproduce` (`make reproduce`) on "
              f"{datetime.date.today().isoformat()}, commit {commit()}.", "",
              f"Machine: {machine()}.", "",
@@ -339,22 +549,29 @@ def write_report(args) -> Path:
              "(the task's start for A3C), gives the heads the last action, and lets the fine-tuned CNN selector "
              "compete (README, 'Profiles'); *sparse* = *shaped* without the progress reward (Eq. 1's reward). "
              "Seeds: worker k of a run uses the run's seed + k.", ""]
-    found = False
-    for task in ("1", "2"):
+    sections, found = [], []
+    for task in ("1", "2", "real"):
         path = results_json(results, task)
         if not path.is_file():
             continue
-        found = True
-        lines += task_section(task, json.loads(path.read_text()), results)
-    if not found:
-        lines += ["No results yet: run `make reproduce`.", ""]
+        data = json.loads(path.read_text())
+        found += conclusions(task_title(task), data, {name: run_parts(e["run"]) for name, e in data["runs"].items()})
+        sections += task_section(task, data, results)
+    if found:
+        lines += ["## What the numbers say", "",
+                  f"Whole-route success from the task's start (Table II below), mean over seeds; 'beats' needs a lead of "
+                  f"at least {MARGIN} points with the seeds' ranges apart, 'matches' a difference under {MARGIN}. "
+                  "Written by `experiments/report.py` from the evaluation JSON, like every number here.", "",
+                  *found, ""]
+    lines += sections or ["No results yet: run `make reproduce`.", ""]
     if results_json(results / "precision", "1").is_file():
         lines += ["## Precision: bf16 against fp32", "",
                   "bf16 against fp32 on Task 1, and Task 1 at the paper's 256²: [precision/REPORT.md](precision/REPORT.md) "
                   "(`python -m experiments.precision`).", ""]
-    notes = results / "notes.md"
-    if notes.is_file():
-        lines += ["## Notes (written by hand, after reading the numbers above)", "", notes.read_text().strip(), ""]
+    if (results / "notes.md").is_file():
+        lines += ["## Lab notes", "",
+                  "How the profiles and defaults were chosen, probe by probe, is in the hand-written lab notebook "
+                  "[notes.md](notes.md); the numbers above are the ones to quote.", ""]
     out = results / "REPORT.md"
     text = "\n".join(lines).rstrip() + "\n"
     atomic_write(out, lambda tmp: tmp.write_text(text))

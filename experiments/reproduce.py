@@ -1,54 +1,76 @@
-"""`make reproduce`: the paper's Table II and Fig. 11–12 on this machine, written to experiments/results/.
+"""`make reproduce`: the paper's Table II, Table III and Fig. 11–12 on this machine, written to experiments/results/.
 
-For each task, profile and seed it trains three runs with the same wall-clock budget and the same
-number of worker processes — the regional method with the auxiliary task, without it, and the
-plain A3C baseline — then builds each run's database and selector, evaluates every run of a task
-from the task's start (100 trials each, plus the shortest-path oracle and uniform random rows), again
-from 100 random starts anywhere in the task (the same for every run), and writes
-``experiments/results/REPORT.md`` from what the evaluation printed.
+For each task (1, 2 and the real environment of Table III), profile and seed it trains three runs
+with the same wall-clock budget and the same number of worker processes — the regional method with
+the auxiliary task, without it, and the plain A3C baseline — keeping a checkpoint every minute;
+then builds each run's database and selector, evaluates every run of a task from the task's start
+(100 trials each, plus the shortest-path oracle and uniform random rows), again from 100 random
+starts anywhere in the task (the same for every run), evaluates each kept checkpoint from the start
+(20 trials: whole-route success against training time), and writes ``experiments/results/REPORT.md``
+from what the evaluations wrote.
 
 It drives the same commands a user types (``distnav train``, ``build-db``, ``evaluate``), and every
 stage skips what is already done: a run that has its budget is kept, an interrupted one is resumed
-(``distnav train --resume``), a selector older than its checkpoint is rebuilt. So a task can be run
-on its own (``--tasks 2``), and the report merges every task that has results.
+(``distnav train --resume``), a selector older than its checkpoint is rebuilt, a curve whose
+checkpoints are all evaluated is kept. So a task can be run on its own (``--tasks 2``); the
+evaluation JSON keeps the rows of runs evaluated earlier with the same settings, and the report
+merges every task that has results.
 
-    python -m experiments.reproduce                       # both tasks, both profiles, the defaults
-    python -m experiments.reproduce --tasks 1 --budget 3m --stages train db
+    python -m experiments.reproduce                       # every task and profile, the defaults (≈ 5 h)
+    python -m experiments.reproduce --tasks 1 --profiles sparse --budget 3m --stages train db
+    python -m experiments.reproduce --tasks 2 --profiles sparse --methods regional \
+        --regions experiments/regions/task2-split-hall.yaml --variant split-hall   # a variant beside the matrix
     python -m experiments.reproduce --stages report       # only rewrite REPORT.md from the JSON files
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 from distnav.errors import DistnavError
+from distnav.io import atomic_write
 from distnav.nav import SMOOTH_K, STARTS
 from distnav.runs import load_checkpoint, read_run_config
 from distnav.train.config import PROFILES, TrainConfig, parse_duration, setting
 from experiments.commands import distnav
-from experiments.matrix import METHODS, PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts
+from experiments.matrix import METHODS, PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts, trajectories_png
 from experiments.report import write_report
 
-STAGES = ("train", "db", "evaluate", "report")
+STAGES = ("train", "db", "evaluate", "curve", "report")
+TASKS = ("1", "2", "real")
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
-    p.add_argument("--tasks", nargs="+", default=["1", "2"], choices=["1", "2"], help="tasks to run (default: 1 2)")
+    p.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS,
+                   help="tasks to run (default: 1 2 real; real is the paper's Table III)")
     p.add_argument("--profiles", nargs="+", default=list(PROFILE_ORDER), choices=PROFILE_ORDER,
                    help=f"training profiles (default: all, in this order: {' '.join(PROFILE_ORDER)}; shaped is "
                         "distnav train's default, paper is the paper's Eq. 1 setting)")
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     p.add_argument("--budget", default="8m",
-                   help="wall-clock training budget of every run (default 8m: 27 runs and their selectors ≈ 4 h on 2 cores)")
+                   help="wall-clock training budget of every run on Tasks 1 and 2 (default 8m: 27 runs and their selectors ≈ 4 h "
+                        "on 2 cores, and their curves)")
+    p.add_argument("--real-budget", default="2m",
+                   help="the budget of every run on the real environment (Table III: 2 regions, 1 m steps; default 2m)")
     p.add_argument("--resolution", type=int, default=64, help="image size (default 64, the CPU profile)")
     p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
-    p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 (default 1)")
+    p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 and real (default 1)")
+    p.add_argument("--checkpoint-every", type=parse_duration, default=60.0,
+                   help="keep a checkpoint of every run this often (default 1m), for the success-against-time figure")
+    p.add_argument("--regions", default="task",
+                   help="the regional methods' regions: 'task' (the task's own) or a regions YAML; give a --variant with a file")
+    p.add_argument("--variant", default="",
+                   help="a label for runs that differ from the matrix (e.g. split-hall): their folders are <profile>-<variant>")
     p.add_argument("--trials", type=int, default=100, help="evaluation trials per run (default 100)")
+    p.add_argument("--curve-trials", type=int, default=20,
+                   help="trials per kept checkpoint in the success-against-time figure (default 20)")
     p.add_argument("--smooth-k", type=int, default=SMOOTH_K,
                    help=f"regional runs act with the majority of the selector's last k answers (default {SMOOTH_K}; "
                         "1: the paper's per-frame choice)")
@@ -62,7 +84,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def matrix(args: argparse.Namespace, task: str) -> list[RunSpec]:
     seeds = args.seeds if task == "1" else args.task2_seeds
-    return [RunSpec(task, profile, method, seed, args.runs)
+    if args.regions != "task" and not args.variant:
+        raise SystemExit("reproduce: --regions FILE needs a --variant name (the runs' folders must differ from the matrix's)")
+    return [RunSpec(task, profile, method, seed, args.runs, variant=args.variant, regions=args.regions)
             for profile in args.profiles for seed in range(1, seeds + 1) for method in args.methods]
 
 
@@ -86,14 +110,14 @@ def profile_changes(run: Path, profile: str) -> list[str]:
     return [f"{k} {setting(cfg, k)} → {v}" for k, v in sorted(wanted.items()) if setting(cfg, k) != v]
 
 
-def train(spec: RunSpec, budget: str, resolution: int) -> None:
+def train(spec: RunSpec, budget: str, resolution: int, checkpoint_every: float | None = None) -> None:
     done = trained_seconds(spec.path)
     changes = profile_changes(spec.path, spec.profile) if done is not None else []
     if changes:
         print(f"\n{spec.path}: the '{spec.profile}' profile has changed since this run ({', '.join(changes)}); "
               "retraining", flush=True)
     if done is None or changes:  # new, started and stopped before its first checkpoint, or stale
-        distnav(*spec.train_args(budget, resolution), "--force")
+        distnav(*spec.train_args(budget, resolution, checkpoint_every), "--force")
     elif done < parse_duration(budget) - 1.0:
         print(f"\n{spec.path}: trained {done:.0f} s of {budget}; resuming", flush=True)
         distnav("train", "--resume", str(spec.path), "--time-budget", budget)
@@ -125,18 +149,61 @@ def trained_runs(root: Path, task: str) -> list[Path]:
     return sorted((p.parent for p in (root / f"task{task}").glob("*/*/checkpoint.pt")), key=key)
 
 
+def merge_results(path: Path, new: dict) -> dict:
+    """``new`` (a JSON of ``distnav evaluate`` or of the curve stage) with the runs of the ``path`` it
+    replaces that ``new`` did not evaluate, if they were evaluated with the same settings: runs trained
+    in an earlier session, whose folders are gone, keep their rows. Written atomically; → the merged JSON."""
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    merged = dict(new)
+    if old.get("settings") == new.get("settings"):
+        kept = {name: entry for name, entry in old.get("runs", {}).items() if name not in new["runs"]}
+        merged["runs"] = {**kept, **new["runs"]}
+    text = json.dumps(merged, indent=2) + "\n"
+    atomic_write(path, lambda tmp: tmp.write_text(text))
+    return merged
+
+
 def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
+    """Table II of every trained run of ``task`` (from its start and from random starts), merged into the
+    results JSON (:func:`merge_results`)."""
     runs = trained_runs(root, task)
     if not runs:
         print(f"task {task}: no trained runs to evaluate", flush=True)
         return
     results.mkdir(parents=True, exist_ok=True)
     for start in starts:
-        args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start, "--smooth-k", str(smooth_k),
-                "--json", str(results_json(results, task, start))]
-        for run in runs:
-            args += ["--run", str(run)]
-        distnav(*args)
+        out = results_json(results, task, start)
+        with tempfile.TemporaryDirectory() as tmp:
+            fresh = Path(tmp) / out.name
+            args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start, "--smooth-k",
+                    str(smooth_k), "--json", str(fresh)]
+            if start == "task":  # the runs' first 20 trajectories on the map, one panel per run
+                args += ["--plot", str(trajectories_png(results, task))]
+            for run in runs:
+                args += ["--run", str(run)]
+            distnav(*args)
+            merge_results(out, json.loads(fresh.read_text()))
+
+
+def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMOOTH_K) -> None:
+    """Whole-route success of every kept checkpoint of every trained run (`distnav curve`), merged into
+    RESULTS/task<N>-curve.json; a run whose checkpoints are all there already is skipped."""
+    from distnav.nav.curve import checkpoint_files
+
+    out = results_json(results, task, "curve")
+    settings = {"trials": trials, "max_steps": 1000, "seed": 0, "smooth_k": smooth_k, "starts": "task"}
+    done = json.loads(out.read_text()) if out.is_file() else {}
+    done = done.get("runs", {}) if done.get("settings") == settings else {}
+    for run in trained_runs(root, task):
+        names = [p.name for p in checkpoint_files(run)]
+        if [p["checkpoint"] for p in done.get(str(run), {}).get("points", [])] == names:
+            print(f"{run}: curve up to date, kept", flush=True)
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            fresh = Path(tmp) / out.name
+            distnav("curve", "--task", task, "--run", str(run), "--trials", str(trials), "--smooth-k", str(smooth_k),
+                    "--json", str(fresh))
+            merge_results(out, json.loads(fresh.read_text()))
 
 
 def record_command(results: Path, tasks: list[str], argv: list[str]) -> None:
@@ -156,20 +223,23 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
     started = time.perf_counter()
-    if set(args.stages) & {"train", "db", "evaluate"}:
+    if set(args.stages) & {"train", "db", "evaluate", "curve"}:
         record_command(args.results, args.tasks, argv)
     try:
         for task in args.tasks:
             specs = matrix(args, task)
             if "train" in args.stages:
                 for spec in specs:
-                    train(spec, args.budget, args.resolution)
+                    train(spec, args.real_budget if task == "real" else args.budget, args.resolution,
+                          args.checkpoint_every)
             if "db" in args.stages:
                 for spec in specs:
                     if (spec.path / "checkpoint.pt").is_file():
                         build_db(spec)
             if "evaluate" in args.stages:
                 evaluate(task, args.runs, args.trials, args.results, args.starts, args.smooth_k)
+            if "curve" in args.stages:
+                curve(task, args.runs, args.curve_trials, args.results, args.smooth_k)
     except subprocess.CalledProcessError as err:
         print(f"reproduce: a step failed with exit status {err.returncode}", file=sys.stderr)
         return err.returncode

@@ -11,7 +11,7 @@ import csv
 import torch
 import yaml
 
-from distnav.config import ModelConfig, load_task
+from distnav.config import ModelConfig, load_regions_file, load_task
 from distnav.model import RegionModels
 from distnav.runs import save_checkpoint, write_run_config
 from distnav.train.config import PROFILES, TrainConfig
@@ -22,6 +22,7 @@ from conftest import TINY_TRAIN, run
 from scenes import distinct_rooms, write_task
 
 import numpy as np
+import pytest
 
 
 def test_the_matrix_has_every_method_profile_and_seed_with_the_same_workers():
@@ -89,7 +90,7 @@ def _fixture_run(run: Path, task, method: str, episodes: dict[str, list[int]], s
             for k, success in enumerate(successes):
                 writer.writerow({"worker": 0, "region": region, "episode": k + 1, "length": 40 - 20 * success,
                                  "return": 10.0 * success - 0.4, "success": success, "collisions": 0,
-                                 "frames": 100 * k, "wall_time": float(k)})
+                                 "frames": 100 * k, "wall_time": float(k + 1)})
     if selector:
         scores = {"knn": {"accuracy": 0.9}, "mlp": {"accuracy": 0.8}}
         torch.save({"report": {"best": "knn", "scores": scores}}, run / "selector.pt")
@@ -122,7 +123,18 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
                       (("regional-s1", 4, 0.81), ("regional-noaux-s1", 3, 0.52), ("a3c-s1", 1, 0.07))}}
     random = {"task": "distinct", "settings": {**settings, "trials": 3, "starts": "random"}, "references": references,
               "runs": {str(root / n): _row(root / n, s, 3, 0.5) for n, s in (("regional-s1", 2), ("a3c-s1", 1))}}
+    task1["runs"][str(root / "a3c-s1")]["failed_in"] = {"room_a": 2, "room_b": 1}
     (results / "task1.json").write_text(json.dumps(task1))
+    (results / "taskreal.json").write_text(json.dumps(task1))  # Table III reads the same format
+
+    def point(minute: float, successes: int) -> dict:
+        return {"checkpoint": f"frames-{minute}.pt", "elapsed_s": 60.0 * minute, "frames": 1000, "episodes": [1],
+                "success_rate": successes / 4, "successes": successes, "trials": 4, "spl": successes / 5}
+
+    curve = {"task": "1", "settings": {"trials": 4, "max_steps": 30, "seed": 0},
+             "runs": {str(root / "regional-s1"): {"points": [point(1, 0), point(2, 4)]},
+                      str(root / "a3c-s1"): {"points": [point(1, 0), point(2, 1)]}}}
+    (results / "task1-curve.json").write_text(json.dumps(curve))
     (results / "task1-random.json").write_text(json.dumps(random))
     (results / "notes.md").write_text("Hand-written reading of the numbers.")
     (results / "commands.txt").write_text("task1: python -m experiments.reproduce --tasks 1 --budget 2m\n")
@@ -136,11 +148,77 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     for entry in random["runs"].values():
         assert f"| paper | {Path(entry['run']).name} | {entry['successes']}/3 |" in random_table
     assert "Machine:" in text and "commit" in text and "python -m experiments.reproduce --tasks 1 --budget 2m" in text
-    assert "Hand-written reading" in text
+    assert "Hand-written reading" not in text and "[notes.md](notes.md)" in text  # no typed numbers in the report
+    # The conclusions follow from Table II: 4/4 against A3C's 1/4.
+    assert ("the regional method crosses the route from the start in 100 % of the trials (SPL 0.81), A3C in 25 % "
+            "(SPL 0.07): the regional method beats A3C by 75 points") in text
+    assert "Without the auxiliary task the regional method crosses in 75 %" in text
+    assert "| paper | a3c-s1 | 3/4 | 3.0 | room_a: 2; room_b: 1 | all: 40% |" in text  # where the failures stopped
+    # Whole-route success against training time, from the curve JSON.
+    assert (results / "task1_success_time.png").is_file() and "task1_success_time.png" in text
+    assert "| paper | regional-s1 | 2 | 2.0 min | 4/4 at 2.0 min |" in text
+    assert "| paper | a3c-s1 | 2 | – | 1/4 at 2.0 min |" in text
+    # The auxiliary task both ways: episodes and minutes to 80 % per region, whole-route time, frames/s.
+    assert "| paper | room_a | 70 (1/1) | 90 (1/1) | 1.2 (1/1) | 1.5 (1/1) |" in text
+    assert "| paper | *whole route* | – | – | 2.0 (1/1) | – (0/1) |" in text
+    # Table III beside the paper's.
+    real = text[text.index("## The real environment"):]
+    assert "### Table III" in real and "| paper | regional-s1 | 4/4 | 1.50 | 60.00 | 0.810 |" in real
+    assert "76/100 | 299.03 | 567.53" in real
     assert "the majority of its selector's last 5 answers" in text
     # The training table: frames and frames/s from the checkpoint, episodes to 50 % / 80 % from episodes.csv.
     assert "| paper | regional-s1 | 1 | 2m | 4,000 | 33 | room_a: 100 (55 / 70); room_b: 120 (85 / 100) |" in text
     assert "knn (knn 90%, mlp 80%)" in text
-    assert "The auxiliary task: episodes to 50 % / 80 %" in text
     figure = results / "task1_paper_aux.png"
     assert figure.is_file() and figure.name in text
+    assert "cut at 162 episodes (1.25 × the last episode" in text  # every region reached 80 %, the last at 130
+
+
+def test_a_variant_has_its_own_folders_and_regions():
+    args = reproduce.parse_args(["--tasks", "2", "--profiles", "sparse", "--methods", "regional", "a3c",
+                                 "--regions", "experiments/regions/task2-split-hall.yaml", "--variant", "split-hall"])
+    regional, a3c = reproduce.matrix(args, "2")
+    assert regional.path == Path("runs/reproduce/task2/sparse-split-hall/regional-s1")
+    argv = regional.train_args("8m", 64, checkpoint_every=60)
+    assert argv[argv.index("--regions") + 1] == "experiments/regions/task2-split-hall.yaml"
+    assert argv[argv.index("--profile") + 1] == "sparse"  # the profile itself is unchanged
+    assert argv[argv.index("--checkpoint-interval") + 1] == "60" and "--keep-checkpoints" in argv
+    assert a3c.train_args("8m", 64)[a3c.train_args("8m", 64).index("--regions") + 1] == "none"
+    with pytest.raises(SystemExit, match="--variant"):
+        reproduce.matrix(reproduce.parse_args(["--regions", "some.yaml"]), "1")
+    # The regions file is a valid regions file of Task 2: the hall in two, the route through both halves.
+    task = load_regions_file("experiments/regions/task2-split-hall.yaml", load_task(2))
+    assert [r.name for r in task.regions] == ["start_hall", "corridor", "goal_hall_entry", "goal_hall_far"]
+
+
+def test_evaluations_merge_with_the_rows_of_earlier_runs(tmp_path):
+    path = tmp_path / "task1.json"
+    settings = {"trials": 100, "seed": 0}
+    reproduce.merge_results(path, {"settings": settings, "references": {}, "runs": {"old": {"successes": 1}}})
+    merged = reproduce.merge_results(path, {"settings": settings, "references": {}, "runs": {"new": {"successes": 2}}})
+    assert set(merged["runs"]) == {"old", "new"} and json.loads(path.read_text()) == merged
+    again = reproduce.merge_results(path, {"settings": settings, "references": {}, "runs": {"old": {"successes": 5}}})
+    assert again["runs"]["old"] == {"successes": 5}  # a run evaluated again replaces its row
+    other = reproduce.merge_results(path, {"settings": {**settings, "trials": 20}, "references": {}, "runs": {}})
+    assert other["runs"] == {}  # other settings: the earlier rows are not comparable, and go
+
+
+def test_runs_with_one_label_are_drawn_as_their_mean_and_range():
+    from distnav.train.plot import group_curve
+
+    a = {"length": np.array([10.0, 20.0, 30.0, 40.0])}
+    b = {"length": np.array([30.0, 40.0, 50.0])}
+    episode, mean, low, high = group_curve([a, b], "length", smooth=1)
+    assert list(episode) == [1, 2, 3] and list(mean) == [20.0, 30.0, 40.0]  # cut to the episodes both have
+    assert list(low) == [10.0, 20.0, 30.0] and list(high) == [30.0, 40.0, 50.0]
+    assert len(group_curve([a, b], "length", smooth=2, max_episode=2)[0]) == 2
+
+
+def test_the_verdict_follows_the_numbers_and_their_spread():
+    from experiments.report import verdict
+
+    assert verdict([1.0, 1.0], [0.01, 0.0]) == "beats A3C by 100 points"
+    assert verdict([0.97, 1.0], [0.9, 0.93]) == "matches A3C (+7 points)"
+    assert verdict([1.0, 1.0], [1.0]) == "matches A3C"
+    assert verdict([1.0, 0.5], [0.6, 0.6]) == "is 15 points ahead of A3C, but the seeds overlap"
+    assert verdict([0.1], [0.9], "the plain run") == "falls behind the plain run by 80 points"
