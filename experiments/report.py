@@ -23,7 +23,7 @@ from distnav.errors import DistnavError
 from distnav.io import atomic_write
 from distnav.runs import load_checkpoint
 from distnav.train.plot import plot_runs, read_episodes
-from experiments.matrix import PROFILE_ORDER, results_json, run_parts, trajectories_png
+from experiments.matrix import METHODS, PROFILE_ORDER, results_json, run_parts, trajectories_png
 
 ROLLING = 50
 """Window (episodes) of the rolling success rate that 'episodes to 50 % / 80 %' is read from."""
@@ -202,14 +202,17 @@ def method_groups(runs: dict, parts: dict) -> dict[tuple[str, str], list[dict]]:
 
 
 def _rates(entries: list[dict]) -> str:
-    """'100 % (seeds 100, 98)' or '100 %' for one seed."""
-    rates = [100 * e["success_rate"] for e in entries]
-    text = f"{np.mean(rates):.0f} %"
-    return text + (f" (seeds: {', '.join(f'{r:.0f}' for r in rates)})" if len(rates) > 1 else "")
+    """'100 %' (the mean over seeds)."""
+    return f"{np.mean([100 * e['success_rate'] for e in entries]):.0f} %"
 
 
 def _spls(entries: list[dict]) -> str:
-    return _spread([e["spl"] for e in entries], ".2f")
+    """'SPL 0.92' or, over seeds, 'per seed 100 and 98 %, SPL 0.92 (0.88–0.96)'."""
+    spl = f"SPL {_spread([e['spl'] for e in entries], '.2f')}"
+    if len(entries) == 1:
+        return spl
+    rates = [f"{100 * e['success_rate']:.0f}" for e in entries]
+    return f"per seed {', '.join(rates[:-1])} and {rates[-1]} %, {spl}"
 
 
 def verdict(regional: list[float], baseline: list[float], other: str = "A3C") -> str:
@@ -235,20 +238,22 @@ def conclusions(title: str, data: dict, parts: dict) -> list[str]:
         base = profile.partition("-")[0]
         if regional and a3c:
             text = (f"- **{title}, {profile} profile**: the regional method crosses the route from the start in "
-                    f"{_rates(regional)} of the trials (SPL {_spls(regional)}), A3C in {_rates(a3c)} (SPL {_spls(a3c)}): "
+                    f"{_rates(regional)} of the trials ({_spls(regional)}), A3C in {_rates(a3c)} ({_spls(a3c)}): "
                     f"the regional method {verdict([e['success_rate'] for e in regional], [e['success_rate'] for e in a3c])}.")
             if noaux:
-                text += (f" Without the auxiliary task the regional method crosses in {_rates(noaux)} (SPL "
-                         f"{_spls(noaux)}).")
+                text += f" Without the auxiliary task the regional method crosses in {_rates(noaux)} ({_spls(noaux)})."
             lines.append(text)
-        elif regional and base != profile and groups.get((base, "regional")):
-            plain = groups[(base, "regional")]
-            lines.append(f"- **{title}, {profile}**: the regional method crosses in {_rates(regional)} of the trials "
-                         f"(SPL {_spls(regional)}) against {_rates(plain)} with the plain {base} profile: it "
-                         f"{verdict([e['success_rate'] for e in regional], [e['success_rate'] for e in plain], 'the plain run')}.")
+        elif base != profile:
+            for method in ("regional", "regional-noaux"):
+                mine, plain = groups.get((profile, method)), groups.get((base, method))
+                if mine and plain:
+                    lines.append(
+                        f"- **{title}, {profile}** (the {base} profile with other regions), {method}: crosses in "
+                        f"{_rates(mine)} of the trials ({_spls(mine)}) against {_rates(plain)} ({_spls(plain)}) with the "
+                        f"task's own regions: it {verdict([e['success_rate'] for e in mine], [e['success_rate'] for e in plain], 'the run with the task regions')}.")
         elif regional or noaux:
             lines.append(f"- **{title}, {profile} profile**: regional {_rates(regional or noaux)} "
-                         f"(SPL {_spls(regional or noaux)}); no A3C run to compare.")
+                         f"({_spls(regional or noaux)}); no A3C run to compare.")
     return lines
 
 
@@ -274,6 +279,10 @@ def failure_table(data: dict, parts: dict, facts: dict) -> list[str]:
             f"(rolling success over its last {ROLLING} training episodes, random starts in the region).", "",
             "| profile | run | failed | distance left | stopped in (trials) | weakest head at the end |",
             "|---|---|---|---|---|---|", *rows, ""]
+
+
+def _method_order(method: str) -> int:
+    return METHODS.index(method) if method in METHODS else len(METHODS)
 
 
 def first_minute(points: list[dict], threshold: float = THRESHOLDS[-1]) -> float | None:
@@ -309,7 +318,7 @@ def curve_section(task: str, title: str, results: Path) -> tuple[list[str], dict
              "min–max.", "",
              f"| profile | run | checkpoints | first time at ≥ {THRESHOLDS[-1]:.0%} whole-route success | success at the "
              "last checkpoint |", "|---|---|---|---|---|"]
-    for name in sorted(points, key=lambda n: (profile_key(run_parts(n)[0]), run_parts(n)[2], run_parts(n)[1])):
+    for name in sorted(points, key=lambda n: (profile_key(run_parts(n)[0]), run_parts(n)[2], _method_order(run_parts(n)[1]))):
         profile, method, seed = run_parts(name)
         minute = first_minute(points[name])
         last = points[name][-1]
@@ -321,48 +330,48 @@ def curve_section(task: str, title: str, results: Path) -> tuple[list[str], dict
 
 def aux_section(parts: dict, facts: dict, runs: dict, curves: dict[str, list[dict]]) -> list[str]:
     """The auxiliary task at equal episodes (episodes to 80 % rolling success per region) and at equal
-    wall-clock (minutes to 80 %, frames/s, whole-route success at the same budget and over time)."""
+    wall-clock (minutes to 80 %, whole-route success over time and at the budget, frames/s), in one table."""
     rows = []
     for profile in sorted({p for p, _, _ in parts.values()}, key=profile_key):
-        members = {m: [n for n in runs if parts[n][:2] == (profile, m)] for m in ("regional", "regional-noaux")}
+        members = {m: [n for n in runs if parts[n][:2] == (profile, m) and n in facts]
+                   for m in ("regional", "regional-noaux")}
         if not all(members.values()):
             continue
 
-        def mean_of(values: list, spec: str) -> str:
-            got = [v for v in values if v is not None]
-            return (format(float(np.mean(got)), spec) if got else "–") + f" ({len(got)}/{len(values)})"
+        def cell(method: str, value, spec: str) -> str:
+            got = [value(n) for n in members[method]]
+            reached = [v for v in got if v is not None]
+            return (format(float(np.mean(reached)), spec) if reached else "–") + f" ({len(reached)}/{len(got)})"
 
-        regions = list(facts[members["regional"][0]]["episodes"]) if members["regional"][0] in facts else []
-        for region in regions:
-            cells = []
-            for key, spec in (("to", ",.0f"), ("minutes_to", ".1f")):
-                for method in members:
-                    cells.append(mean_of([(facts[n].get(key) or {}).get(region, [None, None])[-1]
-                                          for n in members[method] if n in facts], spec))
-            rows.append(f"| {profile} | {region} | " + " | ".join(cells) + " |")
-        whole = [mean_of([100 * runs[n]["success_rate"] for n in members[m]], ".0f") for m in members]
-        minute = [mean_of([first_minute(curves[runs[n]["run"]]) if runs[n]["run"] in curves else None
-                           for n in members[m]], ".1f") for m in members]
-        fps = [mean_of([facts[n]["frames"] / max(facts[n]["elapsed_s"], 1e-9) for n in members[m] if n in facts], ",.0f")
-               for m in members]
-        rows.append(f"| {profile} | *whole route* | – | – | {minute[0]} | {minute[1]} |")
-        rows.append(f"| {profile} | *Table II success (%), frames/s* | {whole[0]} | {whole[1]} | {fps[0]} | {fps[1]} |")
+        def row(measure: str, value, spec: str) -> str:
+            return f"| {profile} | {measure} | {cell('regional', value, spec)} | {cell('regional-noaux', value, spec)} |"
+
+        for region in facts[members["regional"][0]]["episodes"]:
+            rows.append(row(f"{region}: episodes to {THRESHOLDS[-1]:.0%}",
+                            lambda n, r=region: facts[n]["to"].get(r, [None, None])[-1], ",.0f"))
+            rows.append(row(f"{region}: minutes to {THRESHOLDS[-1]:.0%}",
+                            lambda n, r=region: (facts[n].get("minutes_to") or {}).get(r, [None, None])[-1], ".1f"))
+        rows.append(row(f"whole route: minutes to ≥ {THRESHOLDS[-1]:.0%} (checkpoints)",
+                        lambda n: first_minute(curves[runs[n]["run"]]) if runs[n]["run"] in curves else None, ".1f"))
+        rows.append(row("whole route: Table II success at the budget (%)", lambda n: 100 * runs[n]["success_rate"], ".0f"))
+        rows.append(row("frames/s", lambda n: facts[n]["frames"] / max(facts[n]["elapsed_s"], 1e-9), ",.0f"))
     if not rows:
         return []
     return ["### The auxiliary task, at equal episodes and at equal wall-clock", "",
-            f"Per region: episodes, and minutes of training, to {THRESHOLDS[-1]:.0%} rolling success ({ROLLING}-episode "
-            "window, random starts in the region). *Whole route*: minutes to the first checkpoint that crosses the "
-            f"route in ≥ {THRESHOLDS[-1]:.0%} of its trials (the figure above). Last row: Table II's success rate at the "
-            "end of the same budget, and frames per second. Each cell: the mean over the seeds that got there (how many "
-            "did, of how many).", "",
-            "| profile | region | episodes: with aux | episodes: without | minutes: with aux | minutes: without |",
-            "|---|---|---|---|---|---|", *rows, ""]
+            f"Per region: the episodes (equal episodes) and the minutes of training (equal wall-clock) to "
+            f"{THRESHOLDS[-1]:.0%} rolling success ({ROLLING}-episode window, random starts in the region). Whole route: "
+            f"the minutes to the first kept checkpoint that crosses the route in ≥ {THRESHOLDS[-1]:.0%} of its trials "
+            "(the figure above), and Table II's success at the end of the same budget. Each cell: the mean over the "
+            "seeds that got there (how many did, of how many).", "",
+            "| profile | measure | with aux | without aux |", "|---|---|---|---|", *rows, ""]
 
 
 def aux_figures(task: str, title: str, runs: dict, parts: dict, facts: dict, results: Path) -> list[str]:
     """Fig. 11–12: per profile, the regional method with and without the auxiliary task, each the mean over
     its seeds with a min–max band, x cut where both converged (or at the paper's 1,200 episodes)."""
-    lines = ["### Training curves with and without the auxiliary task (Fig. 11–12)", ""]
+    paired = any(parts[n][1] == "regional-noaux" for n in runs)
+    lines = [f"### Training curves{' with and without the auxiliary task' if paired else ''} "
+             f"({'Fig. 14' if task == 'real' else 'Fig. 11–12'})", ""]
     for profile in sorted({p for p, _, _ in parts.values()}, key=profile_key):
         names = [n for n in runs if parts[n][0] == profile and parts[n][1] in ("regional", "regional-noaux")
                  and (Path(runs[n]["run"]) / "episodes.csv").is_file()]
@@ -381,8 +390,8 @@ def aux_figures(task: str, title: str, runs: dict, parts: dict, facts: dict, res
             lines += [f"*{profile} profile*: no figure ({err}).", ""]
             continue
         why = (f"1.25 × the last episode at which a region of these runs reached {THRESHOLDS[-1]:.0%} rolling success"
-               if converged else f"the paper's {PAPER_EPISODES:,} episodes (not every region of these runs reached "
-               f"{THRESHOLDS[-1]:.0%} rolling success)")
+               if converged else f"the paper's x-axis; not every region of these runs reached {THRESHOLDS[-1]:.0%} "
+               "rolling success")
         lines += [f"![{title}, {profile} profile: episode length and total reward per region]({figure.name})", "",
                   f"*{profile} profile*: episode length and total reward against episodes, one row per region; each "
                   f"line the mean over its seeds of a {ROLLING}-episode rolling mean, the band min–max; the x-axis is "
@@ -470,8 +479,8 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
     lines += ["### Training", "",
               f"Episodes to reach 50 % / 80 % rolling success (window {ROLLING} episodes of that region; "
               "random starts in the region, or in the whole task for A3C); '–' = not reached within the budget.", "",
-              "| profile | run | seed | budget | frames | frames/s | region: episodes (to 50 % / 80 %) | selector (held-out acc.) |",
-              "|---|---|---|---|---|---|---|---|"]
+              "| profile | run | seed | budget | precision | frames | frames/s | region: episodes (to 50 % / 80 %) | selector (held-out acc.) |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for name, f in facts.items():
         regions = "; ".join(
             f"{r}: {n:,} ({_num(f['to'].get(r, [None, None])[0], ',d').replace('N/A', '–')} / "
@@ -483,7 +492,7 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
             sel = f"{f['selector']['kind']} ({alls})"
         fps = f["frames"] / max(f["elapsed_s"], 1e-9)
         lines.append(f"| {parts[name][0]} | {Path(runs[name]['run']).name} | {f['seed']} | {f['budget'] or '–'} | "
-                     f"{f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
+                     f"{f.get('precision', 'fp32')} | {f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
     lines.append("")
 
     lines += failure_table(data, parts, facts)
@@ -555,7 +564,7 @@ def write_report(args) -> Path:
         if not path.is_file():
             continue
         data = json.loads(path.read_text())
-        found += conclusions(task_title(task), data, {name: run_parts(e["run"]) for name, e in data["runs"].items()})
+        found += conclusions(task_title(task).capitalize() if task == "real" else task_title(task), data, {name: run_parts(e["run"]) for name, e in data["runs"].items()})
         sections += task_section(task, data, results)
     if found:
         lines += ["## What the numbers say", "",

@@ -159,15 +159,17 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     assert "| paper | regional-s1 | 2 | 2.0 min | 4/4 at 2.0 min |" in text
     assert "| paper | a3c-s1 | 2 | – | 1/4 at 2.0 min |" in text
     # The auxiliary task both ways: episodes and minutes to 80 % per region, whole-route time, frames/s.
-    assert "| paper | room_a | 70 (1/1) | 90 (1/1) | 1.2 (1/1) | 1.5 (1/1) |" in text
-    assert "| paper | *whole route* | – | – | 2.0 (1/1) | – (0/1) |" in text
+    assert "| paper | room_a: episodes to 80% | 70 (1/1) | 90 (1/1) |" in text  # equal episodes
+    assert "| paper | room_a: minutes to 80% | 1.2 (1/1) | 1.5 (1/1) |" in text  # equal wall-clock
+    assert "| paper | whole route: minutes to ≥ 80% (checkpoints) | 2.0 (1/1) | – (0/1) |" in text
+    assert "| paper | whole route: Table II success at the budget (%) | 100 (1/1) | 75 (1/1) |" in text
     # Table III beside the paper's.
     real = text[text.index("## The real environment"):]
     assert "### Table III" in real and "| paper | regional-s1 | 4/4 | 1.50 | 60.00 | 0.810 |" in real
     assert "76/100 | 299.03 | 567.53" in real
     assert "the majority of its selector's last 5 answers" in text
     # The training table: frames and frames/s from the checkpoint, episodes to 50 % / 80 % from episodes.csv.
-    assert "| paper | regional-s1 | 1 | 2m | 4,000 | 33 | room_a: 100 (55 / 70); room_b: 120 (85 / 100) |" in text
+    assert "| paper | regional-s1 | 1 | 2m | auto | 4,000 | 33 | room_a: 100 (55 / 70); room_b: 120 (85 / 100) |" in text
     assert "knn (knn 90%, mlp 80%)" in text
     figure = results / "task1_paper_aux.png"
     assert figure.is_file() and figure.name in text

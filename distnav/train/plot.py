@@ -113,12 +113,13 @@ def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None 
     handles = [plt.Line2D([], [], color=colours[k % len(colours)], linewidth=1.8) for k in range(len(groups))]
     legend = [f"{label} ({len(members)} runs: mean, min–max)" if len(members) > 1 else label
               for label, members in groups.items()]
-    fig.legend(handles, legend, loc="upper center", ncol=min(len(groups), 4), frameon=False)
-    top = 1 - 0.35 / len(regions) / 2.8
+    height = 2.8 * len(regions)  # inches; the title and the legend take a fixed strip at the top
+    title_in = 0.3 if title else 0.0
     if title:
-        fig.suptitle(title, y=0.999, fontsize=10)
-        top -= 0.1 / len(regions)
-    fig.tight_layout(rect=(0, 0, 1, top))
+        fig.suptitle(title, y=1 - 0.05 / height, va="top", fontsize=10)
+    fig.legend(handles, legend, loc="upper center", bbox_to_anchor=(0.5, 1 - title_in / height),
+               ncol=min(len(groups), 4), frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 1 - (title_in + 0.22) / height))
     out = Path(out)
     suffix = out.suffix.lstrip(".") or "png"
     atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=dpi, format=suffix))
