@@ -9,7 +9,8 @@ export MKL_NUM_THREADS ?= 1
 
 .PHONY: install system-deps test demo bench reproduce report clean
 
-# `make reproduce`: Table II, Table III and Fig. 11-12 for Tasks 1, 2 and real, profiles shaped, sparse and paper (about 5 h on 2 cores
+# `make reproduce`: Table II, Table III and Fig. 11-12 for Tasks 1, 2 and real, profiles shaped, sparse and paper (about 4.5 h on 2 cores:
+# 3.9 h of training, 24 min of checkpoint curves, minutes of selectors and evaluation
 # with the defaults);
 # e.g. `make reproduce TASKS=1 BUDGET=3m`. Interrupted runs resume; the report merges what exists.
 TASKS      ?= 1 2 real

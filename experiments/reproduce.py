@@ -16,7 +16,7 @@ checkpoints are all evaluated is kept. So a task can be run on its own (``--task
 evaluation JSON keeps the rows of runs evaluated earlier with the same settings, and the report
 merges every task that has results.
 
-    python -m experiments.reproduce                       # every task and profile, the defaults (≈ 5 h)
+    python -m experiments.reproduce                       # every task and profile, the defaults (≈ 4.5 h)
     python -m experiments.reproduce --tasks 1 --profiles sparse --budget 3m --stages train db
     python -m experiments.reproduce --tasks 2 --profiles sparse --methods regional \
         --regions experiments/regions/task2-split-hall.yaml --variant split-hall   # a variant beside the matrix
