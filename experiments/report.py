@@ -378,7 +378,7 @@ def aux_figures(task: str, title: str, runs: dict, parts: dict, facts: dict, res
         if not names:
             continue
         names.sort(key=lambda n: (parts[n][1], parts[n][2]))
-        reached = [e for n in names if n in facts for pair in facts[n]["to"].values() for e in [pair[-1]]]
+        reached = [pair[-1] for n in names if n in facts for pair in facts[n]["to"].values()]
         converged = bool(reached) and all(e is not None for e in reached)
         cut = max(100, int(1.25 * max(reached))) if converged else PAPER_EPISODES
         figure = results / f"task{task}_{profile}_aux.png"

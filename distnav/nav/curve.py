@@ -19,7 +19,10 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
+
 from distnav.errors import DistnavError
+from distnav.io import atomic_write
 from distnav.nav import SMOOTH_K
 from distnav.nav.database import build_database, model_embed_fn
 from distnav.nav.metrics import summarize
@@ -101,13 +104,10 @@ def plot_success_against_time(panels: dict[str, dict[str, list[list[dict]]]], ou
     profile), one line per label in it (e.g. a method) drawn as the mean over its runs (lists of
     :func:`evaluate_checkpoints` points) with a min–max band; the k-th points of the runs are averaged,
     at their mean time."""
-    import matplotlib
+    import matplotlib  # heavy, and only the figure needs it
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
-
-    from distnav.io import atomic_write
 
     if not panels:
         raise DistnavError("plot: no evaluated checkpoints to draw")
