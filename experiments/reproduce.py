@@ -163,6 +163,14 @@ def merge_results(path: Path, new: dict) -> dict:
     return merged
 
 
+def distnav_merged(out: Path, *args: str) -> dict:
+    """``distnav ARGS --json TMP`` (evaluate or curve), merged into ``out`` (:func:`merge_results`)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = Path(tmp) / out.name
+        distnav(*args, "--json", str(fresh))
+        return merge_results(out, json.loads(fresh.read_text()))
+
+
 def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
     """Table II of every trained run of ``task`` (from its start and from random starts), merged into the
     results JSON (:func:`merge_results`)."""
@@ -172,17 +180,12 @@ def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str
         return
     results.mkdir(parents=True, exist_ok=True)
     for start in starts:
-        out = results_json(results, task, start)
-        with tempfile.TemporaryDirectory() as tmp:
-            fresh = Path(tmp) / out.name
-            args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start, "--smooth-k",
-                    str(smooth_k), "--json", str(fresh)]
-            if start == "task":  # the runs' first 20 trajectories on the map, one panel per run
-                args += ["--plot", str(trajectories_png(results, task))]
-            for run in runs:
-                args += ["--run", str(run)]
-            distnav(*args)
-            merge_results(out, json.loads(fresh.read_text()))
+        args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start, "--smooth-k", str(smooth_k)]
+        if start == "task":  # the runs' first 20 trajectories on the map, one panel per run
+            args += ["--plot", str(trajectories_png(results, task))]
+        for run in runs:
+            args += ["--run", str(run)]
+        distnav_merged(results_json(results, task, start), *args)
 
 
 def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMOOTH_K) -> None:
@@ -199,11 +202,8 @@ def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMO
         if [p["checkpoint"] for p in done.get(str(run), {}).get("points", [])] == names:
             print(f"{run}: curve up to date, kept", flush=True)
             continue
-        with tempfile.TemporaryDirectory() as tmp:
-            fresh = Path(tmp) / out.name
-            distnav("curve", "--task", task, "--run", str(run), "--trials", str(trials), "--smooth-k", str(smooth_k),
-                    "--json", str(fresh))
-            merge_results(out, json.loads(fresh.read_text()))
+        distnav_merged(out, "curve", "--task", task, "--run", str(run), "--trials", str(trials),
+                       "--smooth-k", str(smooth_k))
 
 
 def record_command(results: Path, tasks: list[str], argv: list[str]) -> None:
