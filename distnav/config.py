@@ -29,7 +29,7 @@ from distnav.errors import ConfigError
 
 TASKS_DIR = Path(__file__).resolve().parent / "tasks"
 """The built-in task YAMLs, shipped inside the package (so a wheel or non-editable install finds them)."""
-BUILTIN_TASKS = {"1": "task1.yaml", "2": "task2.yaml", "real": "real.yaml"}
+BUILTIN_TASKS = {"1": "task1.yaml", "2": "task2.yaml", "3": "task3.yaml", "real": "real.yaml"}
 
 
 # --------------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ from gymnasium.envs.registration import register, registry
 ENV_IDS = {
     "distnav/Task1-v0": {"task": 1},
     "distnav/Task2-v0": {"task": 2},
+    "distnav/Task3-v0": {"task": 3},
     "distnav/Nav-v0": {},
 }
 """Environment id → the NavEnv keyword arguments it stands for (``Nav-v0`` takes ``task=`` from make)."""

@@ -22,7 +22,7 @@ from distnav.world.layout import (
 
 BAND = (0.1, 1.4)
 """The agent's collision band above the floor, metres."""
-TASKS = ["1", "2", "real"]
+TASKS = ["1", "2", "3", "real"]
 WHERE = "experiments/bad.yaml: scene.layout"
 
 
@@ -142,6 +142,8 @@ def test_builtin_task_loads_with_load_task(task):
     [
         ("1", ["start_room", "corridor", "goal_room"], 60.0, 0.4),
         ("2", ["start_hall", "corridor", "goal_hall"], 120.0, 0.4),
+        ("3", ["office_sw", "office_s2", "office_s3", "corridor_west", "office_n1", "office_n2", "lobby",
+               "corridor_north", "office_w", "corridor_east", "office_e", "office_goal"], 450.0, 0.4),
         ("real", ["A", "B"], 0.0, 1.0),
     ],
 )
@@ -213,6 +215,7 @@ def test_dense_rooms_are_crowded_but_traversable():
 # --------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("task", TASKS)
 def test_doors_are_open_with_walls_beside_and_a_lintel_above(task):
+    """A door has a lintel above it; an ``opening`` (a corridor junction) is open to the wall's full height."""
     layout, mesh, data = built(task)
     t = layout.wall_thickness
     for door in data["scene"]["layout"]["doors"]:
@@ -230,7 +233,10 @@ def test_doors_are_open_with_walls_beside_and_a_lintel_above(task):
         faces = t / 2 + 0.01  # deep enough to reach a wall's two faces (a wall is hollow: surfaces only)
         assert geometry_in(mesh, *box(a - w / 2 - 0.3, a - w / 2 - 0.1, *BAND, depth=faces)) > 0, "no wall beside"
         lintel = box(a - w / 4, a + w / 4, layout.door_height + 0.1, layout.wall_height - 0.1, depth=faces)
-        assert geometry_in(mesh, *lintel) > 0, "no lintel above"
+        if door.get("kind", "door") == "door":
+            assert geometry_in(mesh, *lintel) > 0, "no lintel above"
+        else:
+            assert geometry_in(mesh, *lintel) == 0, f"opening {door} has a lintel"
 
 
 @pytest.mark.parametrize("task", TASKS)

@@ -10,7 +10,9 @@ import numpy as np
 from distnav.world.grid import RASTER_RES
 from distnav.io import atomic_write
 
-REGION_COLOURS = ["#4C72B0", "#55A868", "#C44E52", "#8172B2", "#CCB974", "#64B5CD", "#DD8452", "#937860"]
+REGION_COLOURS = ["#4C72B0", "#55A868", "#C44E52", "#8172B2", "#CCB974", "#64B5CD", "#DD8452", "#937860",
+                  "#DA8BC3", "#2A9D8F", "#8C8C3C", "#1D3557", "#E76F51", "#7FB800", "#6A4C93", "#A0A0A0"]
+"""One colour per region, in the task's order (16 before they repeat)."""
 
 
 def draw_map(world, ax, route: bool = True) -> None:
@@ -34,6 +36,10 @@ def draw_map(world, ax, route: bool = True) -> None:
         colour = mcolors.to_rgb(REGION_COLOURS[k % len(REGION_COLOURS)])
         sel = world.cell_region == k
         ax.scatter(pos[sel, 0], pos[sel, 1], s=12, marker="s", color=colour, label=name, linewidths=0)
+        if len(world.region_names) > 3 and sel.any():  # name the region on the map where a legend is not enough
+            cx, cy = np.median(pos[sel], axis=0)
+            ax.text(cx, cy, name, fontsize=6, ha="center", va="center", zorder=6,
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75})
         exits = world.exit_cells[k]
         if len(exits) and world.next_region[k] >= 0:
             ax.scatter(pos[exits, 0], pos[exits, 1], s=30, marker="s", facecolors="none", edgecolors="black", lw=0.8)

@@ -23,7 +23,9 @@ Conventions: metres, z up, the floor's top at z = 0. Each space is an axis-align
 adjacent spaces touch exactly (share an edge segment) and never overlap. Walls are centred on the
 box edges (half of a wall's thickness lies inside each space), so a space's usable floor is its
 box shrunk by half a wall thickness on every side. A door is an opening cut in the wall two
-spaces share, from the floor to ``door_height``, with a lintel above it.
+spaces share, from the floor to ``door_height``, with a lintel above it; a door of ``kind: opening``
+is open to the wall's full height, with no frame (a corridor junction: two corridor boxes meeting
+in an L or a T through an opening nearly as wide as the corridor).
 
 Furniture keeps clear of *clear zones* (:func:`keep_clear_zones`): a zone in front of every door
 on both sides, a square around every keep-free point (the task's start and goal), and lanes

@@ -134,6 +134,8 @@ def decorate(b: MeshBuilder, layout: LayoutConfig, si: int, doors: list[Door], b
                 _wall_box(b, inner, side, u, g0, 0.0, 0.08, 0.0, 0.012, st.trim)
             u = g1
     for d in my_doors:
+        if d.kind == "opening":  # a junction has no frame and no room-number plate
+            continue
         side = door_side(d, space)
         _door_frame(b, inner, side, d, layout.door_height, st.trim)
         if space.kind == "corridor" and layout.door_height + 0.4 < layout.wall_height:  # a room-number plate

@@ -150,6 +150,9 @@ class DoorConfig:
     """Coordinate of the door's centre along the shared wall: x for a wall along x, y for a wall along y."""
     width: float = 1.0
     """Width of the opening, metres (at least 0.9)."""
+    kind: Literal["door", "opening"] = "door"
+    """``door``: an opening up to ``door_height`` with a lintel, frame and threshold; ``opening``: the wall
+    is open to its full height with no frame (a corridor junction or an open-plan passage)."""
 
     def validate(self, where: str) -> None:
         if self.width < MIN_DOOR_WIDTH:
@@ -305,6 +308,8 @@ class Door:
     lo: float
     hi: float
     """The opening spans [lo, hi] along the wall."""
+    kind: str = "door"
+    """"door" (lintel, frame, threshold) or "opening" (open to the wall's full height, no frame)."""
 
     @property
     def at(self) -> float:
@@ -353,5 +358,5 @@ def resolve_doors(layout: LayoutConfig, where: str) -> list[Door]:
                 f"fit the wall '{door.between[0]}' and '{door.between[1]}' share ({axis_name} from {seg_lo:g} to "
                 f"{seg_hi:g}); {hint}"
             )
-        doors.append(Door(k, (ia, ib), orient, float(c), float(lo), float(hi)))
+        doors.append(Door(k, (ia, ib), orient, float(c), float(lo), float(hi), door.kind))
     return doors

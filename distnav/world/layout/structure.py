@@ -124,6 +124,8 @@ def build_walls(b: MeshBuilder, layout: LayoutConfig, doors: list[Door], styles:
             b.box(lo, hi, _EXTERIOR, skip=skip, faces=faces)
 
     for door in doors:
+        if door.kind == "opening":  # open to the wall's full height: no lintel, no threshold
+            continue
         a, c = door.spaces[0], door.c
         if door.orient == "h":
             lo, hi = (door.lo, c - t / 2, layout.door_height), (door.hi, c + t / 2, top_z)
