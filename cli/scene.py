@@ -1,4 +1,4 @@
-"""`distnav scene build|show|info`: the world of a task."""
+"""`distnav scene build|show|info|regions`: the world of a task."""
 
 from __future__ import annotations
 
@@ -101,3 +101,82 @@ def info(task, regions_file, map_path, as_json, backend, **kwargs):
         return
     for key, value in summary.items():
         click.echo(f"{key:>20}: {value}")
+
+
+@scene.command()
+@task_option
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the regions YAML here (the form `distnav train --regions FILE` reads).")
+@click.option("--png", "png_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also draw the regions, exits and route on the top-down map, as a PNG.")
+@click.option("--min-cells", type=click.IntRange(min=1), default=None,
+              help="Pieces with fewer traversable cells join a neighbour.  [default: 12]")
+@click.option("--max-cells", type=click.IntRange(min=2), default=None,
+              help="A region with more cells (an open hall) is cut into equal strips.  [default: 400]")
+@click.option("--wall-band", nargs=2, type=float, default=None, metavar="LOW HIGH",
+              help="Heights above the floor (metres) whose geometry counts as walls, not furniture.  [default: 2.0 2.08]")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON (regions, cells, comparison with the task's).")
+@agent_options
+def regions(task, out, png_path, min_cells, max_cells, wall_band, as_json, **kwargs):
+    """Find the rooms and corridors of a task's scene from its geometry alone, cut at doorways.
+
+    Prints each region's kind, cells, area and whether the route crosses it, and how the regions match
+    the task's own (hand-drawn) ones; --out writes them as a regions YAML to inspect, edit and train with.
+    """
+    import dataclasses
+
+    import numpy as np
+    import yaml
+
+    from distnav.config import load_task, to_dict
+    from distnav.io import atomic_write
+    from distnav.world import segment
+    from distnav.world.topdown import save_map
+    from distnav.world.world import World
+
+    task_cfg = load_task(task, **agent_overrides(kwargs))
+    hand = None if task_cfg.auto_regions else World.load(task_cfg)
+    world = hand or World.load(task_cfg)  # regions: auto resolves them, with the defaults
+    found = segment.auto_regions(world, min_cells or segment.MIN_CELLS, max_cells or segment.MAX_CELLS,
+                                 tuple(wall_band) if wall_band else segment.WALL_BAND)
+    auto_world = World.load(dataclasses.replace(world.task, regions=found.regions))
+    step2 = world.grid.step**2
+    route = set(auto_world.route_regions)
+    rows = [{"name": n, "kind": k, "cells": int((found.labels == i).sum()),
+             "area_m2": round(float((found.labels == i).sum() * step2), 2), "on_route": n in route}
+            for i, (n, k) in enumerate(zip(found.names, found.kinds))]
+    result = {"task": world.task.name, "threshold_m": found.threshold, "regions": rows}
+    if hand is not None:
+        compared = segment.compare_regions(hand.cell_region, found.labels, hand.region_names, found.names)
+        ious = [v["iou"] for v in compared["per_hand"].values()]
+        result["compared"] = {**compared, "mean_iou": round(float(np.mean(ious)), 4)}
+    if out is not None:
+        listing = [to_dict(r) for r in found.regions]
+        text = (f"# Regions of {world.task.name} found by `distnav scene regions` (distance-transform segmentation cut "
+                f"at doorways, threshold {found.threshold:.2f} m).\n# Order matters: a cell belongs to the first region "
+                "whose outline holds it. Train with: distnav train --regions THIS_FILE\n"
+                + yaml.safe_dump({"regions": [{k: v for k, v in r.items() if v is not None} for r in listing]},
+                                 sort_keys=False, default_flow_style=None, width=120))
+        atomic_write(Path(out), lambda tmp: tmp.write_text(text))
+        result["out"] = str(out)
+    if png_path is not None:
+        save_map(auto_world, png_path, title=f"{world.task.name}: regions found from the geometry")
+        result["png"] = str(png_path)
+    if as_json:
+        click.echo(json.dumps(result, indent=2))
+        return
+    click.echo(f"{world.task.name}: {len(rows)} region{'s' if len(rows) != 1 else ''} found (cores cut at "
+               f"{found.threshold:.2f} m from the walls)" + ("; one region: the scene has no doorway to cut at"
+                                                              if len(rows) == 1 else ""))
+    click.echo(f"{'region':>14}  {'kind':8}  {'cells':>6}  {'area m²':>8}  route")
+    for r in rows:
+        click.echo(f"{r['name']:>14}  {r['kind']:8}  {r['cells']:6d}  {r['area_m2']:8.1f}  {'yes' if r['on_route'] else '-'}")
+    if hand is not None:
+        c = result["compared"]
+        click.echo(f"against the task's regions: mean IoU {c['mean_iou']:.3f}; "
+                   + ", ".join(f"{n} {v['iou']:.2f} ({v['best']})" for n, v in c["per_hand"].items()))
+        click.echo("regions spanning two of the task's regions: " + (", ".join(
+            f"{n} ({100 * c['within'][n]['fraction']:.0f}% in {c['within'][n]['in']})" for n in c["straddling"]) or "none"))
+    for key in ("out", "png"):
+        if key in result:
+            click.echo(f"wrote {result[key]}")

@@ -282,6 +282,7 @@ class TaskConfig:
 
     scene: SceneConfig
     regions: list[RegionConfig]
+    """The local regions; ``regions: auto`` in a task YAML finds them from the geometry (distnav.world.segment)."""
     start: tuple[float, float, float]
     """[x, y, theta_deg]: start pose, metres and degrees (counterclockwise from +x)."""
     goal: tuple[float, float, float]
@@ -291,10 +292,19 @@ class TaskConfig:
     """Short name used in file names (defaults to the YAML file's stem)."""
     goal_heading: bool = False
     """When true, the goal is reached only at the goal heading; otherwise at the goal cell."""
+    route_regions: int | None = None
+    """A shorter task in the same building: start where the shortest route from ``start`` enters its k-th region
+    from the goal, and play in the route's last k regions only (None: the whole task; the scaling study of issue #12)."""
     source: str = field(default="", metadata={"internal": True})
     """Path of the YAML file this task was read from (filled in by the loader)."""
+    auto_regions: bool = field(default=False, metadata={"internal": True})
+    """The regions are still to be found from the geometry (``regions: auto``; the world resolves them)."""
 
     def validate(self, where: str) -> None:
+        if self.route_regions is not None and self.route_regions < 1:
+            raise ConfigError(f"{where}route_regions: must be at least 1, got {self.route_regions}")
+        if self.auto_regions:
+            return
         if not self.regions:
             raise ConfigError(f"{where}regions: at least one region is needed")
         names = [r.name for r in self.regions]
@@ -428,9 +438,12 @@ def load_task(task: str | int | Path | TaskConfig, **agent_overrides: Any) -> Ta
         data = load_yaml(path)
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: expected a mapping of task keys at the top level")
-        cfg = from_dict(TaskConfig, {k: v for k, v in data.items() if k != "source"}, f"{path}: ")
-        if "source" in data:
-            raise ConfigError(f"{path}: source: unknown key")
+        auto = data.get("regions") == AUTO_REGIONS
+        fields = {k: ([] if auto and k == "regions" else v) for k, v in data.items() if k not in ("source", "auto_regions")}
+        cfg = from_dict(TaskConfig, {**fields, "auto_regions": auto} if auto else fields, f"{path}: ")
+        for key in ("source", "auto_regions"):
+            if key in data:
+                raise ConfigError(f"{path}: {key}: unknown key")
         cfg.source = str(path)
         if not cfg.name:
             cfg.name = path.stem
@@ -442,6 +455,15 @@ def load_task(task: str | int | Path | TaskConfig, **agent_overrides: Any) -> Ta
         merged = {**to_dict(cfg.agent), **overrides}
         cfg = dataclasses.replace(cfg, agent=from_dict(AgentConfig, merged, f"{cfg.source or cfg.name}: agent"))
     return cfg
+
+
+AUTO_REGIONS = "auto"
+"""``regions: auto`` (task YAML) and ``--regions auto`` (distnav train): regions found from the geometry."""
+
+
+def with_auto_regions(task: TaskConfig) -> TaskConfig:
+    """The task with its regions to be found from the geometry (resolved when its world loads)."""
+    return dataclasses.replace(task, regions=[], auto_regions=True)
 
 
 def load_regions_file(path: str | Path, task: TaskConfig) -> TaskConfig:

@@ -115,3 +115,19 @@ def distinct_rooms() -> trimesh.Trimesh:
         box([2.95, 1.95, 0], [3.0, 3, h], red), box([3.0, 1.95, 0], [3.05, 3, h], blue),
     ]
     return trimesh.util.concatenate(parts)
+
+
+def layout_task(folder: Path, name: str, spaces: list[dict], doors: list[dict], start, goal) -> Path:
+    """A procedural scene without furniture as a task YAML; its hand-drawn regions are its spaces."""
+    folder.mkdir(parents=True, exist_ok=True)
+    task = {
+        "name": name,
+        "scene": {"layout": {"seed": 1, "spaces": [{"furniture": "none", "decor": "none", **s} for s in spaces],
+                             "doors": doors}},
+        "agent": {"resolution": 16},
+        "regions": [{"name": s["name"], "box": s["box"]} for s in spaces],
+        "start": list(start), "goal": list(goal),
+    }
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(task, sort_keys=False))
+    return path

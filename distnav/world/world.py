@@ -11,6 +11,7 @@ the geometry depends on, so it is computed once and reused until the task change
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from distnav.config import TaskConfig, load_task, stable_hash, to_dict
+from distnav.config import RegionConfig, TaskConfig, load_task, stable_hash, to_dict
 from distnav.errors import ConfigError
 from distnav.world import cache as obs_cache
 from distnav.world.grid import FORWARD, GRID_VERSION, RASTER_RES, Grid, build_grid
@@ -53,6 +54,10 @@ class World:
         self.cell_region = label_cells(grid.positions, task.regions, where)
         fwd = grid.forward_cell_neighbours()
         self.exit_cells, self.next_region = region_exits(self.cell_region, fwd, self.goal_cell, len(task.regions))
+        self.play_regions = np.arange(len(task.regions))
+        """Indices of the regions a whole-task episode plays in (random starts are drawn there)."""
+        if task.route_regions is not None:
+            self._shorten_route(task.route_regions, where)
 
     # ----------------------------------------------------------------------------------------
     @classmethod
@@ -93,6 +98,12 @@ class World:
                 floor = 0.0 if task.scene.layout is not None else detect_floor_height(mesh)
             grid = build_grid(mesh, task.start[:2], agent.step, agent.radius, agent.height, agent.num_headings, floor)
             atomic_write(grid_path, lambda tmp: np.savez(open(tmp, "wb"), **grid.to_arrays()))
+        if task.auto_regions:  # regions: auto — segment the geometry, on a world with one region over everything
+            from distnav.world.segment import auto_regions
+
+            everything = RegionConfig("everything", box=(-1e9, -1e9, 1e9, 1e9))
+            whole = cls(dataclasses.replace(task, regions=[everything], auto_regions=False), folder, source, grid)
+            task = dataclasses.replace(task, regions=auto_regions(whole).regions, auto_regions=False)
         return cls(task, folder, source, grid)
 
     def _start_pose(self, where: str) -> int:
@@ -196,6 +207,16 @@ class World:
         if key not in store:
             store[key] = self.grid.distances_to(self.target_poses(region, past_exit))
         return store[key]
+
+    def _shorten_route(self, k: int, where: str) -> None:
+        """``route_regions: k``: start where the route enters its k-th region from the goal; play in the last k."""
+        route = self.route_regions
+        if k > len(route):
+            raise ConfigError(f"{where}route_regions: {k} is more than the {len(route)} regions the route crosses "
+                              f"({', '.join(route)})")
+        keep = [self.region_index(name) for name in route[-k:]]
+        self.start_pose = int(next(p for p in self.shortest_route() if self.pose_region[p] == keep[0]))
+        self.play_regions = np.array(keep)
 
     def shortest_route(self, start_pose: int | None = None) -> np.ndarray:
         """Pose indices along one shortest path from ``start_pose`` (default: the task's start) to the goal."""
