@@ -140,6 +140,8 @@ class NavEnv(gym.Env):
         ok = (self._dist > 0)
         if self.region_id is not None:
             ok &= self.world.pose_region == self.region_id
+        else:  # a whole-task episode plays in the task's regions (a shortened route: its last ones)
+            ok &= np.isin(self.world.pose_region, self.world.play_regions)
         poses = np.flatnonzero(ok)
         if len(poses) == 0:
             raise ConfigError(

@@ -81,9 +81,11 @@ def run_dir_of(cfg: TrainConfig, task: TaskConfig) -> Path:
 
 
 def task_hash(world: World) -> str:
-    """What a run is tied to: the scene geometry, the agent and camera, the regions and the goal."""
+    """What a run is tied to: the scene geometry, the agent and camera, the regions and the goal (and a shortened
+    route's length)."""
     task = world.task
-    return stable_hash(world.folder.name, to_dict(task.agent), to_dict(task.regions), list(task.goal))
+    shortened = [] if task.route_regions is None else [task.route_regions]
+    return stable_hash(world.folder.name, to_dict(task.agent), to_dict(task.regions), list(task.goal), *shortened)
 
 
 def encoder_digest(encoder: torch.nn.Module) -> str:
@@ -310,8 +312,9 @@ def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None
         )
     if task is not None:
         wanted = load_task(task)
-        # The run's own agent and regions on the requested task's scene, start and goal.
-        run_task = dataclasses.replace(wanted, agent=checkpoint.task.agent, regions=checkpoint.task.regions)
+        # The run's own agent, regions and route length on the requested task's scene, start and goal.
+        run_task = dataclasses.replace(wanted, agent=checkpoint.task.agent, regions=checkpoint.task.regions,
+                                       route_regions=checkpoint.task.route_regions)
     else:
         run_task = checkpoint.task
     world = World.load(run_task)

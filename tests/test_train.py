@@ -145,3 +145,66 @@ def test_a_worker_that_raises_reports_its_traceback(task_path):
             break
         time.sleep(0.05)
     assert failure.startswith("worker 0 (region nowhere) failed:") and "Traceback" in failure
+
+
+# -------------------------------------------------------------------------------------------- rebalancing
+def test_choose_head_moves_a_learnt_regions_worker_to_the_regions_still_learning():
+    from distnav.train.runlog import ROLLING
+    from distnav.train.worker import choose_head
+
+    rolling, n = [0.95, 0.2, 0.5, 1.0], [ROLLING, ROLLING, 40, ROLLING]
+    assert choose_head(0, 0, 1, rolling, n, None, 4) == 0  # no rebalancing: always home
+    assert choose_head(1, 1, 1, rolling, n, 0.9, 4) == 1  # home still learning: stays
+    # Home learnt: the heads still learning, weakest first, spread over the workers by rank...
+    assert choose_head(0, 0, 1, rolling, n, 0.9, 4) == 1
+    assert choose_head(0, 1, 1, rolling, n, 0.9, 4) == 2  # (head 2 has too few episodes to count as learnt)
+    assert choose_head(3, 2, 1, rolling, n, 0.9, 4) == 1
+    assert choose_head(0, 0, 4, rolling, n, 0.9, 4) == 0  # ...and one update in home_every at home
+    assert choose_head(0, 0, 1, [0.95, 0.9], [ROLLING, ROLLING], 0.9, 4) == 0  # everything learnt: home
+    assert choose_head(0, 0, 1, rolling, n, 0.9, 4, done=[False, True, True, False]) == 0  # budgets used count as learnt
+
+
+def test_a_rebalancing_worker_trains_the_region_still_learning(tmp_path):
+    """A worker whose region is learnt (rolling success set by hand) spends 3 updates in 4 on the other
+    region, keeps that region's environments between its updates, and logs their episodes under it."""
+    from distnav.env import load_world
+    from distnav.train.runlog import ROLLING
+    from distnav.train.shared_optim import SharedAdam
+
+    task_path = tiny_task(tmp_path, regions=[{"name": "west", "box": [0, 0, 1.0, 1.2]},
+                                             {"name": "east", "box": [1.0, 0, 2.0, 1.2]}])
+    task = load_task(task_path)
+    load_world(task).ensure_cache("auto")
+    cfg = dataclasses.replace(small(task_path, tmp_path / "run", rebalance=0.9, rebalance_home_every=4),
+                              model=ModelConfig(resolution=32))
+    models = RegionModels(cfg.model, ["west", "east"])
+    counters = SharedCounters(mp.get_context("spawn"), 2, 2)
+    counters.rolling[0], counters.rolling_n[0] = 1.0, ROLLING  # west is learnt, east is not
+    messages = []
+    updates = lambda: sum(1 for m in messages if m[0] == "update")  # noqa: E731
+    spec = WorkerSpec(0, "west", 0, "west", task, cfg, time.time())
+    from distnav.train.worker import train_worker
+
+    train_worker(spec, models, SharedAdam(models.parameters()), counters, messages.append, lambda: updates() >= 8)
+    regions = [m[1]["region"] for m in messages if m[0] == "update"]
+    assert regions == ["west", "east", "east", "east"] * 2
+    assert counters.head_frames[1] == 3 * counters.head_frames[0] > 0
+    assert {m[1]["region"] for m in messages if m[0] == "episode"} <= {"west", "east"}
+    assert counters.episodes[1] > 0 and counters.training[0] == 1
+
+
+def test_a_rebalanced_run_trains_and_saves_each_regions_frames(tmp_path):
+    task_path = tiny_task(tmp_path, regions=[{"name": "west", "box": [0, 0, 1.0, 1.2]},
+                                             {"name": "east", "box": [1.0, 0, 2.0, 1.2]}])
+    result = train(small(task_path, tmp_path / "run", max_frames=800, rebalance=0.5))
+    counters = load_checkpoint(result.checkpoint).counters
+    assert sum(counters["head_frames"]) == counters["frames"] == result.frames
+    cfg = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert cfg["train"]["rebalance"] == 0.5
+
+
+def test_rebalancing_needs_regions_and_a_rate(task_path, tmp_path):
+    with pytest.raises(ConfigError, match="rebalance"):
+        train(small(task_path, tmp_path / "a", max_frames=10, rebalance=1.5))
+    with pytest.raises(ConfigError, match="A3C baseline"):
+        train(small(task_path, tmp_path / "b", max_frames=10, rebalance=0.9, regions="none"))

@@ -27,7 +27,7 @@ from distnav.nav import SMOOTH_K
 from distnav.nav.database import build_database, model_embed_fn
 from distnav.nav.metrics import summarize
 from distnav.nav.navigator import Navigator
-from distnav.nav.selector.fitting import fit_selector
+from distnav.nav.selector.fitting import fit_selector, rows_for_heads
 from distnav.nav.selector.kinds import EMBEDDING_KINDS
 from distnav.nav.trials import make_trial_envs, run_trials
 from distnav.runs import CHECKPOINT_NAME, CHECKPOINTS_DIR, encoder_digest, load_checkpoint, open_run
@@ -81,8 +81,9 @@ def evaluate_checkpoints(
                     trained.world, model_embed_fn(models), Path(tmp) / "embeddings.h5", backend=trained.train.backend,
                     seed=seed, encoder_checkpoint=str(path), encoder_sha256=encoder_digest(models.encoder),
                     scene_hash=trained.checkpoint.task_hash, progress=False)
-            report = fit_selector(database.embeddings, database.regions, database.cells, database.region_names,
-                                  selector_kinds, seed=seed)
+            rows, labels, names = rows_for_heads(database, models.region_names)
+            report = fit_selector(database.embeddings[rows], labels, database.cells[rows], names, selector_kinds,
+                                  seed=seed)
             selector, held_out = report.selector, report.scores[report.selector.kind].accuracy
         if envs is None:  # every checkpoint of a run navigates the same world
             envs = make_trial_envs(trained.world, min(trials, 100), max_steps, backend, "task")

@@ -62,9 +62,15 @@ class TrainConfig:
     task: str = "1"
     """Task: 1, 2, real, or the path of a task YAML."""
     regions: str = "task"
-    """'task': the task's regions; 'none': the A3C baseline, one model over the whole task; or a regions YAML."""
+    """'task': the task's regions; 'auto': regions found from the geometry (`distnav scene regions`); 'none': the A3C baseline, one model over the whole task; or a regions YAML."""
+    route_regions: int | None = None
+    """Train for a shorter route in the same building: the task starts where its route enters its k-th region from the goal; the regional method trains those k regions, the A3C baseline plays in them (the scaling study; None: the whole task)."""
     workers_per_region: int = 1
     """Worker processes per region (the A3C baseline runs the same total: this × the task's regions)."""
+    rebalance: float | None = None
+    """Move compute to the regions still learning: a worker whose region's rolling success (last 100 episodes) reaches this rate spends its updates on the regions below it, coming home one update in rebalance_home_every (none: each worker stays in its region, the paper's fixed split)."""
+    rebalance_home_every: int = 4
+    """With rebalance: a worker whose region is learnt still trains it one update in this many, so the region's success stays measured and its head keeps up with the shared encoder."""
     envs_per_worker: int = 16
     """Environments each worker steps in lockstep (one batched forward per step; see the benchmark)."""
     # ---- A3C
@@ -131,7 +137,7 @@ class TrainConfig:
     """Network sizes (the resolution is the task's)."""
 
     def validate(self, where: str = "") -> None:
-        positive_ints = ["workers_per_region", "envs_per_worker", "n_steps"]
+        positive_ints = ["workers_per_region", "envs_per_worker", "n_steps", "rebalance_home_every"]
         for name in positive_ints + ["max_frames", "episodes"]:
             value = getattr(self, name)
             if value is not None and value < 1:
@@ -148,6 +154,11 @@ class TrainConfig:
                 raise ConfigError(f"{key_path(where, name)}: must be positive, got {getattr(self, name)}")
         if self.eps is not None and self.eps <= 0:
             raise ConfigError(f"{key_path(where, 'eps')}: must be positive, got {self.eps}")
+        if self.rebalance is not None and not 0.0 < self.rebalance <= 1.0:
+            raise ConfigError(f"{key_path(where, 'rebalance')}: a success rate in (0, 1], got {self.rebalance}")
+        if self.rebalance is not None and self.regions == "none":
+            raise ConfigError(f"{key_path(where, 'rebalance')}: the A3C baseline (regions: none) trains one model; "
+                              "there is no region to move compute to")
         if self.keep_checkpoints < 0:
             raise ConfigError(f"{key_path(where, 'keep_checkpoints')}: must not be negative, got {self.keep_checkpoints}")
         if self.time_budget is not None:

@@ -33,7 +33,7 @@ from typing import Callable, Iterator
 
 import torch
 
-from distnav.config import TaskConfig, load_regions_file, load_task
+from distnav.config import AUTO_REGIONS, TaskConfig, load_regions_file, load_task, with_auto_regions
 from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError
 from distnav.io import atomic_write
@@ -120,20 +120,20 @@ def _check_run_dir(run_dir: Path, force: bool) -> None:
             shutil.rmtree(target) if target.is_dir() else target.unlink()
 
 
-def _heads(cfg: TrainConfig, task: TaskConfig) -> list[str]:
-    """The models a run trains: one per region, or the baseline's single one."""
-    return [A3C_HEAD] if cfg.regions == "none" else task.region_names
+def _heads(cfg: TrainConfig, world) -> list[str]:
+    """The models a run trains: one per region in play (every region; a shortened route: its regions), or
+    the baseline's single one."""
+    return [A3C_HEAD] if cfg.regions == "none" else [world.region_names[k] for k in world.play_regions]
 
 
-def _worker_specs(cfg: TrainConfig, task: TaskConfig, heads: list[str]) -> list[WorkerSpec]:
-    """K workers per region; the baseline runs the same number over the whole task."""
+def _worker_specs(cfg: TrainConfig, task: TaskConfig, heads: list[str], regions: int) -> list[WorkerSpec]:
+    """K workers per region in play (``regions`` of them); the baseline runs the same number over the whole task."""
     specs = []
-    total = cfg.workers_per_region * len(task.regions)
-    for rank in range(total):
+    for rank in range(cfg.workers_per_region * regions):
         if cfg.regions == "none":
             head, region = A3C_HEAD, None
         else:
-            region = task.regions[rank // cfg.workers_per_region].name
+            region = heads[rank // cfg.workers_per_region]
             head = region
         specs.append(WorkerSpec(rank, head, heads.index(head), region, task, cfg, 0.0))
     return specs
@@ -142,9 +142,9 @@ def _worker_specs(cfg: TrainConfig, task: TaskConfig, heads: list[str]) -> list[
 def _setup(cfg: TrainConfig, task: TaskConfig, run_dir: Path) -> RunSetup:
     """The run's workers, and its world checked: one env per region opened without rendering, so bad
     scenes or regions fail here."""
-    heads = _heads(cfg, task)
-    setup = RunSetup(cfg, task, run_dir, heads, _worker_specs(cfg, task, heads))
-    world = load_world(setup.task)
+    world = load_world(task)
+    heads = _heads(cfg, world)
+    setup = RunSetup(cfg, task, run_dir, heads, _worker_specs(cfg, task, heads, len(world.play_regions)))
     setup.task_hash = task_hash(world)
     for region in sorted({s.region for s in setup.specs}, key=str):
         NavEnv(setup.task, region=region, cache=False, world=world, **cfg.env_options()).close()
@@ -157,8 +157,14 @@ def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool =
     task = load_task(cfg.task, **(agent_overrides or {}))
     if task.source:  # saved in config.yaml: resume, build-db and evaluate may run from another folder
         task = dataclasses.replace(task, source=str(Path(task.source).resolve()))
-    if cfg.regions not in ("task", "none"):
+    if cfg.regions == AUTO_REGIONS:
+        task = with_auto_regions(task)
+    elif cfg.regions not in ("task", "none"):
         task = load_regions_file(cfg.regions, task)
+    if task.auto_regions:  # found from the geometry once, here: config.yaml keeps them for build-db, evaluate, resume
+        task = load_world(task).task
+    if cfg.route_regions is not None:
+        task = dataclasses.replace(task, route_regions=cfg.route_regions)
     run_dir = run_dir_of(cfg, task)
     resolved = dataclasses.replace(
         cfg.with_default_budget(),
@@ -377,6 +383,8 @@ class _Session:
                 return
             time.sleep(0.1)
             self.failure = self._handle_messages() or self.failure or _dead_worker(self.processes, self.specs)
+            if cfg.rebalance is not None:
+                self._publish_rolling_success()
             if self.failure:
                 self.status, self.reason = "failed", self.failure.splitlines()[0]
                 return
@@ -393,9 +401,17 @@ class _Session:
             if now - last_progress >= cfg.progress_interval:
                 frames = self.counters.frames.value
                 fps = (frames - frames_at_progress) / (now - last_progress)
-                self.echo(_progress_line(self.elapsed(), frames, fps, self.log, cfg, self.setup.heads))
+                training = list(self.counters.training) if cfg.rebalance is not None else None
+                self.echo(_progress_line(self.elapsed(), frames, fps, self.log, cfg, self.setup.heads, training))
                 last_progress, frames_at_progress = now, frames
                 self.log.flush()
+
+    def _publish_rolling_success(self) -> None:
+        """Rebalancing: hand the workers each head's rolling success, as the progress line shows it."""
+        for k, head in enumerate(self.setup.heads):
+            recent = self.log.recent[head]
+            self.counters.rolling_n[k] = len(recent)
+            self.counters.rolling[k] = sum(recent) / len(recent) if recent else 0.0
 
     def save(self, status: str) -> Path:
         """Write RUN/checkpoint.pt (a periodic one also into RUN/checkpoints/, keeping the last few)."""
@@ -466,12 +482,15 @@ def _dead_worker(processes, specs) -> str | None:
     return None
 
 
-def _progress_line(elapsed: float, frames: int, fps: float, log: RunLog, cfg: TrainConfig, heads: list[str]) -> str:
+def _progress_line(elapsed: float, frames: int, fps: float, log: RunLog, cfg: TrainConfig, heads: list[str],
+                   training: list[int] | None = None) -> str:
+    """One progress line; ``training`` (rebalancing): the head each worker trains now, shown as ×workers."""
     success = log.success()
     parts = [f"[{format_duration(elapsed)}] {frames:,} frames {fps:,.0f} f/s"]
-    for head in heads:
+    for k, head in enumerate(heads):
         rate = success.get(head)
-        parts.append(f"{head} {log.episodes[head]} ep {'-' if rate is None else f'{100 * rate:.0f}%'}")
+        workers = f" ×{training.count(k)}" if training is not None else ""
+        parts.append(f"{head} {log.episodes[head]} ep {'-' if rate is None else f'{100 * rate:.0f}%'}{workers}")
     left = []
     if cfg.time_budget_s is not None:
         left.append(cfg.time_budget_s - elapsed)

@@ -14,12 +14,13 @@ workers keep writing to the shared ones; the update itself is applied lock-free 
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import signal
 import time
 import traceback
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import torch
 
@@ -30,6 +31,7 @@ from distnav.precision import autocast, memory_format
 from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, reconstruction_loss
 from distnav.train.config import TrainConfig
 from distnav.train.rollout import EnvBatch, Rollout
+from distnav.train.runlog import ROLLING
 from distnav.train.shared_optim import SharedOptimizer, clear_gradients, pull_parameters, push_gradients
 
 
@@ -37,7 +39,10 @@ class SharedCounters:
     """Counters every process reads and workers update under a lock: frames, updates, episodes.
 
     ``episodes[k]`` counts the finished episodes of head k (a region, or the A3C baseline's one
-    model); ``worker_episodes[rank]`` those of one worker. Built from a multiprocessing context.
+    model), ``head_frames[k]`` the frames spent on it; ``worker_episodes[rank]`` the episodes of one
+    worker. Besides these (saved in checkpoints), what rebalancing reads: the rolling success of
+    each head as the main process last computed it (``rolling[k]``, over ``rolling_n[k]`` episodes)
+    and the head each worker trains now (``training[rank]``). Built from a multiprocessing context.
     """
 
     def __init__(self, ctx, num_heads: int, num_workers: int, start: dict | None = None):
@@ -46,12 +51,17 @@ class SharedCounters:
         self.frames = ctx.Value("q", int(start.get("frames", 0)), lock=False)
         self.updates = ctx.Value("q", int(start.get("updates", 0)), lock=False)
         self.episodes = ctx.Array("q", list(start.get("episodes", [0] * num_heads)), lock=False)
+        self.head_frames = ctx.Array("q", list(start.get("head_frames", [0] * num_heads)), lock=False)
         self.worker_episodes = ctx.Array("q", list(start.get("worker_episodes", [0] * num_workers)), lock=False)
+        self.rolling = ctx.Array("d", [0.0] * num_heads, lock=False)
+        self.rolling_n = ctx.Array("q", [0] * num_heads, lock=False)
+        self.training = ctx.Array("q", [-1] * num_workers, lock=False)
 
-    def add_update(self, frames: int) -> int:
-        """Count one update of ``frames`` frames; → the total frames after it."""
+    def add_update(self, frames: int, head: int = 0) -> int:
+        """Count one update of ``frames`` frames of head ``head``; → the total frames after it."""
         with self.lock:
             self.frames.value += frames
+            self.head_frames[head] += frames
             self.updates.value += 1
             return self.frames.value
 
@@ -70,6 +80,7 @@ class SharedCounters:
                 "frames": int(self.frames.value),
                 "updates": int(self.updates.value),
                 "episodes": list(self.episodes),
+                "head_frames": list(self.head_frames),
                 "worker_episodes": list(self.worker_episodes),
             }
         finally:
@@ -122,6 +133,26 @@ def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig) -> Los
                     cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
 
 
+def choose_head(home: int, rank: int, update: int, rolling: Sequence[float], rolling_n: Sequence[int],
+                threshold: float | None, home_every: int, done: Sequence[bool] = ()) -> int:
+    """The head a worker trains in its next update (rebalancing; ``threshold`` None: always ``home``).
+
+    A head is *learnt* when its rolling success over the last :data:`ROLLING` episodes is at least
+    ``threshold`` (or its episode budget is used: ``done``). A worker whose home head is still
+    learning stays home. Once it is learnt, the worker trains the heads still learning — spread
+    evenly, worker ``rank`` takes the ``rank``-th of them, weakest first — except one update in
+    ``home_every``, which it spends at home, so its head's success stays measured and a head that
+    falls back below the threshold gets its worker back."""
+    def learnt(h: int) -> bool:
+        return (h < len(done) and done[h]) or (rolling_n[h] >= ROLLING and rolling[h] >= threshold)
+
+    if threshold is None or not learnt(home) or update % home_every == 0:
+        return home
+    learning = sorted((h for h in range(len(rolling)) if not learnt(h)),
+                      key=lambda h: (rolling[h] if rolling_n[h] else 0.0, h))
+    return learning[rank % len(learning)] if learning else home
+
+
 def train_worker(
     spec: WorkerSpec,
     shared: RegionModels,
@@ -131,32 +162,53 @@ def train_worker(
     should_stop: Callable[[], bool],
 ) -> None:
     """The worker loop; returns when ``should_stop()``. ``report`` receives ``("episode", row)`` per
-    finished episode and ``("update", stats)`` per update."""
+    finished episode and ``("update", stats)`` per update.
+
+    With ``rebalance`` the worker may train other regions than its own (:func:`choose_head`): it then
+    keeps one batch of environments per region it has visited, so each region's episodes pause
+    between its updates and go on where they stopped."""
     cfg = spec.train
     torch.manual_seed(spec.seed)
     sampler = torch.Generator().manual_seed(spec.seed)
     optimizer.check_parameters(shared.parameters())
-    local = RegionModels(shared.config, [spec.head]).to(memory_format=memory_format(cfg.precision))
-    local_parts, shared_parts = local.region_modules(spec.head), shared.region_modules(spec.head)
+    heads = shared.region_names
+    local_heads = heads if cfg.rebalance is not None else [spec.head]
+    local = RegionModels(shared.config, local_heads).to(memory_format=memory_format(cfg.precision))
     aux = local.decoder is not None and cfg.aux_weight > 0
-    envs = EnvBatch(make_envs(spec), spec.seed, local)
-    frames_per_update = len(envs.envs) * cfg.n_steps
+    batches: dict[int, EnvBatch] = {}
+    frames_per_update = cfg.envs_per_worker * cfg.n_steps
 
-    def episode_end(length: int, total_reward: float, info: dict) -> None:
-        episode, _ = counters.finish_episode(spec.head_index, spec.rank)
-        report(("episode", {
-            "worker": spec.rank, "region": spec.head, "episode": episode, "length": length,
-            "return": round(total_reward, 4), "success": int(bool(info["is_success"])),
-            "collisions": int(info["collisions"]), "frames": int(counters.frames.value),
-            "wall_time": round(time.time() - spec.start_time, 3),
-        }))
+    def env_batch(head: int) -> EnvBatch:
+        if head not in batches:
+            target = spec if head == spec.head_index else dataclasses.replace(
+                spec, head=heads[head], head_index=head, region=heads[head])
+            seed = spec.seed if head == spec.head_index else spec.seed + 7919 * (head + 1)
+            batches[head] = EnvBatch(make_envs(target), seed, local)
+        return batches[head]
 
+    def episode_end_of(head: int) -> Callable[[int, float, dict], None]:
+        def episode_end(length: int, total_reward: float, info: dict) -> None:
+            episode, _ = counters.finish_episode(head, spec.rank)
+            report(("episode", {
+                "worker": spec.rank, "region": heads[head], "episode": episode, "length": length,
+                "return": round(total_reward, 4), "success": int(bool(info["is_success"])),
+                "collisions": int(info["collisions"]), "frames": int(counters.frames.value),
+                "wall_time": round(time.time() - spec.start_time, 3),
+            }))
+        return episode_end
+
+    update = 0
     while not should_stop():
+        head = choose_head(spec.head_index, spec.rank, update, counters.rolling, counters.rolling_n, cfg.rebalance,
+                           cfg.rebalance_home_every, _episodes_done(cfg, counters))
+        counters.training[spec.rank] = head
+        name = heads[head]
+        local_parts, shared_parts = local.region_modules(name), shared.region_modules(name)
         # 1. Pull the shared weights into the local copy: the rollout acts on one snapshot.
         pull_parameters(local_parts, shared_parts)
         # 2. Roll out n steps of all B environments (bf16: forward passes under autocast, weights fp32).
         with autocast(cfg.precision):
-            rollout = envs.collect(local, spec.head, cfg.n_steps, sampler, episode_end, aux)
+            rollout = env_batch(head).collect(local, name, cfg.n_steps, sampler, episode_end_of(head), aux)
             # 3. Returns, loss (in fp32: the rollout's tensors are), local gradients.
             loss = rollout_loss(local, rollout, cfg)
         local.zero_grad()
@@ -166,21 +218,33 @@ def train_worker(
         push_gradients(local_parts, shared_parts)
         optimizer.step()
         clear_gradients(shared_parts)
-        frames = counters.add_update(frames_per_update)
+        frames = counters.add_update(frames_per_update, head)
+        update += 1
         report(("update", {
-            "worker": spec.rank, "region": spec.head, "frames": frames, "loss": loss.total.item(),
+            "worker": spec.rank, "region": name, "frames": frames, "loss": loss.total.item(),
             "policy_loss": loss.policy.item(), "value_loss": loss.value.item(), "entropy": loss.entropy.item(),
             "aux_loss": loss.aux.item(), "grad_norm": float(grad_norm),
         }))
-    envs.close()
+    for batch in batches.values():
+        batch.close()
+
+
+def _episodes_done(cfg: TrainConfig, counters: SharedCounters) -> list[bool]:
+    """Which heads have their episode budget (none without one)."""
+    return [] if cfg.episodes is None else [n >= cfg.episodes for n in counters.episodes]
 
 
 def worker_budget_used(spec: WorkerSpec, counters: SharedCounters) -> bool:
-    """The frame budget (all workers) or this region's episode budget is used up."""
+    """The frame budget (all workers) or this region's episode budget is used up (rebalancing: every
+    region's, since the worker can still help the others)."""
     cfg = spec.train
     if cfg.max_frames is not None and counters.frames.value >= cfg.max_frames:
         return True
-    return cfg.episodes is not None and counters.episodes[spec.head_index] >= cfg.episodes
+    if cfg.episodes is None:
+        return False
+    if cfg.rebalance is not None:
+        return all(_episodes_done(cfg, counters))
+    return counters.episodes[spec.head_index] >= cfg.episodes
 
 
 def run_worker(spec: WorkerSpec, shared: RegionModels, optimizer: SharedOptimizer, counters: SharedCounters,

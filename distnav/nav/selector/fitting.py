@@ -56,6 +56,19 @@ def fit_selector(
     return SelectorReport(final, scores, list(region_names), int((~held).sum()), int(held.sum()), seed)
 
 
+def rows_for_heads(database: EmbeddingDatabase, heads: list[str] | None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(rows, their labels, the class names) a selector over ``heads`` is fit on: every row of the database,
+    or, for a run over some of the task's regions (a shortened route), the views of those regions only."""
+    names = list(database.region_names)
+    if not heads or len(heads) == 1 or list(heads) == names or not set(heads) <= set(names):
+        return np.arange(len(database.regions)), np.asarray(database.regions), names
+    index = [names.index(h) for h in heads]
+    remap = np.full(len(names), -1, dtype=np.int64)
+    remap[index] = np.arange(len(heads))
+    keep = np.flatnonzero(np.isin(database.regions, index))
+    return keep, remap[database.regions[keep]], list(heads)
+
+
 def fit_run_selector(
     run_dir: Path, database: EmbeddingDatabase, kinds: tuple[str, ...] = KINDS, holdout_fraction: float = 0.2,
     seed: int = 0, run: TrainedRun | None = None,
@@ -75,9 +88,8 @@ def fit_run_selector(
         else:
             images = np.asarray(run.world.open_cache(database.attrs.get("backend", "auto")).images)[
                 database.pose_index]
-    report = fit_selector(
-        database.embeddings, database.regions, database.cells, database.region_names, kinds, holdout_fraction, seed,
-        images, None if run is None else run.models,
-    )
+    keep, regions, names = rows_for_heads(database, None if run is None else run.models.region_names)
+    report = fit_selector(database.embeddings[keep], regions, database.cells[keep], names, kinds, holdout_fraction,
+                          seed, None if images is None else images[keep], None if run is None else run.models)
     save_selector(Path(run_dir) / SELECTOR_NAME, report, database.attrs)
     return report
