@@ -7,13 +7,16 @@ STAMP  := $(VENV)/.installed
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install system-deps test demo bench reproduce report clean
+.PHONY: install system-deps test demo bench reproduce scaling report clean
 
 # `make reproduce`: Table II, Table III and Fig. 11-12 for Tasks 1, 2 and real, profiles shaped, sparse and paper (about 4.5 h on 2 cores:
 # 3.9 h of training, 24 min of checkpoint curves, minutes of selectors and evaluation
 # with the defaults);
 # e.g. `make reproduce TASKS=1 BUDGET=3m`. Interrupted runs resume; the report merges what exists.
+# `make reproduce TASKS=3`: the 12-region office floor (TASK3_BUDGET a run); `make scaling`: routes of
+# 2, 4 and 6 regions in it, both methods, shaped and sparse (experiments/scaling.py).
 TASKS      ?= 1 2 real
+TASK3_BUDGET ?= 45m
 BUDGET     ?= 8m
 RESOLUTION ?= 64
 SEEDS      ?= 2
@@ -49,7 +52,11 @@ bench: install
 	$(PY) -m experiments.bench
 
 reproduce: install
-	$(PY) -m experiments.reproduce --tasks $(TASKS) --budget $(BUDGET) --resolution $(RESOLUTION) --seeds $(SEEDS)
+	$(PY) -m experiments.reproduce --tasks $(TASKS) --budget $(BUDGET) --task3-budget $(TASK3_BUDGET) \
+	  --resolution $(RESOLUTION) --seeds $(SEEDS)
+
+scaling: install
+	$(PY) -m experiments.scaling --resolution $(RESOLUTION)
 
 report: install
 	$(PY) -m experiments.reproduce --stages report

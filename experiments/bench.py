@@ -8,7 +8,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-PARTS = ["experiments.bench_world", "experiments.bench_train", "experiments.bench_nav"]
+PARTS = ["experiments.bench_world", "experiments.bench_train", "experiments.bench_nav", "experiments.bench_large"]
 
 
 def main(argv: list[str] | None = None) -> int:

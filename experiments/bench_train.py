@@ -38,14 +38,14 @@ def matmul_gflops(n: int = 1024, seconds: float = 2.0, dtype: torch.dtype = torc
     return 2 * n**3 * count / (time.perf_counter() - start) / 1e9
 
 
-def _setup(resolution: int, envs: int, aux: bool = True, precision: str = "fp32"):
+def _setup(resolution: int, envs: int, aux: bool = True, precision: str = "fp32", task_name: str = TASK):
     from distnav.config import load_task
     from distnav.env import load_world
     from distnav.train.config import TrainConfig
 
-    task = load_task(TASK, resolution=resolution)
+    task = load_task(task_name, resolution=resolution)
     load_world(task).ensure_cache(progress=False)
-    cfg = TrainConfig(task=TASK, envs_per_worker=envs, precision=precision)
+    cfg = TrainConfig(task=task_name, envs_per_worker=envs, precision=precision)
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, resolution=resolution, aux=aux))
     return task, cfg
 
@@ -117,13 +117,15 @@ def _worker_process(spec, shared, optimizer, counters, stop):
     train_worker(spec, shared, optimizer, counters, report=lambda message: None, should_stop=stop.is_set)
 
 
-def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True, precision: str = "fp32") -> float:
-    """Total frames/s of ``workers`` spawned Hogwild worker processes (the trainer's own worker loop)."""
+def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True, precision: str = "fp32",
+                task_name: str = TASK) -> float:
+    """Total frames/s of ``workers`` spawned Hogwild worker processes (the trainer's own worker loop); worker k
+    trains the task's region k (modulo the number of regions)."""
     from distnav.model import RegionModels
     from distnav.train.shared_optim import make_optimizer
     from distnav.train.worker import SharedCounters, WorkerSpec
 
-    task, cfg = _setup(resolution, envs, aux, precision)
+    task, cfg = _setup(resolution, envs, aux, precision, task_name)
     regions = task.region_names
     shared = RegionModels(cfg.model, regions)
     shared.share_memory()

@@ -448,8 +448,9 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
         lines += [f"The runs have different budgets ({', '.join(budgets)}; per run in the training table): the "
                   "commands above, in order, are the way to the same runs.", ""]
     else:
+        budget_option = {"real": "--real-budget", "3": "--task3-budget"}.get(task, "--budget")
         lines += [f"In one command: `python -m experiments.reproduce --tasks {task} "
-                  f"--budget {budgets[0] if budgets else '8m'} --resolution {resolutions[0] if resolutions else 64} "
+                  f"{budget_option} {budgets[0] if budgets else '8m'} --resolution {resolutions[0] if resolutions else 64} "
                   f"--{'seeds' if task == '1' else 'task2-seeds'} {len(seeds)} --trials {settings['trials']}` "
                   "(it trains every configuration with as many seeds as the most-seeded one above).", ""]
 
@@ -559,7 +560,7 @@ def write_report(args) -> Path:
              "compete (README, 'Profiles'); *sparse* = *shaped* without the progress reward (Eq. 1's reward). "
              "Seeds: worker k of a run uses the run's seed + k.", ""]
     sections, found = [], []
-    for task in ("1", "2", "real"):
+    for task in ("1", "2", "3", "real"):
         path = results_json(results, task)
         if not path.is_file():
             continue

@@ -20,6 +20,8 @@ merges every task that has results.
     python -m experiments.reproduce --tasks 1 --profiles sparse --budget 3m --stages train db
     python -m experiments.reproduce --tasks 2 --profiles sparse --methods regional \
         --regions experiments/regions/task2-split-hall.yaml --variant split-hall   # a variant beside the matrix
+    python -m experiments.reproduce --tasks 3 --profiles shaped --methods regional \
+        --train-extra "--rebalance 0.9" --variant rebalance     # compute moved to the regions still learning
     python -m experiments.reproduce --stages report       # only rewrite REPORT.md from the JSON files
 """
 
@@ -44,12 +46,14 @@ from experiments.matrix import METHODS, PROFILE_ORDER, RESULTS, RunSpec, results
 from experiments.report import write_report
 
 STAGES = ("train", "db", "evaluate", "curve", "report")
-TASKS = ("1", "2", "real")
+TASKS = ("1", "2", "3", "real")
+DEFAULT_TASKS = ("1", "2", "real")
+"""What a bare `make reproduce` runs; Task 3 (the large office floor, ≈ 1 h a run) is asked for by name."""
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
-    p.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS,
-                   help="tasks to run (default: 1 2 real; real is the paper's Table III)")
+    p.add_argument("--tasks", nargs="+", default=list(DEFAULT_TASKS), choices=TASKS,
+                   help="tasks to run (default: 1 2 real; real is the paper's Table III; 3 is the large office floor)")
     p.add_argument("--profiles", nargs="+", default=list(PROFILE_ORDER), choices=PROFILE_ORDER,
                    help=f"training profiles (default: all, in this order: {' '.join(PROFILE_ORDER)}; shaped is "
                         "distnav train's default, paper is the paper's Eq. 1 setting)")
@@ -59,6 +63,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "on 2 cores, and their curves)")
     p.add_argument("--real-budget", default="2m",
                    help="the budget of every run on the real environment (Table III: 2 regions, 1 m steps; default 2m)")
+    p.add_argument("--task3-budget", default="45m",
+                   help="the budget of every run on Task 3, the 12-region office floor (default 45m)")
     p.add_argument("--resolution", type=int, default=64, help="image size (default 64, the CPU profile)")
     p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
     p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 and real (default 1)")
@@ -66,6 +72,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="keep a checkpoint of every run this often (default 1m), for the success-against-time figure")
     p.add_argument("--regions", default="task",
                    help="the regional methods' regions: 'task' (the task's own) or a regions YAML; give a --variant with a file")
+    p.add_argument("--train-extra", default="",
+                   help="more `distnav train` options for the variant's runs, e.g. '--rebalance 0.9' (needs a --variant)")
     p.add_argument("--variant", default="",
                    help="a label for runs that differ from the matrix (e.g. split-hall): their folders are <profile>-<variant>")
     p.add_argument("--trials", type=int, default=100, help="evaluation trials per run (default 100)")
@@ -82,11 +90,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def budget_of(args: argparse.Namespace, task: str) -> str:
+    """The training budget of a task's runs."""
+    return {"real": args.real_budget, "3": args.task3_budget}.get(task, args.budget)
+
+
 def matrix(args: argparse.Namespace, task: str) -> list[RunSpec]:
     seeds = args.seeds if task == "1" else args.task2_seeds
-    if args.regions != "task" and not args.variant:
-        raise SystemExit("reproduce: --regions FILE needs a --variant name (the runs' folders must differ from the matrix's)")
-    return [RunSpec(task, profile, method, seed, args.runs, variant=args.variant, regions=args.regions)
+    if (args.regions != "task" or args.train_extra) and not args.variant:
+        raise SystemExit("reproduce: --regions FILE and --train-extra need a --variant name (the runs' folders must "
+                         "differ from the matrix's)")
+    extra = tuple(shlex.split(args.train_extra))
+    return [RunSpec(task, profile, method, seed, args.runs, variant=args.variant, regions=args.regions, extra=extra)
             for profile in args.profiles for seed in range(1, seeds + 1) for method in args.methods]
 
 
@@ -230,8 +245,7 @@ def main(argv: list[str] | None = None) -> int:
             specs = matrix(args, task)
             if "train" in args.stages:
                 for spec in specs:
-                    train(spec, args.real_budget if task == "real" else args.budget, args.resolution,
-                          args.checkpoint_every)
+                    train(spec, budget_of(args, task), args.resolution, args.checkpoint_every)
             if "db" in args.stages:
                 for spec in specs:
                     if (spec.path / "checkpoint.pt").is_file():

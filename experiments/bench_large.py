@@ -1,0 +1,54 @@
+"""The large building (issue #12): Task 3's observation cache, and many single-thread workers on few cores.
+
+- Cache build of Task 3 (12 regions, ~10k poses) at 64² and 256² on 2 rendering processes: seconds,
+  views/s, and the size of the cache (memory-mapped by every worker, so also what it adds to memory).
+- Total frames/s of 12 single-thread Hogwild workers (one per region, as `distnav train --task 3` runs
+  them) against 3 on this machine, at 64², B = 16, bf16 where `auto` would pick it. Target: within 10 %.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+
+TASK = "3"
+
+
+def cache_build(resolution: int, jobs: int = 2) -> tuple[float, int, int]:
+    """(seconds, views, bytes on disk) of a fresh Task 3 cache at ``resolution``."""
+    from distnav.world.world import World
+
+    saved = os.environ.get("DISTNAV_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["DISTNAV_CACHE"] = tmp  # a fresh cache: nothing reused
+        try:
+            world = World.load(TASK, resolution=resolution)
+            t = time.perf_counter()
+            path = world.ensure_cache(jobs=jobs, progress=False)
+            return time.perf_counter() - t, world.num_poses, os.path.getsize(path)
+        finally:
+            if saved is None:
+                os.environ.pop("DISTNAV_CACHE")
+            else:
+                os.environ["DISTNAV_CACHE"] = saved
+
+
+def main() -> None:
+    from distnav.precision import cpu_has_bf16_engines
+    from experiments.bench_train import hogwild_fps
+
+    print("| Task 3 cache | views | build (2 processes) | views/s | size |")
+    print("|---|---|---|---|---|")
+    for resolution in (64, 256):
+        seconds, views, size = cache_build(resolution)
+        print(f"| {resolution}² | {views:,} | {seconds:.0f} s | {views / seconds:,.0f} | {size / 2**20:,.0f} MiB |",
+              flush=True)
+    precision = "bf16" if cpu_has_bf16_engines() else "fp32"
+    fps = {w: hogwild_fps(64, 16, workers=w, precision=precision, task_name=TASK) for w in (3, 12)}
+    print(f"\nTask 3 at 64², B = 16, {precision}, single-thread workers on {os.cpu_count()} cores: "
+          f"3 → {fps[3]:,.0f} frames/s, 12 → {fps[12]:,.0f} frames/s ({fps[12] / fps[3]:.2f}×)")
+
+
+if __name__ == "__main__":
+    main()

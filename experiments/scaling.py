@@ -1,0 +1,189 @@
+"""`make scaling`: how the cost of training grows with the building (issue #12's scaling study).
+
+Routes of increasing length in the *same* building, Task 3: the goal reached from where its route
+enters its k-th region from the goal (`distnav train --route-regions k`), for k = 2, 4 and 6 (all
+the route's regions). For each k, profile (shaped, and sparse: the shaped profile without the
+progress reward) and method (regional: the k route regions, one worker each; A3C: as many workers,
+playing in the same k regions), a run of ``--minutes-per-region`` × k minutes that keeps a
+checkpoint every minute; then each run's selector, 100 trials from the shortened route's start
+(Table II), and every checkpoint from that start (20 trials), whose first minute at ≥ 80 % success
+is the run's time to 80 %. ``experiments/results/scaling/REPORT.md`` holds the table and the
+figure (success and time to 80 % against k, one line per method and profile) and the exponent of a
+power-law fit of the time to 80 % against k. Every stage skips what is done; runs resume.
+
+    python -m experiments.scaling                          # everything (≈ 2 h 15 min on 2 cores at 2 min/region)
+    python -m experiments.scaling --ks 2 --profiles shaped # one point of the series
+    python -m experiments.scaling --stages report          # rewrite the report from the JSON
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from distnav.io import atomic_write
+from distnav.nav import SMOOTH_K
+from experiments.matrix import RESULTS, RunSpec, results_json
+from experiments.report import THRESHOLDS, commit, first_minute, machine
+from experiments.reproduce import build_db, curve, evaluate, train
+
+TASK = "3"
+KS = (2, 4, 6)
+PROFILES = ("shaped", "sparse")
+METHODS = ("regional", "a3c")
+STAGES = ("train", "db", "evaluate", "curve", "report")
+FOLDER = RESULTS / "scaling"
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m experiments.scaling", description=__doc__.split("\n\n")[0])
+    p.add_argument("--ks", nargs="+", type=int, default=list(KS), help="route lengths, in regions (default 2 4 6)")
+    p.add_argument("--profiles", nargs="+", default=list(PROFILES), choices=PROFILES)
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument("--minutes-per-region", type=float, default=2.0,
+                   help="training budget per route region (default 2: k = 6 trains 12 minutes)")
+    p.add_argument("--resolution", type=int, default=64)
+    p.add_argument("--trials", type=int, default=100)
+    p.add_argument("--curve-trials", type=int, default=20)
+    p.add_argument("--runs", type=Path, default=Path("runs/scaling"))
+    p.add_argument("--results", type=Path, default=FOLDER)
+    p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
+    return p.parse_args(argv)
+
+
+def spec(k: int, profile: str, method: str, root: Path) -> RunSpec:
+    """The run of route length ``k``: runs/scaling/k<k>/task3/<profile>/<method>-s1."""
+    return RunSpec(TASK, profile, method, 1, root / f"k{k}", extra=("--route-regions", str(k)))
+
+
+def budget(k: int, minutes_per_region: float) -> str:
+    return f"{int(round(minutes_per_region * k * 60))}s"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    started = time.perf_counter()
+    try:
+        for k in args.ks:
+            specs = [spec(k, p, m, args.runs) for p in args.profiles for m in args.methods]
+            results = args.results / f"k{k}"
+            if "train" in args.stages:
+                for s in specs:
+                    train(s, budget(k, args.minutes_per_region), args.resolution, checkpoint_every=60.0)
+            if "db" in args.stages:
+                for s in specs:
+                    if (s.path / "checkpoint.pt").is_file():
+                        build_db(s)
+            if "evaluate" in args.stages:
+                evaluate(TASK, args.runs / f"k{k}", args.trials, results, ["task"], SMOOTH_K)
+            if "curve" in args.stages:
+                curve(TASK, args.runs / f"k{k}", args.curve_trials, results, SMOOTH_K)
+    except subprocess.CalledProcessError as err:
+        print(f"scaling: a step failed with exit status {err.returncode}", file=sys.stderr)
+        return err.returncode
+    if "report" in args.stages:
+        print(f"wrote {write_report(args.results)}")
+    print(f"\nscaling finished in {(time.perf_counter() - started) / 60:.1f} min", flush=True)
+    return 0
+
+
+# -------------------------------------------------------------------------------------------- the report
+def collect(results: Path) -> list[dict]:
+    """One row per run found in RESULTS/k<k>/task3.json (and its curve): k, profile, method, success, SPL,
+    budget and minutes to ≥ 80 % whole-route success."""
+    rows = []
+    for folder in sorted(results.glob("k*"), key=lambda f: int(f.name[1:]) if f.name[1:].isdigit() else 0):
+        if not folder.name[1:].isdigit() or not results_json(folder, TASK).is_file():
+            continue
+        k = int(folder.name[1:])
+        data = json.loads(results_json(folder, TASK).read_text())
+        curves_path = results_json(folder, TASK, "curve")
+        curves = json.loads(curves_path.read_text())["runs"] if curves_path.is_file() else {}
+        for entry in data["runs"].values():
+            run = Path(entry["run"])
+            points = curves.get(str(run), {}).get("points", [])
+            rows.append({"k": k, "profile": run.parent.name, "method": run.name.rpartition("-s")[0],
+                         "success": entry["success_rate"], "spl": entry["spl"], "length": entry["avg_length"],
+                         "trained_min": max((p["elapsed_s"] for p in points), default=0.0) / 60,
+                         "to_80": first_minute(points) if points else None, "checkpoints": len(points)})
+    return rows
+
+
+def fit_exponent(ks: list[int], minutes: list[float]) -> float | None:
+    """b of minutes ≈ a·k^b (least squares in log–log), from at least two points."""
+    if len(ks) < 2:
+        return None
+    return float(np.polyfit(np.log(ks), np.log(minutes), 1)[0])
+
+
+def write_report(results: Path) -> Path:
+    results.mkdir(parents=True, exist_ok=True)
+    rows = collect(results)
+    lines = ["# distnav: how training cost grows with the route (Task 3, the scaling study)", "",
+             f"Generated by `python -m experiments.scaling` (`make scaling`) on {datetime.date.today().isoformat()}, "
+             f"commit {commit()}.", "", f"Machine: {machine()}.", "",
+             "Task 3's goal from where its route enters its k-th region from the goal (`--route-regions k`): the "
+             "regional method trains the k route regions (one worker each), the A3C baseline plays in the same k "
+             "regions with as many workers and the same wall-clock budget. Success and SPL: 100 trials from the "
+             f"shortened route's start. Time to {THRESHOLDS[-1]:.0%}: the first kept checkpoint (one a minute) whose "
+             f"trials from that start succeed ≥ {THRESHOLDS[-1]:.0%} ('–': none within the budget).", ""]
+    if not rows:
+        return _write(results, lines + ["No results yet: run `make scaling`.", ""])
+    lines += ["| k | profile | method | trained (min) | success | SPL | time to 80 % (min) |", "|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["profile"], r["method"], r["k"])):
+        to = "–" if r["to_80"] is None else f"{r['to_80']:.1f}"
+        lines.append(f"| {r['k']} | {r['profile']} | {r['method']} | {r['trained_min']:.1f} | "
+                     f"{100 * r['success']:.0f}% | {r['spl']:.3f} | {to} |")
+    lines += ["", "Power-law fit of the time to 80 % against k (minutes ≈ a·k^b), where at least two k reached it:", ""]
+    for profile in sorted({r["profile"] for r in rows}):
+        for method in sorted({r["method"] for r in rows}):
+            got = [(r["k"], r["to_80"]) for r in rows if (r["profile"], r["method"]) == (profile, method)
+                   and r["to_80"] is not None]
+            b = fit_exponent([k for k, _ in got], [max(m, 1e-3) for _, m in got])
+            lines.append(f"- {profile}, {method}: " + ("too few points" if b is None else f"b = {b:.2f} "
+                         f"(from k = {', '.join(str(k) for k, _ in got)})"))
+    figure = results / "scaling.png"
+    _plot(rows, figure)
+    lines += ["", f"![success and time to 80 % against the route's regions]({figure.name})", ""]
+    return _write(results, lines)
+
+
+def _plot(rows: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for profile in sorted({r["profile"] for r in rows}):
+        for method in sorted({r["method"] for r in rows}):
+            mine = sorted((r for r in rows if (r["profile"], r["method"]) == (profile, method)), key=lambda r: r["k"])
+            style = {"linestyle": "-" if method == "regional" else "--", "marker": "o"}
+            label = f"{method}, {profile}"
+            left.plot([r["k"] for r in mine], [100 * r["success"] for r in mine], label=label, **style)
+            reached = [r for r in mine if r["to_80"] is not None]
+            right.plot([r["k"] for r in reached], [r["to_80"] for r in reached], label=label, **style)
+    left.set(xlabel="route regions k", ylabel="whole-route success (%)", ylim=(-3, 103))
+    right.set(xlabel="route regions k", ylabel="minutes to 80 % success")
+    left.legend(fontsize=7)
+    fig.tight_layout()
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=90, format="png"))
+    plt.close(fig)
+
+
+def _write(results: Path, lines: list[str]) -> Path:
+    out = results / "REPORT.md"
+    text = "\n".join(lines).rstrip() + "\n"
+    atomic_write(out, lambda tmp: tmp.write_text(text))
+    return out
+
+
+if __name__ == "__main__":
+    sys.exit(main())
