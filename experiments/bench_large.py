@@ -9,39 +9,19 @@
 from __future__ import annotations
 
 import os
-import tempfile
-import time
 
 TASK = "3"
-
-
-def cache_build(resolution: int, jobs: int = 2) -> tuple[float, int, int]:
-    """(seconds, views, bytes on disk) of a fresh Task 3 cache at ``resolution``."""
-    from distnav.world.world import World
-
-    saved = os.environ.get("DISTNAV_CACHE")
-    with tempfile.TemporaryDirectory() as tmp:
-        os.environ["DISTNAV_CACHE"] = tmp  # a fresh cache: nothing reused
-        try:
-            world = World.load(TASK, resolution=resolution)
-            t = time.perf_counter()
-            path = world.ensure_cache(jobs=jobs, progress=False)
-            return time.perf_counter() - t, world.num_poses, os.path.getsize(path)
-        finally:
-            if saved is None:
-                os.environ.pop("DISTNAV_CACHE")
-            else:
-                os.environ["DISTNAV_CACHE"] = saved
 
 
 def main() -> None:
     from distnav.precision import cpu_has_bf16_engines
     from experiments.bench_train import hogwild_fps
+    from experiments.bench_world import cache_build
 
     print("| Task 3 cache | views | build (2 processes) | views/s | size |")
     print("|---|---|---|---|---|")
     for resolution in (64, 256):
-        seconds, views, size = cache_build(resolution)
+        seconds, views, size = cache_build(resolution, 2, TASK)
         print(f"| {resolution}² | {views:,} | {seconds:.0f} s | {views / seconds:,.0f} | {size / 2**20:,.0f} MiB |",
               flush=True)
     precision = "bf16" if cpu_has_bf16_engines() else "fp32"

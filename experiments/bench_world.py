@@ -57,22 +57,27 @@ def cached_steps_per_second(resolution: int, steps: int = 50_000) -> float:
     return steps / (time.perf_counter() - t)
 
 
-def cache_build_seconds(resolution: int, jobs: int) -> float:
+def cache_build(resolution: int, jobs: int, task: str = TASK) -> tuple[float, int, int]:
+    """(seconds, views, bytes on disk) of building ``task``'s observation cache from nothing."""
     from distnav.world.world import World
 
     saved = os.environ.get("DISTNAV_CACHE")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["DISTNAV_CACHE"] = tmp  # a fresh cache: nothing reused
         try:
-            world = World.load(TASK, resolution=resolution)
+            world = World.load(task, resolution=resolution)
             t = time.perf_counter()
-            world.ensure_cache(jobs=jobs, progress=False)
-            return time.perf_counter() - t
+            path = world.ensure_cache(jobs=jobs, progress=False)
+            return time.perf_counter() - t, world.num_poses, os.path.getsize(path)
         finally:
             if saved is None:
                 os.environ.pop("DISTNAV_CACHE")
             else:
                 os.environ["DISTNAV_CACHE"] = saved
+
+
+def cache_build_seconds(resolution: int, jobs: int) -> float:
+    return cache_build(resolution, jobs)[0]
 
 
 def main() -> None:

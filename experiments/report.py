@@ -105,6 +105,7 @@ def run_facts(run: Path) -> dict:
         "frames": int(ckpt.counters["frames"]),
         "elapsed_s": float(ckpt.counters.get("elapsed_s", 0.0)),
         "episodes": dict(zip(ckpt.models.region_names, map(int, ckpt.counters["episodes"]))),
+        "head_frames": dict(zip(ckpt.models.region_names, map(int, ckpt.counters.get("head_frames", [])))),
         "seed": int(train["seed"]),
         "worker_seeds": [w["seed"] for w in config.get("workers", [])],
         "budget": train.get("time_budget"),
@@ -366,6 +367,48 @@ def aux_section(parts: dict, facts: dict, runs: dict, curves: dict[str, list[dic
             "| profile | measure | with aux | without aux |", "|---|---|---|---|", *rows, ""]
 
 
+def rebalance_section(parts: dict, facts: dict, runs: dict) -> list[str]:
+    """The regional method with compute moved to the regions still learning (profile '<P>-rebalance') against the
+    fixed split (profile '<P>'), same seed: per region the minutes to 80 % rolling success and the share of the
+    frames it got; the minute by which every region got there; Table II at each run's budget."""
+    lines = []
+    for name, (profile, method, seed) in parts.items():
+        if not profile.endswith("-rebalance") or method != "regional" or name not in facts:
+            continue
+        base = next((n for n, p in parts.items() if p == (profile[: -len("-rebalance")], method, seed) and n in facts), None)
+        if base is None:
+            continue
+        pair = {"fixed split": facts[base], "rebalanced": facts[name]}
+
+        def minutes(f: dict, region: str) -> str:
+            value = (f.get("minutes_to") or {}).get(region, [None, None])[-1]
+            return "–" if value is None else f"{value:.1f}"
+
+        def share(f: dict, region: str) -> str:
+            frames = f.get("head_frames") or {}
+            return f"{100 * frames[region] / max(sum(frames.values()), 1):.0f}%" if region in frames else "–"
+
+        def all_by(f: dict) -> str:
+            got = [v[-1] for v in (f.get("minutes_to") or {}).values()]
+            return "–" if not got or any(v is None for v in got) else f"{max(got):.1f}"
+
+        rows = [f"| {r} | {minutes(pair['fixed split'], r)} | {minutes(pair['rebalanced'], r)} | "
+                f"{share(pair['fixed split'], r)} | {share(pair['rebalanced'], r)} |" for r in facts[base]["episodes"]]
+
+        lines += [f"### Compute moved to the regions still learning ({profile} against {profile[: -len('-rebalance')]})", "",
+                  f"`--rebalance 0.9`: a worker whose region's rolling success reaches 90 % trains the regions below it "
+                  f"(three updates in four). Per region: minutes of training to {THRESHOLDS[-1]:.0%} rolling success, and "
+                  "the share of all frames spent on it.", "",
+                  f"| region | fixed split: minutes to {THRESHOLDS[-1]:.0%} | rebalanced | fixed split: frames | rebalanced |",
+                  "|---|---|---|---|---|", *rows,
+                  f"| every region | {all_by(pair['fixed split'])} | {all_by(pair['rebalanced'])} | | |", "",
+                  f"Whole route (Table II): fixed split {runs[base]['successes']}/{runs[base]['trials']}, SPL "
+                  f"{_num(runs[base]['spl'], '.3f')} after {pair['fixed split']['elapsed_s'] / 60:.0f} min; rebalanced "
+                  f"{runs[name]['successes']}/{runs[name]['trials']}, SPL {_num(runs[name]['spl'], '.3f')} after "
+                  f"{pair['rebalanced']['elapsed_s'] / 60:.0f} min.", ""]
+    return lines
+
+
 def aux_figures(task: str, title: str, runs: dict, parts: dict, facts: dict, results: Path) -> list[str]:
     """Fig. 11–12: per profile, the regional method with and without the auxiliary task, each the mean over
     its seeds with a min–max band, x cut where both converged (or at the paper's 1,200 episodes)."""
@@ -505,7 +548,37 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
     curve_lines, curves = curve_section(task, title, results)
     lines += curve_lines
     lines += aux_section(parts, facts, runs, curves)
+    lines += rebalance_section(parts, facts, runs)
     lines += aux_figures(task, title, runs, parts, facts, results)
+    return lines
+
+
+def regions_section(results: Path) -> list[str]:
+    """Regions found from the geometry against the hand-drawn ones (RESULTS/regions.json, `python -m
+    experiments.regions`): per task the IoU of cells of each hand region with its best match, the mean over
+    rooms, and the found regions that span two hand regions."""
+    path = results / "regions.json"
+    if not path.is_file():
+        return []
+    data = json.loads(path.read_text())
+    lines = ["## Regions found from the geometry (`distnav scene regions`)", "",
+             "The distance-transform segmentation of Bormann et al. (README, 'Regions found from the geometry') with its "
+             "defaults, against each task's hand-drawn regions: per hand region the IoU of its cells with the found "
+             "region that matches it best; a found region *spans* two hand regions when under 90 % of its cells lie in "
+             "one. Written by `python -m experiments.regions`.", "",
+             "| task | found | cut at | mean IoU | mean IoU, rooms | per hand region: IoU (best match) | spanning two |",
+             "|---|---|---|---|---|---|---|"]
+    for task, d in data.items():
+        per = "; ".join(f"{n} {v['iou']:.2f} ({v['best']})" for n, v in d["per_hand"].items())
+        spanning = ", ".join(f"{n} ({100 * d['within'][n]['fraction']:.0f}% in {d['within'][n]['in']})"
+                             for n in d["straddling"]) or "none"
+        rooms = "–" if d.get("mean_iou_rooms") is None else f"{d['mean_iou_rooms']:.3f}"
+        lines.append(f"| {task_title(task)} | {len(d['found'])} | {d['threshold_m']:.2f} m | {d['mean_iou']:.3f} | "
+                     f"{rooms} | {per} | {spanning} |")
+    lines.append("")
+    for task, d in data.items():
+        if (results / d["figure"]).is_file():
+            lines += [f"![{task_title(task)}: regions found from the geometry]({d['figure']})", ""]
     return lines
 
 
@@ -574,6 +647,7 @@ def write_report(args) -> Path:
                   "Written by `experiments/report.py` from the evaluation JSON, like every number here.", "",
                   *found, ""]
     lines += sections or ["No results yet: run `make reproduce`.", ""]
+    lines += regions_section(results)
     if results_json(results / "precision", "1").is_file():
         lines += ["## Precision: bf16 against fp32", "",
                   "bf16 against fp32 on Task 1, and Task 1 at the paper's 256²: [precision/REPORT.md](precision/REPORT.md) "

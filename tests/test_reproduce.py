@@ -224,3 +224,35 @@ def test_the_verdict_follows_the_numbers_and_their_spread():
     assert verdict([1.0, 1.0], [1.0]) == "matches A3C"
     assert verdict([1.0, 0.5], [0.6, 0.6]) == "is 15 points ahead of A3C, but the seeds overlap"
     assert verdict([0.1], [0.9], "the plain run") == "falls behind the plain run by 80 points"
+
+
+def test_the_rebalancing_table_compares_a_variant_with_its_fixed_split():
+    from experiments.report import rebalance_section
+
+    def facts(minutes: dict, frames: dict, elapsed: float) -> dict:
+        return {"episodes": dict.fromkeys(minutes, 1), "minutes_to": {r: [None, m] for r, m in minutes.items()},
+                "head_frames": frames, "elapsed_s": elapsed}
+
+    parts = {"f": ("shaped", "regional", "1"), "r": ("shaped-rebalance", "regional", "1"), "a": ("shaped", "a3c", "1")}
+    runs = {n: {"successes": s, "trials": 100, "spl": spl} for n, s, spl in (("f", 90, 0.8), ("r", 100, 0.9), ("a", 5, 0.1))}
+    text = "\n".join(rebalance_section(parts, {
+        "f": facts({"hall": 20.0, "room": 4.0}, {"hall": 500, "room": 500}, 2700.0),
+        "r": facts({"hall": 12.5, "room": None}, {"hall": 900, "room": 100}, 1800.0),
+        "a": facts({}, {}, 2700.0)}, runs))
+    assert "| hall | 20.0 | 12.5 | 50% | 90% |" in text and "| room | 4.0 | – | 50% | 10% |" in text
+    assert "| every region | 20.0 | – | | |" in text
+    assert "fixed split 90/100, SPL 0.800 after 45 min; rebalanced 100/100, SPL 0.900 after 30 min" in text
+    assert rebalance_section({"f": parts["f"]}, {"f": facts({}, {}, 1.0)}, runs) == []  # no variant, no table
+
+
+def test_the_regions_section_is_generated_from_the_measurement(tmp_path):
+    from experiments.report import regions_section
+
+    assert regions_section(tmp_path) == []
+    (tmp_path / "regions.json").write_text(json.dumps({"3": {
+        "threshold_m": 0.95, "found": {"room_1": {}, "corridor_1": {}}, "mean_iou": 0.874, "mean_iou_rooms": 0.998,
+        "per_hand": {"office": {"iou": 0.99, "best": "room_1", "kind": "room"}},
+        "within": {"corridor_1": {"fraction": 0.55, "in": "corridor_east"}}, "straddling": ["corridor_1"],
+        "figure": "regions_task3.png"}}))
+    text = "\n".join(regions_section(tmp_path))
+    assert "| Task 3 | 2 | 0.95 m | 0.874 | 0.998 | office 0.99 (room_1) | corridor_1 (55% in corridor_east) |" in text
