@@ -170,3 +170,17 @@ def test_cnn_selector_fine_tunes_a_copy_of_the_encoder_on_the_views(distinct_wor
         loaded.predict(embeddings)
     with pytest.raises(DistnavError, match="one image per database entry"):
         fit_selector(embeddings, labels, cells, distinct_world.region_names, kinds=("cnn",), models=models)
+
+
+def test_the_cnn_selector_trains_longer_on_a_larger_database():
+    """20 passes over the views by default, within [600, 4000] steps (a fixed count starved Task 3's 10k views);
+    the resolved count is what the selector file records."""
+    from distnav.nav.selector.cnn import CNNSelector, default_steps
+
+    assert [default_steps(views, 64) for views in (812, 3200, 9928, 100_000)] == [600, 1000, 3103, 4000]
+    config = ModelConfig(resolution=16, aux=False)
+    tiny = CNNSelector(["a", "b"], config, batch_size=8).fit(
+        np.random.default_rng(0).integers(0, 255, (16, 16, 16, 3), dtype=np.uint8), np.arange(16) % 2)
+    assert tiny.steps == 600 and tiny.state()["steps"] == 600
+    assert CNNSelector(["a", "b"], config, steps=5).fit(
+        np.zeros((4, 16, 16, 3), dtype=np.uint8), np.array([0, 1, 0, 1])).steps == 5

@@ -38,19 +38,22 @@ def training_precision(cfg: TrainConfig) -> tuple[str, str]:
 def bf16_speedup(cfg: TrainConfig, resolution: int) -> float:
     """fp32 time ÷ bf16 time of a worker's update on random views, the model alone on one thread: n_steps
     forward steps of envs_per_worker views through encoder and head (the LSTM state chained), the decoder
-    over the whole rollout, backward. The best of PROBE_UPDATES updates after one to warm up."""
+    over the whole rollout, backward. The best of PROBE_UPDATES updates after one to warm up, the two
+    precisions taking turns."""
     model_cfg = dataclasses.replace(cfg.model, resolution=resolution)
     envs, steps = cfg.envs_per_worker, cfg.n_steps
     images = torch.randint(0, 256, (envs, resolution, resolution, 3), dtype=torch.uint8)
     goal, last = torch.zeros(envs, 3), torch.zeros(envs, 3)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    seconds = {}
+    models = {p: RegionModels(model_cfg, ["probe"]).to(memory_format=memory_format(p)) for p in ("fp32", "bf16")}
+    seconds = dict.fromkeys(models, float("inf"))
     try:
-        for precision in ("fp32", "bf16"):
-            model = RegionModels(model_cfg, ["probe"]).to(memory_format=memory_format(precision))
-            head, best = model.head("probe"), float("inf")
-            for _ in range(PROBE_UPDATES + 1):
+        # The precisions take turns, update by update: a machine whose load changes during the probe slows
+        # both alike, rather than whichever happened to run second.
+        for _ in range(PROBE_UPDATES + 1):
+            for precision, model in models.items():
+                head = model.head("probe")
                 start = time.perf_counter()
                 with autocast(precision):
                     hidden, loss, embeddings = model.initial_hidden(envs), 0.0, []
@@ -62,8 +65,7 @@ def bf16_speedup(cfg: TrainConfig, resolution: int) -> float:
                     if model.decoder is not None:
                         loss = loss + model.decoder(torch.cat(embeddings), last.repeat(steps, 1)).float().mean()
                 loss.backward()
-                best = min(best, time.perf_counter() - start)
-            seconds[precision] = best
+                seconds[precision] = min(seconds[precision], time.perf_counter() - start)
     finally:
         torch.set_num_threads(threads)
     return seconds["fp32"] / seconds["bf16"]

@@ -14,11 +14,22 @@ from distnav.nav.selector.base import RegionSelector, class_weights
 from distnav.precision import autocast, memory_format
 
 
+MIN_STEPS, PASSES, MAX_STEPS = 600, 20, 4000
+"""The default training length of the CNN selector: PASSES passes over the views, within [MIN_STEPS, MAX_STEPS]."""
+
+
+def default_steps(views: int, batch_size: int) -> int:
+    """Adam steps for PASSES passes over ``views`` views in batches of ``batch_size``, within [MIN_STEPS, MAX_STEPS]."""
+    return min(MAX_STEPS, max(MIN_STEPS, -(-PASSES * views // batch_size)))
+
+
 class CNNSelector(RegionSelector):
     """The run's encoder (a copy) → Linear(D, R), fine-tuned on (B, H, W, 3) uint8 views with cross-entropy.
 
-    ``steps`` Adam steps of ``batch_size`` views (600 × 64: about 47 passes over Task 1's 812
-    training views; 86–94 % held-out accuracy after 4 minutes of shaped training). Training jitters
+    ``steps`` Adam steps of ``batch_size`` views; by default enough for :data:`PASSES` passes over the
+    views, at least :data:`MIN_STEPS` and at most :data:`MAX_STEPS` (600 × 64 on Task 1: about 47 passes
+    over its 812 training views, 86–94 % held-out accuracy after 4 minutes of shaped training; Task 3's
+    9,928 views get 3,103, where 600 left it at 82 % held-out). Training jitters
     each view's brightness and contrast (±20 %) so that the classifier leans on layout rather than
     exact pixel values; inverse-frequency class weights. ``precision`` 'bf16' fits and predicts under
     bf16 autocast (fp32 weights), like the run's own encoder.
@@ -28,12 +39,13 @@ class CNNSelector(RegionSelector):
     uses_images = True
 
     def __init__(self, region_names: list[str], model_config: ModelConfig | None = None,
-                 encoder_state: dict | None = None, steps: int = 600, lr: float = 1e-3, batch_size: int = 64,
-                 seed: int = 0, precision: str = "fp32"):
+                 encoder_state: dict | None = None, steps: int | None = None, lr: float = 1e-3,
+                 batch_size: int = 64, seed: int = 0, precision: str = "fp32"):
         super().__init__(region_names)
         self.model_config = model_config
         self.encoder_state = encoder_state
-        self.steps, self.lr, self.batch_size, self.seed = int(steps), float(lr), int(batch_size), int(seed)
+        self.steps = None if steps is None else int(steps)
+        self.lr, self.batch_size, self.seed = float(lr), int(batch_size), int(seed)
         self.precision = precision
         self.net: nn.Sequential | None = None
 
@@ -56,8 +68,10 @@ class CNNSelector(RegionSelector):
         weight = class_weights(y, self.num_regions)
         optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr)
         self.net.train()
+        steps = self.steps or default_steps(len(y), self.batch_size)
+        self.steps = steps  # saved resolved
         step = 0
-        while step < self.steps:  # a fixed number of steps: the cost does not grow with the database
+        while step < steps:  # a fixed number of steps: the cost grows with the database up to MAX_STEPS
             order = torch.randperm(len(y), generator=generator)
             for start in range(0, len(y), self.batch_size):
                 batch = order[start : start + self.batch_size]
@@ -71,7 +85,7 @@ class CNNSelector(RegionSelector):
                 loss.backward()
                 optimizer.step()
                 step += 1
-                if step == self.steps:
+                if step == steps:
                     break
         self.net.eval()
         return self
