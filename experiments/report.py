@@ -249,9 +249,10 @@ def conclusions(title: str, data: dict, parts: dict) -> list[str]:
                 mine, plain = groups.get((profile, method)), groups.get((base, method))
                 if mine and plain:
                     lines.append(
-                        f"- **{title}, {profile}** (the {base} profile with other regions), {method}: crosses in "
-                        f"{_rates(mine)} of the trials ({_spls(mine)}) against {_rates(plain)} ({_spls(plain)}) with the "
-                        f"task's own regions: it {verdict([e['success_rate'] for e in mine], [e['success_rate'] for e in plain], 'the run with the task regions')}.")
+                        f"- **{title}, {profile}** (a variant of the {base} profile: other regions or options), "
+                        f"{method}: crosses in {_rates(mine)} of the trials ({_spls(mine)}) against {_rates(plain)} "
+                        f"({_spls(plain)}) for the {base} profile itself: it "
+                        f"{verdict([e['success_rate'] for e in mine], [e['success_rate'] for e in plain], f'the {base} run')}.")
         elif regional or noaux:
             lines.append(f"- **{title}, {profile} profile**: regional {_rates(regional or noaux)} "
                          f"({_spls(regional or noaux)}); no A3C run to compare.")

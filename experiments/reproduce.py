@@ -171,7 +171,11 @@ def merge_results(path: Path, new: dict) -> dict:
     old = json.loads(path.read_text()) if path.is_file() else {}
     merged = dict(new)
     if old.get("settings") == new.get("settings"):
-        kept = {name: entry for name, entry in old.get("runs", {}).items() if name not in new["runs"]}
+        # A run is the same run under another name (an evaluation names runs by method, or by folder when
+        # two share a method): its old row goes.
+        evaluated = set(new["runs"]) | {entry.get("run", name) for name, entry in new["runs"].items()}
+        kept = {name: entry for name, entry in old.get("runs", {}).items()
+                if name not in evaluated and entry.get("run", name) not in evaluated}
         merged["runs"] = {**kept, **new["runs"]}
     text = json.dumps(merged, indent=2) + "\n"
     atomic_write(path, lambda tmp: tmp.write_text(text))

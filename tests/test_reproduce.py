@@ -201,6 +201,11 @@ def test_evaluations_merge_with_the_rows_of_earlier_runs(tmp_path):
     assert set(merged["runs"]) == {"old", "new"} and json.loads(path.read_text()) == merged
     again = reproduce.merge_results(path, {"settings": settings, "references": {}, "runs": {"old": {"successes": 5}}})
     assert again["runs"]["old"] == {"successes": 5}  # a run evaluated again replaces its row
+    renamed = reproduce.merge_results(path, {"settings": settings, "references": {},
+                                             "runs": {"regional": {"run": "runs/r1", "successes": 3}}})
+    renamed = reproduce.merge_results(path, {"settings": settings, "references": {},
+                                             "runs": {"runs/r1": {"run": "runs/r1", "successes": 4}}})
+    assert "regional" not in renamed["runs"] and renamed["runs"]["runs/r1"]["successes"] == 4  # same run, new name
     other = reproduce.merge_results(path, {"settings": {**settings, "trials": 20}, "references": {}, "runs": {}})
     assert other["runs"] == {}  # other settings: the earlier rows are not comparable, and go
 
