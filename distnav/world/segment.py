@@ -73,8 +73,6 @@ class AutoRegions:
     """Polygons (or boxes) that assign exactly ``labels`` under the first-match rule, in that order."""
     threshold: float
     """The distance threshold the cores were cut at, metres."""
-    order: list[int]
-    """``regions[k]`` describes segment ``order[k]`` (``labels`` index ``names``/``kinds``)."""
 
 
 # -------------------------------------------------------------------------------------------- 1–3. the raster
@@ -308,11 +306,10 @@ def _floor_outlines(world, labels: np.ndarray, raster: np.ndarray, coarse: int =
 
 
 def region_outlines(world, labels: np.ndarray, names: list[str], raster: np.ndarray | None = None
-                    ) -> tuple[list[RegionConfig], list[int]]:
-    """Regions (boxes or polygons) that give back ``labels`` exactly under the first-match rule, and the
-    segment each describes: the simplest outlines that do — the floor each region covers (with the
-    watershed ``raster``), else its cells' lattice squares — smallest first (an outline inside another's is
-    listed, and so matched, first)."""
+                    ) -> list[RegionConfig]:
+    """Regions (boxes or polygons) that give back ``labels`` exactly under the first-match rule: the simplest
+    outlines that do — the floor each region covers (with the watershed ``raster``), else its cells' lattice
+    squares — smallest first (an outline inside another's is listed, and so matched, first)."""
     from distnav.world.regions import label_cells
 
     count = len(names)
@@ -328,7 +325,7 @@ def region_outlines(world, labels: np.ndarray, names: list[str], raster: np.ndar
         regions = [RegionConfig(names[k], box=outlines[k]) if isinstance(outlines[k], tuple)
                    else RegionConfig(names[k], polygon=outlines[k]) for k in listing]
         if np.array_equal(np.array(listing)[label_cells(world.grid.positions, regions)], labels):
-            return regions, listing
+            return regions
     raise AssertionError("no outline gives back the segmentation cell for cell")  # the last one always does
 
 
@@ -375,8 +372,8 @@ def auto_regions(world, min_cells: int = MIN_CELLS, max_cells: int = MAX_CELLS,
         kinds.append(kind)
         names.append(f"{kind}_{numbers[kind]}")
 
-    regions, listing = region_outlines(world, labels, names, raster)
-    return AutoRegions(labels, names, kinds, regions, threshold, listing)
+    regions = region_outlines(world, labels, names, raster)
+    return AutoRegions(labels, names, kinds, regions, threshold)
 
 
 # -------------------------------------------------------------------------------------------- comparison
