@@ -4,6 +4,7 @@
   views/s, and the size of the cache (memory-mapped by every worker, so also what it adds to memory).
 - Total frames/s of 12 single-thread Hogwild workers (one per region, as `distnav train --task 3` runs
   them) against 3 on this machine, at 64², B = 16, bf16 where `auto` would pick it. Target: within 10 %.
+  And the 12 regions dealt to 3 workers, each training its four in turn (`distnav train --task 3 --workers 3`).
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ def main() -> None:
               flush=True)
     precision = "bf16" if cpu_has_bf16_engines() else "fp32"
     fps = {w: hogwild_fps(64, 16, workers=w, precision=precision, task_name=TASK) for w in (3, 12)}
+    served = hogwild_fps(64, 16, workers=3, precision=precision, task_name=TASK, serve=12)
     print(f"\nTask 3 at 64², B = 16, {precision}, single-thread workers on {os.cpu_count()} cores: "
-          f"3 → {fps[3]:,.0f} frames/s, 12 → {fps[12]:,.0f} frames/s ({fps[12] / fps[3]:.2f}×)")
+          f"3 → {fps[3]:,.0f} frames/s, 12 → {fps[12]:,.0f} frames/s ({fps[12] / fps[3]:.2f}×); "
+          f"the 12 regions on 3 workers (--workers 3) → {served:,.0f} frames/s ({served / fps[3]:.2f}×)")
 
 
 if __name__ == "__main__":

@@ -118,9 +118,10 @@ def _worker_process(spec, shared, optimizer, counters, stop):
 
 
 def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True, precision: str = "fp32",
-                task_name: str = TASK) -> float:
+                task_name: str = TASK, serve: int | None = None) -> float:
     """Total frames/s of ``workers`` spawned Hogwild worker processes (the trainer's own worker loop); worker k
-    trains the task's region k (modulo the number of regions)."""
+    trains the task's region k (modulo the number of regions), or with ``serve`` the first ``serve`` regions
+    are dealt to the workers, each training its own in turn (``distnav train --workers``)."""
     from distnav.model import RegionModels
     from distnav.train.shared_optim import make_optimizer
     from distnav.train.worker import SharedCounters, WorkerSpec
@@ -137,7 +138,8 @@ def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True, 
     processes = []
     for rank in range(workers):
         region = regions[rank % len(regions)]
-        spec = WorkerSpec(rank, region, regions.index(region), region, task, cfg, time.time())
+        serves = tuple(range(rank, serve, workers)) if serve else ()
+        spec = WorkerSpec(rank, region, regions.index(region), region, task, cfg, time.time(), serves)
         p = ctx.Process(target=_worker_process, args=(spec, shared, optimizer, counters, stop), daemon=True)
         p.start()
         processes.append(p)

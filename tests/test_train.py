@@ -203,6 +203,33 @@ def test_a_rebalanced_run_trains_and_saves_each_regions_frames(tmp_path):
     assert cfg["train"]["rebalance"] == 0.5
 
 
+# -------------------------------------------------------------------------------------------- fewer workers than regions
+def test_workers_are_dealt_to_the_regions_round_robin(task_path):
+    from distnav.train.trainer import _worker_specs
+
+    heads = ["a", "b", "c", "d", "e"]
+    task = load_task(task_path)
+
+    def deal(heads=heads, **kw) -> list[tuple[str, tuple[int, ...]]]:
+        return [(s.head, s.homes) for s in _worker_specs(TrainConfig(**kw), task, heads, 5)]
+
+    assert deal(workers=2) == [("a", (0, 2, 4)), ("b", (1, 3))]  # each worker serves several regions
+    assert deal(workers=7) == [("a", (0,)), ("b", (1,)), ("c", (2,)), ("d", (3,)), ("e", (4,)), ("a", (0,)), ("b", (1,))]
+    assert deal(workers_per_region=2)[:3] == [("a", (0,)), ("a", (0,)), ("b", (1,))]  # the default: K per region
+    assert deal(["all"], workers=3, regions="none") == [("all", (0,))] * 3
+
+
+def test_one_worker_serving_two_regions_trains_them_in_turn(tmp_path):
+    task_path = tiny_task(tmp_path, regions=[{"name": "west", "box": [0, 0, 1.0, 1.2]},
+                                             {"name": "east", "box": [1.0, 0, 2.0, 1.2]}])
+    result = train(small(task_path, tmp_path / "run", max_frames=800, workers=1))
+    counters = load_checkpoint(result.checkpoint).counters
+    assert counters["head_frames"][0] == counters["head_frames"][1] == result.frames // 2  # one update each in turn
+    assert {r["region"] for r in read_rows(tmp_path / "run")} == {"west", "east"}
+    workers = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["workers"]
+    assert workers == [{"rank": 0, "region": "west", "seed": 1, "serves": ["west", "east"]}]
+
+
 def test_rebalancing_needs_regions_and_a_rate(task_path, tmp_path):
     with pytest.raises(ConfigError, match="rebalance"):
         train(small(task_path, tmp_path / "a", max_frames=10, rebalance=1.5))

@@ -67,6 +67,8 @@ class TrainConfig:
     """Train for a shorter route in the same building: the task starts where its route enters its k-th region from the goal; the regional method trains those k regions, the A3C baseline plays in them (the scaling study; None: the whole task)."""
     workers_per_region: int = 1
     """Worker processes per region (the A3C baseline runs the same total: this × the task's regions)."""
+    workers: int | None = None
+    """Worker processes in all, instead of workers_per_region × the regions in play. Fewer than the regions: worker k serves regions k, k + W, k + 2W, …, one update each in turn (each region's episodes pause between its updates), so a building of many regions runs on as many processes as the machine has cores; more: the regions take them in turn. The A3C baseline runs this many too."""
     rebalance: float | None = None
     """Move compute to the regions still learning: a worker whose region's rolling success (last 100 episodes) reaches this rate spends its updates on the regions below it, coming home one update in rebalance_home_every (none: each worker stays in its region, the paper's fixed split)."""
     rebalance_home_every: int = 4
@@ -138,7 +140,7 @@ class TrainConfig:
 
     def validate(self, where: str = "") -> None:
         positive_ints = ["workers_per_region", "envs_per_worker", "n_steps", "rebalance_home_every"]
-        for name in positive_ints + ["max_frames", "episodes"]:
+        for name in positive_ints + ["workers", "max_frames", "episodes"]:
             value = getattr(self, name)
             if value is not None and value < 1:
                 raise ConfigError(f"{key_path(where, name)}: must be at least 1, got {value}")

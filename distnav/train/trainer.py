@@ -6,7 +6,7 @@
    fails here, before anything is spawned, with one :class:`ConfigError` line (:func:`prepare`);
 2. build the observation cache, then the shared model (encoder, decoder, one head per region) and
    the shared optimizer, in shared memory (:func:`shared_model`);
-3. spawn ``workers_per_region`` worker processes per region (distnav.train.worker);
+3. spawn ``workers_per_region`` worker processes per region, or ``workers`` in all (distnav.train.worker);
 4. watch: episodes.csv and TensorBoard from the workers' messages, a progress line, checkpoints
    (the first after a minute, then every ``checkpoint_interval``), the time budget, dead workers;
    stop cleanly at the first budget reached, on Ctrl-C, or when a worker fails (its traceback is
@@ -127,15 +127,23 @@ def _heads(cfg: TrainConfig, world) -> list[str]:
 
 
 def _worker_specs(cfg: TrainConfig, task: TaskConfig, heads: list[str], regions: int) -> list[WorkerSpec]:
-    """K workers per region in play (``regions`` of them); the baseline runs the same number over the whole task."""
+    """The run's workers: ``workers`` in all, or ``workers_per_region`` per region in play (``regions`` of them);
+    the baseline runs the same number over the whole task. With fewer workers than regions, worker k serves
+    regions k, k + W, k + 2W, … in turn."""
+    total = cfg.workers if cfg.workers is not None else cfg.workers_per_region * regions
     specs = []
-    for rank in range(cfg.workers_per_region * regions):
+    for rank in range(total):
+        serves: tuple[int, ...] = ()
         if cfg.regions == "none":
             head, region = A3C_HEAD, None
         else:
-            region = heads[rank // cfg.workers_per_region]
-            head = region
-        specs.append(WorkerSpec(rank, head, heads.index(head), region, task, cfg, 0.0))
+            if cfg.workers is None:
+                index = rank // cfg.workers_per_region
+            else:
+                index = rank % len(heads)
+                serves = tuple(range(rank, len(heads), total)) if total < len(heads) else ()
+            head = region = heads[index]
+        specs.append(WorkerSpec(rank, head, heads.index(head), region, task, cfg, 0.0, serves))
     return specs
 
 
@@ -146,7 +154,8 @@ def _setup(cfg: TrainConfig, task: TaskConfig, run_dir: Path) -> RunSetup:
     heads = _heads(cfg, world)
     setup = RunSetup(cfg, task, run_dir, heads, _worker_specs(cfg, task, heads, len(world.play_regions)))
     setup.task_hash = task_hash(world)
-    for region in sorted({s.region for s in setup.specs}, key=str):
+    regions = {None} if cfg.regions == "none" else {heads[h] for spec in setup.specs for h in spec.homes}
+    for region in sorted(regions, key=str):
         NavEnv(setup.task, region=region, cache=False, world=world, **cfg.env_options()).close()
     return setup
 
@@ -221,7 +230,8 @@ def budget_reached(cfg: TrainConfig, counters: dict, heads: list[str]) -> str | 
 
 
 def _write_config(setup: RunSetup) -> None:
-    workers = [{"rank": s.rank, "region": s.head, "seed": s.seed} for s in setup.specs]
+    workers = [{"rank": s.rank, "region": s.head, "seed": s.seed,
+                **({"serves": [setup.heads[h] for h in s.serves]} if s.serves else {})} for s in setup.specs]
     write_run_config(setup.run_dir, setup.cfg, setup.task, setup.task_hash, setup.heads, workers)
 
 
@@ -401,7 +411,8 @@ class _Session:
             if now - last_progress >= cfg.progress_interval:
                 frames = self.counters.frames.value
                 fps = (frames - frames_at_progress) / (now - last_progress)
-                training = list(self.counters.training) if cfg.rebalance is not None else None
+                serving = cfg.rebalance is not None or any(s.serves for s in self.specs)
+                training = list(self.counters.training) if serving else None
                 self.echo(_progress_line(self.elapsed(), frames, fps, self.log, cfg, self.setup.heads, training))
                 last_progress, frames_at_progress = now, frames
                 self.log.flush()
@@ -484,7 +495,8 @@ def _dead_worker(processes, specs) -> str | None:
 
 def _progress_line(elapsed: float, frames: int, fps: float, log: RunLog, cfg: TrainConfig, heads: list[str],
                    training: list[int] | None = None) -> str:
-    """One progress line; ``training`` (rebalancing): the head each worker trains now, shown as ×workers."""
+    """One progress line; ``training`` (rebalancing, workers serving several regions): the head each worker
+    trains now, shown as ×workers."""
     success = log.success()
     parts = [f"[{format_duration(elapsed)}] {frames:,} frames {fps:,.0f} f/s"]
     for k, head in enumerate(heads):

@@ -103,10 +103,18 @@ class WorkerSpec:
     train: TrainConfig
     start_time: float
     """time.time() the run's wall clock counts from (earlier sessions' time already subtracted)."""
+    serves: tuple[int, ...] = ()
+    """Fewer workers than regions: the heads this worker trains in turn, one update each (its own first);
+    empty: its own head alone."""
 
     @property
     def seed(self) -> int:
         return self.train.seed + self.rank
+
+    @property
+    def homes(self) -> tuple[int, ...]:
+        """The heads this worker is there for (rebalancing may lend it to others)."""
+        return self.serves or (self.head_index,)
 
 
 def make_envs(spec: WorkerSpec) -> list[NavEnv]:
@@ -164,15 +172,16 @@ def train_worker(
     """The worker loop; returns when ``should_stop()``. ``report`` receives ``("episode", row)`` per
     finished episode and ``("update", stats)`` per update.
 
-    With ``rebalance`` the worker may train other regions than its own (:func:`choose_head`): it then
-    keeps one batch of environments per region it has visited, so each region's episodes pause
-    between its updates and go on where they stopped."""
+    A worker serving several regions (``spec.serves``) trains them in turn, one update each, and with
+    ``rebalance`` it may train other regions than its own (:func:`choose_head`): it keeps one batch of
+    environments per region it has visited, so each region's episodes pause between its updates and go
+    on where they stopped."""
     cfg = spec.train
     torch.manual_seed(spec.seed)
     sampler = torch.Generator().manual_seed(spec.seed)
     optimizer.check_parameters(shared.parameters())
     heads = shared.region_names
-    local_heads = heads if cfg.rebalance is not None else [spec.head]
+    local_heads = heads if cfg.rebalance is not None else [heads[h] for h in spec.homes]
     local = RegionModels(shared.config, local_heads).to(memory_format=memory_format(cfg.precision))
     aux = local.decoder is not None and cfg.aux_weight > 0
     batches: dict[int, EnvBatch] = {}
@@ -199,8 +208,10 @@ def train_worker(
 
     update = 0
     while not should_stop():
-        head = choose_head(spec.head_index, spec.rank, update, counters.rolling, counters.rolling_n, cfg.rebalance,
-                           cfg.rebalance_home_every, _episodes_done(cfg, counters))
+        done = _episodes_done(cfg, counters)
+        homes = [h for h in spec.homes if not (done and done[h])] or spec.homes  # regions served in turn
+        head = choose_head(homes[update % len(homes)], spec.rank, update, counters.rolling, counters.rolling_n,
+                           cfg.rebalance, cfg.rebalance_home_every, done)
         counters.training[spec.rank] = head
         name = heads[head]
         local_parts, shared_parts = local.region_modules(name), shared.region_modules(name)
@@ -244,7 +255,7 @@ def worker_budget_used(spec: WorkerSpec, counters: SharedCounters) -> bool:
         return False
     if cfg.rebalance is not None:
         return all(_episodes_done(cfg, counters))
-    return counters.episodes[spec.head_index] >= cfg.episodes
+    return all(counters.episodes[h] >= cfg.episodes for h in spec.homes)
 
 
 def run_worker(spec: WorkerSpec, shared: RegionModels, optimizer: SharedOptimizer, counters: SharedCounters,
