@@ -580,7 +580,46 @@ def regions_section(results: Path) -> list[str]:
     for task, d in data.items():
         if (results / d["figure"]).is_file():
             lines += [f"![{task_title(task)}: regions found from the geometry]({d['figure']})", ""]
-    return lines
+    return lines + auto_regions_runs(results, data)
+
+
+AUTO = "-auto-regions"
+"""The profile suffix of the runs trained with `--regions auto` (`make reproduce ... --regions auto --variant auto-regions`)."""
+
+
+def auto_regions_runs(results: Path, regions: dict) -> list[str]:
+    """End to end: the regional method trained on the regions found from the geometry (profile '<P>-auto-regions')
+    beside the same run on the hand-drawn regions (profile '<P>', same seed), whole route from the task's start
+    and from random starts (TASK.json, TASK-random.json)."""
+    rows = []
+    for task in regions:
+        path = results_json(results, task)
+        if not path.is_file():
+            continue
+        start = json.loads(path.read_text())["runs"]
+        random_path = results / f"task{task}-random.json"
+        random = json.loads(random_path.read_text())["runs"] if random_path.is_file() else {}
+        parts = {name: run_parts(e["run"]) for name, e in start.items()}
+        for name, (profile, method, seed) in parts.items():
+            if not profile.endswith(AUTO):
+                continue
+            base = next((n for n, p in parts.items() if p == (profile[: -len(AUTO)], method, seed)), None)
+            for label, key in (("hand-drawn", base), (f"found ({len(regions[task]['found'])})", name)):
+                if key is None:
+                    continue
+                e, r = start[key], random.get(key)
+                far = "– | –" if r is None else f"{r['successes']}/{r['trials']} | {_num(r['spl'], '.3f')}"
+                rows.append(f"| {task_title(task)} | {parts[key][0]} | {method}-s{seed} | {label} | "
+                            f"{e['successes']}/{e['trials']} | {_num(e['spl'], '.3f')} | {far} | "
+                            f"{_num(e['selector_accuracy'], '.1%')} |")
+    if not rows:
+        return []
+    return ["### Trained on the regions found (`distnav train --regions auto`)", "",
+            "The regional method on the regions found from the geometry against the same run on the hand-drawn "
+            "regions, same budget and seed: 100 trials of the whole route from the task's start and from random "
+            "starts; the selector's accuracy along the trajectories from the start.", "",
+            "| task | profile | run | regions | success | SPL | success, random starts | SPL | selector |",
+            "|---|---|---|---|---|---|---|---|---|", *rows, ""]
 
 
 def precision_section(data: dict, results: Path) -> list[str]:
