@@ -124,7 +124,7 @@ def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True, 
     are dealt to the workers, each training its own in turn (``distnav train --workers``)."""
     from distnav.model import RegionModels
     from distnav.train.shared_optim import make_optimizer
-    from distnav.train.worker import SharedCounters, WorkerSpec
+    from distnav.train.worker import SharedCounters, WorkerSpec, served_regions
 
     task, cfg = _setup(resolution, envs, aux, precision, task_name)
     regions = task.region_names
@@ -138,7 +138,7 @@ def hogwild_fps(resolution: int, envs: int, workers: int = 1, aux: bool = True, 
     processes = []
     for rank in range(workers):
         region = regions[rank % len(regions)]
-        serves = tuple(range(rank, serve, workers)) if serve else ()
+        serves = served_regions(rank, workers, serve) if serve else ()
         spec = WorkerSpec(rank, region, regions.index(region), region, task, cfg, time.time(), serves)
         p = ctx.Process(target=_worker_process, args=(spec, shared, optimizer, counters, stop), daemon=True)
         p.start()

@@ -44,7 +44,7 @@ from distnav.train.config import A3C_HEAD, TrainConfig, check_resume_options, fo
 from distnav.train.precision_probe import training_precision
 from distnav.train.runlog import ROLLING, RunLog
 from distnav.train.shared_optim import SharedOptimizer, make_optimizer
-from distnav.train.worker import SharedCounters, WorkerSpec, run_worker
+from distnav.train.worker import SharedCounters, WorkerSpec, run_worker, served_regions
 
 FIRST_CHECKPOINT_S = 60.0
 """The first periodic checkpoint comes this soon (or at ``checkpoint_interval`` if shorter): a run killed
@@ -141,7 +141,7 @@ def _worker_specs(cfg: TrainConfig, task: TaskConfig, heads: list[str], regions:
                 index = rank // cfg.workers_per_region
             else:
                 index = rank % len(heads)
-                serves = tuple(range(rank, len(heads), total)) if total < len(heads) else ()
+                serves = served_regions(rank, total, len(heads))
             head = region = heads[index]
         specs.append(WorkerSpec(rank, head, heads.index(head), region, task, cfg, 0.0, serves))
     return specs

@@ -117,6 +117,12 @@ class WorkerSpec:
         return self.serves or (self.head_index,)
 
 
+def served_regions(rank: int, workers: int, regions: int) -> tuple[int, ...]:
+    """With fewer workers than regions, the regions worker ``rank`` of ``workers`` serves in turn: rank,
+    rank + workers, rank + 2·workers, …; () where there are enough workers for one region each."""
+    return tuple(range(rank, regions, workers)) if workers < regions else ()
+
+
 def make_envs(spec: WorkerSpec) -> list[NavEnv]:
     """The worker's B environments, reading the prebuilt observation cache."""
     world = load_world(spec.task)
