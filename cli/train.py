@@ -72,11 +72,17 @@ def train(ctx, task, no_aux, head_last_action, no_tensorboard, out, force, resum
     """
     from distnav.train import trainer
     from distnav.train.config import profile_config
+    from distnav.train.distributed import launched_by_torchrun
 
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
     given = given_on_command_line(ctx, [p.name for p in ctx.command.params if p.name != "resume_dir"])
+    ranked = launched_by_torchrun()  # several machines: torchrun ... -m distnav_cli train ...
     if resume_dir is not None:
-        result = _run(lambda: trainer.resume(resume_dir, echo=echo, **{k: ctx.params[k] for k in given}))
+        budgets = {k: ctx.params[k] for k in given}
+        if ranked:
+            result = _run(lambda: trainer.run_ranked(ranked, lambda: trainer.prepare_resume(resume_dir, budgets), echo))
+        else:
+            result = _run(lambda: trainer.resume(resume_dir, echo=echo, **budgets))
     else:
         overrides = agent_overrides(kwargs)
         fields = {k: kwargs[k] for k in given if k in kwargs}
@@ -85,7 +91,12 @@ def train(ctx, task, no_aux, head_last_action, no_tensorboard, out, force, resum
         cfg = profile_config(kwargs["profile"], task=str(task), out=str(out) if out else "",
                              tensorboard=not no_tensorboard, **{k: v for k, v in fields.items() if k != "profile"})
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, aux=not no_aux))
-        result = _run(lambda: trainer.train(cfg, overrides, force=force, echo=echo))
+        if ranked:
+            result = _run(lambda: trainer.run_ranked(ranked, lambda: (trainer.prepare(cfg, overrides, force), None), echo))
+        else:
+            result = _run(lambda: trainer.train(cfg, overrides, force=force, echo=echo))
+    if ranked and not ranked.is_main:
+        sys.exit(130 if result.status == "interrupted" else 0)  # rank 0 prints the run's summary
     click.echo(result.summary())
     if result.status == "interrupted":
         sys.exit(130)

@@ -69,6 +69,8 @@ class TrainConfig:
     """Worker processes per region (the A3C baseline runs the same total: this × the task's regions)."""
     workers: int | None = None
     """Worker processes in all, instead of workers_per_region × the regions in play. Fewer than the regions: worker k serves regions k, k + W, k + 2W, …, one update each in turn (each region's episodes pause between its updates), so a building of many regions runs on as many processes as the machine has cores; more: the regions take them in turn. The A3C baseline runs this many too."""
+    sync_interval: float = 10.0
+    """Several machines (launched by torchrun): seconds between two averagings of the parameters over the ranks (local SGD; distnav.train.distributed)."""
     rebalance: float | None = None
     """Move compute to the regions still learning: a worker whose region's rolling success (last 100 episodes) reaches this rate spends its updates on the regions below it, coming home one update in rebalance_home_every (none: each worker stays in its region, the paper's fixed split)."""
     rebalance_home_every: int = 4
@@ -151,7 +153,7 @@ class TrainConfig:
         for name in ("value_coef", "entropy_coef", "aux_weight"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{key_path(where, name)}: must not be negative, got {getattr(self, name)}")
-        for name in ("max_grad_norm", "lr", "checkpoint_interval", "progress_interval"):
+        for name in ("max_grad_norm", "lr", "checkpoint_interval", "progress_interval", "sync_interval"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{key_path(where, name)}: must be positive, got {getattr(self, name)}")
         if self.eps is not None and self.eps <= 0:

@@ -13,8 +13,9 @@ from pathlib import Path
 from distnav.io import atomic_write
 from distnav.runs import EPISODES_NAME, TENSORBOARD_DIR
 
-EPISODE_FIELDS = ["worker", "region", "episode", "length", "return", "success", "collisions", "frames", "wall_time"]
-"""Columns of episodes.csv: one row per finished episode."""
+EPISODE_FIELDS = ["worker", "region", "episode", "length", "return", "success", "collisions", "frames", "wall_time",
+                  "rank"]
+"""Columns of episodes.csv: one row per finished episode (rank: the machine of a multi-rank run, else 0)."""
 ROLLING = 100
 """Episodes the rolling success rate of the progress line and the summary is taken over."""
 
@@ -22,19 +23,27 @@ ROLLING = 100
 class RunLog:
     """episodes.csv, TensorBoard and the rolling statistics of the progress line (main process only)."""
 
-    def __init__(self, run_dir: Path, heads: list[str], tensorboard: bool, keep_rows: int | None = None):
+    def __init__(self, run_dir: Path | None, heads: list[str], tensorboard: bool, keep_rows: int | None = None,
+                 rank: int = 0):
+        """``run_dir`` None (a multi-rank run's other ranks): no files; the rows wait in :attr:`pending` for rank 0.
+        ``rank``: the machine whose workers' rows this log receives (a row from another rank carries its own)."""
+        self.rank = rank
+        self.rows = keep_rows or 0
+        self.episodes = {h: 0 for h in heads}
+        self.recent = {h: collections.deque(maxlen=ROLLING) for h in heads}
+        self.pending: list[dict] = []
+        self.file = self.writer = self.tb = None
+        if run_dir is None:
+            return
         self.path = run_dir / EPISODES_NAME
         if keep_rows is not None and self.path.is_file():
             self._truncate(keep_rows)
         new = not self.path.is_file()
+        fields = EPISODE_FIELDS if new else self._header()  # a run begun before a column was added keeps its columns
         self.file = open(self.path, "a", newline="")
-        self.writer = csv.DictWriter(self.file, fieldnames=EPISODE_FIELDS)
+        self.writer = csv.DictWriter(self.file, fieldnames=fields, extrasaction="ignore")
         if new:
             self.writer.writeheader()
-        self.rows = keep_rows or 0
-        self.episodes = {h: 0 for h in heads}
-        self.recent = {h: collections.deque(maxlen=ROLLING) for h in heads}
-        self.tb = None
         if tensorboard:
             try:
                 from torch.utils.tensorboard import SummaryWriter
@@ -42,6 +51,10 @@ class RunLog:
                 self.tb = SummaryWriter(str(run_dir / TENSORBOARD_DIR))
             except Exception:  # the optional tensorboard package is absent
                 self.tb = None
+
+    def _header(self) -> list[str]:
+        with open(self.path, newline="") as f:
+            return next(csv.reader(f), None) or EPISODE_FIELDS
 
     def _truncate(self, keep: int) -> None:
         """Drop rows written after the checkpoint being resumed (their training is not in it)."""
@@ -52,14 +65,18 @@ class RunLog:
 
         def write(tmp: Path) -> None:
             with open(tmp, "w", newline="") as out:
-                w = csv.DictWriter(out, fieldnames=EPISODE_FIELDS)
+                w = csv.DictWriter(out, fieldnames=list(rows[0].keys()) if rows else EPISODE_FIELDS)
                 w.writeheader()
                 w.writerows(rows[:keep])
 
         atomic_write(self.path, write)
 
     def episode(self, row: dict) -> None:
-        self.writer.writerow(row)
+        row = {**row, "rank": row.get("rank", self.rank)}
+        if self.writer is None:
+            self.pending.append(row)
+        else:
+            self.writer.writerow(row)
         self.rows += 1
         head = row["region"]
         self.episodes[head] = max(self.episodes[head], row["episode"])
@@ -77,11 +94,13 @@ class RunLog:
         return {h: sum(r) / len(r) for h, r in self.recent.items() if r}
 
     def flush(self) -> None:
-        self.file.flush()
+        if self.file is not None:
+            self.file.flush()
         if self.tb is not None:
             self.tb.flush()
 
     def close(self) -> None:
-        self.file.close()
+        if self.file is not None:
+            self.file.close()
         if self.tb is not None:
             self.tb.close()

@@ -32,15 +32,17 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 import torch
+import torch.distributed as dist
 
 from distnav.config import AUTO_REGIONS, TaskConfig, load_regions_file, load_task, with_auto_regions
 from distnav.env import NavEnv, load_world
-from distnav.errors import ConfigError
+from distnav.errors import ConfigError, DistnavError
 from distnav.io import atomic_write
 from distnav.model import RegionModels
 from distnav.runs import (CHECKPOINT_NAME, CHECKPOINTS_DIR, CONFIG_NAME, TRAINING_FILES, Checkpoint, load_checkpoint,
                           read_run_config, run_dir_of, save_checkpoint, task_hash, write_run_config)
 from distnav.train.config import A3C_HEAD, TrainConfig, check_resume_options, format_duration
+from distnav.train.distributed import RankInfo, RankSync, deal_workers, init_process_group
 from distnav.train.precision_probe import training_precision
 from distnav.train.runlog import ROLLING, RunLog
 from distnav.train.shared_optim import SharedOptimizer, make_optimizer
@@ -97,6 +99,19 @@ class RunSetup:
     task_hash: str = ""
     precision_note: str = "as saved"
     """Why the run trains in its precision (printed when it starts)."""
+    rank: RankInfo | None = None
+    """Several machines (torchrun): this process's rank; None: one machine."""
+    shares: list[list[WorkerSpec]] | None = None
+    """Several machines: each rank's workers (distributed.deal_workers), numbered over the whole run."""
+
+    @property
+    def local_specs(self) -> list[WorkerSpec]:
+        """The workers this process spawns."""
+        return self.specs if self.shares is None else self.shares[self.rank.rank]
+
+    @property
+    def total_workers(self) -> int:
+        return len(self.specs) if self.shares is None else sum(len(share) for share in self.shares)
 
 
 # -------------------------------------------------------------------------------------------- 1. preparing a run
@@ -230,8 +245,11 @@ def budget_reached(cfg: TrainConfig, counters: dict, heads: list[str]) -> str | 
 
 
 def _write_config(setup: RunSetup) -> None:
+    shares = setup.shares if setup.shares is not None else [setup.specs]
     workers = [{"rank": s.rank, "region": s.head, "seed": s.seed,
-                **({"serves": [setup.heads[h] for h in s.serves]} if s.serves else {})} for s in setup.specs]
+                **({"serves": [setup.heads[h] for h in s.serves]} if s.serves else {}),
+                **({"on_rank": r} if setup.shares is not None else {})}
+               for r, share in enumerate(shares) for s in share]
     write_run_config(setup.run_dir, setup.cfg, setup.task, setup.task_hash, setup.heads, workers)
 
 
@@ -250,6 +268,36 @@ def resume(run_dir: str | Path, echo: Echo | None = None, **given) -> TrainResul
     setup, checkpoint = prepare_resume(run_dir, given)
     _write_config(setup)
     return run(setup, checkpoint, echo)
+
+
+def run_ranked(info: RankInfo, start: Callable[[], tuple[RunSetup, Checkpoint | None]],
+               echo: Echo | None = None) -> TrainResult:
+    """One rank of a run on several machines (launched by torchrun; distnav.train.distributed). Rank 0 prepares
+    the run (``start``: :func:`prepare` or :func:`prepare_resume`), owns its directory and hands the setup and
+    the state to resume from to every rank; each rank then trains its share of the workers."""
+    init_process_group(info)
+    try:
+        payload: list = [None]
+        if info.is_main:
+            try:
+                payload = [start() + (None,)]
+            except DistnavError as err:  # every rank reports it and exits with status 2
+                payload = [(None, None, err)]
+        dist.broadcast_object_list(payload, src=0)
+        setup, checkpoint, error = payload[0]
+        if error is not None:
+            raise error
+        if setup.cfg.rebalance is not None:
+            raise ConfigError("train: --rebalance works on one machine only (each rank would need every region's "
+                              "rolling success)")
+        shares = deal_workers(setup.specs, len(setup.heads), info.world_size, by_head=setup.cfg.regions != "none")
+        setup = dataclasses.replace(setup, rank=info, shares=shares)
+        if info.is_main:
+            _write_config(setup)
+        return run(setup, checkpoint, echo)
+    finally:
+        if dist.is_initialized():
+            dist.destroy_process_group()
 
 
 def run(setup: RunSetup, checkpoint: Checkpoint | None, echo: Echo | None = None) -> TrainResult:
@@ -309,19 +357,23 @@ class _Session:
         self.setup, self.cfg, self.shared, self.optimizer, self.echo = setup, setup.cfg, shared, optimizer, echo
         before = checkpoint.counters if checkpoint is not None else {}
         self.ctx = mp.get_context("spawn")
-        self.counters = SharedCounters(self.ctx, len(setup.heads), len(setup.specs), before or None)
-        self.log = RunLog(setup.run_dir, setup.heads, self.cfg.tensorboard,
-                          keep_rows=before.get("episodes_logged") if before else None)
+        self.counters = SharedCounters(self.ctx, len(setup.heads), setup.total_workers, before or None)
+        self.main = setup.rank is None or setup.rank.is_main  # writes the run directory and the progress line
+        self.log = RunLog(setup.run_dir if self.main else None, setup.heads, self.cfg.tensorboard and self.main,
+                          keep_rows=before.get("episodes_logged") if before else None,
+                          rank=setup.rank.rank if setup.rank else 0)
         for head, n in zip(setup.heads, self.counters.snapshot()["episodes"]):
             self.log.episodes[head] = n
         # One queue per worker: a worker killed in the middle of a message leaves only its own queue unreadable.
-        self.channels = [self.ctx.Queue() for _ in setup.specs]
+        self.channels = [self.ctx.Queue() for _ in setup.local_specs]
         self.stop = self.ctx.Event()
         self.start_time = time.time() - float(before.get("elapsed_s", 0.0))
-        self.specs = [dataclasses.replace(s, start_time=self.start_time) for s in setup.specs]
+        self.specs = [dataclasses.replace(s, start_time=self.start_time) for s in setup.local_specs]
         self.processes: list = []
         self.status, self.reason, self.failure = "budget", "", None
         self.latest = setup.run_dir / CHECKPOINT_NAME
+        self.sync = None if setup.rank is None else RankSync(
+            setup.rank, shared, {s.head_index for s in self.specs}, self.counters, self.log)
 
     def elapsed(self) -> float:
         return time.time() - self.start_time
@@ -349,9 +401,16 @@ class _Session:
             if restore is not None:
                 signal.signal(signal.SIGINT, restore)
         cfg, heads = self.cfg, self.setup.heads
+        if not self.main:
+            return
         self.echo(f"training {cfg.method} ({cfg.profile} profile): {len(heads)} model(s) {', '.join(heads)}; "
-                  f"{len(self.specs)} workers × {cfg.envs_per_worker} envs at {cfg.model.resolution}², "
+                  f"{self.setup.total_workers} workers × {cfg.envs_per_worker} envs at {cfg.model.resolution}², "
                   f"{cfg.precision} ({self.setup.precision_note}); run directory {self.setup.run_dir}")
+        if self.setup.shares is not None:
+            self.echo(f"{len(self.setup.shares)} ranks, parameters averaged every {cfg.sync_interval:g} s "
+                      f"({self.sync.averager.bytes / 2**20:.1f} MiB): " + "; ".join(
+                          f"rank {r}: " + ", ".join(sorted({s.head for s in share}, key=heads.index))
+                          for r, share in enumerate(self.setup.shares)))
         if cfg.tensorboard and self.log.tb is None:
             self.echo("note: no TensorBoard event files (install the 'tensorboard' package, or pass --no-tensorboard)")
 
@@ -371,6 +430,12 @@ class _Session:
             if late_failure and self.status == "budget":
                 self.failure = late_failure
                 self.status, self.reason = "failed", late_failure.splitlines()[0]
+            if self.sync is not None and self.sync.connected:
+                self._exchange((self.status, self.reason), final=True)  # the last updates, counters, episodes
+                if self.sync.connected:
+                    self.echo(f"rank {self.setup.rank.rank}: {self.sync.count} synchronisations, "
+                              f"{1000 * self.sync.seconds / max(self.sync.count, 1):.0f} ms each; parameters after "
+                              f"the last: {self.sync.digest()}")
             self.latest = self.save(self.status)
             self.log.close()
 
@@ -386,21 +451,16 @@ class _Session:
     def _loop(self, interrupted: threading.Event) -> None:
         cfg = self.cfg
         next_checkpoint = time.time() + min(FIRST_CHECKPOINT_S, cfg.checkpoint_interval)
+        next_sync = time.time() + cfg.sync_interval
         last_progress, frames_at_progress = time.time(), self.counters.frames.value
         while True:
-            if interrupted.is_set():
-                self.status, self.reason = "interrupted", "stopped by Ctrl-C"
-                return
-            time.sleep(0.1)
-            self.failure = self._handle_messages() or self.failure or _dead_worker(self.processes, self.specs)
-            if cfg.rebalance is not None:
-                self._publish_rolling_success()
-            if self.failure:
-                self.status, self.reason = "failed", self.failure.splitlines()[0]
-                return
-            if all(p.exitcode is not None for p in self.processes):
-                state = {**self.counters.snapshot(), "elapsed_s": self.elapsed()}
-                self.reason = budget_reached(cfg, state, self.setup.heads) or "workers done"
+            ended = self._ended(interrupted)
+            if self.sync is not None and (ended or time.time() >= next_sync):
+                # Several machines: each stop is decided together, at a synchronisation.
+                ended = self._exchange(ended)
+                next_sync = time.time() + cfg.sync_interval
+            if ended:
+                self.status, self.reason = ended
                 return
             now = time.time()
             if cfg.time_budget_s is not None and self.elapsed() >= cfg.time_budget_s:
@@ -408,7 +468,7 @@ class _Session:
             if now >= next_checkpoint:
                 self.save("periodic")
                 next_checkpoint = now + cfg.checkpoint_interval
-            if now - last_progress >= cfg.progress_interval:
+            if self.main and now - last_progress >= cfg.progress_interval:
                 frames = self.counters.frames.value
                 fps = (frames - frames_at_progress) / (now - last_progress)
                 serving = cfg.rebalance is not None or any(s.serves for s in self.specs)
@@ -416,6 +476,35 @@ class _Session:
                 self.echo(_progress_line(self.elapsed(), frames, fps, self.log, cfg, self.setup.heads, training))
                 last_progress, frames_at_progress = now, frames
                 self.log.flush()
+
+    def _ended(self, interrupted: threading.Event) -> tuple[str, str] | None:
+        """(status, reason) when this process's part of the run is over: Ctrl-C, a failure, every worker done."""
+        if interrupted.is_set():
+            return "interrupted", "stopped by Ctrl-C"
+        time.sleep(0.1)
+        self.failure = self._handle_messages() or self.failure or _dead_worker(self.processes, self.specs)
+        if self.cfg.rebalance is not None:
+            self._publish_rolling_success()
+        if self.failure:
+            return "failed", self.failure.splitlines()[0]
+        if all(p.exitcode is not None for p in self.processes):
+            state = {**self.counters.snapshot(), "elapsed_s": self.elapsed()}
+            return "budget", budget_reached(self.cfg, state, self.setup.heads) or "workers done"
+        return None
+
+    def _exchange(self, ended: tuple[str, str] | None = None, final: bool = False) -> tuple[str, str] | None:
+        """Several machines: synchronise with the other ranks (RankSync.exchange); → how the run ends, if it does.
+        A rank that does not answer ends the run as failed, naming it."""
+        try:
+            ended = self.sync.exchange(ended, final)
+        except RuntimeError as err:  # a collective timed out or a peer's connection closed
+            self.failure = self.sync.lost(err)
+            ended = "failed", self.failure
+        if ended is not None and ended[0] == "failed":
+            self.failure = self.failure or ended[1]  # another rank's failure is this rank's too
+            if final:
+                self.status, self.reason = ended
+        return ended
 
     def _publish_rolling_success(self) -> None:
         """Rebalancing: hand the workers each head's rolling success, as the progress line shows it."""
@@ -427,6 +516,8 @@ class _Session:
     def save(self, status: str) -> Path:
         """Write RUN/checkpoint.pt (a periodic one also into RUN/checkpoints/, keeping the last few)."""
         run_dir, cfg = self.setup.run_dir, self.cfg
+        if not self.main:
+            return self.latest
         state = {**self.counters.snapshot(), "elapsed_s": self.elapsed(), "episodes_logged": self.log.rows}
         self.log.flush()
         latest = run_dir / CHECKPOINT_NAME
@@ -480,7 +571,8 @@ def handle_messages(processes, channels, log: RunLog, specs: list[WorkerSpec]) -
                 log.update(item[1])
             elif kind == "error" and failure is None:
                 rank, message, trace = item[1], item[2], item[3]
-                failure = f"worker {rank} (region {specs[rank].head}) failed: {message}\n{trace.rstrip()}"
+                head = next(s.head for s in specs if s.rank == rank)
+                failure = f"worker {rank} (region {head}) failed: {message}\n{trace.rstrip()}"
     return failure
 
 

@@ -52,7 +52,9 @@ class SharedCounters:
         self.updates = ctx.Value("q", int(start.get("updates", 0)), lock=False)
         self.episodes = ctx.Array("q", list(start.get("episodes", [0] * num_heads)), lock=False)
         self.head_frames = ctx.Array("q", list(start.get("head_frames", [0] * num_heads)), lock=False)
-        self.worker_episodes = ctx.Array("q", list(start.get("worker_episodes", [0] * num_workers)), lock=False)
+        # a run resumed with another number of workers (another number of ranks) keeps the first ones' counts
+        worker_episodes = (list(start.get("worker_episodes", [])) + [0] * num_workers)[:num_workers]
+        self.worker_episodes = ctx.Array("q", worker_episodes, lock=False)
         self.rolling = ctx.Array("d", [0.0] * num_heads, lock=False)
         self.rolling_n = ctx.Array("q", [0] * num_heads, lock=False)
         self.training = ctx.Array("q", [-1] * num_workers, lock=False)
@@ -71,6 +73,25 @@ class SharedCounters:
             self.episodes[head] += 1
             self.worker_episodes[rank] += 1
             return self.episodes[head], self.worker_episodes[rank]
+
+    COUNTS = ("frames", "updates", "episodes", "head_frames", "worker_episodes")
+    """The counters a checkpoint saves, in the order of :meth:`flat`."""
+
+    def flat(self) -> list[int]:
+        """Every saved counter in one list (for summing over the ranks of a multi-machine run)."""
+        snap = self.snapshot()
+        return [snap["frames"], snap["updates"]] + snap["episodes"] + snap["head_frames"] + snap["worker_episodes"]
+
+    def add_flat(self, values: list[int]) -> None:
+        """Add a list shaped like :meth:`flat` (the other ranks' increments)."""
+        with self.lock:
+            self.frames.value += values[0]
+            self.updates.value += values[1]
+            k = 2
+            for array in (self.episodes, self.head_frames, self.worker_episodes):
+                for i in range(len(array)):
+                    array[i] += values[k + i]
+                k += len(array)
 
     def snapshot(self) -> dict:
         """All counters. Read without the lock when a worker killed while holding it keeps it held."""

@@ -1,0 +1,241 @@
+"""Training on several machines: one trainer per machine (a *rank*), launched by ``torchrun``.
+
+Each rank runs the regions dealt to it (:func:`deal_heads`) with its own Hogwild workers, shared
+memory and observation cache, exactly as one machine does alone. Between machines the model stays
+one model by **parameter averaging** (local SGD): every ``sync_interval`` seconds each rank's
+trainer all-reduces the parameters it trains — the encoder and decoder on every rank, a head on the
+ranks that train it — and adds the difference between the average and the copy it sent, so the
+updates its workers made during the collective are kept (:class:`ParameterAverager`). Heads
+trained on one rank only reach the others the same way, so every rank, and rank 0's checkpoint,
+holds every head. The optimizer's moments stay per rank (like the Hogwild workers of one machine,
+which share one optimizer, each rank's optimizer sees its own workers' gradients).
+
+The same collective carries the counters (frames, episodes, ...: each rank adds the others'
+increments, so budgets are counted over the whole run on every rank) and the stop decision. Only
+:mod:`torch.distributed` is used: gloo on CPUs, NCCL where CUDA is present.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import datetime
+import os
+import threading
+import time
+from dataclasses import dataclass
+
+import torch
+import torch.distributed as dist
+
+from distnav.errors import DistnavError
+
+COLLECTIVE_TIMEOUT_S = 45.0
+"""A collective that waits longer than this (a rank died, its machine is gone) raises, so no rank hangs."""
+
+
+@dataclass(frozen=True)
+class RankInfo:
+    """Where this process stands in a ``torchrun`` launch."""
+
+    rank: int
+    world_size: int
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+
+def launched_by_torchrun() -> RankInfo | None:
+    """The rank and world size torchrun exported (``RANK``, ``WORLD_SIZE``); None when not launched by it, or
+    launched as one process (then training is exactly single-machine training)."""
+    if "RANK" not in os.environ or "WORLD_SIZE" not in os.environ:
+        return None
+    world = int(os.environ["WORLD_SIZE"])
+    return RankInfo(int(os.environ["RANK"]), world) if world > 1 else None
+
+
+def init_process_group(info: RankInfo, timeout_s: float = COLLECTIVE_TIMEOUT_S) -> None:
+    """Join the run's process group (gloo on CPUs, NCCL with CUDA); a rendezvous that cannot form is one error line."""
+    backend = "nccl" if torch.cuda.is_available() else "gloo"
+    try:
+        dist.init_process_group(backend, timeout=datetime.timedelta(seconds=timeout_s))
+    except Exception as err:  # torch raises several types for an unreachable store or a missing peer
+        raise DistnavError(f"rank {info.rank} of {info.world_size}: the process group did not form "
+                           f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'no detail'})") from err
+
+
+def deal_workers(specs: list, num_heads: int, world_size: int, by_head: bool) -> list[list]:
+    """The run's workers (its single-machine list, each with a ``head_index``) dealt to ``world_size`` ranks and
+    numbered again over the whole run. ``by_head`` (the regional method, at least as many regions as ranks):
+    rank r takes every worker of the heads r, r + N, r + 2N, … (N ranks), so a head lives on one rank.
+    Otherwise (the baseline's one model, or more ranks than regions) the workers are dealt one by one, and a
+    rank left without one gets a copy of worker r mod W: all ranks get work, a head then trains on several."""
+    if by_head and world_size <= num_heads:
+        dealt = [[s for s in specs if s.head_index % world_size == r] for r in range(world_size)]
+    elif len(specs) >= world_size:
+        dealt = [specs[r::world_size] for r in range(world_size)]
+    else:
+        dealt = [[specs[r % len(specs)]] for r in range(world_size)]
+    numbered, rank = [], 0
+    for share in dealt:
+        numbered.append([dataclasses.replace(s, rank=rank + i) for i, s in enumerate(share)])
+        rank += len(share)
+    return numbered
+
+
+class ParameterAverager:
+    """Averages a model's parameters over the ranks that train them, in one all-reduce of one flat buffer.
+
+    ``owned[k]`` says whether this rank trains parameter k. Each rank sends ``w·p`` with w = 1 / (number of
+    ranks training p) where it trains p and 0 elsewhere; the sum is the average over those ranks. Each rank
+    then sets its parameters to the average plus what its workers wrote since it copied them (kept, not lost;
+    nothing written: exactly the average, the same bits on every rank)."""
+
+    def __init__(self, parameters: list[torch.Tensor], owned: list[bool]):
+        self.parameters = parameters
+        owned_t = torch.tensor([1.0 if o else 0.0 for o in owned])
+        owners = owned_t.clone()
+        dist.all_reduce(owners)  # how many ranks train each parameter
+        if bool((owners == 0).any()):
+            raise DistnavError("parameter averaging: a parameter no rank trains")
+        weights = (owned_t / owners).tolist()
+        self.weights = torch.cat([torch.full((p.numel(),), w) for p, w in zip(parameters, weights)])
+        self.numel = len(self.weights)
+
+    @property
+    def bytes(self) -> int:
+        """What one rank sends per synchronisation (fp32)."""
+        return 4 * self.numel
+
+    def average(self) -> None:
+        with torch.no_grad():
+            sent = torch.cat([p.detach().reshape(-1).float() for p in self.parameters])
+            buffer = sent * self.weights
+            dist.all_reduce(buffer)  # the average: the same numbers on every rank
+            offset = 0
+            for p in self.parameters:
+                n = p.numel()
+                # average + what the workers wrote since the copy (exactly the average when they wrote nothing)
+                written = p.detach().reshape(-1).float() - sent[offset: offset + n]
+                p.copy_((buffer[offset: offset + n] + written).view_as(p))
+                offset += n
+
+
+def all_sum(values: list[int]) -> list[int]:
+    """Element-wise sum over the ranks of integer counters (int64)."""
+    t = torch.tensor(values, dtype=torch.int64)
+    dist.all_reduce(t)
+    return t.tolist()
+
+
+ENDINGS = ("", "budget", "interrupted", "failed")
+"""How a rank's part of the run ends, as the code it sends (the worst code any rank sends is the run's)."""
+
+
+class RankSync:
+    """One rank's side of the synchronisation of a multi-rank run: parameters, counters, episodes, the stop.
+
+    Every :meth:`exchange` runs the same four collectives on every rank, in order: each rank's ending code
+    (all-gather), the parameter average, the counters' increments (all-reduce), the new episode rows
+    (gathered to rank 0, which writes them)."""
+
+    def __init__(self, info: RankInfo, models, heads_trained: set[int], counters, log):
+        self.info, self.counters, self.log = info, counters, log
+        names = models.region_names
+        owned, parameters = [], []
+        for name, p in models.named_parameters():
+            head = name.split(".")[1] if name.startswith("heads.") else None
+            owned.append(head is None or names.index(head) in heads_trained)
+            parameters.append(p)
+        self.averager = ParameterAverager(parameters, owned)
+        self.known = counters.flat()  # the counts every rank already has
+        self.connected = True
+        self.seconds = 0.0  # spent in exchanges
+        self.count = 0
+        self.store = _default_store()
+        if self.store is not None:  # a heartbeat, so that a rank that stops answering can be named
+            threading.Thread(target=self._beat, daemon=True, name="distnav-heartbeat").start()
+
+    def _beat(self) -> None:
+        key = f"distnav/beat/{self.info.rank}"
+        while True:
+            try:
+                self.store.add(key, 1)
+            except Exception:  # the store is gone with its machine: nothing left to tell
+                return
+            time.sleep(HEARTBEAT_S)
+
+    def silent_ranks(self) -> list[int] | None:
+        """The ranks whose heartbeat stopped (watched for a few beats); None when the store cannot tell."""
+        if self.store is None:
+            return None
+        try:
+            keys = [f"distnav/beat/{r}" for r in range(self.info.world_size)]
+            before = [self.store.add(k, 0) for k in keys]
+            time.sleep(4 * HEARTBEAT_S)
+            after = [self.store.add(k, 0) for k in keys]
+        except Exception:
+            return None
+        return [r for r, (a, b) in enumerate(zip(before, after)) if a == b]
+
+    def exchange(self, ended: tuple[str, str] | None, final: bool = False) -> tuple[str, str] | None:
+        """Synchronise; → (status, reason) of the run when some rank's part ended (``ended``: this rank's)."""
+        start = time.perf_counter()
+        code = torch.tensor([ENDINGS.index(ended[0]) if ended else 0], dtype=torch.int64)
+        codes = [torch.zeros_like(code) for _ in range(self.info.world_size)]
+        dist.all_gather(codes, code)
+        self.averager.average()
+        now = self.counters.flat()
+        mine = [a - b for a, b in zip(now, self.known)]
+        others = [t - m for t, m in zip(all_sum(mine), mine)]
+        self.counters.add_flat(others)
+        self.known = [a + b for a, b in zip(now, others)]
+        rows, self.log.pending = self.log.pending, []
+        gathered = [None] * self.info.world_size if self.info.is_main else None
+        dist.gather_object(rows, gathered, dst=0)
+        if self.info.is_main:
+            for share in gathered[1:]:
+                for row in share:
+                    self.log.episode(row)
+        self.seconds += time.perf_counter() - start
+        self.count += 1
+        worst = max(int(c) for c in codes)
+        if worst == 0:
+            return None
+        if ended is not None and ENDINGS.index(ended[0]) == worst:
+            return ended
+        rank = next(r for r, c in enumerate(codes) if int(c) == worst)
+        return ENDINGS[worst], f"rank {rank} stopped ({ENDINGS[worst]})"
+
+    def digest(self) -> str:
+        """A short hash of every parameter: equal on every rank after a synchronisation with the workers stopped."""
+        flat = torch.cat([p.detach().reshape(-1).float() for p in self.averager.parameters])
+        return hashlib.sha256(flat.numpy().tobytes()).hexdigest()[:16]
+
+    def lost(self, err: BaseException) -> str:
+        """The failure line of a collective that raised (a rank died or its machine is gone), naming the ranks
+        that stopped answering where the heartbeats tell."""
+        self.connected = False
+        silent = self.silent_ranks()
+        if silent is None:
+            who = "a rank, or the machine holding the rendezvous store, is gone"
+        elif silent:
+            who = f"rank {', '.join(map(str, silent))} failed (no heartbeat)"
+        else:
+            who = "every rank still beats: a collective timed out"
+        detail = " ".join(str(err).split())  # gloo's message, on one line
+        detail = detail.split(". ")[0][:160] if detail else type(err).__name__
+        return f"rank {self.info.rank}: lost the other ranks in a synchronisation: {who} ({detail})"
+
+
+HEARTBEAT_S = 0.5
+"""Seconds between two heartbeats of a rank (a counter in torchrun's rendezvous store)."""
+
+
+def _default_store():
+    """torchrun's rendezvous store (torch.distributed keeps it with the default group), or None."""
+    try:
+        return dist.distributed_c10d._get_default_store()
+    except Exception:
+        return None

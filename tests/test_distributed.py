@@ -1,0 +1,106 @@
+"""Training on several machines (distnav.train.distributed): two ranks launched by ``torchrun --standalone`` on
+one machine, gloo on loopback, a tiny two-region task. One run directory, episodes from both ranks and both
+regions, equal parameters on both ranks after the last synchronisation, a checkpoint that evaluates and
+resumes on one rank; a killed rank stops the other, which saves and names it."""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import run
+from distnav.train.distributed import deal_workers
+from distnav.train.worker import WorkerSpec
+from scenes import tiny_task
+
+TWO_REGIONS = [{"name": "west", "box": [0, 0, 1.0, 1.2]}, {"name": "east", "box": [1.0, 0, 2.0, 1.2]}]
+OPTIONS = ["--envs-per-worker", "2", "--n-steps", "10", "--no-tensorboard", "--max-episode-steps", "60",
+           "--checkpoint-interval", "600", "--sync-interval", "2", "--precision", "fp32"]
+
+
+def torchrun(*args, timeout=120) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2",
+                             "-m", "distnav_cli", "train", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+
+
+@pytest.fixture(scope="module")
+def task(tmp_path_factory):
+    return tiny_task(tmp_path_factory.mktemp("two"), regions=TWO_REGIONS)
+
+
+def test_workers_are_dealt_to_the_ranks():
+    specs = [WorkerSpec(k, f"h{k // 2}", k // 2, f"h{k // 2}", None, None, 0.0) for k in range(6)]  # 3 heads × 2
+
+    def deal(world, by_head=True):
+        return [[(s.rank, s.head_index) for s in share] for share in deal_workers(specs, 3, world, by_head)]
+
+    assert deal(2) == [[(0, 0), (1, 0), (2, 2), (3, 2)], [(4, 1), (5, 1)]]  # a head's workers stay on one rank
+    assert deal(3) == [[(0, 0), (1, 0)], [(2, 1), (3, 1)], [(4, 2), (5, 2)]]
+    assert deal(4) == [[(0, 0), (1, 2)], [(2, 0), (3, 2)], [(4, 1)], [(5, 1)]]  # more ranks than heads: by worker
+    assert deal(8)[6:] == [[(6, 0)], [(7, 0)]]  # more ranks than workers: copies, so every rank has work
+    assert [len(share) for share in deal(2, by_head=False)] == [3, 3]  # the baseline: its workers dealt evenly
+
+
+def test_two_ranks_train_one_run_that_evaluates_and_resumes_on_one(task, tmp_path):
+    out = tmp_path / "run"
+    proc = torchrun("--task", task, "--out", out, "--max-frames", 1500, *OPTIONS)
+    text = proc.communicate(timeout=120)[0]
+    assert proc.returncode == 0, text
+    assert "rank 0: west; rank 1: east" in text  # the split, printed ...
+    workers = yaml.safe_load((out / "config.yaml").read_text())["workers"]
+    assert [(w["region"], w["on_rank"]) for w in workers] == [("west", 0), ("east", 1)]  # ... and saved
+    with open(out / "episodes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert {(r["region"], r["rank"]) for r in rows} == {("west", "0"), ("east", "1")}  # one log, both ranks
+    digests = re.findall(r"rank (\d): \d+ synchronisations.*parameters after the last: (\w+)", text)
+    assert sorted(r for r, _ in digests) == ["0", "1"] and len({d for _, d in digests}) == 1, text
+    code, output = run("build-db", "--run", out)
+    assert code == 0, output
+    code, output = run("evaluate", "--task", task, "--run", out, "--trials", "4", "--max-steps", "30")
+    assert code == 0 and "4 trials" in output, output
+    code, output = run("train", "--resume", out, "--max-frames", 2500)  # on one rank, without torchrun
+    assert code == 0 and "frame budget" in output, output
+
+
+def _rank_process(rank: int, parent: int) -> int | None:
+    """The pid of torchrun's child with RANK=rank."""
+    for pid in os.listdir("/proc"):
+        try:
+            environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+            stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError, ValueError):
+            continue
+        if int(stat[1]) == parent and f"RANK={rank}".encode() in environ:
+            return int(pid)
+    return None
+
+
+def test_a_killed_rank_stops_the_other_which_saves_and_names_it(task, tmp_path):
+    out = tmp_path / "run"
+    proc = torchrun("--task", task, "--out", out, "--max-frames", 10**8, *OPTIONS)
+    try:
+        deadline = time.time() + 60
+        while not (out / "checkpoint.pt").exists() and not list(out.glob("episodes.csv")) and time.time() < deadline:
+            time.sleep(0.5)
+        time.sleep(5)  # a few synchronisations
+        victim = _rank_process(1, proc.pid)
+        assert victim is not None
+        os.kill(victim, signal.SIGKILL)
+        killed = time.time()
+        text = proc.communicate(timeout=60)[0]
+    finally:
+        proc.kill()
+    assert proc.returncode != 0 and time.time() - killed < 60
+    assert re.search(r"error: rank 0: lost the other ranks in a synchronisation: rank 1 failed", text), text
+    assert (out / "checkpoint.pt").is_file()
