@@ -93,7 +93,7 @@ def test_a_killed_rank_stops_the_other_which_saves_and_names_it(task, tmp_path):
         deadline = time.time() + 60
         while not (out / "checkpoint.pt").exists() and not list(out.glob("episodes.csv")) and time.time() < deadline:
             time.sleep(0.5)
-        time.sleep(5)  # a few synchronisations
+        time.sleep(2)  # a synchronisation or two
         victim = _rank_process(1, proc.pid)
         assert victim is not None
         os.kill(victim, signal.SIGKILL)
