@@ -43,7 +43,7 @@ $(STAMP): pyproject.toml | system-deps
 	touch $(STAMP)
 
 test: install
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n auto tests
 
 demo: install
 	$(PY) -m experiments.demo
