@@ -140,7 +140,8 @@ def test_resuming_a_run_without_a_checkpoint_says_what_to_do(tmp_path):
 
 def _old_config(run_dir: Path, **train_changes) -> Path:
     """A run folder's config.yaml as distnav wrote it before format 2 (no version, removed options)."""
-    code, text = run("train", "--task", tiny_task(run_dir.parent / "task"), *TINY_TRAIN, "--out", run_dir)
+    code, text = run("train", "--task", tiny_task(run_dir.parent / "task"), *TINY_TRAIN, "--out", run_dir,
+                     "--precision", "fp32")  # not auto: its probe may pick bf16 on a loaded machine
     assert code == 0, text
     path = run_dir / "config.yaml"
     data = yaml.safe_load(path.read_text())

@@ -154,17 +154,27 @@ class RankSync:
         self.seconds = 0.0  # spent in exchanges
         self.count = 0
         self.store = _default_store()
+        self._stopping = threading.Event()
+        self._heart = None
         if self.store is not None:  # a heartbeat, so that a rank that stops answering can be named
-            threading.Thread(target=self._beat, daemon=True, name="distnav-heartbeat").start()
+            self._heart = threading.Thread(target=self._beat, daemon=True, name="distnav-heartbeat")
+            self._heart.start()
 
     def _beat(self) -> None:
         key = f"distnav/beat/{self.info.rank}"
-        while True:
+        while not self._stopping.is_set():
             try:
                 self.store.add(key, 1)
             except Exception:  # the store is gone with its machine: nothing left to tell
                 return
-            time.sleep(HEARTBEAT_S)
+            self._stopping.wait(HEARTBEAT_S)
+
+    def close(self) -> None:
+        """Stop the heartbeat before the process group (and its store) goes: a thread still inside the store's
+        C++ client when it is destroyed aborts the process."""
+        self._stopping.set()
+        if self._heart is not None:
+            self._heart.join(timeout=5)
 
     def silent_ranks(self) -> list[int] | None:
         """The ranks whose heartbeat stopped (watched for a few beats); None when the store cannot tell."""

@@ -436,6 +436,8 @@ class _Session:
                     self.echo(f"rank {self.setup.rank.rank}: {self.sync.count} synchronisations, "
                               f"{1000 * self.sync.seconds / max(self.sync.count, 1):.0f} ms each; parameters after "
                               f"the last: {self.sync.digest()}")
+            if self.sync is not None:
+                self.sync.close()
             self.latest = self.save(self.status)
             self.log.close()
 
