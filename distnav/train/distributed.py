@@ -1,18 +1,21 @@
 """Training on several machines: one trainer per machine (a *rank*), launched by ``torchrun``.
 
-Each rank runs the regions dealt to it (:func:`deal_heads`) with its own Hogwild workers, shared
-memory and observation cache, exactly as one machine does alone. Between machines the model stays
-one model by **parameter averaging** (local SGD): every ``sync_interval`` seconds each rank's
-trainer all-reduces the parameters it trains — the encoder and decoder on every rank, a head on the
-ranks that train it — and adds the difference between the average and the copy it sent, so the
-updates its workers made during the collective are kept (:class:`ParameterAverager`). Heads
-trained on one rank only reach the others the same way, so every rank, and rank 0's checkpoint,
-holds every head. The optimizer's moments stay per rank (like the Hogwild workers of one machine,
-which share one optimizer, each rank's optimizer sees its own workers' gradients).
+Each rank runs the workers dealt to it (:func:`deal_workers`) with its own Hogwild shared memory and
+observation cache, exactly as one machine does alone. Between machines the model stays one model
+by **parameter averaging** (local SGD): every ``sync_interval`` seconds each rank's trainer
+all-reduces the parameters it trains — the encoder and decoder on every rank, a head on the ranks
+that train it — and sets them to the average plus what its workers wrote since the copy it sent,
+so no update made during the collective is lost (:class:`ParameterAverager`). Heads trained on one
+rank only reach the others the same way, so every rank, and rank 0's checkpoint, holds every head.
+The optimizer's moments stay per rank (like the Hogwild workers of one machine, which share one
+optimizer, each rank's optimizer sees its own workers' gradients). Known limitation (README):
+averaging gives the shared encoder the mean of the ranks' progress, not the sum Hogwild gives it on
+one machine, and two ranks learned Task 1 worse than one at equal frames.
 
-The same collective carries the counters (frames, episodes, ...: each rank adds the others'
-increments, so budgets are counted over the whole run on every rank) and the stop decision. Only
-:mod:`torch.distributed` is used: gloo on CPUs, NCCL where CUDA is present.
+The same exchange carries the counters (frames, episodes, ...: each rank adds the others'
+increments, so budgets are counted over the whole run on every rank), the episodes (to rank 0)
+and the stop decision (:class:`RankSync`). Only :mod:`torch.distributed` is used: gloo on CPUs,
+NCCL where CUDA is present.
 """
 
 from __future__ import annotations
