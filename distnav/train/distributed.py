@@ -125,6 +125,14 @@ class ParameterAverager:
                 offset += n
 
 
+def model_averager(models, heads_trained: set[str]) -> ParameterAverager:
+    """The averager of every parameter of ``models`` (RegionModels), owned where this rank trains it: the shared
+    modules, and the heads in ``heads_trained`` (what a worker of each of those regions trains)."""
+    trained = {id(p) for name in heads_trained for module in models.region_modules(name) for p in module.parameters()}
+    parameters = list(models.parameters())
+    return ParameterAverager(parameters, [id(p) in trained for p in parameters])
+
+
 def all_sum(values: list[int]) -> list[int]:
     """Element-wise sum over the ranks of integer counters (int64)."""
     t = torch.tensor(values, dtype=torch.int64)
@@ -145,13 +153,7 @@ class RankSync:
 
     def __init__(self, info: RankInfo, models, heads_trained: set[int], counters, log):
         self.info, self.counters, self.log = info, counters, log
-        names = models.region_names
-        owned, parameters = [], []
-        for name, p in models.named_parameters():
-            head = name.split(".")[1] if name.startswith("heads.") else None
-            owned.append(head is None or names.index(head) in heads_trained)
-            parameters.append(p)
-        self.averager = ParameterAverager(parameters, owned)
+        self.averager = model_averager(models, {models.region_names[h] for h in heads_trained})
         self.known = counters.flat()  # the counts every rank already has
         self.connected = True
         self.seconds = 0.0  # spent in exchanges
