@@ -1,7 +1,7 @@
 """Several machines (issue #14): what one synchronisation of a multi-rank run costs, and a projection.
 
-Two processes on this machine average the parameters of a run's model (distnav.train.distributed.
-model_averager, gloo on loopback) as the ranks of `torchrun ... -m distnav_cli train` do every
+Two processes on this machine synchronise the parameters of a run's model (distnav.train.distributed.
+model_sync, gloo on loopback) as the ranks of `torchrun ... -m distnav_cli train` do every
 ``--sync-interval`` seconds: bytes per rank, milliseconds per synchronisation (best of a few rounds),
 and the fraction of the interval it takes. The workers keep training during it (only each rank's
 trainer process takes part), so that fraction bounds what it costs in frames/s.
@@ -37,23 +37,23 @@ def _rank(rank: int, world: int, port: int, heads: int, out) -> None:
     import torch.distributed as dist
 
     from distnav.model import ModelConfig, RegionModels
-    from distnav.train.distributed import model_averager
+    from distnav.train.distributed import model_sync
 
     torch.set_num_threads(1)
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port))
     dist.init_process_group("gloo", rank=rank, world_size=world, timeout=datetime.timedelta(seconds=60))
     names = [f"r{k}" for k in range(heads)]
     models = RegionModels(ModelConfig(resolution=64), names)
-    averager = model_averager(models, set(names[rank::world]))  # rank r trains heads r, r + N, … (deal_workers)
-    averager.average()  # warm-up
+    params = model_sync(models, set(names[rank::world]))  # rank r trains heads r, r + N, … (deal_workers)
+    params.synchronise()  # warm-up
     best = float("inf")
     for _ in range(ROUNDS):
         dist.barrier()
         start = time.perf_counter()
-        averager.average()
+        params.synchronise()
         best = min(best, time.perf_counter() - start)
     if rank == 0:
-        out.put((averager.bytes, best))
+        out.put((params.bytes, best))
     dist.destroy_process_group()
 
 

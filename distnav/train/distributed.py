@@ -1,16 +1,17 @@
 """Training on several machines: one trainer per machine (a *rank*), launched by ``torchrun``.
 
 Each rank runs the workers dealt to it (:func:`deal_workers`) with its own Hogwild shared memory and
-observation cache, exactly as one machine does alone. Between machines the model stays one model
-by **parameter averaging** (local SGD): every ``sync_interval`` seconds each rank's trainer
-all-reduces the parameters it trains — the encoder and decoder on every rank, a head on the ranks
-that train it — and sets them to the average plus what its workers wrote since the copy it sent,
-so no update made during the collective is lost (:class:`ParameterAverager`). Heads trained on one
-rank only reach the others the same way, so every rank, and rank 0's checkpoint, holds every head.
-The optimizer's moments stay per rank (like the Hogwild workers of one machine, which share one
-optimizer, each rank's optimizer sees its own workers' gradients). Known limitation (README):
-averaging gives the shared encoder the mean of the ranks' progress, not the sum Hogwild gives it on
-one machine, and two ranks learned Task 1 worse than one at equal frames.
+observation cache, exactly as one machine does alone. Between machines the model stays one model:
+every ``sync_interval`` seconds each rank's trainer all-reduces what its workers changed since the
+last synchronisation — the encoder and decoder on every rank, a head on the ranks that train it —
+and every rank applies the **sum** of those changes (``sync_mode: sum``; :class:`ParameterSync`):
+Hogwild across machines, each rank's updates arriving at the others up to one interval late, where
+averaging them (local SGD, ``sync_mode: average``) moved the shared encoder half as far per frame
+with two ranks and learned Task 1 worse (README "Several machines"). What the workers write while
+the collective runs is kept, not lost. Heads trained on one rank reach the others the same way, so
+every rank, and rank 0's checkpoint, holds every head. The optimizer's moments stay per rank (like
+the Hogwild workers of one machine, which share one optimizer, each rank's optimizer sees its own
+workers' gradients).
 
 The same exchange carries the counters (frames, episodes, ...: each rank adds the others'
 increments, so budgets are counted over the whole run on every rank), the episodes (to rank 0)
@@ -32,6 +33,7 @@ import torch
 import torch.distributed as dist
 
 from distnav.errors import DistnavError
+from distnav.train.config import SYNC_MODES
 
 COLLECTIVE_TIMEOUT_S = 45.0
 """A collective that waits longer than this (a rank died, its machine is gone) raises, so no rank hangs."""
@@ -87,50 +89,73 @@ def deal_workers(specs: list, num_heads: int, world_size: int, by_head: bool) ->
     return numbered
 
 
-class ParameterAverager:
-    """Averages a model's parameters over the ranks that train them, in one all-reduce of one flat buffer.
+class ParameterSync:
+    """Keeps a model one model over the ranks: one all-reduce of one flat fp32 buffer per synchronisation.
 
-    ``owned[k]`` says whether this rank trains parameter k. Each rank sends ``w·p`` with w = 1 / (number of
-    ranks training p) where it trains p and 0 elsewhere; the sum is the average over those ranks. Each rank
-    then sets its parameters to the average plus what its workers wrote since it copied them (kept, not lost;
-    nothing written: exactly the average, the same bits on every rank)."""
+    ``owned[k]`` says whether this rank trains parameter k. Every rank holds ``base``, the parameters after the
+    last synchronisation (the same bits everywhere: rank 0's are broadcast at the start).
 
-    def __init__(self, parameters: list[torch.Tensor], owned: list[bool]):
-        self.parameters = parameters
+    * ``sum`` (the default): each rank sends what its workers changed since then, ``p − base``; the new
+      parameters are ``base + Σ_ranks (p_r − base)`` — every rank's updates applied, as the Hogwild workers of
+      one machine apply all of theirs to one copy; across machines they arrive up to one interval late.
+    * ``average`` (local SGD, model averaging): ``base + Σ_ranks w_r (p_r − base)`` with w = 1 / (ranks training
+      the parameter): the mean of the ranks' changes. Measured worse (README "Several machines"): with two
+      ranks the shared encoder moves half as far per frame as on one machine.
+
+    Either way each rank then adds what its workers wrote while the collective ran (kept, not lost; nothing
+    written: exactly the new base, the same bits on every rank). A head trained on one rank reaches every rank
+    unchanged, so every rank, and rank 0's checkpoint, holds every head."""
+
+    def __init__(self, parameters: list[torch.Tensor], owned: list[bool], mode: str = "sum"):
+        if mode not in SYNC_MODES:
+            raise DistnavError(f"sync mode: one of {', '.join(SYNC_MODES)}, got {mode!r}")
+        self.parameters, self.mode = parameters, mode
         owned_t = torch.tensor([1.0 if o else 0.0 for o in owned])
         owners = owned_t.clone()
         dist.all_reduce(owners)  # how many ranks train each parameter
         if bool((owners == 0).any()):
-            raise DistnavError("parameter averaging: a parameter no rank trains")
-        weights = (owned_t / owners).tolist()
+            raise DistnavError("parameter synchronisation: a parameter no rank trains")
+        weights = (owned_t / owners if mode == "average" else owned_t).tolist()
         self.weights = torch.cat([torch.full((p.numel(),), w) for p, w in zip(parameters, weights)])
         self.numel = len(self.weights)
+        with torch.no_grad():  # one starting point on every rank (a fresh model or the same checkpoint)
+            mine = self._flat()
+            self.base = mine.clone()
+            dist.broadcast(self.base, src=0)
+            self._write(self.base, mine)
 
     @property
     def bytes(self) -> int:
         """What one rank sends per synchronisation (fp32)."""
         return 4 * self.numel
 
-    def average(self) -> None:
+    def _flat(self) -> torch.Tensor:
+        return torch.cat([p.detach().reshape(-1).float() for p in self.parameters])
+
+    def _write(self, new: torch.Tensor, sent: torch.Tensor) -> None:
+        """Set the parameters to ``new`` + what the workers wrote since ``sent`` was copied."""
+        offset = 0
+        for p in self.parameters:
+            n = p.numel()
+            written = p.detach().reshape(-1).float() - sent[offset: offset + n]
+            p.copy_((new[offset: offset + n] + written).view_as(p))
+            offset += n
+
+    def synchronise(self) -> None:
         with torch.no_grad():
-            sent = torch.cat([p.detach().reshape(-1).float() for p in self.parameters])
-            buffer = sent * self.weights
-            dist.all_reduce(buffer)  # the average: the same numbers on every rank
-            offset = 0
-            for p in self.parameters:
-                n = p.numel()
-                # average + what the workers wrote since the copy (exactly the average when they wrote nothing)
-                written = p.detach().reshape(-1).float() - sent[offset: offset + n]
-                p.copy_((buffer[offset: offset + n] + written).view_as(p))
-                offset += n
+            sent = self._flat()
+            change = (sent - self.base) * self.weights
+            dist.all_reduce(change)  # the same numbers on every rank
+            self.base += change
+            self._write(self.base, sent)
 
 
-def model_averager(models, heads_trained: set[str]) -> ParameterAverager:
-    """The averager of every parameter of ``models`` (RegionModels), owned where this rank trains it: the shared
-    modules, and the heads in ``heads_trained`` (what a worker of each of those regions trains)."""
+def model_sync(models, heads_trained: set[str], mode: str = "sum") -> ParameterSync:
+    """The synchronisation of every parameter of ``models`` (RegionModels), owned where this rank trains it: the
+    shared modules, and the heads in ``heads_trained`` (what a worker of each of those regions trains)."""
     trained = {id(p) for name in heads_trained for module in models.region_modules(name) for p in module.parameters()}
     parameters = list(models.parameters())
-    return ParameterAverager(parameters, [id(p) in trained for p in parameters])
+    return ParameterSync(parameters, [id(p) in trained for p in parameters], mode)
 
 
 def all_sum(values: list[int]) -> list[int]:
@@ -148,12 +173,12 @@ class RankSync:
     """One rank's side of the synchronisation of a multi-rank run: parameters, counters, episodes, the stop.
 
     Every :meth:`exchange` runs the same four collectives on every rank, in order: each rank's ending code
-    (all-gather), the parameter average, the counters' increments (all-reduce), the new episode rows
+    (all-gather), the parameters, the counters' increments (all-reduce), the new episode rows
     (gathered to rank 0, which writes them)."""
 
-    def __init__(self, info: RankInfo, models, heads_trained: set[int], counters, log):
+    def __init__(self, info: RankInfo, models, heads_trained: set[int], counters, log, mode: str = "sum"):
         self.info, self.counters, self.log = info, counters, log
-        self.averager = model_averager(models, {models.region_names[h] for h in heads_trained})
+        self.params = model_sync(models, {models.region_names[h] for h in heads_trained}, mode)
         self.known = counters.flat()  # the counts every rank already has
         self.connected = True
         self.seconds = 0.0  # spent in exchanges
@@ -200,7 +225,7 @@ class RankSync:
         code = torch.tensor([ENDINGS.index(ended[0]) if ended else 0], dtype=torch.int64)
         codes = [torch.zeros_like(code) for _ in range(self.info.world_size)]
         dist.all_gather(codes, code)
-        self.averager.average()
+        self.params.synchronise()
         now = self.counters.flat()
         mine = [a - b for a, b in zip(now, self.known)]
         others = [t - m for t, m in zip(all_sum(mine), mine)]
@@ -225,7 +250,7 @@ class RankSync:
 
     def digest(self) -> str:
         """A short hash of every parameter: equal on every rank after a synchronisation with the workers stopped."""
-        flat = torch.cat([p.detach().reshape(-1).float() for p in self.averager.parameters])
+        flat = torch.cat([p.detach().reshape(-1).float() for p in self.params.parameters])
         return hashlib.sha256(flat.numpy().tobytes()).hexdigest()[:16]
 
     def lost(self, err: BaseException) -> str:

@@ -373,7 +373,7 @@ class _Session:
         self.status, self.reason, self.failure = "budget", "", None
         self.latest = setup.run_dir / CHECKPOINT_NAME
         self.sync = None if setup.rank is None else RankSync(
-            setup.rank, shared, {s.head_index for s in self.specs}, self.counters, self.log)
+            setup.rank, shared, {s.head_index for s in self.specs}, self.counters, self.log, self.cfg.sync_mode)
 
     def elapsed(self) -> float:
         return time.time() - self.start_time
@@ -407,8 +407,8 @@ class _Session:
                   f"{self.setup.total_workers} workers × {cfg.envs_per_worker} envs at {cfg.model.resolution}², "
                   f"{cfg.precision} ({self.setup.precision_note}); run directory {self.setup.run_dir}")
         if self.setup.shares is not None:
-            self.echo(f"{len(self.setup.shares)} ranks, parameters averaged every {cfg.sync_interval:g} s "
-                      f"({self.sync.averager.bytes / 2**20:.1f} MiB): " + "; ".join(
+            self.echo(f"{len(self.setup.shares)} ranks, parameters synchronised ({cfg.sync_mode}) every "
+                      f"{cfg.sync_interval:g} s ({self.sync.params.bytes / 2**20:.1f} MiB): " + "; ".join(
                           f"rank {r}: " + ", ".join(sorted({s.head for s in share}, key=heads.index))
                           for r, share in enumerate(self.setup.shares)))
         if cfg.tensorboard and self.log.tb is None:
