@@ -42,3 +42,5 @@ from distnav_cli.nav import build_db, curve, evaluate  # noqa: E402
 main.add_command(build_db)
 main.add_command(evaluate)
 main.add_command(curve)
+from distnav_cli.launch import launch  # noqa: E402
+main.add_command(launch)

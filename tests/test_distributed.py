@@ -27,10 +27,14 @@ OPTIONS = ["--envs-per-worker", "2", "--n-steps", "10", "--no-tensorboard", "--m
            "--checkpoint-interval", "600", "--sync-interval", "2", "--precision", "fp32"]
 
 
-def torchrun(*args, timeout=120) -> subprocess.Popen:
+def torchrun(*args, launch=False) -> subprocess.Popen:
+    """Two ranks of `distnav train` on this machine: by torchrun, or by `distnav launch` (the same launcher,
+    called in its process: the ranks are its children)."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2",
-                             "-m", "distnav_cli", "train", *map(str, args)],
+    ranks = ["--standalone", "--nproc-per-node", "2"]
+    launcher = ["-m", "distnav_cli", "launch", *ranks] if launch else ["-m", "torch.distributed.run", *ranks, "-m",
+                                                                        "distnav_cli"]
+    return subprocess.Popen([sys.executable, *launcher, "train", *map(str, args)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
 
 
@@ -131,7 +135,7 @@ def _rank_process(rank: int, parent: int) -> int | None:
 
 def test_a_killed_rank_stops_the_other_which_saves_and_names_it(task, tmp_path):
     out = tmp_path / "run"
-    proc = torchrun("--task", task, "--out", out, "--max-frames", 10**8, *OPTIONS)
+    proc = torchrun("--task", task, "--out", out, "--max-frames", 10**8, *OPTIONS, launch=True)
     try:
         deadline = time.time() + 60
         while not (out / "checkpoint.pt").exists() and not list(out.glob("episodes.csv")) and time.time() < deadline:
@@ -146,4 +150,34 @@ def test_a_killed_rank_stops_the_other_which_saves_and_names_it(task, tmp_path):
         proc.kill()
     assert proc.returncode != 0 and time.time() - killed < 60
     assert re.search(r"error: rank 0: lost the other ranks in a synchronisation: rank 1 failed", text), text
+    assert "error: launch: rank 1 of `distnav train` exited with status -9" in text, text
     assert (out / "checkpoint.pt").is_file()
+
+
+def test_launch_is_torchrun_with_distnavs_defaults():
+    from distnav.errors import DistnavError
+    from distnav_cli.launch import torchrun_arguments
+
+    argv, command = torchrun_arguments(["--nnodes", "2", "--rdzv-endpoint", "h:1", "train", "--task", "3"])
+    assert command == "train" and argv == ["--nnodes", "2", "--rdzv-endpoint", "h:1", "--rdzv-backend", "c10d",
+                                           "--rdzv-conf", "join_timeout=60", "-m", "distnav_cli", "train", "--task", "3"]
+    argv, _ = torchrun_arguments(["--standalone", "--rdzv_conf=join_timeout=5", "train"])
+    assert argv == ["--standalone", "--rdzv_conf=join_timeout=5", "-m", "distnav_cli", "train"]  # given: kept
+    with pytest.raises(DistnavError, match="then the command"):
+        torchrun_arguments(["--nnodes", "2"])
+
+
+def test_a_rendezvous_that_cannot_form_fails_in_one_line(task, tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    start = time.time()
+    proc = subprocess.run([sys.executable, "-m", "distnav_cli", "launch", "--nnodes", "2", "--nproc-per-node", "1",
+                           "--rdzv-endpoint", f"127.0.0.1:{port}", "--rdzv-conf", "join_timeout=2", "train",
+                           "--task", task, "--out", tmp_path / "run"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and time.time() - start < 60, proc.stderr  # the second machine never comes
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "did not form: not all 2 machine(s) joined within 2 s" in errors[0], proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "run").exists()
