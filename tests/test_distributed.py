@@ -56,8 +56,9 @@ def test_workers_are_dealt_to_the_ranks():
     assert [len(share) for share in deal(2, by_head=False)] == [3, 3]  # the baseline: its workers dealt evenly
 
 
-def _sync_rank(rank: int, port: int, mode: str, out) -> None:
-    """One of two gloo ranks: a shared parameter both train and a head each; start apart, change, synchronise."""
+def _sync_rank(rank: int, port: int, out) -> None:
+    """One of two gloo ranks: a shared parameter both train and a head each; start apart, change, synchronise
+    (once per mode)."""
     import datetime
 
     import torch
@@ -67,18 +68,18 @@ def _sync_rank(rank: int, port: int, mode: str, out) -> None:
 
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port))
     dist.init_process_group("gloo", rank=rank, world_size=2, timeout=datetime.timedelta(seconds=30))
-    shared, head0, head1 = torch.full((3,), 5.0 * rank), torch.zeros(2), torch.zeros(2)
-    sync = ParameterSync([shared, head0, head1], [True, rank == 0, rank == 1], mode)
-    start = shared.tolist()  # rank 0's: broadcast at the start
-    shared += rank + 1.0  # rank 0 moves it by 1, rank 1 by 2
-    (head0 if rank == 0 else head1).add_(10.0 * (rank + 1))
-    sync.synchronise()
-    out.put((rank, start, shared.tolist(), head0.tolist(), head1.tolist()))
+    for mode in ("sum", "average"):
+        shared, head0, head1 = torch.full((3,), 5.0 * rank), torch.zeros(2), torch.zeros(2)
+        sync = ParameterSync([shared, head0, head1], [True, rank == 0, rank == 1], mode)
+        start = shared.tolist()  # rank 0's: broadcast at the start
+        shared += rank + 1.0  # rank 0 moves it by 1, rank 1 by 2
+        (head0 if rank == 0 else head1).add_(10.0 * (rank + 1))
+        sync.synchronise()
+        out.put((mode, rank, start, shared.tolist(), head0.tolist(), head1.tolist()))
     dist.destroy_process_group()
 
 
-@pytest.mark.parametrize("mode, moved", [("sum", 3.0), ("average", 1.5)])
-def test_the_ranks_changes_are_summed_or_averaged(mode, moved):
+def test_the_ranks_changes_are_summed_or_averaged():
     import multiprocessing as mp
     import socket
 
@@ -87,16 +88,18 @@ def test_the_ranks_changes_are_summed_or_averaged(mode, moved):
         port = s.getsockname()[1]
     ctx = mp.get_context("spawn")
     out = ctx.Queue()
-    procs = [ctx.Process(target=_sync_rank, args=(r, port, mode, out)) for r in range(2)]
+    procs = [ctx.Process(target=_sync_rank, args=(r, port, out)) for r in range(2)]
     for p in procs:
         p.start()
-    results = sorted(out.get(timeout=60) for _ in procs)
+    results = sorted(out.get(timeout=60) for _ in range(4))
     for p in procs:
         p.join(30)
-    for rank, start, shared, head0, head1 in results:
-        assert start == [0.0] * 3, rank  # one starting point: rank 0's
-        assert shared == [moved] * 3, rank  # 1 + 2 summed, or their mean
-        assert head0 == [10.0] * 2 and head1 == [20.0] * 2, rank  # a head trained on one rank reaches both, whole
+    moved = {"sum": 3.0, "average": 1.5}  # 1 + 2 summed, or their mean
+    assert [(mode, rank) for mode, rank, *_ in results] == [("average", 0), ("average", 1), ("sum", 0), ("sum", 1)]
+    for mode, rank, start, shared, head0, head1 in results:
+        assert start == [0.0] * 3, (mode, rank)  # one starting point: rank 0's
+        assert shared == [moved[mode]] * 3, (mode, rank)
+        assert head0 == [10.0] * 2 and head1 == [20.0] * 2, (mode, rank)  # a head trained on one rank reaches both
 
 
 def test_two_ranks_train_one_run_that_evaluates_and_resumes_on_one(task, tmp_path):
