@@ -56,6 +56,17 @@ def test_workers_are_dealt_to_the_ranks():
     assert [len(share) for share in deal(2, by_head=False)] == [3, 3]  # the baseline: its workers dealt evenly
 
 
+@pytest.mark.parametrize("local_ranks, own_session", [("2", True), ("1", False), (None, False)])
+def test_workers_of_ranks_on_one_machine_leave_the_ranks_session(local_ranks, own_session):
+    env = {k: v for k, v in os.environ.items() if k != "LOCAL_WORLD_SIZE"}
+    if local_ranks is not None:
+        env["LOCAL_WORLD_SIZE"] = local_ranks
+    code = ("import os; from distnav.train.distributed import share_cores_as_one_machine; "
+            "share_cores_as_one_machine(); print(os.getsid(0) == os.getpid())")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == str(own_session), out.stderr
+
+
 def _sync_rank(rank: int, port: int, out) -> None:
     """One of two gloo ranks: a shared parameter both train and a head each; start apart, change, synchronise
     (once per mode)."""

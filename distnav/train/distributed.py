@@ -60,6 +60,16 @@ def launched_by_torchrun() -> RankInfo | None:
     return RankInfo(int(os.environ["RANK"]), world) if world > 1 else None
 
 
+def share_cores_as_one_machine() -> None:
+    """In a worker process: where torchrun started several ranks on this machine (``LOCAL_WORLD_SIZE`` > 1), leave
+    the rank's session for one of its own. torchrun starts each rank in a new session, and Linux shares the cores
+    fairly between sessions (autogroup): a rank of two workers got the CPU of a rank of one, each of its workers
+    half as much (measured: the one-worker rank's region trained on 2.5× the frames of each other region). With
+    a session each, every worker of every rank gets an equal share, as the workers of one run do."""
+    if int(os.environ.get("LOCAL_WORLD_SIZE", "1")) > 1:
+        os.setsid()
+
+
 def init_process_group(info: RankInfo, timeout_s: float = COLLECTIVE_TIMEOUT_S) -> None:
     """Join the run's process group (gloo on CPUs, NCCL with CUDA); a rendezvous that cannot form is one error line."""
     backend = "nccl" if torch.cuda.is_available() else "gloo"

@@ -30,6 +30,7 @@ from distnav.model import RegionModels
 from distnav.precision import autocast, memory_format
 from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, reconstruction_loss
 from distnav.train.config import TrainConfig
+from distnav.train.distributed import share_cores_as_one_machine
 from distnav.train.rollout import EnvBatch, Rollout
 from distnav.train.runlog import ROLLING
 from distnav.train.shared_optim import SharedOptimizer, clear_gradients, pull_parameters, push_gradients
@@ -289,6 +290,7 @@ def run_worker(spec: WorkerSpec, shared: RegionModels, optimizer: SharedOptimize
                messages: Any, stop: Any) -> None:
     """Entry point of a worker process: one thread, Ctrl-C left to the main process, errors reported."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops us
+    share_cores_as_one_machine()
     torch.set_num_threads(1)
     parent = multiprocessing.parent_process()  # a trainer killed outright (SIGKILL) must not leave us running
     try:
