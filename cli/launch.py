@@ -12,6 +12,7 @@ exits with status 2; a rank that fails has printed its own line, and this adds w
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
@@ -55,8 +56,6 @@ def launch(args):
 
     Defaults: --rdzv-backend c10d, --rdzv-conf join_timeout=60. A rendezvous that cannot form fails
     in one line (status 2); `torchrun ... -m distnav_cli train ...` works as well."""
-    import os
-
     # torch's C++ log off in this process (a TCP store retrying a wrong endpoint prints screens of stack frames;
     # the exception that follows is said in one line below). It is read once, as torch loads: the ranks get the
     # environment as it was.

@@ -129,7 +129,7 @@ class ParameterSync:
         self.weights = torch.cat([torch.full((p.numel(),), w) for p, w in zip(parameters, weights)])
         self.numel = len(self.weights)
         with torch.no_grad():  # one starting point on every rank (a fresh model or the same checkpoint)
-            mine = self._flat()
+            mine = self.flat()
             self.base = mine.clone()
             dist.broadcast(self.base, src=0)
             self._write(self.base, mine)
@@ -139,7 +139,8 @@ class ParameterSync:
         """What one rank sends per synchronisation (fp32)."""
         return 4 * self.numel
 
-    def _flat(self) -> torch.Tensor:
+    def flat(self) -> torch.Tensor:
+        """Every parameter, one flat fp32 copy."""
         return torch.cat([p.detach().reshape(-1).float() for p in self.parameters])
 
     def _write(self, new: torch.Tensor, sent: torch.Tensor) -> None:
@@ -153,7 +154,7 @@ class ParameterSync:
 
     def synchronise(self) -> None:
         with torch.no_grad():
-            sent = self._flat()
+            sent = self.flat()
             change = (sent - self.base) * self.weights
             dist.all_reduce(change)  # the same numbers on every rank
             self.base += change
@@ -260,8 +261,7 @@ class RankSync:
 
     def digest(self) -> str:
         """A short hash of every parameter: equal on every rank after a synchronisation with the workers stopped."""
-        flat = torch.cat([p.detach().reshape(-1).float() for p in self.params.parameters])
-        return hashlib.sha256(flat.numpy().tobytes()).hexdigest()[:16]
+        return hashlib.sha256(self.params.flat().numpy().tobytes()).hexdigest()[:16]
 
     def lost(self, err: BaseException) -> str:
         """The failure line of a collective that raised (a rank died or its machine is gone), naming the ranks
