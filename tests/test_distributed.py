@@ -9,6 +9,7 @@ import csv
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -25,6 +26,12 @@ from scenes import tiny_task
 TWO_REGIONS = [{"name": "west", "box": [0, 0, 1.0, 1.2]}, {"name": "east", "box": [1.0, 0, 2.0, 1.2]}]
 OPTIONS = ["--envs-per-worker", "2", "--n-steps", "10", "--no-tensorboard", "--max-episode-steps", "60",
            "--checkpoint-interval", "600", "--sync-interval", "2", "--precision", "fp32"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def torchrun(*args, launch=False) -> subprocess.Popen:
@@ -92,11 +99,8 @@ def _sync_rank(rank: int, port: int, out) -> None:
 
 def test_the_ranks_changes_are_summed_or_averaged():
     import multiprocessing as mp
-    import socket
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = _free_port()
     ctx = mp.get_context("spawn")
     out = ctx.Queue()
     procs = [ctx.Process(target=_sync_rank, args=(r, port, out)) for r in range(2)]
@@ -182,11 +186,7 @@ def test_launch_is_torchrun_with_distnavs_defaults():
 
 
 def test_a_rendezvous_that_cannot_form_fails_in_one_line(task, tmp_path):
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = _free_port()
     start = time.time()
     proc = subprocess.run([sys.executable, "-m", "distnav_cli", "launch", "--nnodes", "2", "--nproc-per-node", "1",
                            "--rdzv-endpoint", f"127.0.0.1:{port}", "--rdzv-conf", "join_timeout=2", "train",

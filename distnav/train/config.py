@@ -51,7 +51,7 @@ PROFILE_NAMES = tuple(PROFILES)
 """The named settings, in order; the first is the default."""
 DEFAULT_PROFILE = PROFILE_NAMES[0]
 SYNC_MODES = ("sum", "average")
-"""How the ranks' parameter changes combine at a synchronisation (distnav.train.distributed.ParameterSync)."""
+"""How the ranks' parameter changes combine at a synchronisation (distnav.train.distributed.ParameterSync); the first is the default."""
 BUDGETS = ("max_frames", "time_budget", "episodes")
 """The fields a resumed run may change."""
 
@@ -73,7 +73,7 @@ class TrainConfig:
     """Worker processes in all, instead of workers_per_region × the regions in play. Fewer than the regions: worker k serves regions k, k + W, k + 2W, …, one update each in turn (each region's episodes pause between its updates), so a building of many regions runs on as many processes as the machine has cores; more: the regions take them in turn. The A3C baseline runs this many too."""
     sync_interval: float = 10.0
     """Several machines (launched by torchrun): seconds between two synchronisations of the parameters over the ranks (distnav.train.distributed)."""
-    sync_mode: typing.Literal[SYNC_MODES] = "sum"
+    sync_mode: typing.Literal[SYNC_MODES] = SYNC_MODES[0]
     """Several machines: how the ranks' changes since the last synchronisation combine — 'sum' (every rank's updates applied, Hogwild across machines) or 'average' (local SGD: their mean; learned worse, README)."""
     rebalance: float | None = None
     """Move compute to the regions still learning: a worker whose region's rolling success (last 100 episodes) reaches this rate spends its updates on the regions below it, coming home one update in rebalance_home_every (none: each worker stays in its region, the paper's fixed split)."""

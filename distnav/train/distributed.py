@@ -116,7 +116,7 @@ class ParameterSync:
     written: exactly the new base, the same bits on every rank). A head trained on one rank reaches every rank
     unchanged, so every rank, and rank 0's checkpoint, holds every head."""
 
-    def __init__(self, parameters: list[torch.Tensor], owned: list[bool], mode: str = "sum"):
+    def __init__(self, parameters: list[torch.Tensor], owned: list[bool], mode: str = SYNC_MODES[0]):
         if mode not in SYNC_MODES:
             raise DistnavError(f"sync mode: one of {', '.join(SYNC_MODES)}, got {mode!r}")
         self.parameters, self.mode = parameters, mode
@@ -161,7 +161,7 @@ class ParameterSync:
             self._write(self.base, sent)
 
 
-def model_sync(models, heads_trained: set[str], mode: str = "sum") -> ParameterSync:
+def model_sync(models, heads_trained: set[str], mode: str = SYNC_MODES[0]) -> ParameterSync:
     """The synchronisation of every parameter of ``models`` (RegionModels), owned where this rank trains it: the
     shared modules, and the heads in ``heads_trained`` (what a worker of each of those regions trains)."""
     trained = {id(p) for name in heads_trained for module in models.region_modules(name) for p in module.parameters()}
@@ -187,7 +187,7 @@ class RankSync:
     (all-gather), the parameters, the counters' increments (all-reduce), the new episode rows
     (gathered to rank 0, which writes them)."""
 
-    def __init__(self, info: RankInfo, models, heads_trained: set[int], counters, log, mode: str = "sum"):
+    def __init__(self, info: RankInfo, models, heads_trained: set[int], counters, log, mode: str):
         self.info, self.counters, self.log = info, counters, log
         self.params = model_sync(models, {models.region_names[h] for h in heads_trained}, mode)
         self.known = counters.flat()  # the counts every rank already has
