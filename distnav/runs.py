@@ -24,6 +24,8 @@ import dataclasses
 import datetime
 import hashlib
 import logging
+import os
+import platform
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +39,7 @@ from distnav.config import TaskConfig, from_dict, load_task, load_yaml, stable_h
 from distnav.errors import ConfigError, DistnavError
 from distnav.io import atomic_write
 from distnav.model import ModelConfig, RegionModels
+from distnav.precision import cpu_has_bf16_engines
 from distnav.train.config import METHODS, PROFILE_NAMES, TrainConfig
 from distnav.world.world import World
 
@@ -112,6 +115,23 @@ def check_provenance(path: Path, recorded: dict, scene_hash: str | None, encoder
 
 
 # -------------------------------------------------------------------------------------------- config.yaml
+def this_machine() -> dict:
+    """The machine this process runs on, as config.yaml's ``machines`` records it: CPU model, cores,
+    memory (GiB), and whether the CPU has bf16 matrix engines (what ``--precision auto`` decides by)."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                   if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    memory = None
+    try:
+        memory = round(int(Path("/proc/meminfo").read_text().split()[1]) / 2**20)
+    except (OSError, ValueError, IndexError):
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gib": memory, "bf16_engines": cpu_has_bf16_engines()}
+
+
 def upgrade_train_config(train: dict, version: int, where: str, warn: bool = True) -> dict:
     """The ``train`` section of a config of format ``version``, in the current format.
 
@@ -145,14 +165,17 @@ def upgrade_train_config(train: dict, version: int, where: str, warn: bool = Tru
 
 
 def write_run_config(run_dir: Path, cfg: TrainConfig, task: TaskConfig, task_hash_value: str, heads: list[str],
-                     workers: list[dict]) -> Path:
-    """Write ``RUN/config.yaml`` (atomically): everything needed to rebuild, resume and evaluate the run."""
+                     workers: list[dict], machines: list[dict] | None = None) -> Path:
+    """Write ``RUN/config.yaml`` (atomically): everything needed to rebuild, resume and evaluate the run.
+    ``machines``: the machines that trained it so far (:func:`this_machine` of each session), in order;
+    None: this one."""
     data = {
         "format_version": FORMAT_VERSION,
         "distnav_version": __version__,
         "torch_version": str(torch.__version__),
         "python_version": sys.version.split()[0],
         "written": datetime.datetime.now().isoformat(timespec="seconds"),
+        "machines": machines if machines is not None else [this_machine()],
         "method": cfg.method,
         "task_hash": task_hash_value,
         "heads": list(heads),

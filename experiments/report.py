@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import datetime
 import json
-import os
 import platform
 import subprocess
 from pathlib import Path
@@ -21,7 +20,7 @@ import yaml
 
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
-from distnav.runs import load_checkpoint
+from distnav.runs import load_checkpoint, this_machine
 from distnav.train.plot import plot_runs, read_episodes
 from experiments.matrix import METHODS, PROFILE_ORDER, results_json, run_parts, trajectories_png
 
@@ -37,22 +36,17 @@ MARGIN = 10
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    memory = ""
-    try:
-        kib = int(Path("/proc/meminfo").read_text().split()[1])
-        memory = f", {kib / 2**20:.0f} GiB RAM"
-    except (OSError, ValueError, IndexError):
-        pass
-    return (f"{cpu}, {os.cpu_count()} cores{memory}, no GPU used; Python {platform.python_version()}, "
+    """The machine this report is generated on, in words."""
+    m = this_machine()
+    memory = f", {m['memory_gib']} GiB RAM" if m["memory_gib"] else ""
+    engines = "bf16 matrix engines" if m["bf16_engines"] else "no bf16 matrix engines"
+    return (f"{m['cpu']}, {m['cores']} cores{memory}, {engines}, no GPU used; Python {platform.python_version()}, "
             f"torch {torch.__version__}, {platform.system()} {platform.release()}")
+
+
+def trained_on(facts: dict) -> str:
+    """The CPUs a run trained on (config.yaml's ``machines``, in order), or '–' where it did not record them."""
+    return " → ".join(m["cpu"] for m in facts.get("machines") or []) or "–"
 
 
 def commit() -> str:
@@ -91,7 +85,7 @@ def known_facts(results: Path, runs: dict) -> dict[str, dict]:
         if str(run) in saved:
             facts[name] = saved[str(run)]
     text = json.dumps(saved, indent=1, sort_keys=True) + "\n"
-    if not path.is_file() or path.read_text() != text:
+    if saved and (not path.is_file() or path.read_text() != text):
         atomic_write(path, lambda tmp: tmp.write_text(text))
     return facts
 
@@ -110,6 +104,7 @@ def run_facts(run: Path) -> dict:
         "worker_seeds": [w["seed"] for w in config.get("workers", [])],
         "budget": train.get("time_budget"),
         "precision": train.get("precision", "fp32"),
+        "machines": config.get("machines"),
         "resolution": int(config["task"]["agent"]["resolution"]),
         "workers": len(config.get("workers", [])),
         "status": ckpt.status,
@@ -287,12 +282,15 @@ def _method_order(method: str) -> int:
     return METHODS.index(method) if method in METHODS else len(METHODS)
 
 
+def first_point(points: list[dict], threshold: float = THRESHOLDS[-1]) -> dict | None:
+    """The first checkpoint (a curve point) whose whole-route success reaches ``threshold``."""
+    return next((point for point in points if point["success_rate"] >= threshold), None)
+
+
 def first_minute(points: list[dict], threshold: float = THRESHOLDS[-1]) -> float | None:
     """Minutes of training of the first checkpoint whose whole-route success reaches ``threshold``."""
-    for point in points:
-        if point["success_rate"] >= threshold:
-            return point["elapsed_s"] / 60
-    return None
+    point = first_point(points, threshold)
+    return None if point is None else point["elapsed_s"] / 60
 
 
 def curve_section(task: str, title: str, results: Path) -> tuple[list[str], dict[str, list[dict]]]:
@@ -524,8 +522,8 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
     lines += ["### Training", "",
               f"Episodes to reach 50 % / 80 % rolling success (window {ROLLING} episodes of that region; "
               "random starts in the region, or in the whole task for A3C); '–' = not reached within the budget.", "",
-              "| profile | run | seed | budget | precision | frames | frames/s | region: episodes (to 50 % / 80 %) | selector (held-out acc.) |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| profile | run | seed | budget | machine | precision | frames | frames/s | region: episodes (to 50 % / 80 %) | selector (held-out acc.) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, f in facts.items():
         regions = "; ".join(
             f"{r}: {n:,} ({_num(f['to'].get(r, [None, None])[0], ',d').replace('N/A', '–')} / "
@@ -537,7 +535,7 @@ def task_section(task: str, data: dict, results: Path) -> list[str]:
             sel = f"{f['selector']['kind']} ({alls})"
         fps = f["frames"] / max(f["elapsed_s"], 1e-9)
         lines.append(f"| {parts[name][0]} | {Path(runs[name]['run']).name} | {f['seed']} | {f['budget'] or '–'} | "
-                     f"{f.get('precision', 'fp32')} | {f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
+                     f"{trained_on(f)} | {f.get('precision', 'fp32')} | {f['frames']:,} | {fps:,.0f} | {regions} | {sel} |")
     lines.append("")
 
     lines += failure_table(data, parts, facts)
@@ -662,7 +660,8 @@ def write_report(args) -> Path:
     lines = ["# distnav: the paper's Table II, Table III and Fig. 11–12 on a CPU", "",
              f"Generated by `python -m experiments.reproduce` (`make reproduce`) on "
              f"{datetime.date.today().isoformat()}, commit {commit()}.", "",
-             f"Machine: {machine()}.", "",
+             f"Generated on: {machine()}. The machine each run trained on is in its task's training table "
+             "(the CPU its config.yaml records; '–': a run from before distnav recorded it).", "",
              "Methods: *regional* = the distributed method (one A3C model per region, shared encoder, Hogwild, "
              "previous-frame auxiliary task); *regional-noaux* = the same without the auxiliary decoder; *a3c* = "
              "plain A3C over the whole task (one model, random starts, same number of workers and time). "

@@ -13,7 +13,7 @@ import yaml
 
 from distnav.config import ModelConfig, load_regions_file, load_task
 from distnav.model import RegionModels
-from distnav.runs import save_checkpoint, write_run_config
+from distnav.runs import save_checkpoint, this_machine, write_run_config
 from distnav.train.config import PROFILES, TrainConfig
 from distnav.train.runlog import EPISODE_FIELDS
 from experiments import reproduce
@@ -147,7 +147,7 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     random_table = text[text.index("### Table II from random starts"):]
     for entry in random["runs"].values():
         assert f"| paper | {Path(entry['run']).name} | {entry['successes']}/3 |" in random_table
-    assert "Machine:" in text and "commit" in text and "python -m experiments.reproduce --tasks 1 --budget 2m" in text
+    assert "Generated on:" in text and "commit" in text and "python -m experiments.reproduce --tasks 1 --budget 2m" in text
     assert "Hand-written reading" not in text and "[notes.md](notes.md)" in text  # no typed numbers in the report
     # The conclusions follow from Table II: 4/4 against A3C's 1/4.
     assert ("the regional method crosses the route from the start in 100 % of the trials (SPL 0.81), A3C in 25 % "
@@ -169,7 +169,9 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     assert "76/100 | 299.03 | 567.53" in real
     assert "the majority of its selector's last 5 answers" in text
     # The training table: frames and frames/s from the checkpoint, episodes to 50 % / 80 % from episodes.csv.
-    assert "| paper | regional-s1 | 1 | 2m | auto | 4,000 | 33 | room_a: 100 (55 / 70); room_b: 120 (85 / 100) |" in text
+    # The machine: the CPU each run's config.yaml records (these fixtures were written here).
+    cpu = this_machine()["cpu"]
+    assert f"| paper | regional-s1 | 1 | 2m | {cpu} | auto | 4,000 | 33 | room_a: 100 (55 / 70); room_b: 120 (85 / 100) |" in text
     assert "knn (knn 90%, mlp 80%)" in text
     figure = results / "task1_paper_aux.png"
     assert figure.is_file() and figure.name in text
@@ -261,3 +263,24 @@ def test_the_regions_section_is_generated_from_the_measurement(tmp_path):
         "figure": "regions_task3.png"}}))
     text = "\n".join(regions_section(tmp_path))
     assert "| Task 3 | 2 | 0.95 m | 0.874 | 0.998 | office 0.99 (room_1) | corridor_1 (55% in corridor_east) |" in text
+
+
+def test_the_scaling_report_fits_minutes_and_frames_to_80_percent(tmp_path):
+    from experiments import scaling
+
+    def point(minute: int, frames: int, rate: float) -> dict:
+        return {"elapsed_s": 60.0 * minute, "frames": frames, "success_rate": rate}
+
+    for k, (to_minute, frames) in {2: (2, 200_000), 4: (4, 800_000)}.items():
+        folder = tmp_path / f"k{k}"
+        folder.mkdir()
+        run = f"runs/scaling/k{k}/task3/shaped/regional-s1"
+        (folder / "task3.json").write_text(json.dumps({"runs": {"regional": {
+            "run": run, "success_rate": 1.0, "spl": 0.9, "avg_length": 30.0}}}))
+        points = [point(m, m * frames // to_minute, 0.0 if m < to_minute else 0.9) for m in range(1, 2 * k + 1)]
+        (folder / "task3-curve.json").write_text(json.dumps({"runs": {run: {"points": points}}}))
+    text = scaling.write_report(tmp_path).read_text()
+    assert "| 2 | shaped | regional | 4.0 | 100% | 0.900 | 2.0 | 200,000 | not recorded |" in text
+    assert "| 4 | shaped | regional | 8.0 | 100% | 0.900 | 4.0 | 800,000 | not recorded |" in text
+    assert "- shaped, regional: minutes b = 1.00, frames b = 2.00 (from k = 2, 4)" in text
+    assert (tmp_path / "scaling.png").is_file() and not (tmp_path / "k2" / "run_facts.json").exists()

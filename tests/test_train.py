@@ -16,8 +16,9 @@ import yaml
 from distnav.config import load_task
 from distnav.errors import ConfigError
 from distnav.model import ModelConfig, RegionModels
-from distnav.runs import load_checkpoint
+from distnav.runs import load_checkpoint, this_machine
 from distnav.train.config import TrainConfig, profile_config
+from distnav.train import trainer
 from distnav.train.trainer import handle_messages, train
 from distnav.train.worker import SharedCounters, WorkerSpec, run_worker
 from scenes import tiny_task
@@ -87,6 +88,21 @@ def test_the_run_directory_holds_the_resolved_config_and_the_checkpoint(task_pat
     assert ckpt.task.agent.fov_deg == 70.0 and ckpt.models.region_names == ["room"]
     with pytest.raises(ConfigError, match="a run already exists"):
         train(small(task_path, out, max_frames=400))
+
+
+def test_the_config_records_each_machine_that_trained_the_run(task_path, tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    train(small(task_path, out, max_frames=200))
+    here = this_machine()
+    assert here["cpu"] and here["cores"] >= 1 and isinstance(here["bf16_engines"], bool)
+    machines = lambda: yaml.safe_load((out / "config.yaml").read_text())["machines"]  # noqa: E731
+    assert machines() == [here]
+    trainer._write_config(trainer.prepare_resume(out, {"max_frames": 400})[0])  # resumed here: no new entry
+    assert machines() == [here]
+    other = {**here, "cpu": "Another CPU", "bf16_engines": not here["bf16_engines"]}
+    monkeypatch.setattr(trainer, "this_machine", lambda: other)
+    trainer._write_config(trainer.prepare_resume(out, {"max_frames": 400})[0])  # resumed elsewhere
+    assert machines() == [here, other]
 
 
 def test_runs_that_cannot_start_fail_before_spawning(task_path, tmp_path):

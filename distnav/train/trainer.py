@@ -40,7 +40,7 @@ from distnav.errors import ConfigError, DistnavError
 from distnav.io import atomic_write
 from distnav.model import RegionModels
 from distnav.runs import (CHECKPOINT_NAME, CHECKPOINTS_DIR, CONFIG_NAME, TRAINING_FILES, Checkpoint, load_checkpoint,
-                          read_run_config, run_dir_of, save_checkpoint, task_hash, write_run_config)
+                          read_run_config, run_dir_of, save_checkpoint, task_hash, this_machine, write_run_config)
 from distnav.train.config import A3C_HEAD, TrainConfig, check_resume_options, format_duration
 from distnav.train.distributed import RankInfo, RankSync, deal_workers, init_process_group
 from distnav.train.precision_probe import training_precision
@@ -103,6 +103,8 @@ class RunSetup:
     """Several machines (torchrun): this process's rank; None: one machine."""
     shares: list[list[WorkerSpec]] | None = None
     """Several machines: each rank's workers (distributed.deal_workers), numbered over the whole run."""
+    machines: list[dict] = field(default_factory=list)
+    """The machines earlier sessions of a resumed run trained on (config.yaml's ``machines``; rank 0's on several)."""
 
     @property
     def local_specs(self) -> list[WorkerSpec]:
@@ -210,7 +212,7 @@ def prepare_resume(run_dir: str | Path, given: dict | None = None) -> tuple[RunS
     time_budget, episodes) may be among them, and they replace the saved ones."""
     run_dir = Path(run_dir)
     check_resume_options(given or {})
-    cfg, task, _ = read_run_config(run_dir)
+    cfg, task, saved = read_run_config(run_dir)
     budgets = {k: v for k, v in (given or {}).items() if v is not None}
     cfg = dataclasses.replace(cfg, out=str(run_dir), **budgets)
     cfg.validate(f"{run_dir / CONFIG_NAME}: train")
@@ -221,6 +223,7 @@ def prepare_resume(run_dir: str | Path, given: dict | None = None) -> tuple[RunS
         )
     checkpoint = load_checkpoint(run_dir / CHECKPOINT_NAME)
     setup = _setup(cfg, task, run_dir)
+    setup.machines = list(saved.get("machines") or [])
     if checkpoint.models.region_names != setup.heads:
         raise ConfigError(f"{run_dir}: the checkpoint's regions {checkpoint.models.region_names} differ from "
                           f"{CONFIG_NAME}'s {setup.heads}")
@@ -250,7 +253,9 @@ def _write_config(setup: RunSetup) -> None:
                 **({"serves": [setup.heads[h] for h in s.serves]} if s.serves else {}),
                 **({"on_rank": r} if setup.shares is not None else {})}
                for r, share in enumerate(shares) for s in share]
-    write_run_config(setup.run_dir, setup.cfg, setup.task, setup.task_hash, setup.heads, workers)
+    here = this_machine()
+    machines = setup.machines + ([here] if not setup.machines or setup.machines[-1] != here else [])
+    write_run_config(setup.run_dir, setup.cfg, setup.task, setup.task_hash, setup.heads, workers, machines)
 
 
 # -------------------------------------------------------------------------------------------- the entry points
