@@ -111,13 +111,15 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the sampled actions and the selectors.")
 @click.option("--smooth-k", type=click.IntRange(min=1), default=SMOOTH_K, show_default=True,
               help="Act with the majority of the selector's last k answers.")
+@click.option("--every", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Evaluate every N-th kept checkpoint, and the last (a long run's curve in fewer points).")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the points as JSON.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="PNG of whole-route success against training time, one line per run.")
 @backend_option
 @precision_option
-def curve(task, runs, trials, max_steps, seed, smooth_k, json_path, plot_path, backend, precision):
+def curve(task, runs, trials, max_steps, seed, smooth_k, every, json_path, plot_path, backend, precision):
     """Whole-route success of every kept checkpoint against training time (train with --checkpoint-interval 60
     --keep-checkpoints 1000 to keep one a minute); a regional checkpoint gets a kNN/MLP selector fit on its own
     encoder, in a temporary folder."""
@@ -132,7 +134,7 @@ def curve(task, runs, trials, max_steps, seed, smooth_k, json_path, plot_path, b
     click.echo("| run | checkpoint | minutes | frames | success | SPL |\n|---|---|---|---|---|---|")
     for run in runs:
         points = evaluate_checkpoints(run, task, trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
-                                      backend=backend, precision=precision, echo=echo)
+                                      backend=backend, precision=precision, every=every, echo=echo)
         result["runs"][str(run)] = {"run": str(run), "points": points}
         for p in points:
             click.echo(f"| {run} | {p['checkpoint']} | {p['elapsed_s'] / 60:.1f} | {p['frames']:,} | "

@@ -79,6 +79,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--trials", type=int, default=100, help="evaluation trials per run (default 100)")
     p.add_argument("--curve-trials", type=int, default=20,
                    help="trials per kept checkpoint in the success-against-time figure (default 20)")
+    p.add_argument("--curve-every", type=int, default=1,
+                   help="evaluate every N-th kept checkpoint, and the last, in that figure (default 1: each; e.g. 10 "
+                        "for Task 3's 90-minute runs)")
     p.add_argument("--smooth-k", type=int, default=SMOOTH_K,
                    help=f"regional runs act with the majority of the selector's last k answers (default {SMOOTH_K}; "
                         "1: the paper's per-frame choice)")
@@ -87,7 +90,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--runs", type=Path, default=Path("runs/reproduce"), help="where the runs go (not committed)")
     p.add_argument("--results", type=Path, default=RESULTS, help="where REPORT.md, the JSON and figures go")
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES, help="what to do (default: all)")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.curve_every < 1:
+        p.error(f"--curve-every: expected a whole number of at least 1, got {args.curve_every}")
+    return args
 
 
 def budget_of(args: argparse.Namespace, task: str) -> str:
@@ -207,9 +213,10 @@ def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str
         distnav_merged(results_json(results, task, start), *args)
 
 
-def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMOOTH_K) -> None:
-    """Whole-route success of every kept checkpoint of every trained run (`distnav curve`), merged into
-    RESULTS/task<N>-curve.json; a run whose checkpoints are all there already is skipped."""
+def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMOOTH_K, every: int = 1) -> None:
+    """Whole-route success of every (``every`` N: every N-th, and the last) kept checkpoint of every trained run
+    (`distnav curve`), merged into RESULTS/task<N>-curve.json; a run whose checkpoints are all there already is
+    skipped."""
     from distnav.nav.curve import checkpoint_files
 
     out = results_json(results, task, "curve")
@@ -217,12 +224,12 @@ def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMO
     done = json.loads(out.read_text()) if out.is_file() else {}
     done = done.get("runs", {}) if done.get("settings") == settings else {}
     for run in trained_runs(root, task):
-        names = [p.name for p in checkpoint_files(run)]
+        names = [p.name for p in checkpoint_files(run, every)]
         if [p["checkpoint"] for p in done.get(str(run), {}).get("points", [])] == names:
             print(f"{run}: curve up to date, kept", flush=True)
             continue
         distnav_merged(out, "curve", "--task", task, "--run", str(run), "--trials", str(trials),
-                       "--smooth-k", str(smooth_k))
+                       "--smooth-k", str(smooth_k), "--every", str(every))
 
 
 def record_command(results: Path, tasks: list[str], argv: list[str]) -> None:
@@ -257,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
             if "evaluate" in args.stages:
                 evaluate(task, args.runs, args.trials, args.results, args.starts, args.smooth_k)
             if "curve" in args.stages:
-                curve(task, args.runs, args.curve_trials, args.results, args.smooth_k)
+                curve(task, args.runs, args.curve_trials, args.results, args.smooth_k, args.curve_every)
     except subprocess.CalledProcessError as err:
         print(f"reproduce: a step failed with exit status {err.returncode}", file=sys.stderr)
         return err.returncode

@@ -192,3 +192,17 @@ def test_curve_evaluates_every_kept_checkpoint_without_touching_the_run(trained,
     assert {f: (regional / f).stat().st_mtime_ns for f in before} == before
     for run_dir in (regional, a3c):
         shutil.rmtree(run_dir / "checkpoints")
+
+
+def test_curve_every_n_keeps_every_nth_checkpoint_and_the_last(tmp_path):
+    from distnav.errors import DistnavError
+    from distnav.nav.curve import checkpoint_files
+
+    (tmp_path / "checkpoints").mkdir()
+    for k in range(1, 8):
+        (tmp_path / "checkpoints" / f"frames-{k:012d}.pt").write_bytes(b"")
+    frames = lambda every: [int(p.stem.split("-")[1]) for p in checkpoint_files(tmp_path, every)]  # noqa: E731
+    assert frames(1) == [1, 2, 3, 4, 5, 6, 7]
+    assert frames(3) == [3, 6, 7] and frames(7) == [7] and frames(10) == [7]
+    with pytest.raises(DistnavError, match="every"):
+        checkpoint_files(tmp_path, 0)

@@ -33,8 +33,11 @@ from distnav.nav.trials import make_trial_envs, run_trials
 from distnav.runs import CHECKPOINT_NAME, CHECKPOINTS_DIR, encoder_digest, load_checkpoint, open_run
 
 
-def checkpoint_files(run_dir: str | Path) -> list[Path]:
-    """The run's kept checkpoints, oldest first, then ``RUN/checkpoint.pt`` unless it repeats the last one."""
+def checkpoint_files(run_dir: str | Path, every: int = 1) -> list[Path]:
+    """The run's kept checkpoints, oldest first, then ``RUN/checkpoint.pt`` unless it repeats the last one.
+    ``every`` N: only every N-th kept checkpoint (the N-th, the 2N-th, …), and always the last one."""
+    if every < 1:
+        raise DistnavError(f"every: expected a whole number of at least 1, got {every}")
     run_dir = Path(run_dir)
     kept = sorted((run_dir / CHECKPOINTS_DIR).glob("frames-*.pt"))
     final = run_dir / CHECKPOINT_NAME
@@ -44,7 +47,7 @@ def checkpoint_files(run_dir: str | Path) -> list[Path]:
             kept.append(final)
     if not kept:
         raise DistnavError(f"{run_dir}: no checkpoint to evaluate (is this a run directory of `distnav train`?)")
-    return kept
+    return [path for k, path in enumerate(kept, 1) if k % every == 0 or k == len(kept)]
 
 
 def evaluate_checkpoints(
@@ -58,9 +61,11 @@ def evaluate_checkpoints(
     selector_kinds: tuple[str, ...] = EMBEDDING_KINDS,
     backend: str = "auto",
     precision: str | None = None,
+    every: int = 1,
     echo: Callable[[str], None] | None = None,
 ) -> list[dict]:
-    """One point per checkpoint of ``run_dir`` (see the module docstring), oldest first:
+    """One point per checkpoint of ``run_dir`` (see the module docstring; ``every`` N: every N-th, and the
+    last, :func:`checkpoint_files`), oldest first:
     ``{"checkpoint", "elapsed_s", "frames", "episodes", "selector", "selector_held_out", **summarize(...)}``.
 
     The trials start at the task's start, with sampled actions from ``seed`` (the same trials for
@@ -68,7 +73,7 @@ def evaluate_checkpoints(
     if trials < 1 or max_steps < 1:
         raise DistnavError(f"trials and max-steps must be at least 1 (got {trials}, {max_steps})")
     echo = echo or (lambda _: None)
-    files = checkpoint_files(run_dir)
+    files = checkpoint_files(run_dir, every)
     envs = None
     points = []
     for k, path in enumerate(files):
