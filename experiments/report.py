@@ -223,10 +223,28 @@ def verdict(regional: list[float], baseline: list[float], other: str = "A3C") ->
     return f"is {abs(diff):.0f} points {'ahead of' if diff > 0 else 'behind'} {other}, but the seeds overlap"
 
 
-def conclusions(title: str, data: dict, parts: dict) -> list[str]:
+def compute_note(regional: list[dict], a3c: list[dict], facts: dict[str, dict]) -> str:
+    """A sentence for a comparison whose runs trained on different machines, in different precisions, or got
+    frames more than 10 % apart in the same wall-clock budget ('' otherwise, or without the facts):
+    ``facts`` by run folder (:func:`known_facts`)."""
+    got = [[facts[e["run"]] for e in entries if e["run"] in facts] for entries in (regional, a3c)]
+    if not all(got):
+        return ""
+    frames = [float(np.mean([f["frames"] for f in group])) for group in got]
+    where = [sorted({f"{trained_on(f).replace('–', 'an unrecorded machine')}, {f['precision']}" for f in group})
+             for group in got]
+    if where[0] == where[1] and abs(frames[1] / frames[0] - 1) <= 0.1:
+        return ""
+    return (f" Compute: the regional runs trained on {' and '.join(where[0])} and got {frames[0]:,.0f} frames, the A3C "
+            f"runs on {' and '.join(where[1])} and got {frames[1]:,.0f} ({frames[1] / frames[0]:.2f}×) in their budget.")
+
+
+def conclusions(title: str, data: dict, parts: dict, facts: dict[str, dict] | None = None) -> list[str]:
     """One sentence per profile from Table II's numbers: the regional method against A3C (and against
-    itself without the auxiliary task); a variant (e.g. sparse-split-hall) against its plain profile."""
+    itself without the auxiliary task, and the compute each got where it differs: ``facts`` of the runs by
+    JSON name, :func:`known_facts`); a variant (e.g. sparse-split-hall) against its plain profile."""
     groups = method_groups(data["runs"], parts)
+    by_folder = {data["runs"][name]["run"]: f for name, f in (facts or {}).items()}
     lines = []
     for profile in sorted({p for p, _ in groups}, key=profile_key):
         regional, a3c = groups.get((profile, "regional")), groups.get((profile, "a3c"))
@@ -238,7 +256,7 @@ def conclusions(title: str, data: dict, parts: dict) -> list[str]:
                     f"the regional method {verdict([e['success_rate'] for e in regional], [e['success_rate'] for e in a3c])}.")
             if noaux:
                 text += f" Without the auxiliary task the regional method crosses in {_rates(noaux)} ({_spls(noaux)})."
-            lines.append(text)
+            lines.append(text + compute_note(regional, a3c, by_folder))
         elif base != profile:
             for method in ("regional", "regional-noaux"):
                 mine, plain = groups.get((profile, method)), groups.get((base, method))
@@ -460,12 +478,12 @@ def task_title(task: str) -> str:
     return "the real environment" if task == "real" else f"Task {task}"
 
 
-def task_section(task: str, data: dict, results: Path) -> list[str]:
+def task_section(task: str, data: dict, results: Path, facts: dict[str, dict]) -> list[str]:
     """One task's section: settings and commands, Table II (Table III for the real environment), training,
-    failures, whole-route success against time, the auxiliary task both ways, Fig. 11–12."""
+    failures, whole-route success against time, the auxiliary task both ways, Fig. 11–12. ``facts``: the
+    runs' (:func:`known_facts`)."""
     settings = data["settings"]
     runs = data["runs"]
-    facts = known_facts(results, runs)
     title = task_title(task)
     lines = [f"## {title[0].upper() + title[1:]}" + (" (the paper's Table III)" if task == "real" else ""), ""]
     budgets = sorted({f["budget"] for f in facts.values() if f["budget"]})
@@ -677,8 +695,10 @@ def write_report(args) -> Path:
         if not path.is_file():
             continue
         data = json.loads(path.read_text())
-        found += conclusions(task_title(task).capitalize() if task == "real" else task_title(task), data, {name: run_parts(e["run"]) for name, e in data["runs"].items()})
-        sections += task_section(task, data, results)
+        facts = known_facts(results, data["runs"])
+        found += conclusions(task_title(task).capitalize() if task == "real" else task_title(task), data,
+                             {name: run_parts(e["run"]) for name, e in data["runs"].items()}, facts)
+        sections += task_section(task, data, results, facts)
     if found:
         lines += ["## What the numbers say", "",
                   f"Whole-route success from the task's start (Table II below), mean over seeds; 'beats' needs a lead of "

@@ -284,3 +284,19 @@ def test_the_scaling_report_fits_minutes_and_frames_to_80_percent(tmp_path):
     assert "| 4 | shaped | regional | 8.0 | 100% | 0.900 | 4.0 | 800,000 | not recorded |" in text
     assert "- shaped, regional: minutes b = 1.00, frames b = 2.00 (from k = 2, 4)" in text
     assert (tmp_path / "scaling.png").is_file() and not (tmp_path / "k2" / "run_facts.json").exists()
+
+
+def test_a_comparison_says_when_its_runs_got_different_compute():
+    from experiments.report import compute_note
+
+    def fact(cpu: str, precision: str, frames: int) -> dict:
+        return {"machines": [{"cpu": cpu}], "precision": precision, "frames": frames}
+
+    regional, a3c = [{"run": "r"}], [{"run": "a"}]
+    same = {"r": fact("Xeon", "bf16", 1_000_000), "a": fact("Xeon", "bf16", 1_050_000)}
+    assert compute_note(regional, a3c, same) == ""
+    assert compute_note(regional, a3c, {"r": same["r"]}) == ""  # the A3C run's facts are not known
+    apart = {"r": {**fact("Xeon", "bf16", 14_000_000), "machines": None}, "a": fact("EPYC", "fp32", 10_500_000)}
+    assert compute_note(regional, a3c, apart) == (
+        " Compute: the regional runs trained on an unrecorded machine, bf16 and got 14,000,000 frames, the A3C runs on EPYC, fp32 and "
+        "got 10,500,000 (0.75×) in their budget.")
