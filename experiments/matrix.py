@@ -67,6 +67,10 @@ def results_json(results: Path, task: str, starts: str = "task") -> Path:
     return results / (f"task{task}.json" if starts == "task" else f"task{task}-{starts}.json")
 
 
-def trajectories_png(results: Path, task: str) -> Path:
-    """RESULTS/task<N>_trajectories.png: the last evaluation's trajectories from the task's start, a panel per run."""
-    return results / f"task{task}_trajectories.png"
+def trajectories_png(results: Path, task: str, runs: list[Path] | None = None) -> Path:
+    """RESULTS/task<N>_trajectories.png: an evaluation's trajectories from the task's start, a panel per run;
+    with ``runs``, the figure of an evaluation of only these runs beside rows of earlier ones:
+    task<N>_trajectories_<profile>-<method>-s<seed>[_…].png."""
+    if not runs:
+        return results / f"task{task}_trajectories.png"
+    return results / f"task{task}_trajectories_{'_'.join(f'{Path(r).parent.name}-{Path(r).name}' for r in runs)}.png"

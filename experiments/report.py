@@ -557,11 +557,15 @@ def task_section(task: str, data: dict, results: Path, facts: dict[str, dict]) -
     lines.append("")
 
     lines += failure_table(data, parts, facts)
-    trajectories = trajectories_png(results, task)
-    if trajectories.is_file():
-        lines += [f"![{title}: trajectories from the start]({trajectories.name})", "",
-                  "The first 20 trials of each run evaluated in the last evaluation from the task's start, on the map; "
-                  "each point coloured by the region whose head acted there.", ""]
+    figures: dict[str, list[str]] = {}  # the figure of each run's trajectories (rows without one: the task's)
+    for name, entry in runs.items():
+        figures.setdefault(entry.get("trajectories", trajectories_png(results, task).name), []).append(name)
+    for figure, names in figures.items():
+        if (results / figure).is_file():
+            shown = ", ".join(f"{parts[n][0]}/{Path(runs[n]['run']).name}" for n in names)
+            lines += [f"![{title}: trajectories from the start]({figure})", "",
+                      f"The first 20 trials from the task's start of {shown}, on the map; each point coloured by the "
+                      "region whose head acted there.", ""]
     curve_lines, curves = curve_section(task, title, results)
     lines += curve_lines
     lines += aux_section(parts, facts, runs, curves)

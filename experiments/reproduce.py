@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -198,7 +199,7 @@ def distnav_merged(out: Path, *args: str) -> dict:
 
 def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
     """Table II of every trained run of ``task`` (from its start and from random starts), merged into the
-    results JSON (:func:`merge_results`)."""
+    results JSON (:func:`merge_results`), and the runs' trajectories from the start (:func:`save_trajectories`)."""
     runs = trained_runs(root, task)
     if not runs:
         print(f"task {task}: no trained runs to evaluate", flush=True)
@@ -206,11 +207,37 @@ def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str
     results.mkdir(parents=True, exist_ok=True)
     for start in starts:
         args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start, "--smooth-k", str(smooth_k)]
-        if start == "task":  # the runs' first 20 trajectories on the map, one panel per run
-            args += ["--plot", str(trajectories_png(results, task))]
         for run in runs:
             args += ["--run", str(run)]
-        distnav_merged(results_json(results, task, start), *args)
+        if start != "task":
+            distnav_merged(results_json(results, task, start), *args)
+            continue
+        with tempfile.TemporaryDirectory() as tmp:  # the runs' first 20 trajectories on the map, one panel per run
+            figure = Path(tmp) / "trajectories.png"
+            merged = distnav_merged(results_json(results, task, start), *args, "--plot", str(figure))
+            save_trajectories(results, task, runs, merged, figure)
+
+
+def save_trajectories(results: Path, task: str, runs: list[Path], merged: dict, figure: Path) -> Path:
+    """Keep ``figure`` (the trajectories of ``runs``, just evaluated) beside the results: as
+    task<N>_trajectories.png when the merged JSON holds no other runs, else under the runs' own name, so
+    that the figure of runs evaluated in an earlier session (whose folders are gone) is kept. Each row of
+    the merged JSON names its figure (``trajectories``); a per-run figure no row names any more goes. → the path."""
+    evaluated = {str(run) for run in runs}
+    earlier = [e for e in merged["runs"].values() if e.get("run") not in evaluated]
+    out = trajectories_png(results, task, runs if earlier else None)
+    atomic_write(out, lambda tmp: shutil.copyfile(figure, tmp))
+    for entry in merged["runs"].values():
+        if entry.get("run") in evaluated:
+            entry["trajectories"] = out.name
+    path = results_json(results, task)
+    text = json.dumps(merged, indent=2) + "\n"
+    atomic_write(path, lambda tmp: tmp.write_text(text))
+    named = {e.get("trajectories", trajectories_png(results, task).name) for e in merged["runs"].values()}
+    for stale in results.glob(f"task{task}_trajectories_*.png"):
+        if stale.name not in named:
+            stale.unlink()
+    return out
 
 
 def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMOOTH_K, every: int = 1) -> None:

@@ -300,3 +300,22 @@ def test_a_comparison_says_when_its_runs_got_different_compute():
     assert compute_note(regional, a3c, apart) == (
         " Compute: the regional runs trained on an unrecorded machine, bf16 and got 14,000,000 frames, the A3C runs on EPYC, fp32 and "
         "got 10,500,000 (0.75×) in their budget.")
+
+
+def test_trajectories_of_a_later_evaluation_keep_the_earlier_figure(tmp_path):
+    results, figure = tmp_path / "results", tmp_path / "new.png"
+    results.mkdir()
+    figure.write_bytes(b"png of the new runs")
+    old, new = "runs/reproduce/task3/shaped/regional-s1", Path("runs/reproduce/task3/sparse/a3c-s1")
+    (results / "task3_trajectories.png").write_bytes(b"png of the earlier runs")
+    merged = {"runs": {"regional": {"run": old}, str(new): {"run": str(new)}}}
+    out = reproduce.save_trajectories(results, "3", [new], merged, figure)
+    assert out.name == "task3_trajectories_sparse-a3c-s1.png" and out.read_bytes() == b"png of the new runs"
+    assert (results / "task3_trajectories.png").read_bytes() == b"png of the earlier runs"
+    saved = json.loads((results / "task3.json").read_text())["runs"]
+    assert saved[str(new)]["trajectories"] == out.name and "trajectories" not in saved["regional"]
+    # Every run evaluated together again: one figure under the task's name, the per-run one gone.
+    merged = {"runs": {"regional": {"run": old}, str(new): {"run": str(new)}}}
+    out = reproduce.save_trajectories(results, "3", [Path(old), new], merged, figure)
+    assert out.name == "task3_trajectories.png" and out.read_bytes() == b"png of the new runs"
+    assert sorted(p.name for p in results.glob("*.png")) == ["task3_trajectories.png"]
