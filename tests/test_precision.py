@@ -68,6 +68,9 @@ def test_the_probe_measures_both_precisions_on_the_runs_model():
     assert 0.1 < ratio < 20
 
 
+@pytest.mark.skipif(not prec.cpu_has_bf16_engines(),
+                    reason="bf16 is emulated on a CPU without bf16 engines (on an AMD EPYC without them this test "
+                           "had trained 18k of its 36k frames after 4 minutes), and --precision auto picks fp32 there")
 def test_a_bf16_run_learns_the_tiny_room_within_a_frame_budget(tmp_path):
     """The frame-budget learning test of tests/test_train.py, in bf16 (36k frames instead of 30k: bf16 rounding
     costs a little per frame on this 32² task; the bar is the same)."""
