@@ -18,6 +18,7 @@ import numpy as np
 import torch
 import yaml
 
+from distnav.config import load_task
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
 from distnav.runs import load_checkpoint, this_machine
@@ -72,22 +73,39 @@ FACTS_NAME = "run_facts.json"
 without the runs (runs/ is not committed) keeps its training tables."""
 
 
-def known_facts(results: Path, runs: dict) -> dict[str, dict]:
+def in_region_order(facts: dict, order: list[str]) -> dict:
+    """Saved facts (FACTS_NAME keeps its keys sorted) with their per-region entries in the task's region
+    ``order`` again; names the task lacks (a variant's own regions) follow, as they were."""
+    rank = {name: k for k, name in enumerate(order)}
+    return {**facts, **{key: dict(sorted(facts[key].items(), key=lambda item: rank.get(item[0], len(rank))))
+                        for key in ("episodes", "head_frames", "to", "final_success", "minutes_to")
+                        if isinstance(facts.get(key), dict)}}
+
+
+def known_facts(results: Path, runs: dict, order: list[str] = ()) -> dict[str, dict]:
     """The facts of every evaluated run: read from its folder where it exists (and saved to FACTS_NAME),
-    else the saved ones. → {JSON run name: facts}."""
+    else the saved ones, their regions in ``order`` (the task's). → {JSON run name: facts}."""
     path = Path(results) / FACTS_NAME
     saved = json.loads(path.read_text()) if path.is_file() else {}
     facts = {}
     for name, entry in runs.items():
         run = Path(entry["run"])
         if (run / "checkpoint.pt").is_file():
-            saved[str(run)] = run_facts(run)
-        if str(run) in saved:
-            facts[name] = saved[str(run)]
+            saved[str(run)] = facts[name] = run_facts(run)
+        elif str(run) in saved:
+            facts[name] = in_region_order(saved[str(run)], list(order))
     text = json.dumps(saved, indent=1, sort_keys=True) + "\n"
     if saved and (not path.is_file() or path.read_text() != text):
         atomic_write(path, lambda tmp: tmp.write_text(text))
     return facts
+
+
+def task_regions(task: str) -> list[str]:
+    """The names of ``task``'s own regions, in its order ([] where it cannot be loaded)."""
+    try:
+        return [region.name for region in load_task(task).regions or []]
+    except DistnavError:
+        return []
 
 
 def run_facts(run: Path) -> dict:
@@ -433,19 +451,25 @@ def aux_figures(task: str, title: str, runs: dict, parts: dict, facts: dict, res
     lines = [f"### Training curves{' with and without the auxiliary task' if paired else ''} "
              f"({'Fig. 14' if task == 'real' else 'Fig. 11–12'})", ""]
     for profile in sorted({p for p, _, _ in parts.values()}, key=profile_key):
-        names = [n for n in runs if parts[n][0] == profile and parts[n][1] in ("regional", "regional-noaux")
-                 and (Path(runs[n]["run"]) / "episodes.csv").is_file()]
-        if not names:
-            continue
+        names = [n for n in runs if parts[n][0] == profile and parts[n][1] in ("regional", "regional-noaux")]
+        present = [n for n in names if (Path(runs[n]["run"]) / "episodes.csv").is_file()]
+        figure = results / f"task{task}_{profile}_aux.png"
+        # Drawn from the runs' episodes.csv; where some folders are gone (runs of an earlier session), the
+        # figure drawn with them is kept.
+        if not present or (len(present) < len(names) and figure.is_file()):
+            if not figure.is_file():
+                continue
+            present = []
         names.sort(key=lambda n: (parts[n][1], parts[n][2]))
+        present = [n for n in names if n in present]
         reached = [pair[-1] for n in names if n in facts for pair in facts[n]["to"].values()]
         converged = bool(reached) and all(e is not None for e in reached)
         cut = max(100, int(1.25 * max(reached))) if converged else PAPER_EPISODES
-        figure = results / f"task{task}_{profile}_aux.png"
-        labels = ["with aux" if parts[n][1] == "regional" else "without aux" for n in names]
+        labels = ["with aux" if parts[n][1] == "regional" else "without aux" for n in present]
         try:
-            plot_runs([Path(runs[n]["run"]) for n in names], figure, labels, smooth=ROLLING, dpi=70, max_episode=cut,
-                      title=f"{title}, {profile} profile")
+            if present:
+                plot_runs([Path(runs[n]["run"]) for n in present], figure, labels, smooth=ROLLING, dpi=70,
+                          max_episode=cut, title=f"{title}, {profile} profile")
         except DistnavError as err:  # e.g. no finished episode yet
             lines += [f"*{profile} profile*: no figure ({err}).", ""]
             continue
@@ -699,7 +723,7 @@ def write_report(args) -> Path:
         if not path.is_file():
             continue
         data = json.loads(path.read_text())
-        facts = known_facts(results, data["runs"])
+        facts = known_facts(results, data["runs"], task_regions(task))
         found += conclusions(task_title(task).capitalize() if task == "real" else task_title(task), data,
                              {name: run_parts(e["run"]) for name, e in data["runs"].items()}, facts)
         sections += task_section(task, data, results, facts)

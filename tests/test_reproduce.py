@@ -319,3 +319,13 @@ def test_trajectories_of_a_later_evaluation_keep_the_earlier_figure(tmp_path):
     out = reproduce.save_trajectories(results, "3", [Path(old), new], merged, figure)
     assert out.name == "task3_trajectories.png" and out.read_bytes() == b"png of the new runs"
     assert sorted(p.name for p in results.glob("*.png")) == ["task3_trajectories.png"]
+
+
+def test_saved_facts_get_their_regions_back_in_the_tasks_order():
+    from experiments.report import in_region_order
+
+    saved = {"episodes": {"corridor": 2, "goal_room": 3, "extra": 9, "start_room": 1}, "frames": 5,
+             "to": {"corridor": [1, 2], "start_room": [3, 4]}}
+    ordered = in_region_order(saved, ["start_room", "corridor", "goal_room"])
+    assert list(ordered["episodes"]) == ["start_room", "corridor", "goal_room", "extra"]
+    assert list(ordered["to"]) == ["start_room", "corridor"] and ordered["frames"] == 5
