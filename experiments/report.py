@@ -45,9 +45,9 @@ def machine() -> str:
             f"torch {torch.__version__}, {platform.system()} {platform.release()}")
 
 
-def trained_on(facts: dict) -> str:
-    """The CPUs a run trained on (config.yaml's ``machines``, in order), or '–' where it did not record them."""
-    return " → ".join(m["cpu"] for m in facts.get("machines") or []) or "–"
+def trained_on(facts: dict, unrecorded: str = "–") -> str:
+    """The CPUs a run trained on (config.yaml's ``machines``, in order); ``unrecorded`` where it has none."""
+    return " → ".join(m["cpu"] for m in facts.get("machines") or []) or unrecorded
 
 
 def commit() -> str:
@@ -249,7 +249,7 @@ def compute_note(regional: list[dict], a3c: list[dict], facts: dict[str, dict]) 
     if not all(got):
         return ""
     frames = [float(np.mean([f["frames"] for f in group])) for group in got]
-    where = [sorted({f"{trained_on(f).replace('–', 'an unrecorded machine')}, {f['precision']}" for f in group})
+    where = [sorted({f"{trained_on(f, 'an unrecorded machine')}, {f['precision']}" for f in group})
              for group in got]
     if where[0] == where[1] and abs(frames[1] / frames[0] - 1) <= 0.1:
         return ""
@@ -451,28 +451,26 @@ def aux_figures(task: str, title: str, runs: dict, parts: dict, facts: dict, res
     lines = [f"### Training curves{' with and without the auxiliary task' if paired else ''} "
              f"({'Fig. 14' if task == 'real' else 'Fig. 11–12'})", ""]
     for profile in sorted({p for p, _, _ in parts.values()}, key=profile_key):
-        names = [n for n in runs if parts[n][0] == profile and parts[n][1] in ("regional", "regional-noaux")]
+        names = sorted((n for n in runs if parts[n][0] == profile and parts[n][1] in ("regional", "regional-noaux")),
+                       key=lambda n: (parts[n][1], parts[n][2]))
         present = [n for n in names if (Path(runs[n]["run"]) / "episodes.csv").is_file()]
         figure = results / f"task{task}_{profile}_aux.png"
         # Drawn from the runs' episodes.csv; where some folders are gone (runs of an earlier session), the
         # figure drawn with them is kept.
-        if not present or (len(present) < len(names) and figure.is_file()):
-            if not figure.is_file():
-                continue
-            present = []
-        names.sort(key=lambda n: (parts[n][1], parts[n][2]))
-        present = [n for n in names if n in present]
+        redraw = bool(present) and (len(present) == len(names) or not figure.is_file())
+        if not redraw and not figure.is_file():
+            continue
         reached = [pair[-1] for n in names if n in facts for pair in facts[n]["to"].values()]
         converged = bool(reached) and all(e is not None for e in reached)
         cut = max(100, int(1.25 * max(reached))) if converged else PAPER_EPISODES
-        labels = ["with aux" if parts[n][1] == "regional" else "without aux" for n in present]
-        try:
-            if present:
+        if redraw:
+            labels = ["with aux" if parts[n][1] == "regional" else "without aux" for n in present]
+            try:
                 plot_runs([Path(runs[n]["run"]) for n in present], figure, labels, smooth=ROLLING, dpi=70,
                           max_episode=cut, title=f"{title}, {profile} profile")
-        except DistnavError as err:  # e.g. no finished episode yet
-            lines += [f"*{profile} profile*: no figure ({err}).", ""]
-            continue
+            except DistnavError as err:  # e.g. no finished episode yet
+                lines += [f"*{profile} profile*: no figure ({err}).", ""]
+                continue
         why = (f"1.25 × the last episode at which a region of these runs reached {THRESHOLDS[-1]:.0%} rolling success"
                if converged else f"the paper's x-axis; not every region of these runs reached {THRESHOLDS[-1]:.0%} "
                "rolling success")
