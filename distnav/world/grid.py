@@ -24,10 +24,12 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
-from scipy import ndimage
+
+if TYPE_CHECKING:  # trimesh and scipy load in a second; a training worker reads a cached grid and needs neither
+    import trimesh
 
 from distnav.errors import SceneError
 
@@ -328,6 +330,8 @@ def build_grid(
 
     The lattice origin is ``start_xy``; the start must be traversable (the caller checks it).
     """
+    from scipy import ndimage
+
     res = RASTER_RES
     triangles = np.asarray(mesh.triangles, dtype=np.float64)
     margin = radius + step

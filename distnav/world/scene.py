@@ -11,14 +11,16 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from distnav.config import TaskConfig
 from distnav.errors import SceneError
 from distnav.io import atomic_write
-from distnav.world.layout import build_layout, parse_layout
+
+if TYPE_CHECKING:  # imported where a mesh is built or loaded: a world read from its cache needs neither
+    import trimesh
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf")
 FLOOR_BIN = 0.05
@@ -72,6 +74,8 @@ def scene_source(task: TaskConfig, folder: Path | None = None) -> SceneSource:
             raise ValueError("a procedural scene needs the world folder to be generated into")
         glb = folder / "scene.glb"
         if not glb.exists():
+            from distnav.world.layout import build_layout, parse_layout
+
             layout = parse_layout(task.scene.layout, f"{task.source or task.name}: scene.layout")
             mesh = build_layout(layout, keep_free=[tuple(task.start[:2]), tuple(task.goal[:2])])
             export_procedural(mesh, folder)
@@ -99,6 +103,8 @@ def obj_material_files(path: Path) -> list[Path]:
 
 def load_geometry(source: SceneSource) -> trimesh.Trimesh:
     """All triangles of the scene in the world frame, as one mesh (visuals dropped)."""
+    import trimesh
+
     try:
         loaded = trimesh.load(str(source.path), force="mesh", process=False, skip_materials=True)
     except Exception as err:  # trimesh raises many types for corrupt files
