@@ -5,6 +5,9 @@ from __future__ import annotations
 import csv
 import dataclasses
 import multiprocessing as mp
+import os
+import signal
+import sys
 import time
 import types
 from pathlib import Path
@@ -132,6 +135,34 @@ def test_a_users_regions_file_replaces_the_tasks_regions(task_path, tmp_path):
     result = train(small(task_path, tmp_path / "run", max_frames=400, regions=str(regions)))
     assert load_checkpoint(result.checkpoint).models.region_names == ["west", "east"]
     assert {r["region"] for r in read_rows(tmp_path / "run")} == {"west", "east"}
+
+
+def _what_a_worker_sees(environ, out) -> None:
+    from distnav.train.worker import enter_worker_process
+
+    enter_worker_process(environ)
+    out.put((os.environ.get("DISTNAV_TEST_PROBE"), os.getcwd(), signal.getsignal(signal.SIGTERM) == signal.SIG_DFL,
+             "torch" in sys.modules))
+
+
+def test_a_forked_worker_has_the_trainers_environment_and_directory(tmp_path, monkeypatch):
+    ctx = trainer.worker_context()
+    out = ctx.Queue()
+
+    def sees(environ):
+        worker = ctx.Process(target=_what_a_worker_sees, args=(environ, out))
+        worker.start()  # the first start in this process starts the fork server, with the environment of then
+        seen = out.get(timeout=60)
+        worker.join(30)
+        return seen
+
+    sees(None)
+    monkeypatch.setenv("DISTNAV_TEST_PROBE", "later")
+    monkeypatch.chdir(tmp_path)
+    assert sees(None)[0] is None  # the server's environment: from before the variable was set
+    probe, cwd, sigterm_default, preloaded = sees(dict(os.environ))
+    assert probe == "later" and cwd == str(tmp_path)  # the trainer's environment and directory of now
+    assert sigterm_default and preloaded  # a SIGTERM stops a worker; torch came imported from the server
 
 
 def test_a_worker_that_raises_reports_its_traceback(task_path):

@@ -129,11 +129,10 @@ class Training:
             time.sleep(0.1)
 
     def workers(self) -> list[int]:
-        """Pids of the spawned worker processes (children running multiprocessing's spawn_main)."""
-        pid = self.proc.pid
-        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
-        return [int(c) for c in children
-                if "spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace")]
+        """Pids of the worker processes: the children of the trainer's multiprocessing fork server."""
+        children = lambda pid: [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]  # noqa: E731
+        servers = [c for c in children(self.proc.pid) if b"forkserver" in Path(f"/proc/{c}/cmdline").read_bytes()]
+        return sorted(w for server in servers for w in children(server))
 
     def finish(self, timeout=45.0) -> tuple[int, str, str]:
         self.proc.wait(timeout=timeout)

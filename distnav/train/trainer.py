@@ -6,7 +6,8 @@
    fails here, before anything is spawned, with one :class:`ConfigError` line (:func:`prepare`);
 2. build the observation cache, then the shared model (encoder, decoder, one head per region) and
    the shared optimizer, in shared memory (:func:`shared_model`);
-3. spawn ``workers_per_region`` worker processes per region, or ``workers`` in all (distnav.train.worker);
+3. start ``workers_per_region`` worker processes per region, or ``workers`` in all (distnav.train.worker), forked
+   by a server that imported torch once (distnav.train.forkserver);
 4. watch: episodes.csv and TensorBoard from the workers' messages, a progress line, checkpoints
    (the first after a minute, then every ``checkpoint_interval``), the time budget, dead workers;
    stop cleanly at the first budget reached, on Ctrl-C, or when a worker fails (its traceback is
@@ -19,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import multiprocessing as mp
 import os
 import queue
 import shutil
@@ -46,7 +46,7 @@ from distnav.train.distributed import RankInfo, RankSync, deal_workers, init_pro
 from distnav.train.precision_probe import training_precision
 from distnav.train.runlog import ROLLING, RunLog
 from distnav.train.shared_optim import SharedOptimizer, make_optimizer
-from distnav.train.worker import SharedCounters, WorkerSpec, run_worker, served_regions
+from distnav.train.worker import SharedCounters, WorkerSpec, run_worker, served_regions, worker_context
 
 FIRST_CHECKPOINT_S = 60.0
 """The first periodic checkpoint comes this soon (or at ``checkpoint_interval`` if shorter): a run killed
@@ -361,7 +361,7 @@ class _Session:
                  checkpoint: Checkpoint | None, echo: Echo):
         self.setup, self.cfg, self.shared, self.optimizer, self.echo = setup, setup.cfg, shared, optimizer, echo
         before = checkpoint.counters if checkpoint is not None else {}
-        self.ctx = mp.get_context("spawn")
+        self.ctx = worker_context()
         self.counters = SharedCounters(self.ctx, len(setup.heads), setup.total_workers, before or None)
         self.main = setup.rank is None or setup.rank.is_main  # writes the run directory and the progress line
         self.log = RunLog(setup.run_dir if self.main else None, setup.heads, self.cfg.tensorboard and self.main,
@@ -394,7 +394,8 @@ class _Session:
         try:
             for spec, channel in zip(self.specs, self.channels):
                 p = self.ctx.Process(
-                    target=run_worker, args=(spec, self.shared, self.optimizer, self.counters, channel, self.stop),
+                    target=run_worker, args=(spec, self.shared, self.optimizer, self.counters, channel, self.stop,
+                                             dict(os.environ)),
                     name=f"distnav-worker-{spec.rank}", daemon=True)
                 p.start()
                 self.processes.append(p)

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing
+import multiprocessing.context
+import os
 import signal
 import time
 import traceback
@@ -112,7 +114,7 @@ class SharedCounters:
 
 @dataclass
 class WorkerSpec:
-    """What one worker trains (picklable, for the spawn start method)."""
+    """What one worker trains (picklable: it is sent to the worker process)."""
 
     rank: int
     """Worker index over the whole run, 0 … W−1."""
@@ -286,12 +288,29 @@ def worker_budget_used(spec: WorkerSpec, counters: SharedCounters) -> bool:
     return all(counters.episodes[h] >= cfg.episodes for h in spec.homes)
 
 
-def run_worker(spec: WorkerSpec, shared: RegionModels, optimizer: SharedOptimizer, counters: SharedCounters,
-               messages: Any, stop: Any) -> None:
-    """Entry point of a worker process: one thread, Ctrl-C left to the main process, errors reported."""
+def worker_context() -> multiprocessing.context.BaseContext:
+    """The start method of the workers: forked by a server that imported torch once (distnav.train.forkserver)."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["distnav.train.forkserver"])
+    return ctx
+
+
+def enter_worker_process(environ: dict[str, str] | None) -> None:
+    """A worker's first step: the trainer's environment (``environ``; a forked worker has its server's), Ctrl-C
+    left to the trainer, SIGTERM's default back (the fork server ignores it), one thread."""
+    if environ is not None:
+        os.environ.clear()
+        os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops us
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     share_cores_as_one_machine()
     torch.set_num_threads(1)
+
+
+def run_worker(spec: WorkerSpec, shared: RegionModels, optimizer: SharedOptimizer, counters: SharedCounters,
+               messages: Any, stop: Any, environ: dict[str, str] | None = None) -> None:
+    """Entry point of a worker process (:func:`enter_worker_process`, then train); errors reported."""
+    enter_worker_process(environ)
     parent = multiprocessing.parent_process()  # a trainer killed outright (SIGKILL) must not leave us running
     try:
         train_worker(
