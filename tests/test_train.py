@@ -24,7 +24,7 @@ from distnav.train.config import TrainConfig, profile_config
 from distnav.train import trainer
 from distnav.train.trainer import handle_messages, train
 from distnav.train.worker import SharedCounters, WorkerSpec, run_worker
-from scenes import tiny_task
+from scenes import tiny_task, two_rooms, write_task
 
 
 @pytest.fixture(scope="module")
@@ -175,7 +175,8 @@ def test_a_worker_that_raises_reports_its_traceback(task_path):
 
     models = RegionModels(ModelConfig(resolution=32), ["nowhere"])
     with pytest.raises(SystemExit):
-        run_worker(spec, models, SharedAdam(models.parameters()), SharedCounters(ctx, 1, 1), messages, stop)
+        handoff = types.SimpleNamespace(get=lambda timeout: (models, SharedAdam(models.parameters())))
+        run_worker(spec, handoff, SharedCounters(ctx, 1, 1), messages, stop)
     kind, rank, message, trace = messages.get(timeout=10)
     assert kind == "error" and rank == 0 and "nowhere" in message and "Traceback" in trace
     messages.put((kind, rank, message, trace))
@@ -266,15 +267,21 @@ def test_workers_are_dealt_to_the_regions_round_robin(task_path):
     assert deal(["all"], workers=3, regions="none") == [("all", (0,))] * 3
 
 
-def test_one_worker_serving_two_regions_trains_them_in_turn(tmp_path):
-    task_path = tiny_task(tmp_path, regions=[{"name": "west", "box": [0, 0, 1.0, 1.2]},
-                                             {"name": "east", "box": [1.0, 0, 2.0, 1.2]}])
+FIVE_REGIONS = [{"name": f"strip{k}", "box": [x0, 0, x1, 3]}
+                for k, (x0, x1) in enumerate([(0, 1.5), (1.5, 3), (3, 4), (4, 5), (5, 6)])]  # of two_rooms
+
+
+def test_one_worker_serving_five_regions_trains_them_in_turn(tmp_path):
+    # Five heads: 64 parameters, 256 shared tensors with Adam's state, more than a forked worker's start
+    # arguments can carry (the trainer hands them over through a queue).
+    task_path = write_task(tmp_path, two_rooms(), regions=FIVE_REGIONS)
     result = train(small(task_path, tmp_path / "run", max_frames=800, workers=1))
     counters = load_checkpoint(result.checkpoint).counters
-    assert counters["head_frames"][0] == counters["head_frames"][1] == result.frames // 2  # one update each in turn
-    assert {r["region"] for r in read_rows(tmp_path / "run")} == {"west", "east"}
+    assert counters["head_frames"] == [result.frames // 5] * 5  # one update each in turn
+    names = [r["name"] for r in FIVE_REGIONS]
+    assert {r["region"] for r in read_rows(tmp_path / "run")} <= set(names)
     workers = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["workers"]
-    assert workers == [{"rank": 0, "region": "west", "seed": 1, "serves": ["west", "east"]}]
+    assert workers == [{"rank": 0, "region": "strip0", "seed": 1, "serves": names}]
 
 
 def test_rebalancing_needs_regions_and_a_rate(task_path, tmp_path):

@@ -372,6 +372,12 @@ class _Session:
         # One queue per worker: a worker killed in the middle of a message leaves only its own queue unreadable.
         self.channels = [self.ctx.Queue() for _ in setup.local_specs]
         self.stop = self.ctx.Event()
+        # The shared model and optimizer reach each worker through a queue of its own, not its start arguments:
+        # those carry at most ~250 file descriptors to a forked worker, one per shared tensor (Task 3 has ~700).
+        # A worker that dies before reading its queue must not keep the trainer from exiting (cancel_join_thread).
+        self.handoffs = [self.ctx.Queue() for _ in setup.local_specs]
+        for handoff in self.handoffs:
+            handoff.cancel_join_thread()
         self.start_time = time.time() - float(before.get("elapsed_s", 0.0))
         self.specs = [dataclasses.replace(s, start_time=self.start_time) for s in setup.local_specs]
         self.processes: list = []
@@ -392,12 +398,12 @@ class _Session:
         threads = os.environ.get("OMP_NUM_THREADS")
         os.environ["OMP_NUM_THREADS"] = "1"
         try:
-            for spec, channel in zip(self.specs, self.channels):
+            for spec, channel, handoff in zip(self.specs, self.channels, self.handoffs):
                 p = self.ctx.Process(
-                    target=run_worker, args=(spec, self.shared, self.optimizer, self.counters, channel, self.stop,
-                                             dict(os.environ)),
+                    target=run_worker, args=(spec, handoff, self.counters, channel, self.stop, dict(os.environ)),
                     name=f"distnav-worker-{spec.rank}", daemon=True)
                 p.start()
+                handoff.put((self.shared, self.optimizer))
                 self.processes.append(p)
         finally:
             if threads is None:

@@ -18,6 +18,7 @@ import dataclasses
 import multiprocessing
 import multiprocessing.context
 import os
+import queue
 import signal
 import time
 import traceback
@@ -307,16 +308,25 @@ def enter_worker_process(environ: dict[str, str] | None) -> None:
     torch.set_num_threads(1)
 
 
-def run_worker(spec: WorkerSpec, shared: RegionModels, optimizer: SharedOptimizer, counters: SharedCounters,
-               messages: Any, stop: Any, environ: dict[str, str] | None = None) -> None:
-    """Entry point of a worker process (:func:`enter_worker_process`, then train); errors reported."""
+def run_worker(spec: WorkerSpec, handoff: Any, counters: SharedCounters, messages: Any, stop: Any,
+               environ: dict[str, str] | None = None) -> None:
+    """Entry point of a worker process (:func:`enter_worker_process`, then train); errors reported.
+    ``handoff``: this worker's queue, on which the trainer puts ``(shared model, shared optimizer)``."""
     enter_worker_process(environ)
     parent = multiprocessing.parent_process()  # a trainer killed outright (SIGKILL) must not leave us running
+    stopping = lambda: stop.is_set() or (parent is not None and not parent.is_alive())  # noqa: E731
     try:
+        while True:  # the trainer may stop, or die, before it hands the model over
+            try:
+                shared, optimizer = handoff.get(timeout=0.5)
+                break
+            except queue.Empty:
+                if stopping():
+                    messages.put(("done", spec.rank))
+                    return
         train_worker(
             spec, shared, optimizer, counters, report=messages.put,
-            should_stop=lambda: stop.is_set() or worker_budget_used(spec, counters)
-            or (parent is not None and not parent.is_alive()),
+            should_stop=lambda: stopping() or worker_budget_used(spec, counters),
         )
     except BaseException as err:
         messages.put(("error", spec.rank, f"{type(err).__name__}: {err}", traceback.format_exc()))
