@@ -28,10 +28,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # trimesh and scipy load in a second; a training worker reads a cached grid and needs neither
-    import trimesh
-
 from distnav.errors import SceneError
+
+if TYPE_CHECKING:  # trimesh (and scipy, in build_grid) take a second to import; a cached grid needs neither
+    import trimesh
 
 FORWARD, LEFT, RIGHT = 0, 1, 2
 RASTER_RES = 0.02

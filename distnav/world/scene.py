@@ -19,7 +19,7 @@ from distnav.config import TaskConfig
 from distnav.errors import SceneError
 from distnav.io import atomic_write
 
-if TYPE_CHECKING:  # imported where a mesh is built or loaded: a world read from its cache needs neither
+if TYPE_CHECKING:  # trimesh and the layout generator are imported where a mesh is built or loaded
     import trimesh
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf")
