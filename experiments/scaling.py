@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
 # -------------------------------------------------------------------------------------------- the report
 def collect(results: Path) -> list[dict]:
     """One row per run found in RESULTS/k<k>/task3.json (and its curve): k, profile, method, success, SPL,
-    budget, minutes and frames to ≥ 80 % whole-route success, and the machine and precision it trained in
+    minutes and frames trained (its last checkpoint), minutes and frames to ≥ 80 % whole-route success, and the machine and precision it trained in
     (read from its folder where it exists, else from RESULTS/k<k>/run_facts.json; None: not recorded)."""
     rows = []
     for folder in sorted(results.glob("k*"), key=lambda f: int(f.name[1:]) if f.name[1:].isdigit() else 0):
@@ -116,6 +116,7 @@ def collect(results: Path) -> list[dict]:
             rows.append({"k": k, "profile": run.parent.name, "method": run.name.rpartition("-s")[0],
                          "success": entry["success_rate"], "spl": entry["spl"], "length": entry["avg_length"],
                          "trained_min": max((p["elapsed_s"] for p in points), default=0.0) / 60,
+                         "frames": max((p["frames"] for p in points), default=None),
                          "to_80": None if reached is None else reached["elapsed_s"] / 60,
                          "frames_to_80": None if reached is None else reached["frames"],
                          "checkpoints": len(points),
@@ -141,16 +142,18 @@ def write_report(results: Path) -> Path:
              "regional method trains the k route regions (one worker each), the A3C baseline plays in the same k "
              "regions with as many workers and the same wall-clock budget. Success and SPL: 100 trials from the "
              f"shortened route's start. Time to {THRESHOLDS[-1]:.0%}: the first kept checkpoint (one a minute) whose "
-             f"trials from that start succeed ≥ {THRESHOLDS[-1]:.0%} ('–': none within the budget).", ""]
+             f"trials from that start succeed ≥ {THRESHOLDS[-1]:.0%} ('–': none within the budget). Frames trained: at "
+             "its last checkpoint (the same minutes give other frames where the machine ran at another speed).", ""]
     if not rows:
         return _write(results, lines + ["No results yet: run `make scaling`.", ""])
-    lines += ["| k | profile | method | trained (min) | success | SPL | time to 80 % (min) | frames to 80 % | "
-              "machine, precision |", "|---|---|---|---|---|---|---|---|---|"]
+    lines += ["| k | profile | method | trained (min) | frames trained | success | SPL | time to 80 % (min) | "
+              "frames to 80 % | machine, precision |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["profile"], r["method"], r["k"])):
         to = "–" if r["to_80"] is None else f"{r['to_80']:.1f}"
         frames = "–" if r["frames_to_80"] is None else f"{r['frames_to_80']:,}"
         where = "not recorded" if r["machine"] is None else f"{r['machine']}, {r['precision']}"
-        lines.append(f"| {r['k']} | {r['profile']} | {r['method']} | {r['trained_min']:.1f} | "
+        trained = "–" if r["frames"] is None else f"{r['frames']:,}"
+        lines.append(f"| {r['k']} | {r['profile']} | {r['method']} | {r['trained_min']:.1f} | {trained} | "
                      f"{100 * r['success']:.0f}% | {r['spl']:.3f} | {to} | {frames} | {where} |")
     lines += ["", "Power-law fits against k (y ≈ a·k^b), where at least two k reached 80 %: of the minutes, and of "
               "the frames (which do not depend on the machine's speed, where the runs' machines differ):", ""]
