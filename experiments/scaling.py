@@ -97,8 +97,9 @@ def main(argv: list[str] | None = None) -> int:
 # -------------------------------------------------------------------------------------------- the report
 def collect(results: Path) -> list[dict]:
     """One row per run found in RESULTS/k<k>/task3.json (and its curve): k, profile, method, success, SPL,
-    minutes and frames trained (its last checkpoint), minutes and frames to ≥ 80 % whole-route success, and the machine and precision it trained in
-    (read from its folder where it exists, else from RESULTS/k<k>/run_facts.json; None: not recorded)."""
+    minutes and frames trained (its last checkpoint), minutes and frames to ≥ 80 % whole-route success, and the
+    machine and precision it trained in (read from its folder where it exists, else from RESULTS/k<k>/run_facts.json;
+    None: not recorded)."""
     rows = []
     for folder in sorted(results.glob("k*"), key=lambda f: int(f.name[1:]) if f.name[1:].isdigit() else 0):
         if not folder.name[1:].isdigit() or not results_json(folder, TASK).is_file():

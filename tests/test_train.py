@@ -279,7 +279,7 @@ def test_one_worker_serving_five_regions_trains_them_in_turn(tmp_path):
     counters = load_checkpoint(result.checkpoint).counters
     assert counters["head_frames"] == [result.frames // 5] * 5  # one update each in turn
     names = [r["name"] for r in FIVE_REGIONS]
-    assert {r["region"] for r in read_rows(tmp_path / "run")} <= set(names)
+    assert {r["region"] for r in read_rows(tmp_path / "run")} == set(names)
     workers = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["workers"]
     assert workers == [{"rank": 0, "region": "strip0", "seed": 1, "serves": names}]
 

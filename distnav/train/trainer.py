@@ -391,7 +391,8 @@ class _Session:
 
     # ---- the steps
     def spawn(self) -> None:
-        """Start the workers with Ctrl-C ignored (inherited by the children) and one thread each."""
+        """Start the workers, one thread each, and hand each the shared model. Ctrl-C and OMP_NUM_THREADS=1 hold
+        meanwhile: the fork server, started with the first worker, inherits both (each worker then sets its own)."""
         restore = None
         if threading.current_thread() is threading.main_thread():
             restore = signal.signal(signal.SIGINT, signal.SIG_IGN)
