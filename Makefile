@@ -13,8 +13,9 @@ export MKL_NUM_THREADS ?= 1
 # 3.9 h of training, 24 min of checkpoint curves, minutes of selectors and evaluation
 # with the defaults);
 # e.g. `make reproduce TASKS=1 BUDGET=3m`. Interrupted runs resume; the report merges what exists.
-# `make reproduce TASKS=3`: the 12-region office floor (TASK3_BUDGET a run); `make scaling`: routes of
-# 2, 4 and 6 regions in it, both methods, shaped and sparse (experiments/scaling.py).
+# `make reproduce TASKS=3`: the 12-region office floor, regional and A3C × shaped, sparse, paper, TASK3_BUDGET
+# a run (4.5 h of training at 45m); `make scaling`: routes of 2, 4 and 6 regions in it, both methods, shaped
+# and sparse (1.6 h of training; experiments/scaling.py).
 TASKS      ?= 1 2 real
 TASK3_BUDGET ?= 45m
 BUDGET     ?= 8m

@@ -35,6 +35,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from distnav.errors import DistnavError
@@ -50,6 +51,8 @@ STAGES = ("train", "db", "evaluate", "curve", "report")
 TASKS = ("1", "2", "3", "real")
 DEFAULT_TASKS = ("1", "2", "real")
 """What a bare `make reproduce` runs; Task 3 (the large office floor, ≈ 1 h a run) is asked for by name."""
+TASK3_METHODS = ("regional", "a3c")
+"""Task 3's methods unless --methods says otherwise: the question there is regions against one model."""
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
@@ -58,7 +61,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--profiles", nargs="+", default=list(PROFILE_ORDER), choices=PROFILE_ORDER,
                    help=f"training profiles (default: all, in this order: {' '.join(PROFILE_ORDER)}; shaped is "
                         "distnav train's default, paper is the paper's Eq. 1 setting)")
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument("--methods", nargs="+", choices=METHODS,
+                   help=f"methods to train (default: {' '.join(METHODS)}; on Task 3 {' '.join(TASK3_METHODS)}, whose "
+                        "question is regions against one model: the decoder's ablation is Tasks 1, 2 and real's)")
     p.add_argument("--budget", default="8m",
                    help="wall-clock training budget of every run on Tasks 1 and 2 (default 8m: 27 runs and their selectors ≈ 4 h "
                         "on 2 cores, and their curves)")
@@ -108,8 +113,9 @@ def matrix(args: argparse.Namespace, task: str) -> list[RunSpec]:
         raise SystemExit("reproduce: --regions FILE and --train-extra need a --variant name (the runs' folders must "
                          "differ from the matrix's)")
     extra = tuple(shlex.split(args.train_extra))
+    methods = args.methods or (TASK3_METHODS if task == "3" else METHODS)
     return [RunSpec(task, profile, method, seed, args.runs, variant=args.variant, regions=args.regions, extra=extra)
-            for profile in args.profiles for seed in range(1, seeds + 1) for method in args.methods]
+            for profile in args.profiles for seed in range(1, seeds + 1) for method in methods]
 
 
 def trained_seconds(run: Path) -> float | None:
@@ -171,10 +177,11 @@ def trained_runs(root: Path, task: str) -> list[Path]:
     return sorted((p.parent for p in (root / f"task{task}").glob("*/*/checkpoint.pt")), key=key)
 
 
-def merge_results(path: Path, new: dict) -> dict:
+def merge_results(path: Path, new: dict, finish: Callable[[dict], object] | None = None) -> dict:
     """``new`` (a JSON of ``distnav evaluate`` or of the curve stage) with the runs of the ``path`` it
     replaces that ``new`` did not evaluate, if they were evaluated with the same settings: runs trained
-    in an earlier session, whose folders are gone, keep their rows. Written atomically; → the merged JSON."""
+    in an earlier session, whose folders are gone, keep their rows. ``finish`` may amend the merged JSON
+    before it is written (atomically, once); → the merged JSON."""
     old = json.loads(path.read_text()) if path.is_file() else {}
     merged = dict(new)
     if old.get("settings") == new.get("settings"):
@@ -184,17 +191,19 @@ def merge_results(path: Path, new: dict) -> dict:
         kept = {name: entry for name, entry in old.get("runs", {}).items()
                 if name not in evaluated and entry.get("run", name) not in evaluated}
         merged["runs"] = {**kept, **new["runs"]}
+    if finish is not None:
+        finish(merged)
     text = json.dumps(merged, indent=2) + "\n"
     atomic_write(path, lambda tmp: tmp.write_text(text))
     return merged
 
 
-def distnav_merged(out: Path, *args: str) -> dict:
+def distnav_merged(out: Path, *args: str, finish: Callable[[dict], object] | None = None) -> dict:
     """``distnav ARGS --json TMP`` (evaluate or curve), merged into ``out`` (:func:`merge_results`)."""
     with tempfile.TemporaryDirectory() as tmp:
         fresh = Path(tmp) / out.name
         distnav(*args, "--json", str(fresh))
-        return merge_results(out, json.loads(fresh.read_text()))
+        return merge_results(out, json.loads(fresh.read_text()), finish)
 
 
 def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
@@ -214,15 +223,16 @@ def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str
             continue
         with tempfile.TemporaryDirectory() as tmp:  # the runs' first 20 trajectories on the map, one panel per run
             figure = Path(tmp) / "trajectories.png"
-            merged = distnav_merged(results_json(results, task, start), *args, "--plot", str(figure))
-            save_trajectories(results, task, runs, merged, figure)
+            merged = distnav_merged(results_json(results, task, start), *args, "--plot", str(figure),
+                                    finish=lambda merged: keep_trajectories(results, task, runs, merged, figure))
+            drop_unnamed_trajectories(results, task, merged)
 
 
-def save_trajectories(results: Path, task: str, runs: list[Path], merged: dict, figure: Path) -> Path:
+def keep_trajectories(results: Path, task: str, runs: list[Path], merged: dict, figure: Path) -> Path:
     """Keep ``figure`` (the trajectories of ``runs``, just evaluated) beside the results: as
     task<N>_trajectories.png when the merged JSON holds no other runs, else under the runs' own name, so
-    that the figure of runs evaluated in an earlier session (whose folders are gone) is kept. Each row of
-    the merged JSON names its figure (``trajectories``); a per-run figure no row names any more goes. → the path."""
+    that the figure of runs evaluated in an earlier session (whose folders are gone) is kept; each row of
+    ``merged`` for ``runs`` names it (``trajectories``). → the path."""
     evaluated = {str(run) for run in runs}
     earlier = [e for e in merged["runs"].values() if e.get("run") not in evaluated]
     out = trajectories_png(results, task, runs if earlier else None)
@@ -230,14 +240,15 @@ def save_trajectories(results: Path, task: str, runs: list[Path], merged: dict, 
     for entry in merged["runs"].values():
         if entry.get("run") in evaluated:
             entry["trajectories"] = out.name
-    path = results_json(results, task)
-    text = json.dumps(merged, indent=2) + "\n"
-    atomic_write(path, lambda tmp: tmp.write_text(text))
+    return out
+
+
+def drop_unnamed_trajectories(results: Path, task: str, merged: dict) -> None:
+    """Remove the per-run trajectory figures that no row of ``merged`` (as written) names any more."""
     named = {e.get("trajectories", trajectories_png(results, task).name) for e in merged["runs"].values()}
     for stale in results.glob(f"task{task}_trajectories_*.png"):
         if stale.name not in named:
             stale.unlink()
-    return out
 
 
 def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMOOTH_K, every: int = 1) -> None:

@@ -39,6 +39,11 @@ def test_the_matrix_has_every_method_profile_and_seed_with_the_same_workers():
         assert "--workers-per-region" not in argv  # the baseline runs as many workers as there are regions
     assert len(reproduce.matrix(args, "2")) == len(PROFILES) * 3  # one seed on Task 2 by default
     assert [s.profile for s in specs[::3]][:3] == ["shaped", "shaped", "sparse"]  # distnav train's default first
+    # Task 3 asks regions against one model: no decoder ablation there unless --methods names it.
+    assert [(s.profile, s.method) for s in reproduce.matrix(args, "3")] == [
+        (profile, method) for profile in PROFILES for method in ("regional", "a3c")]
+    named = reproduce.parse_args(["--methods", "regional-noaux"])
+    assert [s.method for s in reproduce.matrix(named, "3")] == ["regional-noaux"] * len(PROFILES)
 
 
 def test_episodes_to_reach_a_rolling_success_rate():
@@ -308,17 +313,27 @@ def test_trajectories_of_a_later_evaluation_keep_the_earlier_figure(tmp_path):
     figure.write_bytes(b"png of the new runs")
     old, new = "runs/reproduce/task3/shaped/regional-s1", Path("runs/reproduce/task3/sparse/a3c-s1")
     (results / "task3_trajectories.png").write_bytes(b"png of the earlier runs")
-    merged = {"runs": {"regional": {"run": old}, str(new): {"run": str(new)}}}
-    out = reproduce.save_trajectories(results, "3", [new], merged, figure)
+    settings, path, kept = {"trials": 100}, results / "task3.json", []
+
+    def evaluated(*runs: Path) -> None:  # as evaluate() merges an evaluation of ``runs`` and keeps its figure
+        fresh = {"settings": settings, "runs": {str(run): {"run": str(run)} for run in runs}}
+        merged = reproduce.merge_results(
+            path, fresh, finish=lambda m: kept.append(reproduce.keep_trajectories(results, "3", list(runs), m, figure)))
+        reproduce.drop_unnamed_trajectories(results, "3", merged)
+
+    path.write_text(json.dumps({"settings": settings, "runs": {"regional": {"run": old}}}))
+    evaluated(new)
+    out = kept[-1]
     assert out.name == "task3_trajectories_sparse-a3c-s1.png" and out.read_bytes() == b"png of the new runs"
     assert (results / "task3_trajectories.png").read_bytes() == b"png of the earlier runs"
-    saved = json.loads((results / "task3.json").read_text())["runs"]
+    saved = json.loads(path.read_text())["runs"]
     assert saved[str(new)]["trajectories"] == out.name and "trajectories" not in saved["regional"]
     # Every run evaluated together again: one figure under the task's name, the per-run one gone.
-    merged = {"runs": {"regional": {"run": old}, str(new): {"run": str(new)}}}
-    out = reproduce.save_trajectories(results, "3", [Path(old), new], merged, figure)
+    evaluated(Path(old), new)
+    out = kept[-1]
     assert out.name == "task3_trajectories.png" and out.read_bytes() == b"png of the new runs"
     assert sorted(p.name for p in results.glob("*.png")) == ["task3_trajectories.png"]
+    assert set(json.loads(path.read_text())["runs"]) == {old, str(new)}
 
 
 def test_saved_facts_get_their_regions_back_in_the_tasks_order():
