@@ -737,11 +737,17 @@ def write_report(args) -> Path:
         lines += ["## Precision: bf16 against fp32", "",
                   "bf16 against fp32 on Task 1, and Task 1 at the paper's 256²: [precision/REPORT.md](precision/REPORT.md) "
                   "(`python -m experiments.precision`).", ""]
-    if (results / "scaling" / "REPORT.md").is_file():
-        lines += ["## How training cost grows with the route (Task 3)", "",
-                  "Routes of 2, 4 and 6 regions in Task 3, both methods, shaped and sparse reward, success and time "
-                  "to 80 % against the number of regions: [scaling/REPORT.md](scaling/REPORT.md) "
-                  "(`python -m experiments.scaling`, `make scaling`).", ""]
+    studies = sorted(p.parent.name for p in results.glob("scaling*/REPORT.md"))
+    if studies:
+        lines += ["## How training cost grows with the route (Task 3)", ""]
+        if "scaling" in studies:
+            lines += ["Routes of 2, 4 and 6 regions in Task 3, both methods, shaped and sparse reward, success and time "
+                      "to 80 % against the number of regions: [scaling/REPORT.md](scaling/REPORT.md) "
+                      "(`python -m experiments.scaling`, `make scaling`).", ""]
+        others = [f"[{name}/REPORT.md]({name}/REPORT.md)" for name in studies if name != "scaling"]
+        if others:
+            lines += ["The same study with another budget per route region (`--minutes-per-region`, `--results`; "
+                      "each table says how long its runs trained): " + ", ".join(others) + ".", ""]
     if (results / "distributed" / "REPORT.md").is_file():
         lines += ["## Two ranks against one (torch.distributed)", "",
                   "Task 1 on two ranks against one at equal frames: [distributed/REPORT.md](distributed/REPORT.md) "

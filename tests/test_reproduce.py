@@ -143,8 +143,12 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     (results / "task1-random.json").write_text(json.dumps(random))
     (results / "notes.md").write_text("Hand-written reading of the numbers.")
     (results / "commands.txt").write_text("task1: python -m experiments.reproduce --tasks 1 --budget 2m\n")
+    for study in ("scaling", "scaling8"):  # the scaling study, and the same at another budget per region
+        (results / study).mkdir()
+        (results / study / "REPORT.md").write_text("# the study's own report\n")
 
     text = write_report(SimpleNamespace(results=results, runs=Path("runs/reproduce"))).read_text()
+    assert "[scaling/REPORT.md](scaling/REPORT.md)" in text and "[scaling8/REPORT.md](scaling8/REPORT.md)" in text
     for entry in task1["runs"].values():  # every run's evaluated success appears as the JSON has it
         assert f"| paper | {Path(entry['run']).name} | {entry['successes']}/{entry['trials']} |" in text
     assert "| paper | regional-s1 | 4/4 | 1.50 | 60.0 | 0.810 |" in text
