@@ -54,6 +54,7 @@ DEFAULT_TASKS = ("1", "2", "real")
 TASK3_METHODS = ("regional", "a3c")
 """Task 3's methods unless --methods says otherwise: the question there is regions against one model."""
 
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
     p.add_argument("--tasks", nargs="+", default=list(DEFAULT_TASKS), choices=TASKS,
@@ -208,7 +209,7 @@ def distnav_merged(out: Path, *args: str, finish: Callable[[dict], object] | Non
 
 def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
     """Table II of every trained run of ``task`` (from its start and from random starts), merged into the
-    results JSON (:func:`merge_results`), and the runs' trajectories from the start (:func:`save_trajectories`)."""
+    results JSON (:func:`merge_results`), and the runs' trajectories from the start (:func:`keep_trajectories`)."""
     runs = trained_runs(root, task)
     if not runs:
         print(f"task {task}: no trained runs to evaluate", flush=True)
