@@ -101,3 +101,34 @@ def test_the_previous_frame_target_is_masked_on_each_episodes_first_step():
     for t in range(1, 5):
         expected = previous_frame_target(images_to_tensor(np.full((1, RES, RES, 3), t - 1, np.uint8)), 4)
         assert torch.allclose(targets[t, 1], expected[0])
+
+
+def test_each_rollout_measures_how_many_embedding_dimensions_vary_across_its_frames():
+    healthy, *_ = collect([[], []])
+    assert 0.0 < healthy.live_dims <= 1.0
+    torch.manual_seed(0)
+    model = RegionModels(ModelConfig(resolution=RES, embedding_dim=8, hidden_dim=8, decoder_resolution=4), ["r"])
+    with torch.no_grad():
+        model.encoder.fc.bias.fill_(-1e3)  # every ReLU of the last layer dead: one embedding for every view
+    batch = EnvBatch([ScriptedEnv([]), ScriptedEnv([])], seed=0, model=model)
+    collapsed = batch.collect(model, "r", 5, torch.Generator().manual_seed(0), lambda *a: None, aux=False)
+    assert collapsed.live_dims == 0.0
+
+
+def test_the_run_log_calls_the_encoder_collapsed_only_after_a_run_of_dead_updates():
+    from distnav.train.runlog import COLLAPSED, HEALTH_UPDATES, RunLog
+
+    log = RunLog(None, ["r"], tensorboard=False)
+
+    def updates(live: float, n: int) -> None:
+        for _ in range(n):
+            log.update({"region": "r", "frames": 0, "live_dims": live})
+
+    updates(0.0, HEALTH_UPDATES - 1)
+    assert not log.encoder_collapsed()  # too few updates to judge
+    updates(0.0, 1)
+    assert log.encoder_collapsed()
+    updates(COLLAPSED, 1)  # one update in which enough dimensions varied
+    assert not log.encoder_collapsed()
+    updates(0.0, HEALTH_UPDATES)
+    assert log.encoder_collapsed()

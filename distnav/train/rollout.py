@@ -10,6 +10,10 @@ correctness, and the unit tests check each with a scripted env:
   value of the state it stopped in, computed *before* the env is reset;
 * the auxiliary decoder reconstructs each step's previous frame, except on the first step of an
   episode, which has none (``has_previous`` masks it).
+
+Each rollout also measures the shared encoder's health: the fraction of embedding dimensions that
+vary across its T·B frames (:data:`LIVE_STD`). A collapsed encoder — every ReLU of its last layer
+dead, so every view gives the same embedding — has none, and its heads see no image.
 """
 
 from __future__ import annotations
@@ -23,6 +27,10 @@ import torch
 import torch.nn.functional as F
 
 from distnav.model import Hidden, RegionHead, RegionModels, images_to_tensor, previous_frame_target
+
+LIVE_STD = 1e-3
+"""An embedding dimension is *live* in a rollout when its standard deviation across the rollout's frames
+exceeds this (a healthy encoder's median is ~0.3; a collapsed one's is 0)."""
 
 EpisodeEnd = Callable[[int, float, dict], None]
 """Called as ``on_episode_end(length, total_reward, info)`` when an episode ends."""
@@ -56,6 +64,8 @@ class Rollout:
     """(T·B, 3, r, r) the frame before each step's, at the decoder's resolution."""
     has_previous: torch.Tensor | None = None
     """(T·B,) bool: False on an episode's first step (no previous frame to reconstruct)."""
+    live_dims: float = 1.0
+    """The fraction of the embedding's dimensions that vary across the rollout's frames (> :data:`LIVE_STD`)."""
 
 
 def _stack(observations: list[dict], key: str) -> np.ndarray:
@@ -90,9 +100,11 @@ class EnvBatch:
         B = len(self.envs)
         hidden = (self.hidden[0].detach(), self.hidden[1].detach())  # carried over, cut from the last graph
         record: dict[str, list[torch.Tensor]] = defaultdict(list)
+        seen: list[torch.Tensor] = []  # the embeddings, for the encoder's health (live_dims)
         for _ in range(steps):
             images = images_to_tensor(_stack(self.obs, "image"))
             embedding = model.encoder(images)
+            seen.append(embedding.detach())
             last_action = torch.from_numpy(_stack(self.obs, "last_action"))
             logits, value, hidden = head(embedding, torch.from_numpy(_stack(self.obs, "goal")), hidden, last_action)
             if aux:  # decoded after the rollout, in one batch (it does not feed back into acting)
@@ -140,10 +152,17 @@ class EnvBatch:
             _, last_value, _ = _act_on(model, head, self.obs, hidden)
         per_step = ("logits", "values", "actions", "rewards", "terminated", "ended", "truncated_values")
         decoder_inputs = ("embeddings", "last_actions", "previous_frames", "has_previous")
-        return Rollout(last_value=last_value.float(),
+        return Rollout(last_value=last_value.float(), live_dims=live_fraction(torch.cat(seen)),
                        **{key: torch.stack(record[key]) for key in per_step},
                        **({key: torch.cat(record[key]) for key in decoder_inputs} if aux else {}))
 
     def close(self) -> None:
         for env in self.envs:
             env.close()
+
+
+def live_fraction(embeddings: torch.Tensor) -> float:
+    """The fraction of the columns of (N, E) ``embeddings`` whose standard deviation exceeds :data:`LIVE_STD`."""
+    if len(embeddings) < 2:
+        return 1.0
+    return float((embeddings.float().std(dim=0) > LIVE_STD).float().mean())

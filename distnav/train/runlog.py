@@ -18,6 +18,11 @@ EPISODE_FIELDS = ["worker", "region", "episode", "length", "return", "success", 
 """Columns of episodes.csv: one row per finished episode (rank: the machine of a multi-rank run, else 0)."""
 ROLLING = 100
 """Episodes the rolling success rate of the progress line and the summary is taken over."""
+HEALTH_UPDATES = 50
+"""Updates (of all workers together) over which the shared encoder's health is judged."""
+COLLAPSED = 0.02
+"""The encoder has collapsed when, in each of the last :data:`HEALTH_UPDATES` updates, fewer than this fraction of
+its embedding dimensions varied across the rollout's frames (``live_dims``)."""
 
 
 class RunLog:
@@ -32,6 +37,7 @@ class RunLog:
         self.episodes = {h: 0 for h in heads}
         self.recent = {h: collections.deque(maxlen=ROLLING) for h in heads}
         self.pending: list[dict] = []
+        self.live = collections.deque(maxlen=HEALTH_UPDATES)  # the last updates' live_dims
         self.file = self.writer = self.tb = None
         if run_dir is None:
             return
@@ -86,9 +92,15 @@ class RunLog:
                 self.tb.add_scalar(f"{head}/{key}", row[key], row["frames"])
 
     def update(self, stats: dict) -> None:
+        self.live.append(stats["live_dims"])
         if self.tb is not None:
-            for key in ("loss", "policy_loss", "value_loss", "entropy", "aux_loss", "grad_norm"):
+            for key in ("loss", "policy_loss", "value_loss", "entropy", "aux_loss", "grad_norm", "live_dims"):
                 self.tb.add_scalar(f"{stats['region']}/train/{key}", stats[key], stats["frames"])
+
+    def encoder_collapsed(self) -> bool:
+        """Whether every one of the last :data:`HEALTH_UPDATES` updates saw fewer than :data:`COLLAPSED` of the
+        embedding's dimensions vary: the shared encoder gives (nearly) one embedding for every view."""
+        return len(self.live) == self.live.maxlen and max(self.live) < COLLAPSED
 
     def success(self) -> dict[str, float]:
         return {h: sum(r) / len(r) for h, r in self.recent.items() if r}

@@ -44,13 +44,18 @@ from distnav.runs import (CHECKPOINT_NAME, CHECKPOINTS_DIR, CONFIG_NAME, TRAININ
 from distnav.train.config import A3C_HEAD, TrainConfig, check_resume_options, format_duration
 from distnav.train.distributed import RankInfo, RankSync, deal_workers, init_process_group
 from distnav.train.precision_probe import training_precision
-from distnav.train.runlog import ROLLING, RunLog
+from distnav.train.runlog import COLLAPSED, HEALTH_UPDATES, ROLLING, RunLog
 from distnav.train.shared_optim import SharedOptimizer, make_optimizer
 from distnav.train.worker import SharedCounters, WorkerSpec, run_worker, served_regions, worker_context
 
 FIRST_CHECKPOINT_S = 60.0
 """The first periodic checkpoint comes this soon (or at ``checkpoint_interval`` if shorter): a run killed
 in its first minutes can still be resumed."""
+COLLAPSE_WARNING = ("warning: the shared encoder has collapsed: in each of the last {updates} updates fewer than "
+                    "{share:.0%} of its embedding dimensions varied across the views (its last ReLUs are dead), so the "
+                    "heads see no image and will not learn from it; train again with a lower --lr (now {lr:g}) or "
+                    "--max-grad-norm (now {clip:g})")
+"""Printed once a run when :meth:`RunLog.encoder_collapsed` (TensorBoard: <region>/train/live_dims)."""
 
 Echo = Callable[[str], None]
 
@@ -382,6 +387,7 @@ class _Session:
         self.specs = [dataclasses.replace(s, start_time=self.start_time) for s in setup.local_specs]
         self.processes: list = []
         self.status, self.reason, self.failure = "budget", "", None
+        self.collapse_warned = False
         self.latest = setup.run_dir / CHECKPOINT_NAME
         self.sync = None if setup.rank is None else RankSync(
             setup.rank, shared, {s.head_index for s in self.specs}, self.counters, self.log, self.cfg.sync_mode)
@@ -491,6 +497,10 @@ class _Session:
                 self.echo(_progress_line(self.elapsed(), frames, fps, self.log, cfg, self.setup.heads, training))
                 last_progress, frames_at_progress = now, frames
                 self.log.flush()
+            if self.main and not self.collapse_warned and self.log.encoder_collapsed():
+                self.collapse_warned = True
+                self.echo(COLLAPSE_WARNING.format(updates=HEALTH_UPDATES, share=COLLAPSED, lr=cfg.lr,
+                                                  clip=cfg.max_grad_norm))
 
     def _ended(self, interrupted: threading.Event) -> tuple[str, str] | None:
         """(status, reason) when this process's part of the run is over: Ctrl-C, a failure, every worker done."""

@@ -265,7 +265,7 @@ def train_worker(
         report(("update", {
             "worker": spec.rank, "region": name, "frames": frames, "loss": loss.total.item(),
             "policy_loss": loss.policy.item(), "value_loss": loss.value.item(), "entropy": loss.entropy.item(),
-            "aux_loss": loss.aux.item(), "grad_norm": float(grad_norm),
+            "aux_loss": loss.aux.item(), "grad_norm": float(grad_norm), "live_dims": rollout.live_dims,
         }))
     for batch in batches.values():
         batch.close()
