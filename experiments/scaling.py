@@ -14,6 +14,8 @@ power-law fit of the time to 80 % against k. Every stage skips what is done; run
     python -m experiments.scaling                          # everything (≈ 2 h 15 min on 2 cores at 2 min/region)
     python -m experiments.scaling --ks 2 --profiles shaped # one point of the series
     python -m experiments.scaling --stages report          # rewrite the report from the JSON
+    python -m experiments.scaling --ks 4 --profiles sparse --methods regional \
+        --train-extra "--rebalance 0.9" --variant rebalance  # beside the series: runs/…/sparse-rebalance
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import shlex
 import subprocess
 import sys
 import time
@@ -55,12 +58,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--runs", type=Path, default=Path("runs/scaling"))
     p.add_argument("--results", type=Path, default=FOLDER)
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
-    return p.parse_args(argv)
+    p.add_argument("--train-extra", default="",
+                   help="more `distnav train` options for a variant's runs, e.g. '--rebalance 0.9' (needs a --variant)")
+    p.add_argument("--variant", default="",
+                   help="a label for runs beside the series: their folders (and the report's profile) are <profile>-<variant>")
+    args = p.parse_args(argv)
+    if args.train_extra and not args.variant:
+        p.error("--train-extra needs a --variant name (the runs' folders must differ from the series')")
+    return args
 
 
-def spec(k: int, profile: str, method: str, root: Path) -> RunSpec:
-    """The run of route length ``k``: runs/scaling/k<k>/task3/<profile>/<method>-s1."""
-    return RunSpec(TASK, profile, method, 1, root / f"k{k}", extra=("--route-regions", str(k)))
+def spec(k: int, profile: str, method: str, root: Path, variant: str = "", extra: tuple[str, ...] = ()) -> RunSpec:
+    """The run of route length ``k``: runs/scaling/k<k>/task3/<profile>[-<variant>]/<method>-s1."""
+    return RunSpec(TASK, profile, method, 1, root / f"k{k}", variant=variant, extra=("--route-regions", str(k), *extra))
 
 
 def budget(k: int, minutes_per_region: float) -> str:
@@ -72,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     try:
         for k in args.ks:
-            specs = [spec(k, p, m, args.runs) for p in args.profiles for m in args.methods]
+            extra = tuple(shlex.split(args.train_extra))
+            specs = [spec(k, p, m, args.runs, args.variant, extra) for p in args.profiles for m in args.methods]
             results = args.results / f"k{k}"
             if "train" in args.stages:
                 for s in specs:

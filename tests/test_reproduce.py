@@ -295,6 +295,19 @@ def test_the_scaling_report_fits_minutes_and_frames_to_80_percent(tmp_path):
     assert (tmp_path / "scaling.png").is_file() and not (tmp_path / "k2" / "run_facts.json").exists()
 
 
+def test_a_scaling_variant_trains_beside_the_series_with_its_own_options():
+    from experiments import scaling
+
+    args = scaling.parse_args(["--ks", "4", "--train-extra", "--rebalance 0.9", "--variant", "rebalance"])
+    run = scaling.spec(4, "sparse", "regional", Path("runs/s"), args.variant, ("--rebalance", "0.9"))
+    assert run.path == Path("runs/s/k4/task3/sparse-rebalance/regional-s1")
+    command = run.train_args("1920s", 64)
+    assert command[command.index("--profile") + 1] == "sparse"  # the profile itself is the series'
+    assert command[-4:] == ["--route-regions", "4", "--rebalance", "0.9"]
+    with pytest.raises(SystemExit):
+        scaling.parse_args(["--train-extra", "--rebalance 0.9"])  # a variant's runs need their own folders
+
+
 def test_a_comparison_says_when_its_runs_got_different_compute():
     from experiments.report import compute_note
 
