@@ -35,7 +35,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from distnav.errors import DistnavError
@@ -129,19 +129,23 @@ def trained_seconds(run: Path) -> float | None:
         return None
 
 
-def profile_changes(run: Path, profile: str) -> list[str]:
-    """The fields of ``profile`` whose current value differs from the one ``run`` was trained with."""
+def profile_changes(run: Path, profile: str, options: Sequence[str] = ()) -> list[str]:
+    """The fields of ``profile`` whose current value differs from the one ``run`` was trained with; a field
+    that the run's own `distnav train` ``options`` set (a variant's --train-extra, e.g. ``--lr 3e-4``) is the
+    run's, not a change."""
     try:
         cfg, _, _ = read_run_config(run)
     except DistnavError:
         return []  # no readable config: trained_seconds decides
+    given = {o[2:].removeprefix("no-").replace("-", "_") for o in options if o.startswith("--")}
     wanted = {**{k: setting(TrainConfig(), k) for k in set().union(*PROFILES.values())}, **PROFILES[profile]}
-    return [f"{k} {setting(cfg, k)} → {v}" for k, v in sorted(wanted.items()) if setting(cfg, k) != v]
+    return [f"{k} {setting(cfg, k)} → {v}" for k, v in sorted(wanted.items())
+            if k not in given and setting(cfg, k) != v]
 
 
 def train(spec: RunSpec, budget: str, resolution: int, checkpoint_every: float | None = None) -> None:
     done = trained_seconds(spec.path)
-    changes = profile_changes(spec.path, spec.profile) if done is not None else []
+    changes = profile_changes(spec.path, spec.profile, spec.extra) if done is not None else []
     if changes:
         print(f"\n{spec.path}: the '{spec.profile}' profile has changed since this run ({', '.join(changes)}); "
               "retraining", flush=True)

@@ -65,6 +65,7 @@ def test_the_shaped_profile_sets_its_fields_and_options_override_it(tmp_path):
     assert config["train"]["lr"] == 3e-4 and config["train"]["model"]["head_last_action"] is True
     # make reproduce retrains a run whose profile has changed since: here the shaping given on the command line.
     assert reproduce.profile_changes(tmp_path / "run", "shaped") == ["reward_shaping 0.05 → 0.1"]
+    assert reproduce.profile_changes(tmp_path / "run", "shaped", ("--reward-shaping", "0.05")) == []  # a variant's own
     changes = reproduce.profile_changes(tmp_path / "run", "paper")
     assert {"leave_region fail → truncate", "reward_shaping 0.05 → 0.0"} <= set(changes)
     assert len(changes) == len(PROFILES["paper"])  # every field the paper profile sets differs from the shaped one
