@@ -169,14 +169,13 @@ def write_report(results: Path) -> Path:
                      f"{100 * r['success']:.0f}% | {r['spl']:.3f} | {to} | {frames} | {where} |")
     lines += ["", "Power-law fits against k (y ≈ a·k^b), where at least two k reached 80 %: of the minutes, and of "
               "the frames (which do not depend on the machine's speed, where the runs' machines differ):", ""]
-    for profile in sorted({r["profile"] for r in rows}):
-        for method in sorted({r["method"] for r in rows}):
-            got = [r for r in rows if (r["profile"], r["method"]) == (profile, method) and r["to_80"] is not None]
-            ks = [r["k"] for r in got]
-            b_min = fit_exponent(ks, [max(r["to_80"], 1e-3) for r in got])
-            b_frames = fit_exponent(ks, [max(r["frames_to_80"], 1) for r in got])
-            lines.append(f"- {profile}, {method}: " + ("too few points" if b_min is None else
-                         f"minutes b = {b_min:.2f}, frames b = {b_frames:.2f} (from k = {', '.join(map(str, ks))})"))
+    for profile, method in sorted({(r["profile"], r["method"]) for r in rows}):  # the pairs that have runs
+        got = [r for r in rows if (r["profile"], r["method"]) == (profile, method) and r["to_80"] is not None]
+        ks = [r["k"] for r in got]
+        b_min = fit_exponent(ks, [max(r["to_80"], 1e-3) for r in got])
+        b_frames = fit_exponent(ks, [max(r["frames_to_80"], 1) for r in got])
+        lines.append(f"- {profile}, {method}: " + ("too few points" if b_min is None else
+                     f"minutes b = {b_min:.2f}, frames b = {b_frames:.2f} (from k = {', '.join(map(str, ks))})"))
     figure = results / "scaling.png"
     _plot(rows, figure)
     lines += ["", f"![success and time to 80 % against the route's regions]({figure.name})", ""]

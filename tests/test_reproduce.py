@@ -289,10 +289,16 @@ def test_the_scaling_report_fits_minutes_and_frames_to_80_percent(tmp_path):
             "run": run, "success_rate": 1.0, "spl": 0.9, "avg_length": 30.0}}}))
         points = [point(m, m * frames // to_minute, 0.0 if m < to_minute else 0.9) for m in range(1, 2 * k + 1)]
         (folder / "task3-curve.json").write_text(json.dumps({"runs": {run: {"points": points}}}))
+    data = json.loads((tmp_path / "k2" / "task3.json").read_text())  # and an A3C run in another profile
+    data["runs"]["a3c"] = {"run": "runs/scaling/k2/task3/sparse/a3c-s1", "success_rate": 0.0, "spl": 0.0,
+                           "avg_length": None}
+    (tmp_path / "k2" / "task3.json").write_text(json.dumps(data))
     text = scaling.write_report(tmp_path).read_text()
     assert "| 2 | shaped | regional | 4.0 | 400,000 | 100% | 0.900 | 2.0 | 200,000 | not recorded |" in text
     assert "| 4 | shaped | regional | 8.0 | 1,600,000 | 100% | 0.900 | 4.0 | 800,000 | not recorded |" in text
     assert "- shaped, regional: minutes b = 1.00, frames b = 2.00 (from k = 2, 4)" in text
+    assert "- sparse, a3c: too few points" in text
+    assert "- shaped, a3c" not in text and "- sparse, regional" not in text  # no line for a pair without runs
     assert (tmp_path / "scaling.png").is_file() and not (tmp_path / "k2" / "run_facts.json").exists()
 
 
