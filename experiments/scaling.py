@@ -80,9 +80,9 @@ def budget(k: int, minutes_per_region: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     started = time.perf_counter()
+    extra = tuple(shlex.split(args.train_extra))
     try:
         for k in args.ks:
-            extra = tuple(shlex.split(args.train_extra))
             specs = [spec(k, p, m, args.runs, args.variant, extra) for p in args.profiles for m in args.methods]
             results = args.results / f"k{k}"
             if "train" in args.stages:
@@ -137,6 +137,13 @@ def collect(results: Path) -> list[dict]:
     return rows
 
 
+def series(rows: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    """The rows of each (profile, method) pair that has runs, in order of k: one line of the figure, one fit."""
+    pairs = sorted({(r["profile"], r["method"]) for r in rows})
+    return {pair: sorted((r for r in rows if (r["profile"], r["method"]) == pair), key=lambda r: r["k"])
+            for pair in pairs}
+
+
 def fit_exponent(ks: list[int], values: list[float]) -> float | None:
     """b of values ≈ a·k^b (least squares in log–log), from at least two points."""
     if len(ks) < 2:
@@ -169,8 +176,8 @@ def write_report(results: Path) -> Path:
                      f"{100 * r['success']:.0f}% | {r['spl']:.3f} | {to} | {frames} | {where} |")
     lines += ["", "Power-law fits against k (y ≈ a·k^b), where at least two k reached 80 %: of the minutes, and of "
               "the frames (which do not depend on the machine's speed, where the runs' machines differ):", ""]
-    for profile, method in sorted({(r["profile"], r["method"]) for r in rows}):  # the pairs that have runs
-        got = [r for r in rows if (r["profile"], r["method"]) == (profile, method) and r["to_80"] is not None]
+    for (profile, method), mine in series(rows).items():
+        got = [r for r in mine if r["to_80"] is not None]
         ks = [r["k"] for r in got]
         b_min = fit_exponent(ks, [max(r["to_80"], 1e-3) for r in got])
         b_frames = fit_exponent(ks, [max(r["frames_to_80"], 1) for r in got])
@@ -189,14 +196,12 @@ def _plot(rows: list[dict], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.6))
-    for profile in sorted({r["profile"] for r in rows}):
-        for method in sorted({r["method"] for r in rows}):
-            mine = sorted((r for r in rows if (r["profile"], r["method"]) == (profile, method)), key=lambda r: r["k"])
-            style = {"linestyle": "-" if method == "regional" else "--", "marker": "o"}
-            label = f"{method}, {profile}"
-            left.plot([r["k"] for r in mine], [100 * r["success"] for r in mine], label=label, **style)
-            reached = [r for r in mine if r["to_80"] is not None]
-            right.plot([r["k"] for r in reached], [r["to_80"] for r in reached], label=label, **style)
+    for (profile, method), mine in series(rows).items():
+        style = {"linestyle": "-" if method == "regional" else "--", "marker": "o"}
+        label = f"{method}, {profile}"
+        left.plot([r["k"] for r in mine], [100 * r["success"] for r in mine], label=label, **style)
+        reached = [r for r in mine if r["to_80"] is not None]
+        right.plot([r["k"] for r in reached], [r["to_80"] for r in reached], label=label, **style)
     left.set(xlabel="route regions k", ylabel="whole-route success (%)", ylim=(-3, 103))
     right.set(xlabel="route regions k", ylabel="minutes to 80 % success")
     left.legend(fontsize=7)
