@@ -34,7 +34,7 @@ import numpy as np
 from distnav.io import atomic_write
 from distnav.nav import SMOOTH_K
 from experiments.matrix import RESULTS, RunSpec, results_json
-from experiments.report import THRESHOLDS, commit, first_point, known_facts, machine, trained_on
+from experiments.report import THRESHOLDS, commit, first_point, known_facts, machine, trained_on, verdict
 from experiments.reproduce import build_db, curve, evaluate, train
 
 TASK = "3"
@@ -151,6 +151,47 @@ def fit_exponent(ks: list[int], values: list[float]) -> float | None:
     return float(np.polyfit(np.log(ks), np.log(values), 1)[0])
 
 
+def fit(mine: list[dict]) -> tuple[list[int], float | None, float | None]:
+    """The power-law fit of one series' time to 80 %: (the k that reached it, b of the minutes, b of the frames)."""
+    got = [r for r in mine if r["to_80"] is not None]
+    ks = [r["k"] for r in got]
+    return (ks, fit_exponent(ks, [max(r["to_80"], 1e-3) for r in got]),
+            fit_exponent(ks, [max(r["frames_to_80"], 1) for r in got]))
+
+
+def claim_lines(rows: list[dict], fits: dict[tuple[str, str], tuple]) -> list[str]:
+    """One line per profile with runs of both methods: the regional method against A3C at each k both trained
+    (:func:`experiments.report.verdict` of their seeds' success), where each reached 80 %, and whether the
+    claim holds at every k, some or none."""
+    lines = []
+    for profile in sorted({r["profile"] for r in rows}):
+        runs = {m: {} for m in ("regional", "a3c")}
+        for r in rows:
+            if r["profile"] == profile and r["method"] in runs:
+                runs[r["method"]].setdefault(r["k"], []).append(r)
+        ks = sorted(set(runs["regional"]) & set(runs["a3c"]))
+        if not ks:
+            continue
+        said, held = [], []
+        for k in ks:
+            mine, theirs = ([r["success"] for r in runs[m][k]] for m in ("regional", "a3c"))
+            compared = verdict(mine, theirs)
+            said.append(f"at k = {k}, {100 * float(np.mean(mine)):.0f} % against {100 * float(np.mean(theirs)):.0f} %: "
+                        f"the regional method {compared}")
+            held.append(compared.startswith("beats"))
+        reached = {m: fits.get((profile, m), ([], None, None)) for m in runs}
+        growth = []
+        for m, name in (("regional", "the regional method"), ("a3c", "A3C")):
+            ks_80, b_min, b_frames = reached[m]
+            where = f"k = {', '.join(map(str, ks_80))}" if ks_80 else "no k"
+            cost = "" if b_min is None else f" (time to 80 % ∝ k^{b_min:.2f} in minutes, k^{b_frames:.2f} in frames)"
+            growth.append(f"{name} reached 80 % at {where}{cost}")
+        holds = ("holds at every k measured" if all(held) else "holds at no k measured" if not any(held) else
+                 f"holds at k = {', '.join(str(k) for k, h in zip(ks, held) if h)} only")
+        lines.append(f"- **{profile}**: {'; '.join(said)}; {' and '.join(growth)}: the claim {holds}.")
+    return lines
+
+
 def write_report(results: Path) -> Path:
     results.mkdir(parents=True, exist_ok=True)
     rows = collect(results)
@@ -174,15 +215,16 @@ def write_report(results: Path) -> Path:
         trained = "–" if r["frames"] is None else f"{r['frames']:,}"
         lines.append(f"| {r['k']} | {r['profile']} | {r['method']} | {r['trained_min']:.1f} | {trained} | "
                      f"{100 * r['success']:.0f}% | {r['spl']:.3f} | {to} | {frames} | {where} |")
+    fits = {pair: fit(mine) for pair, mine in series(rows).items()}
     lines += ["", "Power-law fits against k (y ≈ a·k^b), where at least two k reached 80 %: of the minutes, and of "
               "the frames (which do not depend on the machine's speed, where the runs' machines differ):", ""]
-    for (profile, method), mine in series(rows).items():
-        got = [r for r in mine if r["to_80"] is not None]
-        ks = [r["k"] for r in got]
-        b_min = fit_exponent(ks, [max(r["to_80"], 1e-3) for r in got])
-        b_frames = fit_exponent(ks, [max(r["frames_to_80"], 1) for r in got])
+    for (profile, method), (ks, b_min, b_frames) in fits.items():
         lines.append(f"- {profile}, {method}: " + ("too few points" if b_min is None else
                      f"minutes b = {b_min:.2f}, frames b = {b_frames:.2f} (from k = {', '.join(map(str, ks))})"))
+    claims = claim_lines(rows, fits)
+    if claims:
+        lines += ["", "The paper's claim (regions make a route learnable that one A3C model, with the same workers "
+                  "and wall clock, does not learn), per reward setting:", "", *claims]
     figure = results / "scaling.png"
     _plot(rows, figure)
     lines += ["", f"![success and time to 80 % against the route's regions]({figure.name})", ""]

@@ -368,3 +368,26 @@ def test_saved_facts_get_their_regions_back_in_the_tasks_order():
     ordered = in_region_order(saved, ["start_room", "corridor", "goal_room"])
     assert list(ordered["episodes"]) == ["start_room", "corridor", "goal_room", "extra"]
     assert list(ordered["to"]) == ["start_room", "corridor"] and ordered["frames"] == 5
+
+
+def test_the_scaling_report_says_at_which_k_the_claim_holds():
+    from experiments import scaling
+
+    def row(k, profile, method, success, to_80=None):
+        return {"k": k, "profile": profile, "method": method, "success": success, "to_80": to_80,
+                "frames_to_80": None if to_80 is None else int(to_80 * 60_000)}
+
+    rows = [row(2, "sparse", "regional", 1.0, 13.0), row(2, "sparse", "a3c", 0.0),
+            row(4, "sparse", "regional", 0.5), row(4, "sparse", "a3c", 0.45),
+            row(2, "shaped", "regional", 1.0, 3.0), row(2, "shaped", "a3c", 1.0, 4.0),
+            row(4, "sparse-rebalance", "regional", 1.0, 20.0)]  # a variant without A3C runs: no line
+    fits = {pair: scaling.fit(mine) for pair, mine in scaling.series(rows).items()}
+    lines = scaling.claim_lines(rows, fits)
+    assert len(lines) == 2
+    shaped, sparse = lines
+    assert shaped.startswith("- **shaped**: at k = 2, 100 % against 100 %: the regional method matches A3C;")
+    assert shaped.endswith("the claim holds at no k measured.")
+    assert "at k = 2, 100 % against 0 %: the regional method beats A3C by 100 points;" in sparse
+    assert "at k = 4, 50 % against 45 %: the regional method matches A3C (+5 points);" in sparse
+    assert "the regional method reached 80 % at k = 2 and A3C reached 80 % at no k" in sparse
+    assert sparse.endswith("the claim holds at k = 2 only.")
