@@ -183,7 +183,7 @@ def claim_lines(rows: list[dict], fits: dict[tuple[str, str], tuple]) -> list[st
         growth = []
         for m, name in (("regional", "the regional method"), ("a3c", "A3C")):
             ks_80, b_min, b_frames = reached[m]
-            where = f"k = {', '.join(map(str, ks_80))}" if ks_80 else "no k"
+            where = f"k = {', '.join(map(str, sorted(set(ks_80))))}" if ks_80 else "no k"  # a k per seed
             cost = "" if b_min is None else f" (time to 80 % ∝ k^{b_min:.2f} in minutes, k^{b_frames:.2f} in frames)"
             growth.append(f"{name} reached 80 % at {where}{cost}")
         holds = ("holds at every k measured" if all(held) else "holds at no k measured" if not any(held) else
