@@ -229,10 +229,17 @@ def _spls(entries: list[dict]) -> str:
     return f"per seed {', '.join(rates[:-1])} and {rates[-1]} %, {spl}"
 
 
+def beats(regional: list[float], baseline: list[float]) -> bool:
+    """Whether the regional method's success rates (fractions, one per seed) beat the baseline's: ahead by
+    at least MARGIN points on the mean, with every seed above every baseline seed."""
+    diff = 100 * (float(np.mean(regional)) - float(np.mean(baseline)))
+    return diff >= MARGIN and min(regional) > max(baseline)
+
+
 def verdict(regional: list[float], baseline: list[float], other: str = "A3C") -> str:
     """How the regional method's success rates (fractions, one per seed) compare with ``other``'s."""
     diff = 100 * (float(np.mean(regional)) - float(np.mean(baseline)))
-    if diff >= MARGIN and min(regional) > max(baseline):
+    if beats(regional, baseline):
         return f"beats {other} by {diff:.0f} points"
     if diff <= -MARGIN and max(regional) < min(baseline):
         return f"falls behind {other} by {-diff:.0f} points"

@@ -34,7 +34,7 @@ import numpy as np
 from distnav.io import atomic_write
 from distnav.nav import SMOOTH_K
 from experiments.matrix import RESULTS, RunSpec, results_json
-from experiments.report import THRESHOLDS, commit, first_point, known_facts, machine, trained_on, verdict
+from experiments.report import THRESHOLDS, beats, commit, first_point, known_facts, machine, trained_on, verdict
 from experiments.reproduce import build_db, curve, evaluate, train
 
 TASK = "3"
@@ -145,17 +145,18 @@ def series(rows: list[dict]) -> dict[tuple[str, str], list[dict]]:
 
 
 def fit_exponent(ks: list[int], values: list[float]) -> float | None:
-    """b of values ≈ a·k^b (least squares in log–log), from at least two points."""
-    if len(ks) < 2:
+    """b of values ≈ a·k^b (least squares in log–log), from points at two k at least."""
+    if len(set(ks)) < 2:
         return None
     return float(np.polyfit(np.log(ks), np.log(values), 1)[0])
 
 
 def fit(mine: list[dict]) -> tuple[list[int], float | None, float | None]:
-    """The power-law fit of one series' time to 80 %: (the k that reached it, b of the minutes, b of the frames)."""
+    """The power-law fit of one series' time to 80 %: (each k a run reached it at, once and sorted; b of the
+    minutes, b of the frames, fitted over every reaching run, so several seeds of a k are several points)."""
     got = [r for r in mine if r["to_80"] is not None]
     ks = [r["k"] for r in got]
-    return (ks, fit_exponent(ks, [max(r["to_80"], 1e-3) for r in got]),
+    return (sorted(set(ks)), fit_exponent(ks, [max(r["to_80"], 1e-3) for r in got]),
             fit_exponent(ks, [max(r["frames_to_80"], 1) for r in got]))
 
 
@@ -178,12 +179,12 @@ def claim_lines(rows: list[dict], fits: dict[tuple[str, str], tuple]) -> list[st
             compared = verdict(mine, theirs)
             said.append(f"at k = {k}, {100 * float(np.mean(mine)):.0f} % against {100 * float(np.mean(theirs)):.0f} %: "
                         f"the regional method {compared}")
-            held.append(compared.startswith("beats"))
+            held.append(beats(mine, theirs))
         reached = {m: fits.get((profile, m), ([], None, None)) for m in runs}
         growth = []
         for m, name in (("regional", "the regional method"), ("a3c", "A3C")):
             ks_80, b_min, b_frames = reached[m]
-            where = f"k = {', '.join(map(str, sorted(set(ks_80))))}" if ks_80 else "no k"  # a k per seed
+            where = f"k = {', '.join(map(str, ks_80))}" if ks_80 else "no k"
             cost = "" if b_min is None else f" (time to 80 % ∝ k^{b_min:.2f} in minutes, k^{b_frames:.2f} in frames)"
             growth.append(f"{name} reached 80 % at {where}{cost}")
         holds = ("holds at every k measured" if all(held) else "holds at no k measured" if not any(held) else

@@ -234,8 +234,9 @@ def test_runs_with_one_label_are_drawn_as_their_mean_and_range():
 
 
 def test_the_verdict_follows_the_numbers_and_their_spread():
-    from experiments.report import verdict
+    from experiments.report import beats, verdict
 
+    assert beats([1.0, 1.0], [0.01, 0.0]) and not beats([1.0, 0.5], [0.6, 0.6]) and not beats([0.97], [0.9])
     assert verdict([1.0, 1.0], [0.01, 0.0]) == "beats A3C by 100 points"
     assert verdict([0.97, 1.0], [0.9, 0.93]) == "matches A3C (+7 points)"
     assert verdict([1.0, 1.0], [1.0]) == "matches A3C"
@@ -391,3 +392,16 @@ def test_the_scaling_report_says_at_which_k_the_claim_holds():
     assert "at k = 4, 50 % against 45 %: the regional method matches A3C (+5 points);" in sparse
     assert "the regional method reached 80 % at k = 2 and A3C reached 80 % at no k" in sparse
     assert sparse.endswith("the claim holds at k = 2 only.")
+
+
+def test_a_scaling_fit_lists_each_k_once_and_needs_two_k():
+    from experiments import scaling
+
+    def row(k, seed, to_80):
+        return {"k": k, "seed": seed, "profile": "sparse", "method": "regional", "success": 1.0,
+                "to_80": to_80, "frames_to_80": int(to_80 * 60_000)}
+
+    ks, b_min, b_frames = scaling.fit([row(2, 1, 10.0), row(2, 2, 12.0)])
+    assert ks == [2] and b_min is None and b_frames is None  # two seeds of one k are not a fit
+    ks, b_min, _ = scaling.fit([row(4, 1, 40.0), row(2, 1, 10.0), row(2, 2, 10.0), row(4, 2, 40.0)])
+    assert ks == [2, 4] and abs(b_min - 2.0) < 1e-9  # 10 → 40 minutes when k doubles: b = 2
