@@ -11,8 +11,8 @@ from what the evaluations wrote.
 
 It drives the same commands a user types (``distnav train``, ``build-db``, ``evaluate``), and every
 stage skips what is already done: a run that has its budget is kept, an interrupted one is resumed
-(``distnav train --resume``), a selector older than its checkpoint is rebuilt, a curve whose
-checkpoints are all evaluated is kept. So a task can be run on its own (``--tasks 2``); the
+(``distnav train --resume``), a selector older than its checkpoint is rebuilt, a run evaluated with
+the same settings, checkpoint and selector is kept, a curve whose checkpoints are all evaluated is kept. So a task can be run on its own (``--tasks 2``); the
 evaluation JSON keeps the rows of runs evaluated earlier with the same settings, and the report
 merges every task that has results.
 
@@ -28,6 +28,7 @@ merges every task that has results.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import shlex
 import shutil
@@ -41,7 +42,7 @@ from pathlib import Path
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
 from distnav.nav import SMOOTH_K, STARTS
-from distnav.runs import load_checkpoint, read_run_config
+from distnav.runs import CHECKPOINT_NAME, SELECTOR_NAME, load_checkpoint, read_run_config
 from distnav.train.config import PROFILES, TrainConfig, parse_duration, setting
 from experiments.commands import distnav
 from experiments.matrix import METHODS, PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts, trajectories_png
@@ -189,13 +190,17 @@ def merge_results(path: Path, new: dict, finish: Callable[[dict], object] | None
     before it is written (atomically, once); → the merged JSON."""
     old = json.loads(path.read_text()) if path.is_file() else {}
     merged = dict(new)
+    # Rows by run folder, not by the method an evaluation of one run per method names them by: another
+    # run's old row of that method stays.
+    merged["runs"] = {entry.get("run", name) if isinstance(entry, dict) else name: entry
+                      for name, entry in new.get("runs", {}).items()}
     if old.get("settings") == new.get("settings"):
         # A run is the same run under another name (an evaluation names runs by method, or by folder when
         # two share a method): its old row goes.
-        evaluated = set(new["runs"]) | {entry.get("run", name) for name, entry in new["runs"].items()}
+        evaluated = set(new["runs"]) | set(merged["runs"])
         kept = {name: entry for name, entry in old.get("runs", {}).items()
                 if name not in evaluated and entry.get("run", name) not in evaluated}
-        merged["runs"] = {**kept, **new["runs"]}
+        merged["runs"] = {**kept, **merged["runs"]}
     if finish is not None:
         finish(merged)
     text = json.dumps(merged, indent=2) + "\n"
@@ -211,25 +216,70 @@ def distnav_merged(out: Path, *args: str, finish: Callable[[dict], object] | Non
         return merge_results(out, json.loads(fresh.read_text()), finish)
 
 
+def fingerprint(run: Path) -> str:
+    """What an evaluation of ``run`` depends on besides its settings: the bytes of its checkpoint and of its
+    selector (where it has one), as a short sha256."""
+    digest = hashlib.sha256()
+    for name in (CHECKPOINT_NAME, SELECTOR_NAME):
+        path = run / name
+        if path.is_file():
+            digest.update(name.encode())
+            with path.open("rb") as f:
+                for block in iter(lambda: f.read(1 << 20), b""):
+                    digest.update(block)
+    return digest.hexdigest()[:16]
+
+
+def evaluation_settings(trials: int, smooth_k: int, start: str) -> dict:
+    """The settings ``distnav evaluate`` writes for the stage's command line (its other options at their defaults)."""
+    return {"trials": trials, "max_steps": 1000, "seed": 0, "batch": min(100, trials), "smooth_k": smooth_k,
+            "switch_rule": "reset", "sample": True, "starts": start}
+
+
+def runs_to_evaluate(path: Path, runs: list[Path], settings: dict) -> list[Path]:
+    """The ``runs`` whose row in the results JSON ``path`` is missing, from other settings, or of another
+    checkpoint or selector (:func:`fingerprint`); the others' rows stand."""
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    if old.get("settings") != settings:
+        return list(runs)
+    done = {entry.get("run"): entry.get("fingerprint") for entry in old.get("runs", {}).values()}
+    return [run for run in runs if done.get(str(run)) != fingerprint(run)]
+
+
 def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
-    """Table II of every trained run of ``task`` (from its start and from random starts), merged into the
-    results JSON (:func:`merge_results`), and the runs' trajectories from the start (:func:`keep_trajectories`)."""
-    runs = trained_runs(root, task)
-    if not runs:
+    """Table II of every trained run of ``task`` (from its start and from random starts) that is not
+    evaluated yet (:func:`runs_to_evaluate`), merged into the results JSON (:func:`merge_results`), and
+    those runs' trajectories from the start (:func:`keep_trajectories`)."""
+    trained = trained_runs(root, task)
+    if not trained:
         print(f"task {task}: no trained runs to evaluate", flush=True)
         return
     results.mkdir(parents=True, exist_ok=True)
     for start in starts:
+        out = results_json(results, task, start)
+        runs = runs_to_evaluate(out, trained, evaluation_settings(trials, smooth_k, start))
+        for run in sorted(set(trained) - set(runs)):
+            print(f"{run}: evaluated from {start} starts with this checkpoint and selector, kept", flush=True)
+        if not runs:
+            continue
+        prints = {str(run): fingerprint(run) for run in runs}  # before: a training may still write a checkpoint
+
+        def stamp(merged: dict) -> None:
+            for entry in merged["runs"].values():
+                if entry.get("run") in prints:
+                    entry["fingerprint"] = prints[entry["run"]]
+
         args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start, "--smooth-k", str(smooth_k)]
         for run in runs:
             args += ["--run", str(run)]
         if start != "task":
-            distnav_merged(results_json(results, task, start), *args)
+            distnav_merged(out, *args, finish=stamp)
             continue
         with tempfile.TemporaryDirectory() as tmp:  # the runs' first 20 trajectories on the map, one panel per run
             figure = Path(tmp) / "trajectories.png"
-            merged = distnav_merged(results_json(results, task, start), *args, "--plot", str(figure),
-                                    finish=lambda merged: keep_trajectories(results, task, runs, merged, figure))
+            merged = distnav_merged(out, *args, "--plot", str(figure),
+                                    finish=lambda merged: (stamp(merged),
+                                                           keep_trajectories(results, task, runs, merged, figure)))
             drop_unnamed_trajectories(results, task, merged)
 
 

@@ -218,6 +218,9 @@ def test_evaluations_merge_with_the_rows_of_earlier_runs(tmp_path):
     renamed = reproduce.merge_results(path, {"settings": settings, "references": {},
                                              "runs": {"runs/r1": {"run": "runs/r1", "successes": 4}}})
     assert "regional" not in renamed["runs"] and renamed["runs"]["runs/r1"]["successes"] == 4  # same run, new name
+    alone = reproduce.merge_results(path, {"settings": settings, "references": {},
+                                           "runs": {"regional": {"run": "runs/r2", "successes": 6}}})
+    assert alone["runs"]["runs/r1"]["successes"] == 4 and alone["runs"]["runs/r2"]["successes"] == 6  # named by folder
     other = reproduce.merge_results(path, {"settings": {**settings, "trials": 20}, "references": {}, "runs": {}})
     assert other["runs"] == {}  # other settings: the earlier rows are not comparable, and go
 
@@ -405,3 +408,39 @@ def test_a_scaling_fit_lists_each_k_once_and_needs_two_k():
     assert ks == [2] and b_min is None and b_frames is None  # two seeds of one k are not a fit
     ks, b_min, _ = scaling.fit([row(4, 1, 40.0), row(2, 1, 10.0), row(2, 2, 10.0), row(4, 2, 40.0)])
     assert ks == [2, 4] and abs(b_min - 2.0) < 1e-9  # 10 → 40 minutes when k doubles: b = 2
+
+
+def test_the_evaluate_stage_keeps_runs_evaluated_with_this_checkpoint_and_selector(tmp_path, monkeypatch):
+    root, results = tmp_path / "runs", tmp_path / "results"
+    runs = [root / "task3" / "sparse" / name for name in ("regional-s1", "a3c-s1")]
+    for run in runs:
+        run.mkdir(parents=True)
+        (run / "checkpoint.pt").write_bytes(b"weights of " + run.name.encode())
+    (runs[0] / "selector.pt").write_bytes(b"selector")
+    asked = []
+
+    def fake_distnav(*args):  # writes what `distnav evaluate` would: a row per --run, and the figure
+        named = [args[i + 1] for i, a in enumerate(args) if a == "--run"]
+        asked.append((args[args.index("--starts") + 1], named))
+        settings = reproduce.evaluation_settings(int(args[args.index("--trials") + 1]), 5, asked[-1][0])
+        rows = {run: {"run": run, "successes": len(asked)} for run in named}
+        Path(args[args.index("--json") + 1]).write_text(json.dumps({"settings": settings, "runs": rows}))
+        if "--plot" in args:
+            Path(args[args.index("--plot") + 1]).write_bytes(b"png")
+
+    monkeypatch.setattr(reproduce, "distnav", fake_distnav)
+    monkeypatch.setattr(reproduce, "trained_runs", lambda root_, task: runs)
+    evaluate = lambda: reproduce.evaluate("3", root, 100, results, ["task", "random"], 5)  # noqa: E731
+    evaluate()
+    assert asked == [("task", [str(r) for r in runs]), ("random", [str(r) for r in runs])]
+    evaluate()  # nothing changed: nothing evaluated again
+    assert len(asked) == 2
+    (runs[0] / "selector.pt").write_bytes(b"a refitted selector")  # a new selector: that run again, alone
+    evaluate()
+    assert asked[2:] == [("task", [str(runs[0])]), ("random", [str(runs[0])])]
+    saved = json.loads((results / "task3.json").read_text())["runs"]
+    assert saved[str(runs[0])]["successes"] == 3 and saved[str(runs[1])]["successes"] == 1
+    assert saved[str(runs[0])]["fingerprint"] == reproduce.fingerprint(runs[0])
+    assert saved[str(runs[0])]["trajectories"] == "task3_trajectories_sparse-regional-s1.png"
+    reproduce.evaluate("3", root, 50, results, ["task"], 5)  # other settings: every run
+    assert asked[-1] == ("task", [str(r) for r in runs])
