@@ -12,9 +12,9 @@ from what the evaluations wrote.
 It drives the same commands a user types (``distnav train``, ``build-db``, ``evaluate``), and every
 stage skips what is already done: a run that has its budget is kept, an interrupted one is resumed
 (``distnav train --resume``), a selector older than its checkpoint is rebuilt, a run evaluated with
-the same settings, checkpoint and selector is kept, a curve whose checkpoints are all evaluated is kept. So a task can be run on its own (``--tasks 2``); the
-evaluation JSON keeps the rows of runs evaluated earlier with the same settings, and the report
-merges every task that has results.
+the same settings, checkpoint and selector is kept, a curve whose checkpoints are all evaluated is
+kept. So a task can be run on its own (``--tasks 2``); the evaluation JSON keeps the rows of runs
+evaluated earlier with the same settings, and the report merges every task that has results.
 
     python -m experiments.reproduce                       # every task and profile, the defaults (≈ 4.5 h)
     python -m experiments.reproduce --tasks 1 --profiles sparse --budget 3m --stages train db
@@ -231,7 +231,8 @@ def fingerprint(run: Path) -> str:
 
 
 def evaluation_settings(trials: int, smooth_k: int, start: str) -> dict:
-    """The settings ``distnav evaluate`` writes for the stage's command line (its other options at their defaults)."""
+    """The settings ``distnav evaluate`` writes for the stage's command line (its other options at their
+    defaults); a key the CLI adds one day makes every run be evaluated again, never one kept wrongly."""
     return {"trials": trials, "max_steps": 1000, "seed": 0, "batch": min(100, trials), "smooth_k": smooth_k,
             "switch_rule": "reset", "sample": True, "starts": start}
 
