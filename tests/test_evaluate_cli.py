@@ -206,3 +206,15 @@ def test_curve_every_n_keeps_every_nth_checkpoint_and_the_last(tmp_path):
     assert frames(3) == [3, 6, 7] and frames(7) == [7] and frames(10) == [7]
     with pytest.raises(DistnavError, match="every"):
         checkpoint_files(tmp_path, 0)
+
+
+def test_the_reproduce_stage_knows_the_settings_evaluate_writes(trained, tmp_path):
+    from experiments.reproduce import evaluation_settings
+
+    _, task, regional, _ = trained
+    out_json = tmp_path / "settings.json"
+    code, output = run("evaluate", "--task", task, "--run", regional, "--trials", "2", "--smooth-k", "3",
+                       "--no-references", "--json", out_json)
+    assert code == 0, output
+    # What the stage compares before keeping a run's row: a mismatch would evaluate every run every time.
+    assert json.loads(out_json.read_text())["settings"] == evaluation_settings(2, 3, "task")
