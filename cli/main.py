@@ -15,14 +15,15 @@ from distnav.errors import DistnavError
 
 
 class DistnavGroup(click.Group):
-    """A click group that turns a :class:`DistnavError` into one line on stderr and exit status 2."""
+    """A click group that turns a :class:`DistnavError` into one line on stderr and its exit status: 2 for
+    bad input, 1 for a file that could not be written (:class:`distnav.errors.WriteFailed`)."""
 
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
         except DistnavError as err:
             click.echo(f"error: {err}", err=True)
-            sys.exit(2)
+            sys.exit(err.exit_code)
 
 
 @click.group(cls=DistnavGroup, context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
