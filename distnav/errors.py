@@ -78,6 +78,10 @@ class WriteFailed(DistnavError):
             space = "size unknown"
         if self.free is not None:
             space += f", {format_bytes(self.free)} free there"
-        kept = (f"the earlier {self.kept} is kept" if self.kept is not None
-                else "nothing was left there")
+        if self.kept is None:
+            kept = "no earlier file there, and nothing half-written left"
+        elif self.kept == self.path:
+            kept = "the earlier file there is kept, intact"
+        else:
+            kept = f"{self.kept} is kept, intact"
         return f"could not write {name}: {self.reason} ({space}); {kept}"
