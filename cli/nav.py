@@ -7,8 +7,9 @@ from pathlib import Path
 
 import click
 
-from distnav.nav import SMOOTH_K, STARTS
 from distnav.config import PRECISIONS
+from distnav.nav import STARTS, SWITCH_RULES
+from distnav.nav.settings import CURVE_DEFAULTS, DEFAULTS, EvaluationSettings
 from distnav_cli.options import backend_option, task_option
 
 run_dir_type = click.Path(file_okay=False, path_type=Path)
@@ -59,18 +60,19 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
 @task_option
 @click.option("--run", "runs", multiple=True, type=run_dir_type,
               help="Run directory (repeat for several)  [default: every trained run among runs/<task>/<profile>/<method>]")
-@click.option("--trials", type=int, default=100, show_default=True, help="Trials per run.")
-@click.option("--starts", type=click.Choice(STARTS), default="task", show_default=True,
+@click.option("--trials", type=int, default=DEFAULTS.trials, show_default=True, help="Trials per run.")
+@click.option("--starts", type=click.Choice(STARTS), default=DEFAULTS.starts, show_default=True,
               help="Where trials start: the task's start, or random poses (the same for every run) anywhere "
                    "the goal can be reached from.")
-@click.option("--max-steps", type=int, default=1000, show_default=True, help="Actions before a trial fails.")
-@click.option("--seed", type=int, default=0, show_default=True,
+@click.option("--max-steps", type=int, default=DEFAULTS.max_steps, show_default=True,
+              help="Actions before a trial fails.")
+@click.option("--seed", type=int, default=DEFAULTS.seed, show_default=True,
               help="Seed of the sampled actions (the same seed and --batch give the same trials).")
-@click.option("--smooth-k", type=int, default=SMOOTH_K, show_default=True,
+@click.option("--smooth-k", type=int, default=DEFAULTS.smooth_k, show_default=True,
               help="Act with the majority of the selector's last k answers (1: the paper's per-frame choice).")
-@click.option("--switch-rule", type=click.Choice(["reset", "keep"]), default="reset", show_default=True,
+@click.option("--switch-rule", type=click.Choice(SWITCH_RULES), default=DEFAULTS.switch_rule, show_default=True,
               help="reset: a region head's LSTM state restarts on entering its region; keep: it persists.")
-@click.option("--batch", type=int, default=100, show_default=True, help="Trials stepped in lockstep.")
+@click.option("--batch", type=int, default=DEFAULTS.batch, show_default=True, help="Trials stepped in lockstep.")
 @click.option("--no-references", is_flag=True, help="Skip the shortest-path oracle and uniform random rows.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the numbers as JSON.")
@@ -87,11 +89,10 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
     from distnav.nav import figures
 
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
-    report = ev.evaluate(
-        task, list(runs) or None, trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
-        switch_rule=switch_rule, references=not no_references, batch=batch, backend=backend, echo=echo,
-        starts=starts, precision=precision,
-    )
+    settings = EvaluationSettings(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
+                                  switch_rule=switch_rule, batch=batch, starts=starts)
+    report = ev.evaluate(task, list(runs) or None, settings, references=not no_references, backend=backend,
+                         echo=echo, precision=precision)
     click.echo(report.to_markdown())
     if json_path is not None:
         click.echo(f"wrote {ev.write_json(report, json_path)}", err=True)
@@ -105,11 +106,13 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
 @task_option
 @click.option("--run", "runs", multiple=True, required=True, type=run_dir_type,
               help="Run directory; every checkpoint it kept in RUN/checkpoints/ and its last (repeat for several).")
-@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trials per checkpoint.")
-@click.option("--max-steps", type=click.IntRange(min=1), default=1000, show_default=True,
+@click.option("--trials", type=click.IntRange(min=1), default=CURVE_DEFAULTS.trials, show_default=True,
+              help="Trials per checkpoint.")
+@click.option("--max-steps", type=click.IntRange(min=1), default=CURVE_DEFAULTS.max_steps, show_default=True,
               help="Actions before a trial fails.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the sampled actions and the selectors.")
-@click.option("--smooth-k", type=click.IntRange(min=1), default=SMOOTH_K, show_default=True,
+@click.option("--seed", type=int, default=CURVE_DEFAULTS.seed, show_default=True,
+              help="Seed of the sampled actions and the selectors.")
+@click.option("--smooth-k", type=click.IntRange(min=1), default=CURVE_DEFAULTS.smooth_k, show_default=True,
               help="Act with the majority of the selector's last k answers.")
 @click.option("--every", type=click.IntRange(min=1), default=1, show_default=True,
               help="Evaluate every N-th kept checkpoint, and the last (a long run's curve in fewer points).")
@@ -129,8 +132,8 @@ def curve(task, runs, trials, max_steps, seed, smooth_k, every, json_path, plot_
     from distnav.nav.curve import evaluate_checkpoints, plot_success_against_time
 
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
-    result = {"task": str(task), "settings": {"trials": trials, "max_steps": max_steps, "seed": seed,
-                                              "smooth_k": smooth_k, "starts": "task"}, "runs": {}}
+    settings = CURVE_DEFAULTS.replace(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k)
+    result = {"task": str(task), "settings": settings.curve_recorded(), "runs": {}}
     click.echo("| run | checkpoint | minutes | frames | success | SPL |\n|---|---|---|---|---|---|")
     for run in runs:
         points = evaluate_checkpoints(run, task, trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
@@ -141,7 +144,7 @@ def curve(task, runs, trials, max_steps, seed, smooth_k, every, json_path, plot_
                        f"{p['successes']}/{p['trials']} | {p['spl']:.3f} |")
     if json_path is not None:
         text = json.dumps(result, indent=2) + "\n"
-        atomic_write(json_path, lambda tmp: tmp.write_text(text))
+        atomic_write(json_path, lambda tmp: tmp.write_text(text), size=len(text.encode()), what="curve JSON")
         echo(f"wrote {json_path}")
     if plot_path is not None:
         panels = {f"task {task}": {str(run): [result["runs"][str(run)]["points"]] for run in runs}}

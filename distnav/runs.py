@@ -10,6 +10,7 @@ A run directory (``distnav train --out RUN``; by default :func:`default_run_dir`
     embeddings.h5        the embedding database (distnav build-db; distnav.nav.database)
     selector.pt          the region selector fit on it (distnav.nav.selector)
 
+:class:`RunDir` names these paths and reads them (config, checkpoint, episodes.csv) for every other module;
 :func:`write_run_config` / :func:`read_run_config` and :func:`save_checkpoint` /
 :func:`load_checkpoint` are the only code that touches config.yaml and checkpoint.pt;
 :func:`open_run` loads a finished run for build-db, evaluation and deployment and checks that its
@@ -20,6 +21,7 @@ warning line, a renamed one renamed), so a later cleanup never breaks a user's r
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import datetime
 import hashlib
@@ -37,7 +39,7 @@ import yaml
 from distnav import __version__
 from distnav.config import TaskConfig, from_dict, load_task, load_yaml, stable_hash, to_dict
 from distnav.errors import ConfigError, DistnavError
-from distnav.io import atomic_write
+from distnav.io import atomic_write, estimate_bytes
 from distnav.model import ModelConfig, RegionModels
 from distnav.precision import cpu_has_bf16_engines
 from distnav.train.config import METHODS, PROFILE_NAMES, TrainConfig
@@ -59,6 +61,14 @@ SELECTOR_NAME = "selector.pt"
 TRAINING_FILES = (CONFIG_NAME, CHECKPOINT_NAME, CHECKPOINTS_DIR, EPISODES_NAME, TENSORBOARD_DIR)
 """What `distnav train` writes: a folder holding any of them already has a run."""
 RUNS_ROOT = Path("runs")
+PERIODIC_PATTERN = "frames-*.pt"
+"""The periodic checkpoints in checkpoints/: frames-<frames, 12 digits>.pt, so that names sort by frames."""
+EPISODES_TEXT_COLUMNS = ("region",)
+"""episodes.csv's columns that hold words; every other column holds a number (empty: not recorded)."""
+EPISODES_REQUIRED = ("region", "episode")
+"""Columns every episodes.csv has (the others came and may come one by one: distnav.train.runlog.EPISODE_FIELDS)."""
+BUDGET_KEYS = ("time_budget", "max_frames", "episodes")
+"""The TrainConfig budgets (the first reached stops training), as :meth:`RunDir.budget` records them."""
 
 REMOVED_OPTIONS = {"collision_penalty": 2, "model.head_bump": 2}
 """Removed options and the format that removed them (they did not help: experiments/results/notes.md)."""
@@ -81,6 +91,156 @@ def default_run_dirs(task_name: str) -> list[Path]:
 def run_dir_of(cfg: TrainConfig, task: TaskConfig) -> Path:
     """The run directory of ``cfg`` on ``task``: its ``out``, or the default."""
     return Path(cfg.out) if cfg.out else default_run_dir(task.name, cfg.profile, cfg.method)
+
+
+@dataclass(frozen=True)
+class RunDir:
+    """A run folder: the paths of its files (the only place their names are spelled for other modules) and
+    readers of them. ``RunDir("runs/task1/shaped/regional").checkpoint`` → …/checkpoint.pt."""
+
+    root: Path
+    """The folder (``distnav train --out``)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "root", Path(self.root))
+
+    # ---- paths
+    @property
+    def config(self) -> Path:
+        """config.yaml: the resolved task and TrainConfig (:func:`write_run_config`)."""
+        return self.root / CONFIG_NAME
+
+    @property
+    def checkpoint(self) -> Path:
+        """checkpoint.pt: the latest checkpoint."""
+        return self.root / CHECKPOINT_NAME
+
+    @property
+    def checkpoints(self) -> Path:
+        """checkpoints/: the periodic checkpoints kept."""
+        return self.root / CHECKPOINTS_DIR
+
+    @property
+    def episodes(self) -> Path:
+        """episodes.csv: one row per finished episode."""
+        return self.root / EPISODES_NAME
+
+    @property
+    def tensorboard(self) -> Path:
+        """tensorboard/: event files."""
+        return self.root / TENSORBOARD_DIR
+
+    @property
+    def embeddings(self) -> Path:
+        """embeddings.h5: the embedding database of `distnav build-db`."""
+        return self.root / DB_NAME
+
+    @property
+    def selector(self) -> Path:
+        """selector.pt: the region selector of `distnav build-db`."""
+        return self.root / SELECTOR_NAME
+
+    def periodic_checkpoint(self, frames: int) -> Path:
+        """checkpoints/frames-<frames>.pt, the periodic checkpoint at ``frames``."""
+        return self.checkpoints / f"frames-{int(frames):012d}.pt"
+
+    def kept_checkpoints(self) -> list[Path]:
+        """The periodic checkpoints kept, oldest (fewest frames) first."""
+        return sorted(self.checkpoints.glob(PERIODIC_PATTERN))
+
+    def has_training(self) -> list[str]:
+        """The files of `distnav train` this folder holds already (empty: no run here)."""
+        return [name for name in TRAINING_FILES if (self.root / name).exists()]
+
+    def is_trained(self) -> bool:
+        """Whether it holds a checkpoint.pt (evaluate and build-db need one)."""
+        return self.checkpoint.is_file()
+
+    # ---- readers
+    def read_config(self) -> tuple[TrainConfig, TaskConfig, dict]:
+        """The TrainConfig, task and raw mapping of config.yaml (any format version; :func:`read_run_config`)."""
+        return read_run_config(self.root)
+
+    def raw_config(self) -> dict:
+        """config.yaml as written, not upgraded (a missing or unparsable file is a :class:`ConfigError`)."""
+        data = load_yaml(self.config)
+        if not isinstance(data, dict):
+            raise ConfigError(f"{self.config}: not a distnav run config (expected a mapping)")
+        return data
+
+    def heads(self) -> list[str]:
+        """The run's region models in the task's order (config.yaml's ``heads``)."""
+        return [str(h) for h in self.raw_config().get("heads") or []]
+
+    def read_checkpoint(self, task_hash: str | None = None) -> Checkpoint:
+        """checkpoint.pt, loaded (:func:`load_checkpoint`)."""
+        return load_checkpoint(self.checkpoint, task_hash=task_hash)
+
+    def episode_rows(self) -> list[dict[str, Any]]:
+        """episodes.csv's rows in file order: ``region`` a str, every other column a float (NaN where empty).
+
+        A missing file is a :class:`DistnavError`; so is a corrupt one (a missing column, a row of the wrong
+        length, a value that is not a number, bytes that are not text), naming the file and the line, never
+        read as fewer episodes. An empty file (a run that has not written its header yet) has no rows.
+        """
+        path = self.episodes
+        if not path.is_file():
+            raise DistnavError(f"{self.root}: no {EPISODES_NAME} (is this a run directory of `distnav train`?)")
+        damaged = "the file is damaged: repair or delete that line"
+        rows: list[dict[str, Any]] = []
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            try:
+                fields = reader.fieldnames
+                if fields is None:
+                    return rows
+                missing = [c for c in EPISODES_REQUIRED if c not in fields]
+                if missing:
+                    raise DistnavError(f"{path}, line 1: not an {EPISODES_NAME} header (no {', '.join(missing)} "
+                                       f"column); {damaged}")
+                for raw in reader:
+                    where = f"{path}, line {reader.line_num}"
+                    if None in raw:  # DictReader files a row's surplus fields under None
+                        raise DistnavError(f"{where}: {len(fields) + len(raw[None])} fields where the header has "
+                                           f"{len(fields)}; {damaged}")
+                    if None in raw.values():  # ... and pads a short row with None
+                        raise DistnavError(f"{where}: fewer fields than the header's {len(fields)} (cut short by "
+                                           f"a crash?); {damaged}")
+                    row: dict[str, Any] = {}
+                    for key, value in raw.items():
+                        if key in EPISODES_TEXT_COLUMNS:
+                            row[key] = value
+                            continue
+                        try:
+                            row[key] = float(value) if value.strip() else float("nan")
+                        except ValueError:
+                            raise DistnavError(f"{where}: column {key!r} holds {value!r}, not a number; "
+                                               f"{damaged}") from None
+                    rows.append(row)
+            except csv.Error as err:
+                raise DistnavError(f"{path}, line {reader.line_num}: not CSV ({err}); {damaged}") from None
+            except UnicodeDecodeError as err:
+                raise DistnavError(f"{path}, after line {reader.line_num}: not text ({err.reason}); {damaged}") from None
+        return rows
+
+    def budget(self) -> dict:
+        """The run's budget as configured (config.yaml) and as trained (checkpoint.pt's counters); see
+        :func:`training_budget`."""
+        train, _, _ = self.read_config()
+        return training_budget(train, self.read_checkpoint().counters)
+
+
+def training_budget(train: TrainConfig, counters: dict) -> dict:
+    """What a run was given and what it used, as the evaluation JSON's rows record it: the budgets of
+    ``train`` as configured (``time_budget`` e.g. '8m', ``max_frames``, ``episodes`` per region; None: not
+    set) and, from a checkpoint's ``counters``, the frames, seconds (``elapsed_s``) and episodes (all regions
+    together) it trained."""
+    episodes = counters.get("episodes", [])
+    trained_episodes = sum(int(n) for n in episodes) if isinstance(episodes, (list, tuple)) else int(episodes)
+    return {**{key: getattr(train, key) for key in BUDGET_KEYS},
+            "trained_frames": int(counters.get("frames", 0)),
+            "trained_s": round(float(counters.get("elapsed_s", 0.0)), 1),
+            "trained_episodes": trained_episodes}
 
 
 def task_hash(world: World) -> str:
@@ -185,7 +345,7 @@ def write_run_config(run_dir: Path, cfg: TrainConfig, task: TaskConfig, task_has
     }
     text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
     path = Path(run_dir) / CONFIG_NAME
-    atomic_write(path, lambda tmp: tmp.write_text(text))
+    atomic_write(path, lambda tmp: tmp.write_text(text), size=len(text.encode()), what="run config")
     return path
 
 
@@ -244,7 +404,7 @@ def save_checkpoint(path: Path, models: RegionModels, optimizer: torch.optim.Opt
         "train": to_dict(cfg),
         "status": status,
     }
-    atomic_write(Path(path), lambda tmp: torch.save(payload, tmp))
+    atomic_write(Path(path), lambda tmp: torch.save(payload, tmp), size=estimate_bytes(payload), what="checkpoint")
 
 
 def load_checkpoint(path: str | Path, task_hash: str | None = None) -> Checkpoint:
@@ -308,6 +468,16 @@ class TrainedRun:
     @property
     def method(self) -> str:
         return self.train.method
+
+    @property
+    def folder(self) -> RunDir:
+        """The run folder's paths and readers."""
+        return RunDir(self.run_dir)
+
+    @property
+    def budget(self) -> dict:
+        """Its budget as configured and as trained (:func:`training_budget` of the checkpoint loaded)."""
+        return training_budget(self.train, self.checkpoint.counters)
 
 
 def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None,

@@ -4,3 +4,5 @@ SMOOTH_K = 5
 """Selector answers a run's navigator votes over by default (distnav.nav.navigator explains why)."""
 STARTS = ("task", "random")
 """Where evaluation trials start: the task's start, or seeded random poses (distnav.nav.evaluate)."""
+SWITCH_RULES = ("reset", "keep")
+"""What a region head's LSTM state does when the navigator switches to it (distnav.nav.navigator explains)."""

@@ -23,14 +23,14 @@ import numpy as np
 
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
-from distnav.nav import SMOOTH_K
 from distnav.nav.database import build_database, model_embed_fn
 from distnav.nav.metrics import summarize
 from distnav.nav.navigator import Navigator
 from distnav.nav.selector.fitting import fit_selector, rows_for_heads
 from distnav.nav.selector.kinds import EMBEDDING_KINDS
+from distnav.nav.settings import CURVE_DEFAULTS
 from distnav.nav.trials import make_trial_envs, run_trials
-from distnav.runs import CHECKPOINT_NAME, CHECKPOINTS_DIR, encoder_digest, load_checkpoint, open_run
+from distnav.runs import RunDir, encoder_digest, load_checkpoint, open_run
 
 
 def checkpoint_files(run_dir: str | Path, every: int = 1) -> list[Path]:
@@ -38,9 +38,9 @@ def checkpoint_files(run_dir: str | Path, every: int = 1) -> list[Path]:
     ``every`` N: only every N-th kept checkpoint (the N-th, the 2N-th, …), and always the last one."""
     if every < 1:
         raise DistnavError(f"every: expected a whole number of at least 1, got {every}")
-    run_dir = Path(run_dir)
-    kept = sorted((run_dir / CHECKPOINTS_DIR).glob("frames-*.pt"))
-    final = run_dir / CHECKPOINT_NAME
+    run = RunDir(run_dir)
+    kept = run.kept_checkpoints()
+    final = run.checkpoint
     if final.is_file():
         frames = int(load_checkpoint(final).counters["frames"])
         if not kept or int(kept[-1].stem.split("-")[1]) != frames:
@@ -54,10 +54,10 @@ def evaluate_checkpoints(
     run_dir: str | Path,
     task: Any = None,
     *,
-    trials: int = 20,
-    max_steps: int = 1000,
-    seed: int = 0,
-    smooth_k: int = SMOOTH_K,
+    trials: int = CURVE_DEFAULTS.trials,
+    max_steps: int = CURVE_DEFAULTS.max_steps,
+    seed: int = CURVE_DEFAULTS.seed,
+    smooth_k: int = CURVE_DEFAULTS.smooth_k,
     selector_kinds: tuple[str, ...] = EMBEDDING_KINDS,
     backend: str = "auto",
     precision: str | None = None,
@@ -70,8 +70,7 @@ def evaluate_checkpoints(
 
     The trials start at the task's start, with sampled actions from ``seed`` (the same trials for
     every checkpoint and run, as in ``distnav evaluate``)."""
-    if trials < 1 or max_steps < 1:
-        raise DistnavError(f"trials and max-steps must be at least 1 (got {trials}, {max_steps})")
+    settings = CURVE_DEFAULTS.replace(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k)  # checked
     echo = echo or (lambda _: None)
     files = checkpoint_files(run_dir, every)
     envs = None
@@ -91,7 +90,7 @@ def evaluate_checkpoints(
                                   seed=seed)
             selector, held_out = report.selector, report.scores[report.selector.kind].accuracy
         if envs is None:  # every checkpoint of a run navigates the same world
-            envs = make_trial_envs(trained.world, min(trials, 100), max_steps, backend, "task")
+            envs = make_trial_envs(trained.world, settings.lockstep, max_steps, backend, settings.starts)
         navigator = Navigator(models, selector, smooth_k=smooth_k, seed=seed)
         summary = summarize(run_trials(navigator, envs, trials, seed=seed, progress=False))
         counters = trained.checkpoint.counters

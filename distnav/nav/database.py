@@ -32,7 +32,7 @@ from tqdm import tqdm
 
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
-from distnav.runs import DB_NAME, TrainedRun, check_provenance, encoder_digest, open_run, task_hash
+from distnav.runs import TrainedRun, check_provenance, encoder_digest, open_run, task_hash
 
 DB_FORMAT = "distnav-embeddings-v1"
 EmbedFn = Callable[[np.ndarray], np.ndarray]
@@ -194,7 +194,9 @@ def write_database(db: EmbeddingDatabase, path: Path) -> None:
             for key, value in db.attrs.items():
                 f.attrs[key] = value
 
-    atomic_write(path, write)
+    # The arrays as stored (float32 embeddings; int32 indices): the file's size but for h5's few kB of headers.
+    size = 4 * (db.embeddings.size + db.regions.size + db.poses.size + db.cells.size + db.pose_index.size)
+    atomic_write(path, write, size=size, what="embedding database")
 
 
 def load_database(
@@ -241,7 +243,7 @@ def build_run_database(
     return build_database(
         trained.world,
         model_embed_fn(models),
-        trained.run_dir / DB_NAME,
+        trained.folder.embeddings,
         backend=backend or trained.train.backend,
         extra=extra,
         seed=seed,

@@ -4,7 +4,9 @@ tests and the reproduction script use, and its report (Markdown table, JSON).
 :func:`evaluate` runs every trained run's :class:`~distnav.nav.navigator.Navigator` and the two
 reference rows (the shortest-path oracle and a uniformly random policy, :mod:`distnav.nav.policies`)
 through the same trials (:mod:`distnav.nav.trials`) and summarises each row with the metrics of
-:mod:`distnav.nav.metrics`. :mod:`distnav.nav.figures` draws a report's trajectories and a GIF of one trial.
+:mod:`distnav.nav.metrics`. :class:`EvaluationSettings` (:mod:`distnav.nav.settings`) holds the settings
+and their defaults, which the CLI's options show and the JSON records. :mod:`distnav.nav.figures` draws a
+report's trajectories and a GIF of one trial.
 """
 
 from __future__ import annotations
@@ -20,13 +22,13 @@ import numpy as np
 from distnav.config import load_task
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
-from distnav.nav import SMOOTH_K, STARTS
 from distnav.nav.metrics import TrialResult, summarize
 from distnav.nav.navigator import Navigator
 from distnav.nav.policies import OraclePolicy, RandomPolicy
 from distnav.nav.protocols import Policy
+from distnav.nav.settings import DEFAULTS, EvaluationSettings
 from distnav.nav.trials import START_TEXT, make_trial_envs, run_trials
-from distnav.runs import CHECKPOINT_NAME, default_run_dirs, open_run
+from distnav.runs import RunDir, default_run_dirs, open_run
 from distnav.train.config import METHODS
 from distnav.world.world import World
 
@@ -43,12 +45,15 @@ class EvaluationRow:
     region_names: list[str] | None = None
     """Regions the selected indices refer to (the world's), None without a selector."""
     steps_per_second: float = 0.0
+    budget: dict | None = None
+    """A run row's training budget as configured and as trained (:attr:`distnav.runs.TrainedRun.budget`)."""
 
 
 @dataclass
 class EvaluationReport:
     task: str
     settings: dict
+    """:meth:`EvaluationSettings.recorded` of the settings it ran by."""
     rows: list[EvaluationRow]
 
     def row(self, name: str) -> EvaluationRow:
@@ -64,8 +69,11 @@ class EvaluationReport:
             return value
 
         def entry(r):
-            return {"run": r.run_dir, **{k: clean(v) for k, v in r.summary.items()},
-                    "steps_per_second": round(r.steps_per_second, 1), "failed_in": failed_in(r)}
+            row = {"run": r.run_dir, **{k: clean(v) for k, v in r.summary.items()},
+                   "steps_per_second": round(r.steps_per_second, 1), "failed_in": failed_in(r)}
+            if r.budget is not None:
+                row["budget"] = r.budget
+            return row
 
         return {
             "task": self.task,
@@ -117,36 +125,30 @@ def failed_in(row: EvaluationRow) -> dict[str, int] | None:
 def evaluate(
     task: Any,
     runs: Sequence[str | Path] | None = None,
+    settings: EvaluationSettings | None = None,
     *,
-    trials: int = 100,
-    max_steps: int = 1000,
-    seed: int = 0,
-    smooth_k: int = SMOOTH_K,
-    switch_rule: str = "reset",
     references: bool = True,
-    batch: int = 100,
     backend: str = "auto",
     progress: bool = True,
     echo=None,
-    starts: str = "task",
     precision: str | None = None,
+    **overrides: Any,
 ) -> EvaluationReport:
     """Evaluate every run (default: those of :func:`distnav.runs.default_run_dirs` that exist) and the
-    reference rows on ``task``.
+    reference rows on ``task``, by ``settings`` (default: :data:`distnav.nav.settings.DEFAULTS`) with
+    ``overrides`` (its field names: ``trials=20, starts="random"``, ...).
 
     Each run's navigator acts in a world with the run's own agent and regions; the run must have been
     trained on this task's scene, start and goal. The references use the first run's world (the
     task's own world without runs). ``starts="random"`` starts trial i at a random pose drawn from
     seed + i, the same poses for every run and reference row.
     """
-    if starts not in STARTS:
-        raise DistnavError(f"starts: {starts!r} is not one of {', '.join(map(repr, STARTS))}")
-    if trials < 1 or max_steps < 1 or batch < 1:
-        raise DistnavError(f"trials, max-steps and batch must be at least 1 (got {trials}, {max_steps}, {batch})")
+    settings = (settings or DEFAULTS).replace(**overrides)  # checks every value (EvaluationSettings)
+    trials, max_steps, seed, starts = settings.trials, settings.max_steps, settings.seed, settings.starts
     task_cfg = load_task(task)
     if runs is None:
         candidates = default_run_dirs(task_cfg.name)
-        runs = [r for r in candidates if (r / CHECKPOINT_NAME).is_file()]
+        runs = [r for r in candidates if RunDir(r).is_trained()]
         if not runs:
             raise DistnavError(
                 f"no trained run in the default folders ({', '.join(map(str, candidates[:len(METHODS)]))}, ...): "
@@ -154,25 +156,26 @@ def evaluate(
             )
     echo = echo or (lambda _: None)
     trained = [open_run(r, task_cfg, precision) for r in runs]
-    navigators = [Navigator.from_run(t, smooth_k=smooth_k, switch_rule=switch_rule, seed=seed) for t in trained]
+    navigators = [Navigator.from_run(t, smooth_k=settings.smooth_k, switch_rule=settings.switch_rule, seed=seed)
+                  for t in trained]
     names = [t.method for t in trained]
     if len(set(names)) < len(names):
         names = [str(t.run_dir) for t in trained]
-    size = min(batch, trials)
+    size = settings.lockstep
     rows: list[EvaluationRow] = []
     for name, t, nav in zip(names, trained, navigators):
         echo(f"evaluating {name} ({t.run_dir}): {trials} trials")
-        rows.append(_evaluate_policy(nav, name, "run", t.world, size, trials, max_steps, seed, backend, progress,
-                                     str(t.run_dir), starts=starts))
+        row = _evaluate_policy(nav, name, "run", t.world, size, trials, max_steps, seed, backend, progress,
+                               str(t.run_dir), starts=starts)
+        row.budget = t.budget
+        rows.append(row)
     if references:
         world = trained[0].world if trained else World.load(task_cfg)
         envs = make_trial_envs(world, size, max_steps, backend, starts)
         for policy in (OraclePolicy(envs), RandomPolicy()):
             rows.append(_evaluate_policy(policy, policy.name, "reference", world, size, trials, max_steps,
                                                     seed, backend, progress, envs=envs))
-    settings = {"trials": trials, "max_steps": max_steps, "seed": seed, "batch": size, "smooth_k": smooth_k,
-                "switch_rule": switch_rule, "sample": True, "starts": starts}
-    return EvaluationReport(task_cfg.name, settings, rows)
+    return EvaluationReport(task_cfg.name, settings.recorded(), rows)
 
 
 def _evaluate_policy(policy: Policy, name, kind, world, size, trials, max_steps, seed, backend, progress,
@@ -188,6 +191,6 @@ def _evaluate_policy(policy: Policy, name, kind, world, size, trials, max_steps,
 
 def write_json(report: EvaluationReport, path: Path) -> Path:
     """Write :meth:`EvaluationReport.to_json` to ``path`` (atomically); → the path."""
-    text = json.dumps(report.to_json(), indent=2)
-    atomic_write(Path(path), lambda tmp: tmp.write_text(text + "\n"))
+    text = json.dumps(report.to_json(), indent=2) + "\n"
+    atomic_write(Path(path), lambda tmp: tmp.write_text(text), size=len(text.encode()), what="evaluation JSON")
     return Path(path)

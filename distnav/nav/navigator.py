@@ -41,13 +41,10 @@ import torch.nn.functional as F
 
 from distnav.errors import DistnavError
 from distnav.model import RegionModels
-from distnav.nav import SMOOTH_K
+from distnav.nav import SMOOTH_K, SWITCH_RULES
 from distnav.nav.protocols import Selector
 from distnav.nav.selector import load_selector
-from distnav.runs import SELECTOR_NAME, TrainedRun, encoder_digest, open_run
-
-SWITCH_RULES = ("reset", "keep")
-
+from distnav.runs import TrainedRun, encoder_digest, open_run
 
 
 def majority_recent(history: np.ndarray, count: np.ndarray, num_regions: int) -> np.ndarray:
@@ -131,7 +128,7 @@ class Navigator:
         selector = None
         if len(models.region_names) > 1:
             selector = load_selector(
-                trained.run_dir / SELECTOR_NAME,
+                trained.folder.selector,
                 scene_hash=trained.checkpoint.task_hash,
                 encoder_sha256=encoder_digest(models.encoder),
             )

@@ -3,42 +3,45 @@ runs with one label (the seeds of a method) drawn as their mean with a min–max
 
 from __future__ import annotations
 
-import csv
+import logging
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
+from distnav.runs import RunDir
+
+log = logging.getLogger("distnav")
+
+
+CURVE_KEYS = ("episode", "length", "return", "success", "wall_time")
+"""The episodes.csv columns a curve is drawn from (a run begun before ``wall_time`` existed has NaN there)."""
 
 
 def read_episodes(run_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
     """``RUN/episodes.csv`` → {region: {"episode", "length", "return", "success", "wall_time" (s): arrays sorted
-    by episode}}."""
-    path = Path(run_dir) / "episodes.csv"
-    if not path.is_file():
-        raise DistnavError(f"{run_dir}: no episodes.csv (is this a run directory of `distnav train`?)")
+    by episode}}. A missing or damaged file is a :class:`DistnavError` naming it (and the line)."""
     per_region: dict[str, list[dict]] = {}
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            per_region.setdefault(row["region"], []).append(row)
+    for row in RunDir(run_dir).episode_rows():
+        per_region.setdefault(row["region"], []).append(row)
     curves = {}
     for region, rows in per_region.items():
-        rows.sort(key=lambda r: int(r["episode"]))
-        curves[region] = {
-            key: np.array([float(r.get(key) or "nan") for r in rows])
-            for key in ("episode", "length", "return", "success", "wall_time")
-        }
+        rows.sort(key=lambda r: r["episode"])
+        curves[region] = {key: np.array([r.get(key, np.nan) for r in rows], dtype=float) for key in CURVE_KEYS}
     return curves
 
 
 def _heads(run_dir: str | Path) -> list[str]:
-    """The run's region models in the task's order, from its config.yaml (empty if unreadable)."""
+    """The run's region models in the task's order, from its config.yaml; without one (a folder holding only
+    episodes.csv) or with an unreadable one (said in a warning line), none: the curves keep the CSV's order."""
+    run = RunDir(run_dir)
+    if not run.config.is_file():
+        return []
     try:
-        heads = yaml.safe_load((Path(run_dir) / "config.yaml").read_text()).get("heads", [])
-        return [str(h) for h in heads]
-    except Exception:
+        return run.heads()
+    except DistnavError as err:
+        log.warning("%s; its regions are drawn in the order of %s", err, run.episodes.name)
         return []
 
 

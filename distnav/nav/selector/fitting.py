@@ -14,7 +14,7 @@ from distnav.nav.selector.base import RegionSelector
 from distnav.nav.selector.files import save_selector
 from distnav.nav.selector.kinds import EMBEDDING_KINDS, KINDS, make_selector
 from distnav.nav.selector.scoring import SelectorReport, SelectorScore, holdout_cells, score_selector
-from distnav.runs import SELECTOR_NAME, TrainedRun
+from distnav.runs import RunDir, TrainedRun
 
 
 def fit_selector(
@@ -91,5 +91,5 @@ def fit_run_selector(
     keep, regions, names = rows_for_heads(database, None if run is None else run.models.region_names)
     report = fit_selector(database.embeddings[keep], regions, database.cells[keep], names, kinds, holdout_fraction,
                           seed, None if images is None else images[keep], None if run is None else run.models)
-    save_selector(Path(run_dir) / SELECTOR_NAME, report, database.attrs)
+    save_selector(RunDir(run_dir).selector, report, database.attrs)
     return report

@@ -1,0 +1,73 @@
+"""How runs are evaluated: one dataclass whose defaults `distnav evaluate` and `distnav curve` show, which
+:func:`distnav.nav.evaluate.evaluate` and :func:`distnav.nav.curve.evaluate_checkpoints` run by, and whose
+:meth:`~EvaluationSettings.recorded` dict the evaluation JSON stores as ``settings`` (and experiments/
+compares before keeping a row). Light on purpose: the CLI reads it before any torch import."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from distnav.errors import DistnavError
+from distnav.nav import SMOOTH_K, STARTS, SWITCH_RULES
+
+CURVE_TRIALS = 20
+"""Trials per checkpoint in `distnav curve` (a curve has many points; Table II's 100 per run would take hours)."""
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    """The settings of one evaluation (Table II): every trial of every row runs by them."""
+
+    trials: int = 100
+    """Trials per run and per reference row."""
+    max_steps: int = 1000
+    """Actions before a trial fails."""
+    seed: int = 0
+    """Seed of the sampled actions and the random starts (the same seed and batch give the same trials)."""
+    smooth_k: int = SMOOTH_K
+    """The navigator acts with the majority of the selector's last k answers (1: the paper's per-frame choice)."""
+    switch_rule: str = "reset"
+    """'reset': a region head's LSTM state restarts on entering its region; 'keep': it persists (SWITCH_RULES)."""
+    batch: int = 100
+    """Trials stepped in lockstep; at most ``trials`` are (:attr:`lockstep`)."""
+    starts: str = "task"
+    """Where trials start: 'task' (the task's start) or 'random' (seeded poses the goal is reachable from; STARTS)."""
+
+    def __post_init__(self) -> None:
+        if self.starts not in STARTS:
+            raise DistnavError(f"starts: {self.starts!r} is not one of {', '.join(map(repr, STARTS))}")
+        if self.switch_rule not in SWITCH_RULES:
+            raise DistnavError(f"switch rule {self.switch_rule!r} is not one of {', '.join(SWITCH_RULES)}")
+        if self.trials < 1 or self.max_steps < 1 or self.batch < 1:
+            raise DistnavError(f"trials, max-steps and batch must be at least 1 "
+                               f"(got {self.trials}, {self.max_steps}, {self.batch})")
+        if self.smooth_k < 1:
+            raise DistnavError(f"smooth-k must be at least 1 (got {self.smooth_k})")
+
+    def replace(self, **changes) -> EvaluationSettings:
+        """These settings with ``changes`` (field names; an unknown one is a TypeError)."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def lockstep(self) -> int:
+        """Trials actually stepped together: ``batch``, or ``trials`` when fewer."""
+        return min(self.batch, self.trials)
+
+    def recorded(self) -> dict:
+        """The ``settings`` mapping of the evaluation JSON (`distnav evaluate --json`), exactly; keys in the order
+        the committed results have them. ``sample``: actions are sampled from the policy, never argmax."""
+        return {"trials": self.trials, "max_steps": self.max_steps, "seed": self.seed, "batch": self.lockstep,
+                "smooth_k": self.smooth_k, "switch_rule": self.switch_rule, "sample": True, "starts": self.starts}
+
+    def curve_recorded(self) -> dict:
+        """The ``settings`` mapping of `distnav curve --json` (its trials start at the task's start, with the
+        default switch rule and batch, which it does not record)."""
+        return {"trials": self.trials, "max_steps": self.max_steps, "seed": self.seed, "smooth_k": self.smooth_k,
+                "starts": "task"}
+
+
+DEFAULTS = EvaluationSettings()
+"""`distnav evaluate`'s defaults."""
+CURVE_DEFAULTS = EvaluationSettings(trials=CURVE_TRIALS)
+"""`distnav curve`'s defaults."""
