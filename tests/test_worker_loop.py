@@ -7,6 +7,7 @@ regions in turn, and a rebalancing worker lent to the region still learning (its
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import time
 
@@ -16,6 +17,7 @@ import torch
 from distnav.config import load_task
 from distnav.env import load_world
 from distnav.model import ModelConfig, RegionModels
+from distnav.runs import load_checkpoint
 from distnav.train.config import profile_config
 from distnav.train.runlog import ROLLING
 from distnav.train.shared_optim import SharedAdam
@@ -141,3 +143,29 @@ def test_the_worker_loop_repeats_the_recorded_run(task, expected, rebalanced, ch
     assert close(updates, expected[0]), updates
     assert close(episodes, expected[1]), episodes
     assert close(parameters, expected[2])
+
+
+TRAINED = (100, [50, 50], [4, 6],
+ [('0', 'west', '1', '3', '9.98', '1', '0', '0'), ('0', 'east', '1', '2', '-0.02', '0', '0', '10'),
+  ('0', 'west', '2', '7', '9.94', '1', '2', '20'), ('0', 'east', '2', '6', '9.95', '1', '1', '30'),
+  ('0', 'east', '3', '6', '-0.06', '0', '0', '50'), ('0', 'east', '4', '15', '-0.15', '0', '3', '50'),
+  ('0', 'west', '3', '15', '-0.15', '0', '3', '60'), ('0', 'east', '5', '2', '-0.02', '0', '0', '70'),
+  ('0', 'east', '6', '3', '-0.03', '0', '0', '70'), ('0', 'west', '4', '15', '-0.15', '0', '4', '80')],
+ 219.7544240011511)
+"""``distnav train`` of the halves, one worker serving both, 100 frames (seed 3): frames, head frames, episodes
+per head, episodes.csv's rows (wall time aside) and Σ of the checkpoint's weights (recorded at fbaaf15)."""
+
+
+def test_a_training_run_repeats_the_recorded_run(task, tmp_path):
+    from distnav.train.trainer import train
+
+    cfg = profile_config("paper", task=task.source, out=str(tmp_path / "run"), envs_per_worker=2, n_steps=5,
+                         max_episode_steps=15, workers=1, max_frames=100, seed=3, precision="fp32",
+                         tensorboard=False, progress_interval=60.0)
+    result = train(cfg)
+    with open(tmp_path / "run" / "episodes.csv", newline="") as f:
+        rows = [tuple(row[k] for k in EPISODE_KEYS) for row in csv.DictReader(f)]
+    checkpoint = load_checkpoint(result.checkpoint)
+    weights = float(sum(p.double().sum() for p in checkpoint.models.state_dict().values()))
+    got = (result.frames, checkpoint.counters["head_frames"], checkpoint.counters["episodes"], rows, weights)
+    assert close(got, TRAINED), got
