@@ -171,6 +171,21 @@ def flops_per_frame(resolution: int, aux: bool = True) -> dict[str, int]:
     return count_flops(RegionModels(ModelConfig(resolution=resolution, aux=aux), ["r"]))
 
 
+def print_probe_ratios() -> None:
+    """The ``--precision auto`` probe's bf16 ÷ fp32 speed at each size it decides (distnav.train.precision_probe):
+    the timing tests/test_precision.py leaves to `make bench` (a timed test fails on a loaded machine)."""
+    from distnav.train import precision_probe as probe
+    from distnav.train.config import profile_config
+
+    print(f"\n--precision auto's probe (best of {probe.PROBE_UPDATES} updates; bf16 chosen from "
+          f"{probe.PROBE_MARGIN:.2f}×):")
+    print("| resolution | B | n-steps | fp32 time ÷ bf16 time |\n|---|---|---|---|")
+    for resolution, envs in ((32, 4), (64, 4), (64, 16), (256, 16)):
+        cfg = profile_config(envs_per_worker=envs)
+        ratio = probe.bf16_speedup(cfg, resolution)
+        print(f"| {resolution}² | {envs} | {cfg.n_steps} | {ratio:.2f}× |", flush=True)
+
+
 def main() -> None:
     peak = {"fp32": matmul_gflops(), "bf16": matmul_gflops(dtype=torch.bfloat16)}
     print(f"task {TASK}; one-thread 1024² matmul: fp32 {peak['fp32']:.0f} GFLOP/s, bf16 {peak['bf16']:.0f} GFLOP/s; "
@@ -187,6 +202,7 @@ def main() -> None:
             print(f"| {resolution}² | {envs} | {plain['fp32']:,.0f} / {plain['bf16']:,.0f} | {hog['fp32']:,.0f} "
                   f"| {hog['bf16']:,.0f} | {hog['bf16'] / hog['fp32']:.2f}× | {flops / 1e6:.1f} | {achieved:.1f} "
                   f"| {100 * achieved / peak['bf16']:.1f}% |", flush=True)
+    print_probe_ratios()
     noaux = hogwild_fps(64, 16, aux=False)
     print(f"\n64², B = 16, without the auxiliary decoder: {noaux:,.0f} frames/s per worker (fp32)")
     one = hogwild_fps(64, 16, workers=1)

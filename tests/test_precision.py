@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch
@@ -63,9 +65,24 @@ def test_auto_trains_in_bf16_only_where_a_probe_finds_it_faster(tmp_path, monkey
     assert prepare(profile_config(task=task, out=str(tmp_path / "d"), precision="bf16")).cfg.precision == "bf16"
 
 
-def test_the_probe_measures_both_precisions_on_the_runs_model():
+def test_the_probe_measures_both_precisions_on_the_runs_model(monkeypatch):
+    # Not timed (the measured ratio is `make bench`'s, experiments/bench_train.py): a fake clock makes each
+    # update of fp32 take 3 s and of bf16 2 s, so the ratio is exactly 1.5 if each precision's own updates
+    # are the ones timed, and both precisions ran their warm-up and PROBE_UPDATES updates in turn.
+    ran, now = [], [0.0]
+
+    def fake_autocast(precision):  # entered between an update's two clock readings: its time passes here
+        ran.append(precision)
+        now[0] += {"fp32": 3.0, "bf16": 2.0}[precision]
+        return prec.autocast(precision)
+
+    monkeypatch.setattr(probe, "autocast", fake_autocast)
+    monkeypatch.setattr(probe, "time", SimpleNamespace(perf_counter=lambda: now[0]))
+    threads = torch.get_num_threads()
     ratio = probe.bf16_speedup(profile_config(envs_per_worker=2, n_steps=2), 32)
-    assert 0.1 < ratio < 20
+    assert ran == ["fp32", "bf16"] * (probe.PROBE_UPDATES + 1)
+    assert ratio == pytest.approx(1.5)
+    assert torch.get_num_threads() == threads  # the probe's one thread is given back
 
 
 @pytest.mark.skipif(not prec.cpu_has_bf16_engines(),
