@@ -3,6 +3,7 @@ distnav uses this)."""
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import shutil
@@ -75,6 +76,20 @@ def write_failure(err: BaseException, path: Path, tmp: Path | None = None, size:
         free += written  # the temporary file is about to be removed: its bytes are free again
     kept = path if path.exists() else None
     return WriteFailed(path, reason, needed=size, free=free, kept=kept, written=None if size else written, what=what)
+
+
+@contextlib.contextmanager
+def write_failures_reported(path: Path, tmp: Path | None = None, size: int | None = None, what: str | None = None):
+    """Within the block, a failed write of ``path`` (through ``tmp``; see :func:`write_failure`) becomes a
+    :class:`WriteFailed`; other errors pass unchanged. For writers that cannot use :func:`atomic_write`
+    (e.g. the observation cache, filled by several processes); removing ``tmp`` is the caller's job."""
+    try:
+        yield
+    except (OSError, RuntimeError) as err:
+        failure = write_failure(err, Path(path), tmp, size, what)
+        if failure is None:
+            raise
+        raise failure from None
 
 
 def atomic_write(path: Path, write: Callable[[Path], object], size: int | None = None, what: str | None = None) -> None:

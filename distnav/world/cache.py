@@ -12,11 +12,14 @@ Layout of ``obs-<resolution>-<backend>-<hash>.h5``:
 The cache is built in parallel, one process per region by default (each renders its own region's
 poses) or ``jobs`` balanced chunks; every process memory-maps the file's observation block and
 writes its poses into it. The file is built under a temporary name and renamed when complete, so
-an interrupted build never leaves a cache that looks valid.
+an interrupted build never leaves a cache that looks valid; its space is reserved up front (a sparse
+file filled through a memory map on a full disk would kill the renderers with SIGBUS), so a full disk
+is one :class:`~distnav.errors.WriteFailed` line before any rendering.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import multiprocessing as mp
 import os
@@ -30,6 +33,7 @@ import numpy as np
 from tqdm import tqdm
 
 from distnav.errors import DistnavError
+from distnav.io import write_failures_reported
 
 CACHE_FORMAT = "distnav-observations-v1"
 
@@ -108,9 +112,29 @@ def build_cache(
     job_template: RenderJob fields shared by all processes (mesh, camera, backend, floor).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     n, res = len(poses_xyt), int(job_template["resolution"])
+    size = n * res * res * 3 + sum(int(np.asarray(v).nbytes) for v in arrays.values())
+    try:
+        # Only the file's creation and its completion are writes to report as such: a renderer's error is its own.
+        with write_failures_reported(path, tmp, size, what="observation cache"):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            offset = _create(tmp, attrs, arrays, n, res)
+        start = time.perf_counter()
+        processes = _render(tmp, offset, job_template, poses_xyt, pose_regions, jobs, in_process, progress)
+        with write_failures_reported(path, tmp, size, what="observation cache"):
+            with h5py.File(tmp, "r+") as f:
+                f.attrs["complete"] = True
+                f.attrs["build_seconds"] = time.perf_counter() - start
+                f.attrs["build_processes"] = processes
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _create(tmp: Path, attrs: dict, arrays: dict[str, np.ndarray], n: int, res: int) -> int:
+    """The cache file at ``tmp`` with every block allocated, its observations not rendered yet → their byte offset."""
     with h5py.File(tmp, "w") as f:
         for name, value in arrays.items():
             f.create_dataset(name, data=value)
@@ -122,51 +146,64 @@ def build_cache(
         for key, value in attrs.items():
             f.attrs[key] = value
         f.attrs["complete"] = False
+    _reserve(tmp)
+    return offset
+
+
+def _reserve(path: Path) -> None:
+    """Allocate every block of the file at ``path`` now (it is as large as it will be): ENOSPC here, an
+    OSError, rather than SIGBUS in a renderer writing through its memory map later."""
+    fd = os.open(path, os.O_RDWR)
     try:
-        chunks = split_jobs(pose_regions, jobs)
-        make = lambda idx: RenderJob(  # noqa: E731
-            **job_template, path=str(tmp), offset=offset, num_poses=n, pose_indices=idx, poses_xyt=poses_xyt[idx]
-        )
-        start = time.perf_counter()
-        if in_process:
-            _render_into(make(np.arange(n)))
-        else:
-            ctx = mp.get_context("spawn")
-            counter, errors = ctx.Value("l", 0), ctx.Queue()
-            gl_threads = max(1, (os.cpu_count() or 1) // len(chunks))
-            procs = [
-                ctx.Process(target=_worker_main, args=(make(c), counter, errors, gl_threads), daemon=True)
-                for c in chunks
-            ]
-            for p in procs:
-                p.start()
-            bar = tqdm(total=n, desc=f"rendering {n} views", unit="view", disable=not progress, leave=False)
-            try:
-                while any(p.is_alive() for p in procs):
-                    time.sleep(0.2)
-                    bar.n = counter.value
-                    bar.refresh()
-                    if any(p.exitcode not in (None, 0) for p in procs):
-                        break
-            finally:
-                for p in procs:
-                    if p.is_alive() and any(q.exitcode not in (None, 0) for q in procs):
-                        p.terminate()
-                    p.join()
-                bar.n = counter.value
-                bar.close()
-            failed = [p for p in procs if p.exitcode != 0]
-            if failed:
-                message = errors.get(timeout=1) if not errors.empty() else f"exit status {failed[0].exitcode}"
-                raise DistnavError(f"rendering the observation cache failed: {message.splitlines()[0]}")
-        with h5py.File(tmp, "r+") as f:
-            f.attrs["complete"] = True
-            f.attrs["build_seconds"] = time.perf_counter() - start
-            f.attrs["build_processes"] = 1 if in_process else len(chunks)
-        os.replace(tmp, path)
+        os.posix_fallocate(fd, 0, os.fstat(fd).st_size)
+    except OSError as err:
+        if err.errno not in (errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL):
+            raise
+        # A file system without fallocate: the renderers' writes find out instead.
     finally:
-        tmp.unlink(missing_ok=True)
-    return path
+        os.close(fd)
+
+
+def _render(tmp: Path, offset: int, job_template: dict, poses_xyt: np.ndarray, pose_regions: np.ndarray,
+            jobs: int | None, in_process: bool, progress: bool) -> int:
+    """Render every pose into the observation block of ``tmp`` (at byte ``offset``) → the processes that did."""
+    n = len(poses_xyt)
+    chunks = split_jobs(pose_regions, jobs)
+    make = lambda idx: RenderJob(  # noqa: E731
+        **job_template, path=str(tmp), offset=offset, num_poses=n, pose_indices=idx, poses_xyt=poses_xyt[idx]
+    )
+    if in_process:
+        _render_into(make(np.arange(n)))
+    else:
+        ctx = mp.get_context("spawn")
+        counter, errors = ctx.Value("l", 0), ctx.Queue()
+        gl_threads = max(1, (os.cpu_count() or 1) // len(chunks))
+        procs = [
+            ctx.Process(target=_worker_main, args=(make(c), counter, errors, gl_threads), daemon=True)
+            for c in chunks
+        ]
+        for p in procs:
+            p.start()
+        bar = tqdm(total=n, desc=f"rendering {n} views", unit="view", disable=not progress, leave=False)
+        try:
+            while any(p.is_alive() for p in procs):
+                time.sleep(0.2)
+                bar.n = counter.value
+                bar.refresh()
+                if any(p.exitcode not in (None, 0) for p in procs):
+                    break
+        finally:
+            for p in procs:
+                if p.is_alive() and any(q.exitcode not in (None, 0) for q in procs):
+                    p.terminate()
+                p.join()
+            bar.n = counter.value
+            bar.close()
+        failed = [p for p in procs if p.exitcode != 0]
+        if failed:
+            message = errors.get(timeout=1) if not errors.empty() else f"exit status {failed[0].exitcode}"
+            raise DistnavError(f"rendering the observation cache failed: {message.splitlines()[0]}")
+    return 1 if in_process else len(chunks)
 
 
 class ObservationCache:
