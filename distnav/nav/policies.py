@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from distnav.env import ACTION_NAMES
+
 
 class _NoSelector:
     """The :class:`~distnav.nav.protocols.Policy` members of a policy without regions."""
@@ -37,7 +39,7 @@ class RandomPolicy(_NoSelector):
 
     name = "uniform random"
 
-    def __init__(self, num_actions: int = 3):
+    def __init__(self, num_actions: int = len(ACTION_NAMES)):
         self.num_actions = num_actions
         self.rng = np.random.default_rng(0)
 
@@ -53,7 +55,7 @@ class ConstantPolicy(_NoSelector):
 
     def __init__(self, action: int):
         self.action = int(action)
-        self.name = f"always {('forward', 'left', 'right')[self.action]}"
+        self.name = f"always {ACTION_NAMES[self.action]}"
 
     def reset(self, batch: int, seed: int | None = None) -> None:
         pass
