@@ -78,6 +78,16 @@ def write_failure(err: BaseException, path: Path, tmp: Path | None = None, size:
     return WriteFailed(path, reason, needed=size, free=free, kept=kept, written=None if size else written, what=what)
 
 
+def save_torch(value: object, path: Path) -> None:
+    """``torch.save(value)`` into ``path`` through a Python file object. Given a file name, torch's own
+    writer keeps the file open after a failed write (a full disk): the temporary file's space would stay
+    taken after it is removed, until the process ends; a Python file is closed on the way out."""
+    import torch  # only the writers of .pt files need it
+
+    with open(path, "wb") as f:
+        torch.save(value, f)
+
+
 @contextlib.contextmanager
 def write_failures_reported(path: Path, tmp: Path | None = None, size: int | None = None, what: str | None = None):
     """Within the block, a failed write of ``path`` (through ``tmp``; see :func:`write_failure`) becomes a

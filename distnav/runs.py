@@ -39,7 +39,7 @@ import yaml
 from distnav import __version__
 from distnav.config import TaskConfig, from_dict, load_task, load_yaml, stable_hash, to_dict
 from distnav.errors import ConfigError, DistnavError
-from distnav.io import atomic_write, estimate_bytes
+from distnav.io import atomic_write, estimate_bytes, save_torch
 from distnav.model import ModelConfig, RegionModels
 from distnav.precision import cpu_has_bf16_engines
 from distnav.train.config import METHODS, PROFILE_NAMES, TrainConfig
@@ -404,7 +404,7 @@ def save_checkpoint(path: Path, models: RegionModels, optimizer: torch.optim.Opt
         "train": to_dict(cfg),
         "status": status,
     }
-    atomic_write(Path(path), lambda tmp: torch.save(payload, tmp), size=estimate_bytes(payload), what="checkpoint")
+    atomic_write(Path(path), lambda tmp: save_torch(payload, tmp), size=estimate_bytes(payload), what="checkpoint")
 
 
 def load_checkpoint(path: str | Path, task_hash: str | None = None) -> Checkpoint:

@@ -218,3 +218,115 @@ def test_the_reproduce_stage_knows_the_settings_evaluate_writes(trained, tmp_pat
     assert code == 0, output
     # What the stage compares before keeping a run's row: a mismatch would evaluate every run every time.
     assert json.loads(out_json.read_text())["settings"] == evaluation_settings(2, 3, "task")
+
+
+def test_the_cli_defaults_and_the_json_settings_are_the_settings_dataclass(trained, tmp_path):
+    from distnav.nav.settings import CURVE_DEFAULTS, DEFAULTS, EvaluationSettings
+    from distnav.runs import load_checkpoint
+    from distnav_cli.nav import curve, evaluate
+
+    defaults = {p.name: p.default for p in evaluate.params}
+    for field in ("trials", "max_steps", "seed", "smooth_k", "switch_rule", "batch", "starts"):
+        assert defaults[field] == getattr(DEFAULTS, field), field
+    curve_defaults = {p.name: p.default for p in curve.params}
+    assert {f: curve_defaults[f] for f in ("trials", "max_steps", "seed", "smooth_k")} == {
+        "trials": CURVE_DEFAULTS.trials, "max_steps": DEFAULTS.max_steps, "seed": DEFAULTS.seed,
+        "smooth_k": DEFAULTS.smooth_k}
+    _, task, regional, a3c = trained
+    out_json = tmp_path / "budget.json"
+    code, output = run("evaluate", "--task", task, "--run", regional, "--run", a3c, "--trials", "2",
+                       "--max-steps", "20", "--seed", "4", "--json", out_json)
+    assert code == 0, output
+    data = json.loads(out_json.read_text())
+    assert data["settings"] == EvaluationSettings(trials=2, max_steps=20, seed=4).recorded()
+    assert data["settings"]["batch"] == 2  # the lockstep batch is the trials when fewer
+    for name, run_dir in (("regional", regional), ("a3c", a3c)):
+        counters = load_checkpoint(run_dir).counters
+        budget = data["runs"][name]["budget"]  # as configured (TINY_TRAIN's --max-frames 120) and as trained
+        assert budget["max_frames"] == 120 and budget["time_budget"] is None and budget["episodes"] is None
+        assert budget["trained_frames"] == counters["frames"] >= 120
+        assert budget["trained_s"] == round(counters["elapsed_s"], 1) > 0
+        assert budget["trained_episodes"] == sum(counters["episodes"])
+    assert "budget" not in data["references"]["shortest-path oracle"]
+    with pytest.raises(Exception, match="switch rule"):
+        EvaluationSettings(switch_rule="never")
+
+
+def only_errors(output):
+    return [line for line in output.strip().splitlines() if line.startswith("error:")]
+
+
+def test_a_full_disk_when_writing_the_evaluation_json_is_one_line_exit_1(trained, tmp_path, monkeypatch):
+    import errno
+    from pathlib import Path
+
+    _, task, regional, _ = trained
+    out_dir = tmp_path / "results"
+    out_dir.mkdir()
+    out_json = out_dir / "eval.json"
+    out_json.write_text('{"earlier": true}\n')
+    real_write_text = Path.write_text
+
+    def full_disk(self, text, *args, **kwargs):
+        if self.parent == out_dir and self.name.startswith("."):  # atomic_write's temporary file
+            real_write_text(self, text[:10])
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write_text(self, text, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", full_disk)
+    code, output = run("evaluate", "--task", task, "--run", regional, "--trials", "2", "--max-steps", "10",
+                       "--no-references", "--json", out_json)
+    assert code == 1, output
+    [line] = only_errors(output)
+    assert line == output.strip().splitlines()[-1] and "Traceback" not in output
+    for needle in ("could not write evaluation JSON", str(out_json), "no space left on device", "needs about",
+                   "free there", "earlier file there is kept"):
+        assert needle in line, line
+    assert out_json.read_text() == '{"earlier": true}\n'
+    assert [p.name for p in out_dir.iterdir()] == ["eval.json"]  # no temporary file left
+
+
+def test_a_full_disk_in_build_db_keeps_the_database_and_selector(trained, tmp_path, monkeypatch):
+    import errno
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    import distnav.io
+    import distnav.nav.database
+
+    _, _, regional, _ = trained
+    run_dir = copy_run(regional, tmp_path / "copy")
+    before = {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file()}
+    real_file = h5py.File
+
+    def database_full(name, mode="r", *args, **kwargs):
+        if mode == "w":  # the database's temporary file: some bytes, then the disk is full
+            Path(name).write_bytes(b"\0" * 100)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_file(name, mode, *args, **kwargs)
+
+    monkeypatch.setattr(distnav.nav.database.h5py, "File", database_full)
+    code, output = run("build-db", "--run", run_dir)
+    assert code == 1, output
+    [line] = only_errors(output)
+    assert "could not write embedding database" in line and str(run_dir / "embeddings.h5") in line, line
+    assert "no space left on device" in line and "needs about" in line and "kept" in line, line
+    assert {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file()} == before
+    monkeypatch.setattr(distnav.nav.database.h5py, "File", real_file)
+
+    real_save = torch.save
+
+    def selector_full(obj, f, *args, **kwargs):  # what torch.save raises on a full disk (it gives no errno)
+        (f.write if hasattr(f, "write") else Path(f).write_bytes)(b"\0" * 64)
+        raise RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 64 vs 0")
+
+    monkeypatch.setattr(torch, "save", selector_full)
+    monkeypatch.setattr(distnav.io.shutil, "disk_usage", lambda path: SimpleNamespace(free=1000))
+    code, output = run("build-db", "--run", run_dir)
+    monkeypatch.setattr(torch, "save", real_save)
+    assert code == 1, output
+    [line] = only_errors(output)
+    assert "could not write selector" in line and str(run_dir / "selector.pt") in line, line
+    assert "no space left on device" in line and "1.1 kB free there" in line and "kept" in line, line
+    assert (run_dir / "selector.pt").read_bytes() == before["selector.pt"]
+    assert not [p for p in run_dir.iterdir() if p.name.startswith(".")]  # no temporary files left

@@ -7,7 +7,7 @@ from pathlib import Path
 import torch
 
 from distnav.errors import DistnavError
-from distnav.io import atomic_write, estimate_bytes
+from distnav.io import atomic_write, estimate_bytes, save_torch
 from distnav.nav.selector.base import RegionSelector
 from distnav.nav.selector.kinds import SELECTOR_CLASSES
 from distnav.nav.selector.scoring import SelectorReport
@@ -26,7 +26,7 @@ def save_selector(path: Path, report: SelectorReport, database_attrs: dict) -> P
         "report": report.to_dict(),
         "database": {k: database_attrs[k] for k in ("scene_hash", "encoder_sha256") if k in database_attrs},
     }
-    atomic_write(Path(path), lambda tmp: torch.save(payload, tmp), size=estimate_bytes(payload), what="selector")
+    atomic_write(Path(path), lambda tmp: save_torch(payload, tmp), size=estimate_bytes(payload), what="selector")
     return Path(path)
 
 
