@@ -63,7 +63,9 @@ def write_failure(err: BaseException, path: Path, tmp: Path | None = None, size:
     written = None
     if tmp is not None:
         try:
-            written = Path(tmp).stat().st_size
+            stat = Path(tmp).stat()
+            # Bytes on disk, not the length: a file sized up front (the cache) is sparse where the disk ran out.
+            written = min(stat.st_size, stat.st_blocks * 512)
         except OSError:
             pass
     free = _free_bytes(path)
