@@ -22,8 +22,11 @@ from distnav.model import ModelConfig, RegionModels
 from distnav.runs import load_checkpoint, this_machine
 from distnav.train.config import TrainConfig, profile_config
 from distnav.train import trainer
-from distnav.train.trainer import handle_messages, train
-from distnav.train.worker import SharedCounters, WorkerSpec, run_worker
+from distnav.train.budget import FrameShare
+from distnav.train.counters import RebalanceSignals, SharedCounters
+from distnav.train.supervisor import handle_messages
+from distnav.train.trainer import train
+from distnav.train.worker import WorkerSpec, run_worker
 from scenes import tiny_task, two_rooms, write_task
 
 
@@ -176,7 +179,8 @@ def test_a_worker_that_raises_reports_its_traceback(task_path):
     models = RegionModels(ModelConfig(resolution=32), ["nowhere"])
     with pytest.raises(SystemExit):
         handoff = types.SimpleNamespace(get=lambda timeout: (models, SharedAdam(models.parameters())))
-        run_worker(spec, handoff, SharedCounters(ctx, 1, 1), messages, stop)
+        run_worker(spec, handoff, SharedCounters(ctx, 1, 1), RebalanceSignals(ctx, 1, 1), FrameShare(ctx, None, 1.0, 0),
+                   messages, stop)
     kind, rank, message, trace = messages.get(timeout=10)
     assert kind == "error" and rank == 0 and "nowhere" in message and "Traceback" in trace
     messages.put((kind, rank, message, trace))
@@ -198,7 +202,7 @@ def test_a_worker_that_raises_reports_its_traceback(task_path):
 # -------------------------------------------------------------------------------------------- rebalancing
 def test_choose_head_moves_a_learnt_regions_worker_to_the_regions_still_learning():
     from distnav.train.runlog import ROLLING
-    from distnav.train.worker import choose_head
+    from distnav.train.schedule import choose_head
 
     rolling, n = [0.95, 0.2, 0.5, 1.0], [ROLLING, ROLLING, 40, ROLLING]
     assert choose_head(0, 0, 1, rolling, n, None, 4) == 0  # no rebalancing: always home
@@ -227,18 +231,20 @@ def test_a_rebalancing_worker_trains_the_region_still_learning(tmp_path):
                               model=ModelConfig(resolution=32))
     models = RegionModels(cfg.model, ["west", "east"])
     counters = SharedCounters(mp.get_context("spawn"), 2, 2)
-    counters.rolling[0], counters.rolling_n[0] = 1.0, ROLLING  # west is learnt, east is not
+    signals = RebalanceSignals(mp.get_context("spawn"), 2, 2)
+    signals.rolling[0], signals.rolling_n[0] = 1.0, ROLLING  # west is learnt, east is not
     messages = []
     updates = lambda: sum(1 for m in messages if m[0] == "update")  # noqa: E731
     spec = WorkerSpec(0, "west", 0, "west", task, cfg, time.time())
     from distnav.train.worker import train_worker
 
-    train_worker(spec, models, SharedAdam(models.parameters()), counters, messages.append, lambda: updates() >= 8)
+    train_worker(spec, models, SharedAdam(models.parameters()), counters, messages.append, lambda: updates() >= 8,
+                 signals)
     regions = [m[1]["region"] for m in messages if m[0] == "update"]
     assert regions == ["west", "east", "east", "east"] * 2
     assert counters.head_frames[1] == 3 * counters.head_frames[0] > 0
     assert {m[1]["region"] for m in messages if m[0] == "episode"} <= {"west", "east"}
-    assert counters.episodes[1] > 0 and counters.training[0] == 1
+    assert counters.episodes[1] > 0 and signals.training[0] == 1
 
 
 def test_a_rebalanced_run_trains_and_saves_each_regions_frames(tmp_path):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import multiprocessing as mp
 import time
 
 import pytest
@@ -19,8 +20,10 @@ from distnav.env import load_world
 from distnav.model import ModelConfig, RegionModels
 from distnav.runs import load_checkpoint
 from distnav.train.config import profile_config
+from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.runlog import ROLLING
 from distnav.train.shared_optim import SharedAdam
+from distnav.train.worker import WorkerSpec, train_worker
 from scenes import tiny_task
 
 HALVES = [{"name": "west", "box": [0, 0, 1.0, 1.2]}, {"name": "east", "box": [1.0, 0, 2.0, 1.2]}]
@@ -38,37 +41,24 @@ def task(tmp_path_factory):
 
 def run_loop(task, updates: int, rebalanced: bool, **changes) -> tuple[list[tuple], list[tuple], float]:
     """``updates`` updates of one in-process worker → (its updates, its episodes, Σ of the shared parameters)."""
-    from distnav.train import worker
-
     cfg = profile_config("paper", task="tiny", envs_per_worker=2, n_steps=5, max_episode_steps=15,
                          precision="fp32", tensorboard=False, rebalance=0.9 if rebalanced else None,
                          **{"seed": 3, **changes})
     cfg = dataclasses.replace(cfg, model=ModelConfig(resolution=32))
     torch.manual_seed(0)
     models = RegionModels(cfg.model, ["west", "east"])
-    import multiprocessing as mp
-
     ctx = mp.get_context("spawn")
     serves = () if rebalanced else (0, 1)
-    spec = worker.WorkerSpec(0, "west", 0, "west", task, cfg, time.time(), serves)
+    spec = WorkerSpec(0, "west", 0, "west", task, cfg, time.time(), serves)
     messages: list[tuple] = []
     done = lambda: sum(1 for m in messages if m[0] == "update") >= updates  # noqa: E731
-    counters, extra = _counters(worker, ctx, rebalanced)
-    worker.train_worker(spec, models, SharedAdam(models.parameters(), lr=cfg.lr), counters, messages.append, done,
-                        **extra)
+    counters, signals = SharedCounters(ctx, 2, 1), RebalanceSignals(ctx, 2, 1)
+    if rebalanced:
+        signals.rolling[0], signals.rolling_n[0] = 1.0, ROLLING  # west is learnt
+    train_worker(spec, models, SharedAdam(models.parameters(), lr=cfg.lr), counters, messages.append, done, signals)
     ups = [tuple(m[1][k] for k in UPDATE_KEYS) for m in messages if m[0] == "update"]
     eps = [tuple(m[1][k] for k in EPISODE_KEYS) for m in messages if m[0] == "episode"]
     return ups, eps, float(sum(p.detach().double().sum() for p in models.parameters()))
-
-
-def _counters(worker, ctx, rebalanced: bool):
-    """The loop's shared counters (and its rebalancing signals, where the worker module has them apart), with
-    the west region learnt when ``rebalanced``."""
-    counters = worker.SharedCounters(ctx, 2, 1)
-    signals = worker.RebalanceSignals(ctx, 2, 1) if hasattr(worker, "RebalanceSignals") else counters
-    if rebalanced:
-        signals.rolling[0], signals.rolling_n[0] = 1.0, ROLLING
-    return counters, ({"signals": signals} if signals is not counters else {})
 
 
 # Recorded with the worker loop before the head scheduler (commit fbaaf15).

@@ -15,8 +15,10 @@ workers' gradients).
 
 The same exchange carries the counters (frames, episodes, ...: each rank adds the others'
 increments, so budgets are counted over the whole run on every rank), the episodes (to rank 0)
-and the stop decision (:class:`RankSync`). Only :mod:`torch.distributed` is used: gloo on CPUs,
-NCCL where CUDA is present.
+and the stop decision (:class:`RankSync`). Between two exchanges a rank trains at most its share of
+the frames the run had left (distnav.train.budget.FrameShare), so the run keeps its frame budget.
+One machine alone has :class:`OneRank`, which exchanges nothing. Only :mod:`torch.distributed` is
+used: gloo on CPUs, NCCL where CUDA is present.
 """
 
 from __future__ import annotations
@@ -180,33 +182,95 @@ ENDINGS = ("", "budget", "interrupted", "failed")
 """How a rank's part of the run ends, as the code it sends (the worst code any rank sends is the run's)."""
 
 
+class OneRank:
+    """The rank synchroniser of a run on one machine: nothing to exchange, every stop this process's own."""
+
+    connected = False
+
+    def describe(self, shares, heads: list[str]) -> list[str]:
+        return []
+
+    def step(self, ended: tuple[str, str] | None) -> tuple[str, str] | None:
+        return ended
+
+    def finish(self, ended: tuple[str, str], echo) -> tuple[str, str] | None:
+        return None
+
+    def close(self) -> None:
+        pass
+
+
 class RankSync:
     """One rank's side of the synchronisation of a multi-rank run: parameters, counters, episodes, the stop.
 
     Every :meth:`exchange` runs the same four collectives on every rank, in order: each rank's ending code
     (all-gather), the parameters, the counters' increments (all-reduce), the new episode rows
-    (gathered to rank 0, which writes them)."""
+    (gathered to rank 0, which writes them). After it the counters hold the run's counts, and this rank's
+    :class:`~distnav.train.budget.FrameShare` its share of the frames left. :meth:`step` runs one every
+    ``interval`` seconds, or at once when this rank's part of the run ended, so each stop is decided together."""
 
-    def __init__(self, info: RankInfo, models, heads_trained: set[int], counters, log, mode: str):
-        self.info, self.counters, self.log = info, counters, log
+    def __init__(self, info: RankInfo, models, heads_trained: set[int], counters, log, mode: str, share,
+                 interval: float, clock=time.time):
+        self.info, self.counters, self.log, self.share = info, counters, log, share
+        self.interval, self.clock = interval, clock
         self.params = model_sync(models, {models.region_names[h] for h in heads_trained}, mode)
+        self.mode = mode
         self.known = counters.flat()  # the counts every rank already has
+        self.share.renew(self.known[0])
+        self.next_at: float | None = None  # set by the first step: the watch loop's start
         self.connected = True
         self.seconds = 0.0  # spent in exchanges
         self.count = 0
-        self.store = _default_store()
+        self.store = _rendezvous_store()
         self._stopping = threading.Event()
         self._heart = None
         if self.store is not None:  # a heartbeat, so that a rank that stops answering can be named
             self._heart = threading.Thread(target=self._beat, daemon=True, name="distnav-heartbeat")
             self._heart.start()
 
+    def describe(self, shares, heads: list[str]) -> list[str]:
+        """The line the run starts with: the ranks, how often they synchronise, what each trains."""
+        return [f"{len(shares)} ranks, parameters synchronised ({self.mode}) every {self.interval:g} s "
+                f"({self.params.bytes / 2**20:.1f} MiB): " + "; ".join(
+                    f"rank {r}: " + ", ".join(sorted({s.head for s in share}, key=heads.index))
+                    for r, share in enumerate(shares))]
+
+    def step(self, ended: tuple[str, str] | None) -> tuple[str, str] | None:
+        """Synchronise when one is due, or at once when this rank's part ended (``ended``); → (status, reason) of
+        the run when some rank's part ended, else None."""
+        now = self.clock()
+        if self.next_at is None:
+            self.next_at = now + self.interval
+        if ended is None and now < self.next_at:
+            return None
+        ended = self._exchange(ended)
+        self.next_at = self.clock() + self.interval
+        return ended
+
+    def finish(self, ended: tuple[str, str], echo) -> tuple[str, str] | None:
+        """The last exchange, after this rank's workers stopped (their last updates, counters and episodes), then
+        this rank's line of statistics; → (status, reason) when the run failed (another rank, or this exchange)."""
+        if not self.connected:
+            return None
+        ended = self._exchange(ended, final=True)
+        if self.connected:
+            echo(f"rank {self.info.rank}: {self.count} synchronisations, "
+                 f"{1000 * self.seconds / max(self.count, 1):.0f} ms each; parameters after the last: {self.digest()}")
+        return ended if ended is not None and ended[0] == "failed" else None
+
+    def _exchange(self, ended: tuple[str, str] | None, final: bool = False) -> tuple[str, str] | None:
+        """:meth:`exchange`; a rank that does not answer ends the run as failed, naming it."""
+        try:
+            return self.exchange(ended, final)
+        except RuntimeError as err:  # a collective timed out or a peer's connection closed
+            return "failed", self.lost(err)
+
     def _beat(self) -> None:
         key = f"distnav/beat/{self.info.rank}"
         while not self._stopping.is_set():
             try:
                 self.store.add(key, 1)
-            except Exception:  # the store is gone with its machine: nothing left to tell
+            except RuntimeError:  # DistStoreError, DistNetworkError: the store is gone with its machine
                 return
             self._stopping.wait(HEARTBEAT_S)
 
@@ -226,7 +290,7 @@ class RankSync:
             before = [self.store.add(k, 0) for k in keys]
             time.sleep(4 * HEARTBEAT_S)
             after = [self.store.add(k, 0) for k in keys]
-        except Exception:
+        except RuntimeError:  # the store went with the rank that held it
             return None
         return [r for r, (a, b) in enumerate(zip(before, after)) if a == b]
 
@@ -242,6 +306,7 @@ class RankSync:
         others = [t - m for t, m in zip(all_sum(mine), mine)]
         self.counters.add_flat(others)
         self.known = [a + b for a, b in zip(now, others)]
+        self.share.renew(self.known[0])  # the run's frames at this synchronisation (flat() starts with them)
         rows, self.log.pending = self.log.pending, []
         gathered = [None] * self.info.world_size if self.info.is_main else None
         dist.gather_object(rows, gathered, dst=0)
@@ -281,11 +346,18 @@ class RankSync:
 
 HEARTBEAT_S = 0.5
 """Seconds between two heartbeats of a rank (a counter in torchrun's rendezvous store)."""
+STORE_TIMEOUT_S = 10.0
+"""How long a rank waits to reach the rendezvous store for its heartbeats (it is up: the process group formed)."""
 
 
-def _default_store():
-    """torchrun's rendezvous store (torch.distributed keeps it with the default group), or None."""
+def _rendezvous_store() -> "dist.Store | None":
+    """A client of the store the ranks met at: torchrun exports its address (MASTER_ADDR, MASTER_PORT), and
+    init_process_group joined it there too. None when it cannot be reached (the heartbeats are then off, and a
+    lost rank is reported without its number)."""
+    host, port = os.environ.get("MASTER_ADDR"), os.environ.get("MASTER_PORT")
+    if not host or not port:
+        return None
     try:
-        return dist.distributed_c10d._get_default_store()
-    except Exception:
+        return dist.TCPStore(host, int(port), is_master=False, timeout=datetime.timedelta(seconds=STORE_TIMEOUT_S))
+    except (RuntimeError, ValueError):  # unreachable (DistStoreError, DistNetworkError), or a port not a number
         return None

@@ -5,7 +5,7 @@ A spawned worker imports torch and distnav itself: 2.6–4 s of CPU each, most o
 on 2 cores before Task 3's 12 workers train. The server is started by the trainer on first use, from a clean
 interpreter, so a worker inherits no OpenGL context, thread or trainer state; its environment is the
 trainer's (``enter_worker_process`` sets it), its working directory too (multiprocessing sends it). The shared
-model and optimizer come through a queue after the start (see ``_Session.spawn``).
+model and optimizer come through a queue after the start (see ``Supervisor.start``).
 
 The server ignores SIGTERM, which a job scheduler or torchrun sends to the trainer's whole process group: the
 trainer stops and saves on it and must still learn how its workers ended; the server leaves when the

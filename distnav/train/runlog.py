@@ -10,7 +10,7 @@ import collections
 import csv
 from pathlib import Path
 
-from distnav.io import atomic_write
+from distnav.io import atomic_write, write_failures_reported
 from distnav.runs import EPISODES_NAME, TENSORBOARD_DIR
 
 EPISODE_FIELDS = ["worker", "region", "episode", "length", "return", "success", "collisions", "frames", "wall_time",
@@ -39,6 +39,8 @@ class RunLog:
         self.pending: list[dict] = []
         self.live = collections.deque(maxlen=HEALTH_UPDATES)  # the last updates' live_dims
         self.file = self.writer = self.tb = None
+        self.tensorboard_note: str | None = None
+        """Why no TensorBoard event files are written although asked for (None: they are, or were not asked for)."""
         if run_dir is None:
             return
         self.path = run_dir / EPISODES_NAME
@@ -51,12 +53,7 @@ class RunLog:
         if new:
             self.writer.writeheader()
         if tensorboard:
-            try:
-                from torch.utils.tensorboard import SummaryWriter
-
-                self.tb = SummaryWriter(str(run_dir / TENSORBOARD_DIR))
-            except Exception:  # the optional tensorboard package is absent
-                self.tb = None
+            self.tb, self.tensorboard_note = _summary_writer(run_dir / TENSORBOARD_DIR)
 
     def _header(self) -> list[str]:
         with open(self.path, newline="") as f:
@@ -82,7 +79,8 @@ class RunLog:
         if self.writer is None:
             self.pending.append(row)
         else:
-            self.writer.writerow(row)
+            with write_failures_reported(self.path, what="episode log"):  # a full buffer is written out here
+                self.writer.writerow(row)
         self.rows += 1
         head = row["region"]
         self.episodes[head] = max(self.episodes[head], row["episode"])
@@ -106,13 +104,33 @@ class RunLog:
         return {h: sum(r) / len(r) for h, r in self.recent.items() if r}
 
     def flush(self) -> None:
+        """Write the buffered rows and events out; a disk that refuses the rows raises WriteFailed (one line)."""
         if self.file is not None:
-            self.file.flush()
+            with write_failures_reported(self.path, what="episode log"):
+                self.file.flush()
         if self.tb is not None:
             self.tb.flush()
 
     def close(self) -> None:
-        if self.file is not None:
-            self.file.close()
+        """Flush and close the files (closed even when the disk refuses the last rows: then WriteFailed)."""
         if self.tb is not None:
             self.tb.close()
+        if self.file is not None:
+            with write_failures_reported(self.path, what="episode log"):
+                self.file.close()
+
+
+def _summary_writer(folder: Path):
+    """(TensorBoard's SummaryWriter writing to ``folder``, None) or (None, why there is none, for the user)."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ModuleNotFoundError as err:
+        if err.name != "tensorboard":
+            raise  # a part of torch itself is missing: a broken install, not the optional package
+        return None, "install the 'tensorboard' package, or pass --no-tensorboard"
+    except ImportError as err:  # installed, but not usable (torch refuses versions before 1.15)
+        return None, f"the installed tensorboard does not load: {err}; upgrade it, or pass --no-tensorboard"
+    try:
+        return SummaryWriter(str(folder)), None
+    except OSError as err:
+        return None, f"cannot write {folder}: {err.strerror or err}; pass --no-tensorboard to train without it"

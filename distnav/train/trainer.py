@@ -3,15 +3,17 @@
 ``train(cfg)`` (and ``resume(run_dir)``) do, in the main process:
 
 1. resolve the task, the regions and the run directory, and check them — a run that cannot start
-   fails here, before anything is spawned, with one :class:`ConfigError` line (:func:`prepare`);
+   fails here, before anything is spawned, with one :class:`ConfigError` line; the cheap checks (the
+   options, the run directory) come before the costly ones (the precision probe, the world) (:func:`prepare`);
 2. build the observation cache, then the shared model (encoder, decoder, one head per region) and
    the shared optimizer, in shared memory (:func:`shared_model`);
 3. start ``workers_per_region`` worker processes per region, or ``workers`` in all (distnav.train.worker), forked
-   by a server that imported torch once (distnav.train.forkserver);
-4. watch: episodes.csv and TensorBoard from the workers' messages, a progress line, checkpoints
-   (the first after a minute, then every ``checkpoint_interval``), the time budget, dead workers;
-   stop cleanly at the first budget reached, on Ctrl-C, or when a worker fails (its traceback is
-   printed and :class:`WorkerFailed` raised). Every way out writes a final checkpoint.
+   by a server that imported torch once (distnav.train.supervisor, distnav.train.forkserver);
+4. watch (:class:`_Session`): episodes.csv and TensorBoard from the workers' messages, the progress line
+   (distnav.train.progress), the rebalancing signals, the synchronisation of the ranks (distnav.train.distributed),
+   the periodic checkpoints (distnav.train.checkpointer); stop cleanly at the first budget reached
+   (distnav.train.budget), on Ctrl-C, or when a worker fails (its traceback is printed and :class:`WorkerFailed`
+   raised). Every way out writes a final checkpoint; a disk that refuses it is one WriteFailed line.
 
 The run directory and its files are described, read and written by :mod:`distnav.runs`.
 """
@@ -20,11 +22,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import os
-import queue
 import shutil
 import signal
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -34,30 +37,23 @@ from typing import Callable, Iterator
 import torch
 import torch.distributed as dist
 
-from distnav.config import AUTO_REGIONS, TaskConfig, load_regions_file, load_task, with_auto_regions
+from distnav.config import AUTO_REGIONS, ModelConfig, TaskConfig, load_regions_file, load_task, with_auto_regions
 from distnav.env import NavEnv, load_world
-from distnav.errors import ConfigError, DistnavError
-from distnav.io import atomic_write
+from distnav.errors import ConfigError, DistnavError, WriteFailed
 from distnav.model import RegionModels
-from distnav.runs import (CHECKPOINT_NAME, CHECKPOINTS_DIR, CONFIG_NAME, TRAINING_FILES, Checkpoint, load_checkpoint,
-                          read_run_config, run_dir_of, save_checkpoint, task_hash, this_machine, write_run_config)
+from distnav.runs import (CONFIG_NAME, Checkpoint, RunDir, load_checkpoint, read_run_config, run_dir_of,
+                          save_checkpoint, task_hash, this_machine, write_run_config)
+from distnav.train.budget import Budget, FrameShare
+from distnav.train.checkpointer import FIRST_CHECKPOINT_S, Checkpointer
 from distnav.train.config import A3C_HEAD, TrainConfig, check_resume_options, format_duration
-from distnav.train.distributed import RankInfo, RankSync, deal_workers, init_process_group
+from distnav.train.counters import RebalanceSignals, SharedCounters
+from distnav.train.distributed import OneRank, RankInfo, RankSync, deal_workers, init_process_group
 from distnav.train.precision_probe import training_precision
-from distnav.train.runlog import COLLAPSED, HEALTH_UPDATES, ROLLING, RunLog
+from distnav.train.progress import Echo, Progress
+from distnav.train.runlog import ROLLING, RunLog
 from distnav.train.shared_optim import SharedOptimizer, make_optimizer
-from distnav.train.worker import SharedCounters, WorkerSpec, run_worker, served_regions, worker_context
-
-FIRST_CHECKPOINT_S = 60.0
-"""The first periodic checkpoint comes this soon (or at ``checkpoint_interval`` if shorter): a run killed
-in its first minutes can still be resumed."""
-COLLAPSE_WARNING = ("warning: the shared encoder has collapsed: in each of the last {updates} updates fewer than "
-                    "{share:.0%} of its embedding dimensions varied across the views (its last ReLUs are dead), so the "
-                    "heads see no image and will not learn from it; train again with a lower --lr (now {lr:g}) or "
-                    "--max-grad-norm (now {clip:g})")
-"""Printed once a run when :meth:`RunLog.encoder_collapsed` (TensorBoard: <region>/train/live_dims)."""
-
-Echo = Callable[[str], None]
+from distnav.train.supervisor import Supervisor
+from distnav.train.worker import WorkerSpec, served_regions, worker_context
 
 
 class WorkerFailed(RuntimeError):
@@ -122,24 +118,38 @@ class RunSetup:
 
 
 # -------------------------------------------------------------------------------------------- 1. preparing a run
-def _check_run_dir(run_dir: Path, force: bool) -> None:
-    existing = [name for name in TRAINING_FILES if (run_dir / name).exists()]
+def _refuse_run_dir(run_dir: Path, force: bool) -> list[str]:
+    """Refuse a run directory that holds a run (without ``force``) or cannot be written, creating nothing;
+    → the training files it holds (``force``: to be removed once the run is checked)."""
+    existing = RunDir(run_dir).has_training()
     if existing and not force:
         raise ConfigError(
             f"{run_dir}: a run already exists here ({', '.join(existing)}); continue it with --resume {run_dir}, "
             "overwrite it with --force, or choose another --out"
         )
+    ancestor = run_dir  # the folder the run directory would be created in (or itself)
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
     try:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        probe = run_dir / ".write-test"
-        probe.write_text("ok")
-        probe.unlink()
+        if not ancestor.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(ancestor))
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=ancestor)
+        os.close(fd)
+        os.unlink(probe)
     except OSError as err:
         raise ConfigError(f"{run_dir}: cannot write the run directory ({err.strerror or err})") from None
-    if force:
-        for name in existing:
-            target = run_dir / name
-            shutil.rmtree(target) if target.is_dir() else target.unlink()
+    return existing
+
+
+def _make_run_dir(run_dir: Path, existing: list[str]) -> None:
+    """Create the run directory, and remove the earlier run's files ``existing`` (--force)."""
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(f"{run_dir}: cannot write the run directory ({err.strerror or err})") from None
+    for name in existing:
+        target = run_dir / name
+        shutil.rmtree(target) if target.is_dir() else target.unlink()
 
 
 def _heads(cfg: TrainConfig, world) -> list[str]:
@@ -182,12 +192,24 @@ def _setup(cfg: TrainConfig, task: TaskConfig, run_dir: Path) -> RunSetup:
     return setup
 
 
+def model_for(model: ModelConfig, task: TaskConfig) -> ModelConfig:
+    """The model of a run on ``task``: ``model`` at the task's resolution. The one place the model's resolution
+    is set (ModelConfig.resolution is derived: the task's agent.resolution); saved resolved in config.yaml."""
+    return dataclasses.replace(model, resolution=task.agent.resolution)
+
+
 def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool = False) -> RunSetup:
-    """Resolve and check a new run: task, regions, world, run directory. Nothing is spawned."""
+    """Resolve and check a new run: options, task, run directory, regions, world. Nothing is spawned.
+
+    Refuse first, then spend: the options, the task file and the run directory (exists? writable?) are
+    checked before the regions are found, the precision probed and the world loaded; the run directory is
+    created (and a --force'd run's files removed) only once everything passed."""
     cfg.validate("train")
     task = load_task(cfg.task, **(agent_overrides or {}))
     if task.source:  # saved in config.yaml: resume, build-db and evaluate may run from another folder
         task = dataclasses.replace(task, source=str(Path(task.source).resolve()))
+    run_dir = run_dir_of(cfg, task)  # the task's name, the profile and the method: no world needed
+    existing = _refuse_run_dir(run_dir, force)
     if cfg.regions == AUTO_REGIONS:
         task = with_auto_regions(task)
     elif cfg.regions not in ("task", "none"):
@@ -196,19 +218,14 @@ def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool =
         task = load_world(task).task
     if cfg.route_regions is not None:
         task = dataclasses.replace(task, route_regions=cfg.route_regions)
-    run_dir = run_dir_of(cfg, task)
     resolved = dataclasses.replace(
-        cfg.with_default_budget(),
-        out=str(run_dir),
-        eps=cfg.optimizer_eps,
-        model=dataclasses.replace(cfg.model, resolution=task.agent.resolution),
-    )
+        cfg.with_default_budget(), out=str(run_dir), eps=cfg.optimizer_eps, model=model_for(cfg.model, task))
     precision, why = training_precision(resolved)  # probed at the task's resolution
     resolved = dataclasses.replace(resolved, precision=precision)
     resolved.validate("train")
     setup = _setup(resolved, task, run_dir)
     setup.precision_note = why
-    _check_run_dir(run_dir, force)
+    _make_run_dir(run_dir, existing)
     return setup
 
 
@@ -221,12 +238,16 @@ def prepare_resume(run_dir: str | Path, given: dict | None = None) -> tuple[RunS
     budgets = {k: v for k, v in (given or {}).items() if v is not None}
     cfg = dataclasses.replace(cfg, out=str(run_dir), **budgets)
     cfg.validate(f"{run_dir / CONFIG_NAME}: train")
-    if not (run_dir / CHECKPOINT_NAME).is_file():
+    latest = RunDir(run_dir).checkpoint
+    if not latest.is_file():
         raise ConfigError(
-            f"{run_dir}: no {CHECKPOINT_NAME} to resume from (the run stopped before its first checkpoint, "
+            f"{run_dir}: no {latest.name} to resume from (the run stopped before its first checkpoint, "
             f"{format_duration(FIRST_CHECKPOINT_S)} in); start it again with `distnav train ... --out {run_dir} --force`"
         )
-    checkpoint = load_checkpoint(run_dir / CHECKPOINT_NAME)
+    checkpoint = load_checkpoint(latest)
+    reached = Budget.of(cfg).reached(checkpoint.counters, checkpoint.counters.get("elapsed_s", 0.0))
+    if reached:
+        raise ConfigError(f"{run_dir}: {reached} already; give a larger budget (--max-frames, --time-budget, --episodes)")
     setup = _setup(cfg, task, run_dir)
     setup.machines = list(saved.get("machines") or [])
     if checkpoint.models.region_names != setup.heads:
@@ -234,22 +255,7 @@ def prepare_resume(run_dir: str | Path, given: dict | None = None) -> tuple[RunS
                           f"{CONFIG_NAME}'s {setup.heads}")
     if checkpoint.task_hash != setup.task_hash:
         raise ConfigError(f"{run_dir}: the checkpoint belongs to another task or agent than {CONFIG_NAME} describes")
-    reached = budget_reached(cfg, checkpoint.counters, setup.heads)
-    if reached:
-        raise ConfigError(f"{run_dir}: {reached} already; give a larger budget (--max-frames, --time-budget, --episodes)")
     return setup, checkpoint
-
-
-def budget_reached(cfg: TrainConfig, counters: dict, heads: list[str]) -> str | None:
-    """Which budget the counters have used up, as words, or None."""
-    if cfg.max_frames is not None and counters["frames"] >= cfg.max_frames:
-        return f"the frame budget is reached ({counters['frames']:,} ≥ {cfg.max_frames:,} frames)"
-    budget = cfg.time_budget_s
-    if budget is not None and counters.get("elapsed_s", 0.0) >= budget:
-        return f"the time budget is reached ({format_duration(counters['elapsed_s'])} ≥ {cfg.time_budget})"
-    if cfg.episodes is not None and all(n >= cfg.episodes for n in counters["episodes"]):
-        return f"every region has its {cfg.episodes} episodes"
-    return None
 
 
 def _write_config(setup: RunSetup) -> None:
@@ -360,274 +366,141 @@ def _stop_requests() -> Iterator[threading.Event]:
 
 
 class _Session:
-    """One training session of a run: its workers, their channels, the log and the checkpoints."""
+    """One training session of a run, steps 3–4 of the module docstring, from one piece per job: the workers'
+    :class:`Supervisor`, the run's :class:`Budget`, the :class:`Checkpointer`, the :class:`Progress` line and the
+    rank synchroniser (:class:`RankSync` on several ranks, :class:`OneRank` alone)."""
 
     def __init__(self, setup: RunSetup, shared: RegionModels, optimizer: SharedOptimizer,
                  checkpoint: Checkpoint | None, echo: Echo):
         self.setup, self.cfg, self.shared, self.optimizer, self.echo = setup, setup.cfg, shared, optimizer, echo
         before = checkpoint.counters if checkpoint is not None else {}
-        self.ctx = worker_context()
-        self.counters = SharedCounters(self.ctx, len(setup.heads), setup.total_workers, before or None)
+        ctx, heads, workers = worker_context(), setup.heads, setup.total_workers
+        self.counters = SharedCounters(ctx, len(heads), workers, before or None)
+        self.signals = RebalanceSignals(ctx, len(heads), workers)
+        self.budget = Budget.of(self.cfg)
+        self.share = FrameShare(ctx, self.cfg.max_frames, len(setup.local_specs) / workers, self.counters.frames.value)
         self.main = setup.rank is None or setup.rank.is_main  # writes the run directory and the progress line
-        self.log = RunLog(setup.run_dir if self.main else None, setup.heads, self.cfg.tensorboard and self.main,
+        self.log = RunLog(setup.run_dir if self.main else None, heads, self.cfg.tensorboard and self.main,
                           keep_rows=before.get("episodes_logged") if before else None,
                           rank=setup.rank.rank if setup.rank else 0)
-        for head, n in zip(setup.heads, self.counters.snapshot()["episodes"]):
+        for head, n in zip(heads, self.counters.snapshot()["episodes"]):
             self.log.episodes[head] = n
-        # One queue per worker: a worker killed in the middle of a message leaves only its own queue unreadable.
-        self.channels = [self.ctx.Queue() for _ in setup.local_specs]
-        self.stop = self.ctx.Event()
-        # The shared model and optimizer reach each worker through a queue of its own, not its start arguments:
-        # those carry at most ~250 file descriptors to a forked worker, one per shared tensor (Task 3 has ~700).
-        # A worker that dies before reading its queue must not keep the trainer from exiting (cancel_join_thread).
-        self.handoffs = [self.ctx.Queue() for _ in setup.local_specs]
-        for handoff in self.handoffs:
-            handoff.cancel_join_thread()
         self.start_time = time.time() - float(before.get("elapsed_s", 0.0))
-        self.specs = [dataclasses.replace(s, start_time=self.start_time) for s in setup.local_specs]
-        self.processes: list = []
+        specs = [dataclasses.replace(s, start_time=self.start_time) for s in setup.local_specs]
+        self.workers = Supervisor(ctx, specs, self.counters, self.signals, self.share)
         self.status, self.reason, self.failure = "budget", "", None
-        self.collapse_warned = False
-        self.latest = setup.run_dir / CHECKPOINT_NAME
-        self.sync = None if setup.rank is None else RankSync(
-            setup.rank, shared, {s.head_index for s in self.specs}, self.counters, self.log, self.cfg.sync_mode)
+        self.refused: WriteFailed | None = None
+        """A checkpoint (or the log) the disk refused: the run stopped, and this is its one error line."""
+        self.checkpoints = Checkpointer(setup.run_dir, self.cfg.checkpoint_interval, self.cfg.keep_checkpoints,
+                                        self._write, self._state, enabled=self.main)
+        self.progress = Progress(self.cfg, heads, self.log, echo, self.counters.frames.value,
+                                 serving=self.cfg.rebalance is not None or any(s.serves for s in specs),
+                                 enabled=self.main)
+        self.sync = OneRank() if setup.rank is None else RankSync(
+            setup.rank, shared, {s.head_index for s in specs}, self.counters, self.log, self.cfg.sync_mode,
+            self.share, self.cfg.sync_interval)
 
     def elapsed(self) -> float:
         return time.time() - self.start_time
 
     # ---- the steps
     def spawn(self) -> None:
-        """Start the workers, one thread each, and hand each the shared model. Ctrl-C and OMP_NUM_THREADS=1 hold
-        meanwhile: the fork server, started with the first worker, inherits both (each worker then sets its own)."""
-        restore = None
-        if threading.current_thread() is threading.main_thread():
-            restore = signal.signal(signal.SIGINT, signal.SIG_IGN)
-        threads = os.environ.get("OMP_NUM_THREADS")
-        os.environ["OMP_NUM_THREADS"] = "1"
-        try:
-            for spec, channel, handoff in zip(self.specs, self.channels, self.handoffs):
-                p = self.ctx.Process(
-                    target=run_worker, args=(spec, handoff, self.counters, channel, self.stop, dict(os.environ)),
-                    name=f"distnav-worker-{spec.rank}", daemon=True)
-                p.start()
-                handoff.put((self.shared, self.optimizer))
-                self.processes.append(p)
-        finally:
-            if threads is None:
-                os.environ.pop("OMP_NUM_THREADS", None)
-            else:
-                os.environ["OMP_NUM_THREADS"] = threads
-            if restore is not None:
-                signal.signal(signal.SIGINT, restore)
-        cfg, heads = self.cfg, self.setup.heads
+        """Start the workers (Supervisor.start); the main process says what trains."""
+        self.workers.start(self.shared, self.optimizer)
         if not self.main:
             return
+        cfg, heads = self.cfg, self.setup.heads
         self.echo(f"training {cfg.method} ({cfg.profile} profile): {len(heads)} model(s) {', '.join(heads)}; "
                   f"{self.setup.total_workers} workers × {cfg.envs_per_worker} envs at {cfg.model.resolution}², "
                   f"{cfg.precision} ({self.setup.precision_note}); run directory {self.setup.run_dir}")
-        if self.setup.shares is not None:
-            self.echo(f"{len(self.setup.shares)} ranks, parameters synchronised ({cfg.sync_mode}) every "
-                      f"{cfg.sync_interval:g} s ({self.sync.params.bytes / 2**20:.1f} MiB): " + "; ".join(
-                          f"rank {r}: " + ", ".join(sorted({s.head for s in share}, key=heads.index))
-                          for r, share in enumerate(self.setup.shares)))
-        if cfg.tensorboard and self.log.tb is None:
-            self.echo("note: no TensorBoard event files (install the 'tensorboard' package, or pass --no-tensorboard)")
+        for line in self.sync.describe(self.setup.shares, heads):
+            self.echo(line)
+        if self.log.tensorboard_note:
+            self.echo(f"note: no TensorBoard event files ({self.log.tensorboard_note})")
 
     def watch(self, interrupted: threading.Event) -> None:
         """Log, report progress and checkpoint until a budget, Ctrl-C or a failure stops the run; then stop the
         workers and write the final checkpoint (whatever ended the loop)."""
+        self.checkpoints.start()  # the periodic checkpoints and the progress line count from the workers' start
+        self.progress.start(self.counters.frames.value)
         try:
             self._loop(interrupted)
         except KeyboardInterrupt:
             self.status, self.reason = "interrupted", "stopped by Ctrl-C"
+        except WriteFailed as err:  # a periodic checkpoint the disk refused: stop, and still try the final one
+            self.refused = err
+            self.status, self.reason = "failed", str(err)
         except BaseException:
             self.status = "failed"  # the trainer itself: the workers are stopped and the state saved, then it propagates
             raise
         finally:
-            self.stop.set()  # a second Ctrl-C only raises the flag again: it cannot cut the final checkpoint short
-            late_failure = self._shutdown()
-            if late_failure and self.status == "budget":
-                self.failure = late_failure
-                self.status, self.reason = "failed", late_failure.splitlines()[0]
-            if self.sync is not None and self.sync.connected:
-                self._exchange((self.status, self.reason), final=True)  # the last updates, counters, episodes
-                if self.sync.connected:
-                    self.echo(f"rank {self.setup.rank.rank}: {self.sync.count} synchronisations, "
-                              f"{1000 * self.sync.seconds / max(self.sync.count, 1):.0f} ms each; parameters after "
-                              f"the last: {self.sync.digest()}")
-            if self.sync is not None:
-                self.sync.close()
-            self.latest = self.save(self.status)
-            self.log.close()
+            self._stop()
 
     def result(self) -> TrainResult:
+        if self.refused is not None:
+            raise self.refused
         counters = self.counters.snapshot()
+        latest = self.checkpoints.latest
         result = TrainResult(self.setup.run_dir, self.status, self.reason, int(counters["frames"]), self.elapsed(),
-                             dict(zip(self.setup.heads, counters["episodes"])), self.log.success(), self.latest)
+                             dict(zip(self.setup.heads, counters["episodes"])), self.log.success(), latest)
         if self.status == "failed":
-            raise WorkerFailed(f"{self.failure}\nthe run stopped; the last state is saved in {self.latest}")
+            raise WorkerFailed(f"{self.failure}\nthe run stopped; the last state is saved in {latest}")
         return result
 
     # ---- inside the watch loop
     def _loop(self, interrupted: threading.Event) -> None:
-        cfg = self.cfg
-        next_checkpoint = time.time() + min(FIRST_CHECKPOINT_S, cfg.checkpoint_interval)
-        next_sync = time.time() + cfg.sync_interval
-        last_progress, frames_at_progress = time.time(), self.counters.frames.value
         while True:
-            ended = self._ended(interrupted)
-            if self.sync is not None and (ended or time.time() >= next_sync):
-                # Several machines: each stop is decided together, at a synchronisation.
-                ended = self._exchange(ended)
-                next_sync = time.time() + cfg.sync_interval
+            ended = self.sync.step(self._ended(interrupted))  # several ranks: each stop is decided together
+            if ended is not None and ended[0] == "failed":
+                self.failure = self.failure or ended[1]  # another rank's failure is this rank's too
             if ended:
                 self.status, self.reason = ended
                 return
-            now = time.time()
-            if cfg.time_budget_s is not None and self.elapsed() >= cfg.time_budget_s:
-                self.stop.set()
-            if now >= next_checkpoint:
-                self.save("periodic")
-                next_checkpoint = now + cfg.checkpoint_interval
-            if self.main and now - last_progress >= cfg.progress_interval:
-                frames = self.counters.frames.value
-                fps = (frames - frames_at_progress) / (now - last_progress)
-                serving = cfg.rebalance is not None or any(s.serves for s in self.specs)
-                training = list(self.counters.training) if serving else None
-                self.echo(_progress_line(self.elapsed(), frames, fps, self.log, cfg, self.setup.heads, training))
-                last_progress, frames_at_progress = now, frames
-                self.log.flush()
-            if self.main and not self.collapse_warned and self.log.encoder_collapsed():
-                self.collapse_warned = True
-                self.echo(COLLAPSE_WARNING.format(updates=HEALTH_UPDATES, share=COLLAPSED, lr=cfg.lr,
-                                                  clip=cfg.max_grad_norm))
+            if self.budget.reached(self.counters.peek(), self.elapsed()):
+                self.workers.stop()  # the time budget ends the workers' updates under way; the others stop themselves
+            self.checkpoints.tick()
+            self.progress.tick(self.counters.frames.value, self.elapsed(), self.signals.training)
 
     def _ended(self, interrupted: threading.Event) -> tuple[str, str] | None:
         """(status, reason) when this process's part of the run is over: Ctrl-C, a failure, every worker done."""
         if interrupted.is_set():
             return "interrupted", "stopped by Ctrl-C"
         time.sleep(0.1)
-        self.failure = self._handle_messages() or self.failure or _dead_worker(self.processes, self.specs)
-        if self.cfg.rebalance is not None:
-            self._publish_rolling_success()
+        self.failure = self.workers.read(self.log) or self.failure or self.workers.dead_worker()
+        self.signals.publish([self.log.recent[head] for head in self.setup.heads])  # for rebalancing
         if self.failure:
             return "failed", self.failure.splitlines()[0]
-        if all(p.exitcode is not None for p in self.processes):
-            state = {**self.counters.snapshot(), "elapsed_s": self.elapsed()}
-            return "budget", budget_reached(self.cfg, state, self.setup.heads) or "workers done"
+        if self.workers.all_exited():
+            return "budget", self.budget.reached(self.counters.snapshot(), self.elapsed()) or "workers done"
         return None
 
-    def _exchange(self, ended: tuple[str, str] | None = None, final: bool = False) -> tuple[str, str] | None:
-        """Several machines: synchronise with the other ranks (RankSync.exchange); → how the run ends, if it does.
-        A rank that does not answer ends the run as failed, naming it."""
+    def _stop(self) -> None:
+        """Stop the workers, synchronise the ranks a last time, write the final checkpoint, close the log."""
+        self.workers.stop()  # a second Ctrl-C only raises the flag again: it cannot cut the final checkpoint short
+        late_failure = self.workers.shutdown(self.log)
+        if late_failure and self.status == "budget":
+            self.failure = late_failure
+            self.status, self.reason = "failed", late_failure.splitlines()[0]
+        failed = self.sync.finish((self.status, self.reason), self.echo)  # the last updates, counters, episodes
+        if failed is not None:
+            self.failure = self.failure or failed[1]
+            self.status, self.reason = failed
+        self.sync.close()
         try:
-            ended = self.sync.exchange(ended, final)
-        except RuntimeError as err:  # a collective timed out or a peer's connection closed
-            self.failure = self.sync.lost(err)
-            ended = "failed", self.failure
-        if ended is not None and ended[0] == "failed":
-            self.failure = self.failure or ended[1]  # another rank's failure is this rank's too
-            if final:
-                self.status, self.reason = ended
-        return ended
+            self.checkpoints.save(self.status)
+        except WriteFailed as err:  # the earlier checkpoint is kept; said in one line by result()
+            self.refused = err
+        try:
+            self.log.close()
+        except WriteFailed as err:
+            self.refused = self.refused or err
 
-    def _publish_rolling_success(self) -> None:
-        """Rebalancing: hand the workers each head's rolling success, as the progress line shows it."""
-        for k, head in enumerate(self.setup.heads):
-            recent = self.log.recent[head]
-            self.counters.rolling_n[k] = len(recent)
-            self.counters.rolling[k] = sum(recent) / len(recent) if recent else 0.0
-
-    def save(self, status: str) -> Path:
-        """Write RUN/checkpoint.pt (a periodic one also into RUN/checkpoints/, keeping the last few)."""
-        run_dir, cfg = self.setup.run_dir, self.cfg
-        if not self.main:
-            return self.latest
+    def _state(self) -> dict:
+        """The counters a checkpoint saves (the log flushed first, so that episodes.csv holds every row counted)."""
         state = {**self.counters.snapshot(), "elapsed_s": self.elapsed(), "episodes_logged": self.log.rows}
         self.log.flush()
-        latest = run_dir / CHECKPOINT_NAME
-        args = (self.shared, self.optimizer, state, self.setup.task, self.setup.task_hash, cfg, status)
-        if status == "periodic" and cfg.keep_checkpoints > 0:
-            history = run_dir / CHECKPOINTS_DIR / f"frames-{state['frames']:012d}.pt"
-            save_checkpoint(history, *args)
-            atomic_write(latest, lambda tmp: shutil.copyfile(history, tmp))
-            for old in sorted((run_dir / CHECKPOINTS_DIR).glob("frames-*.pt"))[: -cfg.keep_checkpoints]:
-                old.unlink(missing_ok=True)
-        else:
-            save_checkpoint(latest, *args)
-        return latest
+        return state
 
-    def _handle_messages(self) -> str | None:
-        return handle_messages(self.processes, self.channels, self.log, self.specs)
-
-    def _shutdown(self, grace: float = 15.0) -> str | None:
-        """Let the workers finish their update and exit (reading their last messages); end stragglers."""
-        failure = None
-        deadline = time.time() + grace
-        while any(p.is_alive() for p in self.processes) and time.time() < deadline:
-            failure = self._handle_messages() or failure
-            time.sleep(0.05)
-        for p in self.processes:
-            if p.is_alive():
-                p.terminate()
-            p.join(timeout=5)
-        return self._handle_messages() or failure
-
-
-def handle_messages(processes, channels, log: RunLog, specs: list[WorkerSpec]) -> str | None:
-    """Log every message waiting in the workers' queues; → the first failure reported, if any.
-
-    A worker killed by a signal may have died half-way through writing a message, so its queue is
-    no longer read (a worker that raised exits normally, after its report is fully written).
-    """
-    failure = None
-    for p, channel in zip(processes, channels):
-        if p.exitcode is not None and p.exitcode < 0:
-            continue
-        while True:
-            try:
-                item = channel.get_nowait()
-            except queue.Empty:
-                break
-            kind = item[0]
-            if kind == "episode":
-                log.episode(item[1])
-            elif kind == "update":
-                log.update(item[1])
-            elif kind == "error" and failure is None:
-                rank, message, trace = item[1], item[2], item[3]
-                head = next(s.head for s in specs if s.rank == rank)
-                failure = f"worker {rank} (region {head}) failed: {message}\n{trace.rstrip()}"
-    return failure
-
-
-def _dead_worker(processes, specs) -> str | None:
-    """A worker that exited with an error status without reporting (killed, or died in start-up)."""
-    for p, spec in zip(processes, specs):
-        if p.exitcode not in (None, 0):
-            how = f"was killed by signal {-p.exitcode}" if p.exitcode < 0 else f"exited with status {p.exitcode}"
-            return f"worker {spec.rank} (region {spec.head}) {how}"
-    return None
-
-
-def _progress_line(elapsed: float, frames: int, fps: float, log: RunLog, cfg: TrainConfig, heads: list[str],
-                   training: list[int] | None = None) -> str:
-    """One progress line; ``training`` (rebalancing, workers serving several regions): the head each worker
-    trains now, shown as ×workers."""
-    success = log.success()
-    parts = [f"[{format_duration(elapsed)}] {frames:,} frames {fps:,.0f} f/s"]
-    for k, head in enumerate(heads):
-        rate = success.get(head)
-        workers = f" ×{training.count(k)}" if training is not None else ""
-        parts.append(f"{head} {log.episodes[head]} ep {'-' if rate is None else f'{100 * rate:.0f}%'}{workers}")
-    left = []
-    if cfg.time_budget_s is not None:
-        left.append(cfg.time_budget_s - elapsed)
-    if cfg.max_frames is not None and fps > 0:
-        left.append((cfg.max_frames - frames) / fps)
-    if cfg.episodes is not None and elapsed > 0:
-        rates = [log.episodes[h] / elapsed for h in heads]
-        if all(r > 0 for r in rates):
-            left.append(max((cfg.episodes - log.episodes[h]) / r for h, r in zip(heads, rates)))
-    parts.append(f"left ~{format_duration(min(left))}" if left else "left ?")
-    return " | ".join(parts)
+    def _write(self, path: Path, state: dict, status: str) -> None:
+        save_checkpoint(path, self.shared, self.optimizer, state, self.setup.task, self.setup.task_hash, self.cfg,
+                        status)

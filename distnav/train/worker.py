@@ -1,9 +1,10 @@
-"""One A3C worker: steps B environments of its region, learns, and updates the shared model lock-free.
+"""One A3C worker: steps B environments of a region, learns, and updates the shared model lock-free.
 
-The loop, top to bottom (:func:`train_worker`):
+The loop, top to bottom (:func:`train_worker`), after asking its head scheduler which head to train
+(distnav.train.schedule):
 
-1. pull the shared weights (encoder, decoder, this region's head) into a local copy;
-2. roll out ``n_steps`` steps of all B environments, one batched forward pass per step;
+1. pull the shared weights (encoder, decoder, that head) into a local copy;
+2. collect a rollout of ``n_steps`` steps of the head's B environments, one batched forward pass per step;
 3. GAE over the rollout, the A3C loss plus the auxiliary reconstruction loss, backward;
 4. clip, push the local gradients to the shared parameters, step the shared optimizer.
 
@@ -23,7 +24,7 @@ import signal
 import time
 import traceback
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import torch
 
@@ -32,85 +33,13 @@ from distnav.env import NavEnv, load_world
 from distnav.model import RegionModels
 from distnav.precision import autocast, memory_format
 from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, reconstruction_loss
+from distnav.train.budget import Budget, FrameShare
 from distnav.train.config import TrainConfig
+from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import share_cores_as_one_machine
-from distnav.train.rollout import EnvBatch, Rollout
-from distnav.train.runlog import ROLLING
+from distnav.train.rollout import EpisodeEnd, Rollout
+from distnav.train.schedule import HeadScheduler, RebalancingScheduler
 from distnav.train.shared_optim import SharedOptimizer, clear_gradients, pull_parameters, push_gradients
-
-
-class SharedCounters:
-    """Counters every process reads and workers update under a lock: frames, updates, episodes.
-
-    ``episodes[k]`` counts the finished episodes of head k (a region, or the A3C baseline's one
-    model), ``head_frames[k]`` the frames spent on it; ``worker_episodes[rank]`` the episodes of one
-    worker. Besides these (saved in checkpoints), what rebalancing reads: the rolling success of
-    each head as the main process last computed it (``rolling[k]``, over ``rolling_n[k]`` episodes)
-    and the head each worker trains now (``training[rank]``). Built from a multiprocessing context.
-    """
-
-    def __init__(self, ctx, num_heads: int, num_workers: int, start: dict | None = None):
-        start = start or {}
-        self.lock = ctx.Lock()
-        self.frames = ctx.Value("q", int(start.get("frames", 0)), lock=False)
-        self.updates = ctx.Value("q", int(start.get("updates", 0)), lock=False)
-        self.episodes = ctx.Array("q", list(start.get("episodes", [0] * num_heads)), lock=False)
-        self.head_frames = ctx.Array("q", list(start.get("head_frames", [0] * num_heads)), lock=False)
-        # a run resumed with another number of workers (another number of ranks) keeps the first ones' counts
-        worker_episodes = (list(start.get("worker_episodes", [])) + [0] * num_workers)[:num_workers]
-        self.worker_episodes = ctx.Array("q", worker_episodes, lock=False)
-        self.rolling = ctx.Array("d", [0.0] * num_heads, lock=False)
-        self.rolling_n = ctx.Array("q", [0] * num_heads, lock=False)
-        self.training = ctx.Array("q", [-1] * num_workers, lock=False)
-
-    def add_update(self, frames: int, head: int = 0) -> int:
-        """Count one update of ``frames`` frames of head ``head``; → the total frames after it."""
-        with self.lock:
-            self.frames.value += frames
-            self.head_frames[head] += frames
-            self.updates.value += 1
-            return self.frames.value
-
-    def finish_episode(self, head: int, rank: int) -> tuple[int, int]:
-        """Count one finished episode; → (its number in its region, its number for the worker), from 1."""
-        with self.lock:
-            self.episodes[head] += 1
-            self.worker_episodes[rank] += 1
-            return self.episodes[head], self.worker_episodes[rank]
-
-    COUNTS = ("frames", "updates", "episodes", "head_frames", "worker_episodes")
-    """The counters a checkpoint saves, in the order of :meth:`flat`."""
-
-    def flat(self) -> list[int]:
-        """Every saved counter in one list (for summing over the ranks of a multi-machine run)."""
-        snap = self.snapshot()
-        return [snap["frames"], snap["updates"]] + snap["episodes"] + snap["head_frames"] + snap["worker_episodes"]
-
-    def add_flat(self, values: list[int]) -> None:
-        """Add a list shaped like :meth:`flat` (the other ranks' increments)."""
-        with self.lock:
-            self.frames.value += values[0]
-            self.updates.value += values[1]
-            k = 2
-            for array in (self.episodes, self.head_frames, self.worker_episodes):
-                for i in range(len(array)):
-                    array[i] += values[k + i]
-                k += len(array)
-
-    def snapshot(self) -> dict:
-        """All counters. Read without the lock when a worker killed while holding it keeps it held."""
-        locked = self.lock.acquire(timeout=2.0)
-        try:
-            return {
-                "frames": int(self.frames.value),
-                "updates": int(self.updates.value),
-                "episodes": list(self.episodes),
-                "head_frames": list(self.head_frames),
-                "worker_episodes": list(self.worker_episodes),
-            }
-        finally:
-            if locked:
-                self.lock.release()
 
 
 @dataclass
@@ -172,24 +101,24 @@ def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig) -> Los
                     cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
 
 
-def choose_head(home: int, rank: int, update: int, rolling: Sequence[float], rolling_n: Sequence[int],
-                threshold: float | None, home_every: int, done: Sequence[bool] = ()) -> int:
-    """The head a worker trains in its next update (rebalancing; ``threshold`` None: always ``home``).
+def head_scheduler(spec: WorkerSpec, heads: list[str], signals: RebalanceSignals,
+                   counters: SharedCounters) -> HeadScheduler:
+    """The worker's :class:`~distnav.train.schedule.HeadScheduler`: its own regions in turn, or with ``rebalance``
+    lent to the regions still learning; a head's episode budget counts as learnt."""
+    cfg = spec.train
+    budget = Budget.of(cfg)
 
-    A head is *learnt* when its rolling success over the last :data:`ROLLING` episodes is at least
-    ``threshold`` (or its episode budget is used: ``done``). A worker whose home head is still
-    learning stays home. Once it is learnt, the worker trains the heads still learning — spread
-    evenly, worker ``rank`` takes the ``rank``-th of them, weakest first — except one update in
-    ``home_every``, which it spends at home, so its head's success stays measured and a head that
-    falls back below the threshold gets its worker back."""
-    def learnt(h: int) -> bool:
-        return (h < len(done) and done[h]) or (rolling_n[h] >= ROLLING and rolling[h] >= threshold)
+    def open_envs(head: int) -> list[NavEnv]:
+        target = spec if head == spec.head_index else dataclasses.replace(
+            spec, head=heads[head], head_index=head, region=heads[head])
+        return make_envs(target)
 
-    if threshold is None or not learnt(home) or update % home_every == 0:
-        return home
-    learning = sorted((h for h in range(len(rolling)) if not learnt(h)),
-                      key=lambda h: (rolling[h] if rolling_n[h] else 0.0, h))
-    return learning[rank % len(learning)] if learning else home
+    args = (spec.rank, spec.head_index, spec.homes, spec.seed, open_envs, signals,
+            lambda: budget.heads_done(counters.episodes))
+    if cfg.rebalance is None:
+        return HeadScheduler(*args)
+    return RebalancingScheduler(*args, num_heads=len(heads), threshold=cfg.rebalance,
+                                home_every=cfg.rebalance_home_every)
 
 
 def train_worker(
@@ -199,58 +128,31 @@ def train_worker(
     counters: SharedCounters,
     report: Callable[[tuple], None],
     should_stop: Callable[[], bool],
+    signals: RebalanceSignals | None = None,
 ) -> None:
     """The worker loop; returns when ``should_stop()``. ``report`` receives ``("episode", row)`` per
-    finished episode and ``("update", stats)`` per update.
-
-    A worker serving several regions (``spec.serves``) trains them in turn, one update each, and with
-    ``rebalance`` it may train other regions than its own (:func:`choose_head`): it keeps one batch of
-    environments per region it has visited, so each region's episodes pause between its updates and go
-    on where they stopped."""
+    finished episode and ``("update", stats)`` per update. Which head each update trains, and on which
+    environments, is the scheduler's (:func:`head_scheduler`; ``signals``: rebalancing's, None: unshared)."""
     cfg = spec.train
     torch.manual_seed(spec.seed)
     sampler = torch.Generator().manual_seed(spec.seed)
     optimizer.check_parameters(shared.parameters())
     heads = shared.region_names
-    local_heads = heads if cfg.rebalance is not None else [heads[h] for h in spec.homes]
-    local = RegionModels(shared.config, local_heads).to(memory_format=memory_format(cfg.precision))
+    scheduler = head_scheduler(spec, heads, signals or RebalanceSignals(None, len(heads), spec.rank + 1), counters)
+    local = RegionModels(shared.config, [heads[h] for h in scheduler.heads]).to(
+        memory_format=memory_format(cfg.precision))
     aux = local.decoder is not None and cfg.aux_weight > 0
-    batches: dict[int, EnvBatch] = {}
-    frames_per_update = cfg.envs_per_worker * cfg.n_steps
-
-    def env_batch(head: int) -> EnvBatch:
-        if head not in batches:
-            target = spec if head == spec.head_index else dataclasses.replace(
-                spec, head=heads[head], head_index=head, region=heads[head])
-            seed = spec.seed if head == spec.head_index else spec.seed + 7919 * (head + 1)
-            batches[head] = EnvBatch(make_envs(target), seed, local)
-        return batches[head]
-
-    def episode_end_of(head: int) -> Callable[[int, float, dict], None]:
-        def episode_end(length: int, total_reward: float, info: dict) -> None:
-            episode, _ = counters.finish_episode(head, spec.rank)
-            report(("episode", {
-                "worker": spec.rank, "region": heads[head], "episode": episode, "length": length,
-                "return": round(total_reward, 4), "success": int(bool(info["is_success"])),
-                "collisions": int(info["collisions"]), "frames": int(counters.frames.value),
-                "wall_time": round(time.time() - spec.start_time, 3),
-            }))
-        return episode_end
-
+    episode_end = episode_reporter(spec, heads, counters, report)
     update = 0
     while not should_stop():
-        done = _episodes_done(cfg, counters)
-        homes = [h for h in spec.homes if not (done and done[h])] or spec.homes  # regions served in turn
-        head = choose_head(homes[update % len(homes)], spec.rank, update, counters.rolling, counters.rolling_n,
-                           cfg.rebalance, cfg.rebalance_home_every, done)
-        counters.training[spec.rank] = head
+        head = scheduler.next(update)
         name = heads[head]
         local_parts, shared_parts = local.region_modules(name), shared.region_modules(name)
         # 1. Pull the shared weights into the local copy: the rollout acts on one snapshot.
         pull_parameters(local_parts, shared_parts)
         # 2. Roll out n steps of all B environments (bf16: forward passes under autocast, weights fp32).
         with autocast(cfg.precision):
-            rollout = env_batch(head).collect(local, name, cfg.n_steps, sampler, episode_end_of(head), aux)
+            rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head), aux)
             # 3. Returns, loss (in fp32: the rollout's tensors are), local gradients.
             loss = rollout_loss(local, rollout, cfg)
         local.zero_grad()
@@ -260,33 +162,58 @@ def train_worker(
         push_gradients(local_parts, shared_parts)
         optimizer.step()
         clear_gradients(shared_parts)
-        frames = counters.add_update(frames_per_update, head)
+        frames = counters.add_update(cfg.envs_per_worker * cfg.n_steps, head)
         update += 1
-        report(("update", {
-            "worker": spec.rank, "region": name, "frames": frames, "loss": loss.total.item(),
+        report(("update", update_stats(spec.rank, name, frames, loss, float(grad_norm), rollout.live_dims)))
+    scheduler.close()
+
+
+def episode_reporter(spec: WorkerSpec, heads: list[str], counters: SharedCounters,
+                     report: Callable[[tuple], None]) -> Callable[[int], EpisodeEnd]:
+    """head → the callback that counts and reports each finished episode of that head (an episodes.csv row)."""
+    def of_head(head: int) -> EpisodeEnd:
+        def episode_end(length: int, total_reward: float, info: dict) -> None:
+            episode, _ = counters.finish_episode(head, spec.rank)
+            report(("episode", {
+                "worker": spec.rank, "region": heads[head], "episode": episode, "length": length,
+                "return": round(total_reward, 4), "success": int(bool(info["is_success"])),
+                "collisions": int(info["collisions"]), "frames": int(counters.frames.value),
+                "wall_time": round(time.time() - spec.start_time, 3),
+            }))
+        return episode_end
+    return of_head
+
+
+def update_stats(rank: int, region: str, frames: int, loss: LossTerms, grad_norm: float, live_dims: float) -> dict:
+    """One update's message (TensorBoard's <region>/train/* scalars; live_dims: the collapse warning's)."""
+    return {"worker": rank, "region": region, "frames": frames, "loss": loss.total.item(),
             "policy_loss": loss.policy.item(), "value_loss": loss.value.item(), "entropy": loss.entropy.item(),
-            "aux_loss": loss.aux.item(), "grad_norm": float(grad_norm), "live_dims": rollout.live_dims,
-        }))
-    for batch in batches.values():
-        batch.close()
+            "aux_loss": loss.aux.item(), "grad_norm": grad_norm, "live_dims": live_dims}
 
 
-def _episodes_done(cfg: TrainConfig, counters: SharedCounters) -> list[bool]:
-    """Which heads have their episode budget (none without one)."""
-    return [] if cfg.episodes is None else [n >= cfg.episodes for n in counters.episodes]
+def stop_rule(spec: WorkerSpec, counters: SharedCounters, share: FrameShare,
+              stopping: Callable[[], bool]) -> Callable[[], bool]:
+    """The worker's ``should_stop``, asked before each update: the trainer stops it (``stopping()``), or the run's
+    :class:`~distnav.train.budget.Budget` is reached — its frames, its time, or the episodes of the worker's
+    own regions (rebalancing: of every region, since the worker can still help the others). While this rank's
+    :class:`~distnav.train.budget.FrameShare` is used (several ranks), it waits for the next synchronisation."""
+    budget = Budget.of(spec.train)
+    heads = None if spec.train.rebalance is not None else spec.homes
 
-
-def worker_budget_used(spec: WorkerSpec, counters: SharedCounters) -> bool:
-    """The frame budget (all workers) or this region's episode budget is used up (rebalancing: every
-    region's, since the worker can still help the others)."""
-    cfg = spec.train
-    if cfg.max_frames is not None and counters.frames.value >= cfg.max_frames:
+    def should_stop() -> bool:
+        while not stopping():
+            counts = counters.peek()
+            if budget.reached(counts, time.time() - spec.start_time, heads):
+                return True
+            if not share.used(counts["frames"]):
+                return False
+            time.sleep(SHARE_WAIT_S)
         return True
-    if cfg.episodes is None:
-        return False
-    if cfg.rebalance is not None:
-        return all(_episodes_done(cfg, counters))
-    return all(counters.episodes[h] >= cfg.episodes for h in spec.homes)
+    return should_stop
+
+
+SHARE_WAIT_S = 0.05
+"""How often a worker whose rank used its share of the frames looks again (several ranks)."""
 
 
 def worker_context() -> multiprocessing.context.BaseContext:
@@ -308,10 +235,11 @@ def enter_worker_process(environ: dict[str, str] | None) -> None:
     torch.set_num_threads(1)
 
 
-def run_worker(spec: WorkerSpec, handoff: Any, counters: SharedCounters, messages: Any, stop: Any,
-               environ: dict[str, str] | None = None) -> None:
-    """Entry point of a worker process (:func:`enter_worker_process`, then train); errors reported.
-    ``handoff``: this worker's queue, on which the trainer puts ``(shared model, shared optimizer)``."""
+def run_worker(spec: WorkerSpec, handoff: Any, counters: SharedCounters, signals: RebalanceSignals,
+               share: FrameShare, messages: Any, stop: Any, environ: dict[str, str] | None = None) -> None:
+    """Entry point of a worker process (:func:`enter_worker_process`, then train until :func:`stop_rule`);
+    errors reported. ``handoff``: this worker's queue, on which the trainer puts ``(shared model, shared
+    optimizer)``."""
     enter_worker_process(environ)
     parent = multiprocessing.parent_process()  # a trainer killed outright (SIGKILL) must not leave us running
     stopping = lambda: stop.is_set() or (parent is not None and not parent.is_alive())  # noqa: E731
@@ -324,10 +252,8 @@ def run_worker(spec: WorkerSpec, handoff: Any, counters: SharedCounters, message
                 if stopping():
                     messages.put(("done", spec.rank))
                     return
-        train_worker(
-            spec, shared, optimizer, counters, report=messages.put,
-            should_stop=lambda: stopping() or worker_budget_used(spec, counters),
-        )
+        train_worker(spec, shared, optimizer, counters, report=messages.put,
+                     should_stop=stop_rule(spec, counters, share, stopping), signals=signals)
     except BaseException as err:
         messages.put(("error", spec.rank, f"{type(err).__name__}: {err}", traceback.format_exc()))
         raise SystemExit(1)
