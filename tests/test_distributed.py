@@ -19,6 +19,7 @@ import pytest
 import yaml
 
 from conftest import run
+from distnav.runs import load_checkpoint
 from distnav.train.distributed import deal_workers
 from distnav.train.worker import WorkerSpec
 from scenes import tiny_task
@@ -136,6 +137,19 @@ def test_two_ranks_train_one_run_that_evaluates_and_resumes_on_one(task, tmp_pat
     assert code == 0 and "4 trials" in output, output
     code, output = run("train", "--resume", out, "--max-frames", 2500)  # on one rank, without torchrun
     assert code == 0 and "frame budget" in output, output
+
+
+def test_two_ranks_keep_the_frame_budget_within_one_update_per_worker(task, tmp_path):
+    """Each rank learns the others' frames only at a synchronisation (every 2 s here): between two it trains its
+    share of the frames left, so the run ends within one update per worker of its budget, not one interval."""
+    out, budget = tmp_path / "run", 4000
+    proc = torchrun("--task", task, "--out", out, "--max-frames", budget, *OPTIONS)
+    text = proc.communicate(timeout=180)[0]
+    assert proc.returncode == 0, text
+    workers, per_update = 2, 2 * 10  # one per region; --envs-per-worker 2 × --n-steps 10
+    frames = load_checkpoint(out).counters["frames"]
+    assert budget <= frames <= budget + workers * per_update, text
+    assert f"the frame budget is reached ({frames:,} ≥ {budget:,} frames)" in text, text
 
 
 def _rank_process(rank: int, parent: int) -> int | None:
