@@ -109,6 +109,23 @@ def test_bad_input_is_one_line_and_status_2(task_path, tmp_path):
     assert done.exit_code == 2 and done.stdout == "" and done.stderr.startswith("error: unknown task"), done.output
 
 
+@pytest.mark.parametrize("option, value, message", [
+    ("--lr", "nan", "lr: must be finite and positive, got nan"),
+    ("--lr", "-1", "lr: must be finite and positive, got -1.0"),
+    ("--entropy-coef", "inf", "entropy_coef: must be finite and not negative, got inf"),
+    ("--gamma", "1.5", "gamma: must be in [0, 1], got 1.5"),
+    ("--max-grad-norm", "nan", "max_grad_norm: must be finite and positive"),
+    ("--sync-interval", "inf", "sync_interval: must be finite and positive"),
+    ("--rebalance", "nan", "rebalance: must be a success rate in (0, 1]"),
+    ("--max-frames", "0", "max_frames: must be at least 1"),
+])
+def test_a_number_out_of_range_is_an_input_error_before_anything_starts(task_path, tmp_path, option, value, message):
+    code, out = run("train", "--task", task_path, option, value, "--out", tmp_path / "run")
+    lines = out.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], out
+    assert not (tmp_path / "run").exists()
+
+
 class Training:
     """A `distnav train` subprocess whose stderr lines are collected as they come."""
 

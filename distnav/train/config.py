@@ -9,6 +9,7 @@ the field's default here), what is saved, fully resolved, in ``RUN/config.yaml``
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import typing
 from dataclasses import dataclass, field
@@ -145,30 +146,35 @@ class TrainConfig:
     """Network sizes (the resolution is the task's)."""
 
     def validate(self, where: str = "") -> None:
-        positive_ints = ["workers_per_region", "envs_per_worker", "n_steps", "rebalance_home_every"]
-        for name in positive_ints + ["workers", "max_frames", "episodes"]:
-            value = getattr(self, name)
-            if value is not None and value < 1:
-                raise ConfigError(f"{key_path(where, name)}: must be at least 1, got {value}")
-        for name in ("gamma", "gae_lambda"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ConfigError(f"{key_path(where, name)}: must lie in [0, 1], got {getattr(self, name)}")
-        check_env_options(where, **self.env_options())
-        for name in ("value_coef", "entropy_coef", "aux_weight"):
+        """Refuse an option out of its range with one ConfigError naming it (``where`` prefixes the name). Every
+        number must be finite: NaN and ±inf fail every rule below (``--lr nan`` is an input error)."""
+        def refuse(name: str, rule: str) -> None:
+            raise ConfigError(f"{key_path(where, name)}: must be {rule}, got {getattr(self, name)}")
+
+        at_least_1 = ("workers_per_region", "envs_per_worker", "n_steps", "rebalance_home_every", "workers",
+                      "max_frames", "episodes", "route_regions")
+        for name in at_least_1:
+            if getattr(self, name) is not None and getattr(self, name) < 1:
+                refuse(name, "at least 1")
+        for name in ("seed", "keep_checkpoints"):
             if getattr(self, name) < 0:
-                raise ConfigError(f"{key_path(where, name)}: must not be negative, got {getattr(self, name)}")
-        for name in ("max_grad_norm", "lr", "checkpoint_interval", "progress_interval", "sync_interval"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{key_path(where, name)}: must be positive, got {getattr(self, name)}")
-        if self.eps is not None and self.eps <= 0:
-            raise ConfigError(f"{key_path(where, 'eps')}: must be positive, got {self.eps}")
+                refuse(name, "at least 0")
+        for name in ("gamma", "gae_lambda"):
+            if not 0.0 <= getattr(self, name) <= 1.0:  # NaN fails this too
+                refuse(name, "in [0, 1]")
+        for name in ("value_coef", "entropy_coef", "aux_weight"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                refuse(name, "finite and not negative")
+        for name in ("lr", "max_grad_norm", "eps", "checkpoint_interval", "progress_interval", "sync_interval"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                refuse(name, "finite and positive")
         if self.rebalance is not None and not 0.0 < self.rebalance <= 1.0:
-            raise ConfigError(f"{key_path(where, 'rebalance')}: a success rate in (0, 1], got {self.rebalance}")
+            refuse("rebalance", "a success rate in (0, 1]")
         if self.rebalance is not None and self.regions == "none":
             raise ConfigError(f"{key_path(where, 'rebalance')}: the A3C baseline (regions: none) trains one model; "
                               "there is no region to move compute to")
-        if self.keep_checkpoints < 0:
-            raise ConfigError(f"{key_path(where, 'keep_checkpoints')}: must not be negative, got {self.keep_checkpoints}")
+        check_env_options(where, **self.env_options())
         if self.time_budget is not None:
             parse_duration(self.time_budget, f"{key_path(where, 'time_budget')}")
         self.model.validate(f"{key_path(where, 'model')}")
