@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import errno
 import os
 import re
 import signal
@@ -124,6 +125,68 @@ def test_a_number_out_of_range_is_an_input_error_before_anything_starts(task_pat
     lines = out.strip().splitlines()
     assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], out
     assert not (tmp_path / "run").exists()
+
+
+REFUSALS = {"ENOSPC": lambda: OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)),
+            "torch": lambda: RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 64 vs 0")}
+"""How a full disk reaches a checkpoint write: an OSError, or torch's RuntimeError of a broken stream."""
+
+
+def _refusing_disk(monkeypatch, refusal: str) -> None:
+    """torch.save (the checkpoints' writer) writes a few bytes, then fails as on a full disk."""
+    import torch
+
+    def save(obj, f, *args, **kwargs):
+        if hasattr(f, "write"):  # a file object (distnav.io.save_torch), or a path
+            f.write(b"PK\x03\x04")
+        else:
+            Path(f).write_bytes(b"PK\x03\x04")
+        raise REFUSALS[refusal]()
+
+    monkeypatch.setattr(torch, "save", save)
+
+
+def _leftovers(run_dir: Path) -> list[str]:
+    """Temporary files (atomic_write's are hidden: .<stem>.*) left in the run folder."""
+    return sorted(p.name for p in run_dir.rglob(".*") if p.is_file())
+
+
+@pytest.mark.parametrize("refusal", sorted(REFUSALS))
+def test_a_full_disk_at_the_final_checkpoint_is_one_line_and_keeps_the_earlier_one(task_path, tmp_path,
+                                                                                   monkeypatch, refusal):
+    out = tmp_path / "run"
+    code, text = run("train", "--task", task_path, *FAST, "--max-frames", 200, "--out", out)
+    assert code == 0, text
+    before = load_checkpoint(out)
+    _refusing_disk(monkeypatch, refusal)
+    code, text = run("train", "--resume", out, "--max-frames", 400)
+    errors = [line for line in text.splitlines() if line.startswith("error:")]
+    assert code == 1 and len(errors) == 1 and "Traceback" not in text, text
+    assert errors[0].startswith(f"error: could not write checkpoint {out / 'checkpoint.pt'}: "), errors[0]
+    assert "needs about" in errors[0] and "the earlier file there is kept" in errors[0], errors[0]
+    if refusal == "ENOSPC":
+        assert "no space left on device" in errors[0], errors[0]
+    monkeypatch.undo()
+    kept = load_checkpoint(out)  # the earlier checkpoint, intact
+    assert kept.counters["frames"] == before.counters["frames"] < 400 and kept.status == "budget"
+    assert _leftovers(out) == []
+
+
+def test_a_full_disk_at_a_periodic_checkpoint_stops_the_run_in_one_line(task_path, tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    code, text = run("train", "--task", task_path, *FAST, "--max-frames", 200, "--checkpoint-interval", 0.3,
+                     "--out", out)
+    assert code == 0, text
+    frames = load_checkpoint(out).counters["frames"]
+    _refusing_disk(monkeypatch, "ENOSPC")
+    code, text = run("train", "--resume", out, "--max-frames", 10**9)  # stopped by the refused periodic checkpoint
+    errors = [line for line in text.splitlines() if line.startswith("error:")]
+    assert code == 1 and len(errors) == 1 and "Traceback" not in text, text
+    assert "could not write checkpoint" in errors[0] and "no space left on device" in errors[0], errors[0]
+    assert f"{out / 'checkpoint.pt'}" in errors[0] and "kept, intact" in errors[0], errors[0]
+    monkeypatch.undo()
+    assert load_checkpoint(out).counters["frames"] == frames
+    assert _leftovers(out) == []
 
 
 class Training:
