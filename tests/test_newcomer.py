@@ -18,7 +18,6 @@ import yaml
 from conftest import ROOT, TINY_TRAIN, run
 from distnav.env import NavEnv
 from distnav.runs import FORMAT_VERSION, read_run_config
-from distnav.train import trainer
 from distnav.train.config import DEFAULT_PROFILE, profile_config
 from scenes import distinct_rooms, tiny_task, two_rooms, write_task
 
@@ -116,16 +115,34 @@ def test_stable_baselines3_accepts_the_env_unchanged(tmp_path, region):
     assert model.num_timesteps >= 256
 
 
-def test_the_first_checkpoint_comes_within_a_minute_not_after_the_interval(tmp_path, monkeypatch):
+def test_the_first_checkpoint_comes_within_a_minute_not_after_the_interval(tmp_path):
     """A run killed in its first minutes can be resumed: the first periodic checkpoint does not wait for
-    ``checkpoint_interval`` (here 10 minutes). FIRST_CHECKPOINT_S is shortened so the test takes seconds."""
-    monkeypatch.setattr(trainer, "FIRST_CHECKPOINT_S", 1.0)
-    task = tiny_task(tmp_path / "task")
-    cfg = profile_config(task=str(task), out=str(tmp_path / "run"), envs_per_worker=2, n_steps=10,
-                         max_episode_steps=15, checkpoint_interval=600.0, time_budget="6s", tensorboard=False)
-    trainer.train(cfg)
-    periodic = sorted((tmp_path / "run" / "checkpoints").glob("frames-*.pt"))
-    assert len(periodic) == 1  # one after ~1 s, none after (the interval is 10 minutes)
+    ``checkpoint_interval`` (here 10 minutes). The trainer's checkpointer on a fake clock, ticked every 5 s."""
+    from distnav.train.checkpointer import FIRST_CHECKPOINT_S, Checkpointer
+
+    clock = {"now": 1000.0, "frames": 0}
+    written = []
+
+    def write(path: Path, state: dict, status: str) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(str(state["frames"]))
+        written.append((path.name, status))
+
+    run_dir = tmp_path / "run"
+    checkpoints = Checkpointer(run_dir, interval_s=600.0, keep=2, write=write, state=lambda: {"frames": clock["frames"]},
+                               clock=lambda: clock["now"])
+    periodic = lambda: [p.name for p in sorted((run_dir / "checkpoints").glob("frames-*.pt"))]  # noqa: E731
+    for seconds in range(0, 600, 5):  # the first ten minutes, 100 frames a second
+        clock["now"], clock["frames"] = 1000.0 + seconds, 100 * seconds
+        checkpoints.tick()
+    first = int(100 * FIRST_CHECKPOINT_S)
+    assert periodic() == [f"frames-{first:012d}.pt"]  # one after a minute, none after (the interval is 10 minutes)
+    assert (run_dir / "checkpoint.pt").read_text() == str(first)  # the latest, for --resume
+    for seconds in range(600, 1900, 5):  # then one every interval, the last two kept
+        clock["now"], clock["frames"] = 1000.0 + seconds, 100 * seconds
+        checkpoints.tick()
+    assert periodic() == [f"frames-{100 * s:012d}.pt" for s in (1260, 1860)]
+    assert checkpoints.save("budget") == run_dir / "checkpoint.pt" and written[-1] == ("checkpoint.pt", "budget")
 
 
 def test_resuming_a_run_without_a_checkpoint_says_what_to_do(tmp_path):
