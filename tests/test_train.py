@@ -130,6 +130,29 @@ def test_runs_that_cannot_start_fail_before_spawning(task_path, tmp_path):
     assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
 
 
+def test_a_missing_or_failing_tensorboard_is_said_as_what_it_is(tmp_path, monkeypatch):
+    from distnav.train.runlog import RunLog
+
+    def note(tensorboard: bool = True) -> str | None:
+        log = RunLog(tmp_path, ["room"], tensorboard)
+        log.close()
+        return log.tensorboard_note
+
+    monkeypatch.delitem(sys.modules, "torch.utils.tensorboard", raising=False)
+    monkeypatch.setitem(sys.modules, "tensorboard", None)  # the optional package absent
+    assert note() == "install the 'tensorboard' package, or pass --no-tensorboard"
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", None)  # torch's own part missing: not "install"
+    assert note().startswith("TensorBoard did not load (ModuleNotFoundError: ")
+
+    class Refused:
+        def __init__(self, folder):
+            raise PermissionError(13, "Permission denied", folder)
+
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", types.SimpleNamespace(SummaryWriter=Refused))
+    assert note() == f"cannot write {tmp_path / 'tensorboard'}: Permission denied; pass --no-tensorboard to train without it"
+    assert note(tensorboard=False) is None  # not asked for: nothing to say
+
+
 def test_a_users_regions_file_replaces_the_tasks_regions(task_path, tmp_path):
     regions = tmp_path / "halves.yaml"
     regions.write_text(yaml.safe_dump({"regions": [

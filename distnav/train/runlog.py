@@ -121,15 +121,13 @@ class RunLog:
 
 
 def _summary_writer(folder: Path):
-    """(TensorBoard's SummaryWriter writing to ``folder``, None) or (None, why there is none, for the user)."""
+    """(TensorBoard's SummaryWriter writing to ``folder``, None), or (None, what went wrong, for the user)."""
     try:
         from torch.utils.tensorboard import SummaryWriter
-    except ModuleNotFoundError as err:
-        if err.name != "tensorboard":
-            raise  # a part of torch itself is missing: a broken install, not the optional package
-        return None, "install the 'tensorboard' package, or pass --no-tensorboard"
-    except ImportError as err:  # installed, but not usable (torch refuses versions before 1.15)
-        return None, f"the installed tensorboard does not load: {err}; upgrade it, or pass --no-tensorboard"
+    except ImportError as err:
+        if err.name == "tensorboard":  # the optional package is absent
+            return None, "install the 'tensorboard' package, or pass --no-tensorboard"
+        return None, f"TensorBoard did not load ({type(err).__name__}: {err}); pass --no-tensorboard to train without it"
     try:
         return SummaryWriter(str(folder)), None
     except OSError as err:
