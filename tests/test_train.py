@@ -153,6 +153,32 @@ def test_a_missing_or_failing_tensorboard_is_said_as_what_it_is(tmp_path, monkey
     assert note(tensorboard=False) is None  # not asked for: nothing to say
 
 
+def test_a_run_is_refused_before_the_precision_probe_and_the_world(task_path, tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    train(small(task_path, out, max_frames=200))
+    before = (out / "checkpoint.pt").read_bytes()
+
+    def spent(*args, **kwargs):
+        raise AssertionError("the precision probe or the world ran before the run folder was checked")
+
+    with monkeypatch.context() as patched:
+        patched.setattr(trainer, "training_precision", spent)
+        patched.setattr(trainer, "load_world", spent)
+        with pytest.raises(ConfigError, match="a run already exists"):
+            trainer.prepare(small(task_path, out, max_frames=200, precision="auto"))
+        blocker = tmp_path / "file"
+        blocker.write_text("")
+        with pytest.raises(ConfigError, match="cannot write the run directory"):
+            trainer.prepare(small(task_path, blocker / "run", max_frames=200))
+    # --force removes the earlier run only once the new one passed its checks.
+    bad_regions = tmp_path / "regions.yaml"
+    bad_regions.write_text(yaml.safe_dump([{"name": "room", "box": [0, 0, 2, 1.2]},
+                                           {"name": "void", "box": [10, 10, 12, 12]}]))
+    with pytest.raises(ConfigError, match="contains no traversable cell"):
+        trainer.prepare(small(task_path, out, max_frames=200, regions=str(bad_regions)), force=True)
+    assert (out / "checkpoint.pt").read_bytes() == before
+
+
 def test_a_users_regions_file_replaces_the_tasks_regions(task_path, tmp_path):
     regions = tmp_path / "halves.yaml"
     regions.write_text(yaml.safe_dump({"regions": [
