@@ -143,7 +143,8 @@ class TrainConfig:
     tensorboard: bool = True
     """Write TensorBoard event files to RUN/tensorboard (when the tensorboard package is installed)."""
     model: ModelConfig = field(default_factory=ModelConfig)
-    """Network sizes (the resolution is the task's)."""
+    """Network sizes. Its ``resolution`` is derived, not an option: the task's agent.resolution, set by the trainer
+    (distnav.train.trainer.model_for) and saved resolved in config.yaml."""
 
     def validate(self, where: str = "") -> None:
         """Refuse an option out of its range with one ConfigError naming it (``where`` prefixes the name). Every
