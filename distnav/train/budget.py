@@ -69,12 +69,14 @@ class FrameShare:
         self.renew(frames)
 
     def renew(self, frames: int) -> None:
-        """The run has ``frames`` frames in all (a synchronisation, or the start): give this rank its share of the rest."""
+        """The run has ``frames`` frames in all (at a synchronisation, or the start): give this rank its share of
+        the rest."""
         if self.max_frames is None:
             self.limit.value = NO_LIMIT
         else:  # rounded up: a share of the last few frames is still one update, so no rank waits for ever
             self.limit.value = frames + math.ceil(self.fraction * max(self.max_frames - frames, 0))
 
     def used(self, frames: int) -> bool:
-        """Whether this rank's count ``frames`` (the run's at the last synchronisation, plus its own since) used its share."""
+        """Whether this rank's count ``frames`` (the run's at the last synchronisation, plus its own since) has used
+        its share."""
         return frames >= self.limit.value

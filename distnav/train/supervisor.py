@@ -84,13 +84,15 @@ class Supervisor:
         → a failure reported meanwhile."""
         failure = None
         deadline = time.time() + grace
-        while any(p.is_alive() for p in self.processes) and time.time() < deadline:
-            failure = self.read(log) or failure
-            time.sleep(0.05)
-        for p in self.processes:
-            if p.is_alive():
-                p.terminate()
-            p.join(timeout=5)
+        try:
+            while any(p.is_alive() for p in self.processes) and time.time() < deadline:
+                failure = self.read(log) or failure
+                time.sleep(0.05)
+        finally:  # also when the log refuses a row (a full disk): no worker outlives the session
+            for p in self.processes:
+                if p.is_alive():
+                    p.terminate()
+                p.join(timeout=5)
         return self.read(log) or failure
 
 

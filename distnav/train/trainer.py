@@ -477,7 +477,10 @@ class _Session:
     def _stop(self) -> None:
         """Stop the workers, synchronise the ranks a last time, write the final checkpoint, close the log."""
         self.workers.stop()  # a second Ctrl-C only raises the flag again: it cannot cut the final checkpoint short
-        late_failure = self.workers.shutdown(self.log)
+        try:
+            late_failure = self.workers.shutdown(self.log)
+        except WriteFailed as err:  # episodes.csv refused the last rows: the checkpoint is still tried
+            self.refused, late_failure = self.refused or err, None
         if late_failure and self.status == "budget":
             self.failure = late_failure
             self.status, self.reason = "failed", late_failure.splitlines()[0]

@@ -150,7 +150,7 @@ def train_worker(
         local_parts, shared_parts = local.region_modules(name), shared.region_modules(name)
         # 1. Pull the shared weights into the local copy: the rollout acts on one snapshot.
         pull_parameters(local_parts, shared_parts)
-        # 2. Roll out n steps of all B environments (bf16: forward passes under autocast, weights fp32).
+        # 2. Collect a rollout: n steps of the head's B environments (bf16: forward passes under autocast, weights fp32).
         with autocast(cfg.precision):
             rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head), aux)
             # 3. Returns, loss (in fp32: the rollout's tensors are), local gradients.
