@@ -32,7 +32,6 @@ import hashlib
 import json
 import shlex
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -42,13 +41,14 @@ from pathlib import Path
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
 from distnav.nav import SMOOTH_K, STARTS
-from distnav.runs import CHECKPOINT_NAME, SELECTOR_NAME, load_checkpoint, read_run_config
-from distnav.train.config import PROFILES, TrainConfig, parse_duration, setting
+from distnav.nav.settings import EvaluationSettings
+from distnav.runs import RunDir
+from distnav.train.config import parse_duration, setting
 from experiments.commands import distnav
+from experiments.common import RESOLUTION, STAGES, exit_status, profile_settings, run_stages, selector_of
 from experiments.matrix import METHODS, PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts, trajectories_png
 from experiments.report import write_report
 
-STAGES = ("train", "db", "evaluate", "curve", "report")
 TASKS = ("1", "2", "3", "real")
 DEFAULT_TASKS = ("1", "2", "real")
 """What a bare `make reproduce` runs; Task 3 (the large office floor, ≈ 1 h a run) is asked for by name."""
@@ -73,7 +73,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="the budget of every run on the real environment (Table III: 2 regions, 1 m steps; default 2m)")
     p.add_argument("--task3-budget", default="45m",
                    help="the budget of every run on Task 3, the 12-region office floor (default 45m)")
-    p.add_argument("--resolution", type=int, default=64, help="image size (default 64, the CPU profile)")
+    p.add_argument("--resolution", type=int, default=RESOLUTION,
+                   help=f"image size (default {RESOLUTION}, the CPU profile)")
     p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
     p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 and real (default 1)")
     p.add_argument("--checkpoint-every", type=parse_duration, default=60.0,
@@ -122,10 +123,11 @@ def matrix(args: argparse.Namespace, task: str) -> list[RunSpec]:
 
 def trained_seconds(run: Path) -> float | None:
     """Wall time a run's last checkpoint has trained for (None: no loadable checkpoint)."""
-    if not (run / "checkpoint.pt").is_file():
+    folder = RunDir(run)
+    if not folder.is_trained():
         return None
     try:
-        return float(load_checkpoint(run / "checkpoint.pt").counters.get("elapsed_s", 0.0))
+        return float(folder.read_checkpoint().counters.get("elapsed_s", 0.0))
     except DistnavError:
         return None
 
@@ -135,12 +137,11 @@ def profile_changes(run: Path, profile: str, options: Sequence[str] = ()) -> lis
     that the run's own `distnav train` ``options`` set (a variant's --train-extra, e.g. ``--lr 3e-4``) is the
     run's, not a change."""
     try:
-        cfg, _, _ = read_run_config(run)
+        cfg, _, _ = RunDir(run).read_config()
     except DistnavError:
         return []  # no readable config: trained_seconds decides
     given = {o[2:].removeprefix("no-").replace("-", "_") for o in options if o.startswith("--")}
-    wanted = {**{k: setting(TrainConfig(), k) for k in set().union(*PROFILES.values())}, **PROFILES[profile]}
-    return [f"{k} {setting(cfg, k)} → {v}" for k, v in sorted(wanted.items())
+    return [f"{k} {setting(cfg, k)} → {v}" for k, v in sorted(profile_settings(profile).items())
             if k not in given and setting(cfg, k) != v]
 
 
@@ -160,16 +161,14 @@ def train(spec: RunSpec, budget: str, resolution: int, checkpoint_every: float |
 
 
 def build_db(spec: RunSpec) -> None:
-    run = spec.path
-    selector = run / "selector.pt"
-    if spec.method == "a3c":
-        return  # one model over the whole task: no selector
-    if selector.is_file() and selector.stat().st_mtime >= (run / "checkpoint.pt").stat().st_mtime:
-        print(f"{run}: selector up to date, kept", flush=True)
+    """`distnav build-db` of a trained regional run whose selector is missing or older than its checkpoint."""
+    run = RunDir(spec.path)
+    if spec.method == "a3c" or not run.is_trained():
+        return  # one model over the whole task: no selector; or nothing trained yet
+    if run.selector.is_file() and run.selector.stat().st_mtime >= run.checkpoint.stat().st_mtime:
+        print(f"{run.root}: selector up to date, kept", flush=True)
         return
-    # The paper's selectors classify the database embeddings; the shaped profile may also pick the
-    # fine-tuned CNN selector when it scores better on held-out cells.
-    distnav("build-db", "--run", str(run), "--selector", "embedding" if spec.profile == "paper" else "auto")
+    distnav("build-db", "--run", str(run.root), "--selector", selector_of(spec.profile))
 
 
 def trained_runs(root: Path, task: str) -> list[Path]:
@@ -180,7 +179,7 @@ def trained_runs(root: Path, task: str) -> list[Path]:
         order = METHODS.index(method) if method in METHODS else len(METHODS)
         return profile, int(seed) if seed.isdigit() else 0, order, run.name
 
-    return sorted((p.parent for p in (root / f"task{task}").glob("*/*/checkpoint.pt")), key=key)
+    return sorted((run for run in (root / f"task{task}").glob("*/*") if RunDir(run).is_trained()), key=key)
 
 
 def merge_results(path: Path, new: dict, finish: Callable[[dict], object] | None = None) -> dict:
@@ -220,10 +219,9 @@ def fingerprint(run: Path) -> str:
     """What an evaluation of ``run`` depends on besides its settings: the bytes of its checkpoint and of its
     selector (where it has one), as a short sha256."""
     digest = hashlib.sha256()
-    for name in (CHECKPOINT_NAME, SELECTOR_NAME):
-        path = run / name
+    for path in (RunDir(run).checkpoint, RunDir(run).selector):
         if path.is_file():
-            digest.update(name.encode())
+            digest.update(path.name.encode())
             with path.open("rb") as f:
                 for block in iter(lambda: f.read(1 << 20), b""):
                     digest.update(block)
@@ -232,9 +230,8 @@ def fingerprint(run: Path) -> str:
 
 def evaluation_settings(trials: int, smooth_k: int, start: str) -> dict:
     """The settings ``distnav evaluate`` writes for the stage's command line (its other options at their
-    defaults); a key the CLI adds one day makes every run be evaluated again, never one kept wrongly."""
-    return {"trials": trials, "max_steps": 1000, "seed": 0, "batch": min(100, trials), "smooth_k": smooth_k,
-            "switch_rule": "reset", "sample": True, "starts": start}
+    defaults): :meth:`EvaluationSettings.recorded`, the very dict the CLI writes."""
+    return EvaluationSettings(trials=trials, smooth_k=smooth_k, starts=start).recorded()
 
 
 def runs_to_evaluate(path: Path, runs: list[Path], settings: dict) -> list[Path]:
@@ -314,7 +311,7 @@ def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMO
     from distnav.nav.curve import checkpoint_files
 
     out = results_json(results, task, "curve")
-    settings = {"trials": trials, "max_steps": 1000, "seed": 0, "smooth_k": smooth_k, "starts": "task"}
+    settings = EvaluationSettings(trials=trials, smooth_k=smooth_k).curve_recorded()
     done = json.loads(out.read_text()) if out.is_file() else {}
     done = done.get("runs", {}) if done.get("settings") == settings else {}
     for run in trained_runs(root, task):
@@ -345,23 +342,21 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     if set(args.stages) & {"train", "db", "evaluate", "curve"}:
         record_command(args.results, args.tasks, argv)
-    try:
+
+    def every_task() -> None:
         for task in args.tasks:
             specs = matrix(args, task)
-            if "train" in args.stages:
-                for spec in specs:
-                    train(spec, budget_of(args, task), args.resolution, args.checkpoint_every)
-            if "db" in args.stages:
-                for spec in specs:
-                    if (spec.path / "checkpoint.pt").is_file():
-                        build_db(spec)
-            if "evaluate" in args.stages:
-                evaluate(task, args.runs, args.trials, args.results, args.starts, args.smooth_k)
-            if "curve" in args.stages:
-                curve(task, args.runs, args.curve_trials, args.results, args.smooth_k, args.curve_every)
-    except subprocess.CalledProcessError as err:
-        print(f"reproduce: a step failed with exit status {err.returncode}", file=sys.stderr)
-        return err.returncode
+            run_stages(args.stages, {
+                "train": lambda: [train(spec, budget_of(args, task), args.resolution, args.checkpoint_every)
+                                  for spec in specs],
+                "db": lambda: [build_db(spec) for spec in specs],
+                "evaluate": lambda: evaluate(task, args.runs, args.trials, args.results, args.starts, args.smooth_k),
+                "curve": lambda: curve(task, args.runs, args.curve_trials, args.results, args.smooth_k,
+                                       args.curve_every)})
+
+    status = exit_status("reproduce", every_task)
+    if status:
+        return status
     if "report" in args.stages:
         path = write_report(args)
         print(f"wrote {path}")

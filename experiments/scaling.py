@@ -24,7 +24,6 @@ import argparse
 import datetime
 import json
 import shlex
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -33,26 +32,29 @@ import numpy as np
 
 from distnav.io import atomic_write
 from distnav.nav import SMOOTH_K
-from experiments.matrix import RESULTS, RunSpec, results_json
-from experiments.report import THRESHOLDS, beats, commit, first_point, known_facts, machine, trained_on, verdict
-from experiments.reproduce import build_db, curve, evaluate, train
+from experiments.common import RESOLUTION, STAGES, exit_status, run_stages
+from experiments.matrix import PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts
+from experiments.report import (THRESHOLDS, beats, commit, first_point, machine, read_facts, save_facts, trained_on,
+                                verdict, write_lines)
+from experiments.reproduce import TASK3_METHODS, build_db, curve, evaluate, train
 
 TASK = "3"
 KS = (2, 4, 6)
-PROFILES = ("shaped", "sparse")
-METHODS = ("regional", "a3c")
-STAGES = ("train", "db", "evaluate", "curve", "report")
+DEFAULT_PROFILES = ("shaped", "sparse")
+"""The profiles the series trains unless --profiles says otherwise: with the progress reward and without it."""
+CHECKPOINT_EVERY = 60.0
+"""Seconds between two kept checkpoints of a run: the curve's points, whose first at ≥ 80 % is its time to 80 %."""
 FOLDER = RESULTS / "scaling"
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m experiments.scaling", description=__doc__.split("\n\n")[0])
     p.add_argument("--ks", nargs="+", type=int, default=list(KS), help="route lengths, in regions (default 2 4 6)")
-    p.add_argument("--profiles", nargs="+", default=list(PROFILES), choices=PROFILES)
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument("--profiles", nargs="+", default=list(DEFAULT_PROFILES), choices=PROFILE_ORDER)
+    p.add_argument("--methods", nargs="+", default=list(TASK3_METHODS), choices=TASK3_METHODS)
     p.add_argument("--minutes-per-region", type=float, default=2.0,
                    help="training budget per route region (default 2: k = 6 trains 12 minutes)")
-    p.add_argument("--resolution", type=int, default=64)
+    p.add_argument("--resolution", type=int, default=RESOLUTION)
     p.add_argument("--trials", type=int, default=100)
     p.add_argument("--curve-trials", type=int, default=20)
     p.add_argument("--runs", type=Path, default=Path("runs/scaling"))
@@ -81,24 +83,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     started = time.perf_counter()
     extra = tuple(shlex.split(args.train_extra))
-    try:
+
+    def every_k() -> None:
         for k in args.ks:
             specs = [spec(k, p, m, args.runs, args.variant, extra) for p in args.profiles for m in args.methods]
-            results = args.results / f"k{k}"
-            if "train" in args.stages:
-                for s in specs:
-                    train(s, budget(k, args.minutes_per_region), args.resolution, checkpoint_every=60.0)
-            if "db" in args.stages:
-                for s in specs:
-                    if (s.path / "checkpoint.pt").is_file():
-                        build_db(s)
-            if "evaluate" in args.stages:
-                evaluate(TASK, args.runs / f"k{k}", args.trials, results, ["task"], SMOOTH_K)
-            if "curve" in args.stages:
-                curve(TASK, args.runs / f"k{k}", args.curve_trials, results, SMOOTH_K)
-    except subprocess.CalledProcessError as err:
-        print(f"scaling: a step failed with exit status {err.returncode}", file=sys.stderr)
-        return err.returncode
+            root, results = args.runs / f"k{k}", args.results / f"k{k}"
+            run_stages(args.stages, {
+                "train": lambda: [train(s, budget(k, args.minutes_per_region), args.resolution,
+                                        checkpoint_every=CHECKPOINT_EVERY) for s in specs],
+                "db": lambda: [build_db(s) for s in specs],
+                "evaluate": lambda: evaluate(TASK, root, args.trials, results, ["task"], SMOOTH_K),
+                "curve": lambda: curve(TASK, root, args.curve_trials, results, SMOOTH_K)})
+
+    status = exit_status("scaling", every_k)
+    if status:
+        return status
     if "report" in args.stages:
         print(f"wrote {write_report(args.results)}")
     print(f"\nscaling finished in {(time.perf_counter() - started) / 60:.1f} min", flush=True)
@@ -106,26 +105,28 @@ def main(argv: list[str] | None = None) -> int:
 
 
 # -------------------------------------------------------------------------------------------- the report
-def collect(results: Path) -> list[dict]:
+def collect(results: Path) -> tuple[list[dict], dict[Path, dict[str, dict]]]:
     """One row per run found in RESULTS/k<k>/task3.json (and its curve): k, profile, method, success, SPL,
-    minutes and frames trained (its last checkpoint), minutes and frames to ≥ 80 % whole-route success, and the
-    machine and precision it trained in (read from its folder where it exists, else from RESULTS/k<k>/run_facts.json;
-    None: not recorded)."""
-    rows = []
+    trials, minutes and frames trained (its last checkpoint), minutes and frames to ≥ 80 % whole-route success,
+    and the machine and precision it trained in (read from its folder where it exists, else from
+    RESULTS/k<k>/run_facts.json; None: not recorded); and per k folder the facts read from run folders this
+    time (what the report stage saves there)."""
+    rows, read = [], {}
     for folder in sorted(results.glob("k*"), key=lambda f: int(f.name[1:]) if f.name[1:].isdigit() else 0):
         if not folder.name[1:].isdigit() or not results_json(folder, TASK).is_file():
             continue
         k = int(folder.name[1:])
         data = json.loads(results_json(folder, TASK).read_text())
-        facts = known_facts(folder, data["runs"])
+        known = read_facts(folder, data["runs"])
+        read[folder], facts = known.read, known.by_name
         curves_path = results_json(folder, TASK, "curve")
         curves = json.loads(curves_path.read_text())["runs"] if curves_path.is_file() else {}
         for name, entry in data["runs"].items():
-            run = Path(entry["run"])
-            points = curves.get(str(run), {}).get("points", [])
+            profile, method, _ = run_parts(entry["run"])
+            points = curves.get(entry["run"], {}).get("points", [])
             reached = first_point(points)
             fact = facts.get(name)
-            rows.append({"k": k, "profile": run.parent.name, "method": run.name.rpartition("-s")[0],
+            rows.append({"k": k, "profile": profile, "method": method, "trials": entry.get("trials"),
                          "success": entry["success_rate"], "spl": entry["spl"], "length": entry["avg_length"],
                          "trained_min": max((p["elapsed_s"] for p in points), default=0.0) / 60,
                          "frames": max((p["frames"] for p in points), default=None),
@@ -134,7 +135,7 @@ def collect(results: Path) -> list[dict]:
                          "checkpoints": len(points),
                          "machine": None if fact is None else trained_on(fact),
                          "precision": None if fact is None else fact["precision"]})
-    return rows
+    return rows, read
 
 
 def series(rows: list[dict]) -> dict[tuple[str, str], list[dict]]:
@@ -195,14 +196,19 @@ def claim_lines(rows: list[dict], fits: dict[tuple[str, str], tuple]) -> list[st
 
 def write_report(results: Path) -> Path:
     results.mkdir(parents=True, exist_ok=True)
-    rows = collect(results)
+    rows, read = collect(results)
+    for folder, fresh in read.items():  # the facts of the runs whose folders are here, kept for when they are not
+        save_facts(folder, fresh)
+    trials = sorted({r["trials"] for r in rows if r.get("trials")})
     lines = ["# distnav: how training cost grows with the route (Task 3, the scaling study)", "",
              f"Generated by `python -m experiments.scaling` (`make scaling`) on {datetime.date.today().isoformat()}, "
              f"commit {commit()}; on {machine()}. Each run's machine is in the table.", "",
              "Task 3's goal from where its route enters its k-th region from the goal (`--route-regions k`): the "
              "regional method trains the k route regions (one worker each), the A3C baseline plays in the same k "
-             "regions with as many workers and the same wall-clock budget. Success and SPL: 100 trials from the "
-             f"shortened route's start. Time to {THRESHOLDS[-1]:.0%}: the first kept checkpoint (one a minute) whose "
+             "regions with as many workers and the same wall-clock budget. Success and SPL: "
+             f"{' or '.join(map(str, trials)) + ' ' if trials else ''}trials from the shortened route's start (the "
+             f"evaluation JSON's). Time to {THRESHOLDS[-1]:.0%}: the first kept checkpoint (one every "
+             f"{CHECKPOINT_EVERY:g} s) whose "
              f"trials from that start succeed ≥ {THRESHOLDS[-1]:.0%} ('–': none within the budget). Frames trained: at "
              "its last checkpoint (the same minutes give other frames where the machine ran at another speed).", ""]
     if not rows:
@@ -254,10 +260,7 @@ def _plot(rows: list[dict], out: Path) -> None:
 
 
 def _write(results: Path, lines: list[str]) -> Path:
-    out = results / "REPORT.md"
-    text = "\n".join(lines).rstrip() + "\n"
-    atomic_write(out, lambda tmp: tmp.write_text(text))
-    return out
+    return write_lines(results / "REPORT.md", lines)
 
 
 if __name__ == "__main__":

@@ -97,9 +97,13 @@ def _fixture_run(run: Path, task, method: str, episodes: dict[str, list[int]], s
                 writer.writerow({"worker": 0, "region": region, "episode": k + 1, "length": 40 - 20 * success,
                                  "return": 10.0 * success - 0.4, "success": success, "collisions": 0,
                                  "frames": 100 * k, "wall_time": float(k + 1)})
-    if selector:
+    if selector:  # a selector file as build-db writes it (distnav.nav.selector.files), its held-out scores
+        from distnav.nav.selector.files import SELECTOR_FORMAT
+
         scores = {"knn": {"accuracy": 0.9}, "mlp": {"accuracy": 0.8}}
-        torch.save({"report": {"best": "knn", "scores": scores}}, run / "selector.pt")
+        state = {"k": 1, "bank": torch.zeros(len(regions), 8), "labels": torch.arange(len(regions))}
+        torch.save({"format": SELECTOR_FORMAT, "kind": "knn", "region_names": regions, "state": state,
+                    "report": {"best": "knn", "scores": scores}, "database": {}}, run / "selector.pt")
 
 
 def _row(run: Path | None, successes: int, trials: int, spl: float) -> dict:
@@ -114,9 +118,10 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     task = load_task(write_task(tmp_path / "task", distinct_rooms(), name="distinct"))
     root = Path("runs/reproduce/task1/paper")
-    curves = {"regional-s1": {"room_a": [0] * 30 + [1] * 70, "room_b": [0] * 60 + [1] * 60},
-              "regional-noaux-s1": {"room_a": [0] * 50 + [1] * 50, "room_b": [0] * 90 + [1] * 40},
-              "a3c-s1": {"all": [0] * 80 + [1] * 20}}
+    # Twice the episodes of a 50-episode window's fixture: the report's window is distnav's ROLLING, 100.
+    curves = {"regional-s1": {"room_a": [0] * 60 + [1] * 140, "room_b": [0] * 120 + [1] * 120},
+              "regional-noaux-s1": {"room_a": [0] * 100 + [1] * 100, "room_b": [0] * 180 + [1] * 80},
+              "a3c-s1": {"all": [0] * 160 + [1] * 40}}
     for name, episodes in curves.items():
         _fixture_run(root / name, task, name.rsplit("-s", 1)[0], episodes, selector="a3c" not in name)
     results = Path("results")
@@ -169,8 +174,8 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     assert "| paper | regional-s1 | 2 | 2.0 min | 4/4 at 2.0 min |" in text
     assert "| paper | a3c-s1 | 2 | – | 1/4 at 2.0 min |" in text
     # The auxiliary task both ways: episodes and minutes to 80 % per region, whole-route time, frames/s.
-    assert "| paper | room_a: episodes to 80% | 70 (1/1) | 90 (1/1) |" in text  # equal episodes
-    assert "| paper | room_a: minutes to 80% | 1.2 (1/1) | 1.5 (1/1) |" in text  # equal wall-clock
+    assert "| paper | room_a: episodes to 80% | 140 (1/1) | 180 (1/1) |" in text  # equal episodes
+    assert "| paper | room_a: minutes to 80% | 2.3 (1/1) | 3.0 (1/1) |" in text  # equal wall-clock
     assert "| paper | whole route: minutes to ≥ 80% (checkpoints) | 2.0 (1/1) | – (0/1) |" in text
     assert "| paper | whole route: Table II success at the budget (%) | 100 (1/1) | 75 (1/1) |" in text
     # Table III beside the paper's.
@@ -181,11 +186,11 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     # The training table: frames and frames/s from the checkpoint, episodes to 50 % / 80 % from episodes.csv.
     # The machine: the CPU each run's config.yaml records (these fixtures were written here).
     cpu = this_machine()["cpu"]
-    assert f"| paper | regional-s1 | 1 | 2m | {cpu} | auto | 4,000 | 33 | room_a: 100 (55 / 70); room_b: 120 (85 / 100) |" in text
+    assert f"| paper | regional-s1 | 1 | 2m | {cpu} | auto | 4,000 | 33 | room_a: 200 (110 / 140); room_b: 240 (170 / 200) |" in text
     assert "knn (knn 90%, mlp 80%)" in text
     figure = results / "task1_paper_aux.png"
     assert figure.is_file() and figure.name in text
-    assert "cut at 162 episodes (1.25 × the last episode" in text  # every region reached 80 %, the last at 130
+    assert "cut at 325 episodes (1.25 × the last episode" in text  # every region reached 80 %, the last at 260
 
 
 def test_a_variant_has_its_own_folders_and_regions():
