@@ -64,7 +64,7 @@ def train(ctx, task, no_aux, head_last_action, no_tensorboard, out, force, resum
     """Train one model per region, all sharing one encoder, with Hogwild A3C (or the A3C baseline: --regions none).
 
     The shaped profile (the default) learns the built-in tasks in minutes; --profile paper is the
-    paper's setting (Eq. 1's sparse reward), which crossed them 0-1 times in 100 at these budgets.
+    paper's setting (Eq. 1's sparse reward); how often each crossed each task: experiments/results/REPORT.md.
     Options given on the command line override the profile's values.
 
     Stops at the first budget reached (--max-frames, --time-budget, --episodes per region; none

@@ -34,7 +34,7 @@ PROFILES: dict[str, dict] = {
 'paper' is the paper's setting: Eq. 1's sparse reward (+10 at the target, −0.01 a step), region
 episodes from random starts that end at the region's last cells and bootstrap from the critic when
 they leave by another door, lr 1e-3 as in the A3C repositories, heads that see image and goal only.
-In our runs it crossed 0–1 of 100 times at 4–8 minutes (experiments/results/REPORT.md).
+How often it crossed each built-in task, per run and budget: experiments/results/REPORT.md.
 
 'shaped' (the default) adds Habitat's geodesic-progress reward (0.1 per action of progress: the +10
 goal reward stays the largest term), ends a region episode that leaves by a wrong door as a failure,
