@@ -69,3 +69,22 @@ def test_the_library_never_imports_the_cli_or_the_experiments():
             bad = {m for m in imports_of(name, path, set(modules)) if not m.startswith("distnav")
                    or m.startswith("distnav_cli")}
             assert not bad, f"{name} imports {bad}"
+
+
+REPORT_LAYERS = ("experiments.report.load", "experiments.report.claims", "experiments.report.render")
+"""The report's layers, bottom up: each may import the ones before it, never one after it."""
+FILE_READS = ("open(", "read_text", "read_bytes", "json.load", "torch.load", ".glob(", "is_file(", "RunDir")
+
+
+def test_the_report_loads_then_decides_then_renders():
+    modules = module_files()
+    for k, layer in enumerate(REPORT_LAYERS):
+        above = set(REPORT_LAYERS[k + 1:])
+        found = imports_of(layer, modules[layer], set(modules))
+        assert not found & above, f"{layer} imports the layer(s) above it: {found & above}"
+    # The render layer formats what it is given: the loaded facts reach it as arguments, not through load.
+    assert "experiments.report.load" not in imports_of("experiments.report.render",
+                                                       modules["experiments.report.render"], set(modules))
+    # A claim is a pure function of the loaded facts: the claims module reads no file.
+    source = modules["experiments.report.claims"].read_text()
+    assert not [word for word in FILE_READS if word in source], "experiments/report/claims.py reads files"
