@@ -459,6 +459,8 @@ def load_task(task: str | int | Path | TaskConfig, **agent_overrides: Any) -> Ta
 
 AUTO_REGIONS = "auto"
 """``regions: auto`` (task YAML) and ``--regions auto`` (distnav train): regions found from the geometry."""
+NO_REGIONS = "none"
+"""``--regions none`` (distnav train): no regions, the A3C baseline's one model over the whole task."""
 
 
 def with_auto_regions(task: TaskConfig) -> TaskConfig:

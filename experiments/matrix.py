@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from distnav.config import NO_REGIONS
 from distnav.train.config import METHODS, PROFILE_NAMES
 
 PROFILE_ORDER = PROFILE_NAMES
@@ -46,7 +47,7 @@ class RunSpec:
     def train_args(self, budget: str, resolution: int, checkpoint_every: float | None = None) -> list[str]:
         """`distnav train`'s arguments; ``checkpoint_every`` seconds: keep a periodic checkpoint that often
         (RUN/checkpoints/, all of them), which the success-against-time figure evaluates."""
-        args = ["train", "--task", self.task, "--regions", "none" if self.method == "a3c" else self.regions,
+        args = ["train", "--task", self.task, "--regions", NO_REGIONS if self.method == "a3c" else self.regions,
                 "--profile", self.profile, "--seed", str(self.base_seed), "--resolution", str(resolution),
                 "--time-budget", budget, "--out", str(self.path), "--no-tensorboard", "--progress-interval", "30"]
         if checkpoint_every:
