@@ -45,3 +45,6 @@ main.add_command(evaluate)
 main.add_command(curve)
 from distnav_cli.launch import launch  # noqa: E402
 main.add_command(launch)
+from distnav_cli.anygoal import episodes, navigate  # noqa: E402
+main.add_command(episodes)
+main.add_command(navigate)

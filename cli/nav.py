@@ -73,6 +73,9 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
 @click.option("--switch-rule", type=click.Choice(SWITCH_RULES), default=DEFAULTS.switch_rule, show_default=True,
               help="reset: a region head's LSTM state restarts on entering its region; keep: it persists.")
 @click.option("--batch", type=int, default=DEFAULTS.batch, show_default=True, help="Trials stepped in lockstep.")
+@click.option("--episodes", "episodes", type=click.Path(exists=True, dir_okay=False), default=DEFAULTS.episodes,
+              help="An episodes file (`distnav episodes`): each row plays its episodes, their starts and goals "
+                   "(--trials and --starts are then unused); the table adds Soft-SPL by doors on the shortest path.")
 @click.option("--no-references", is_flag=True, help="Skip the shortest-path oracle and uniform random rows.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the numbers as JSON.")
@@ -82,15 +85,15 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
               help="GIF of one trial of the first run: first-person frames beside the map.")
 @backend_option
 @precision_option
-def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, no_references, json_path,
-             plot_path, gif_path, backend, precision):
+def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, episodes, no_references,
+             json_path, plot_path, gif_path, backend, precision):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
     from distnav.nav import evaluate as ev
     from distnav.nav import figures
 
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
     settings = EvaluationSettings(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
-                                  switch_rule=switch_rule, batch=batch, starts=starts)
+                                  switch_rule=switch_rule, batch=batch, starts=starts, episodes=episodes)
     report = ev.evaluate(task, list(runs) or None, settings, references=not no_references, backend=backend,
                          echo=echo, precision=precision)
     click.echo(report.to_markdown())

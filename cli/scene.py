@@ -180,3 +180,39 @@ def regions(task, out, png_path, min_cells, max_cells, wall_band, as_json, **kwa
     for key in ("out", "png"):
         if key in result:
             click.echo(f"wrote {result[key]}")
+
+
+@scene.command()
+@task_option
+@click.option("--regions", "regions_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A regions YAML to use instead of the task's regions (as `distnav train --regions FILE`).")
+@click.option("--png", "png_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Draw the graph over the map as a PNG here.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the graph as JSON here (the form a run saves as graph.json).")
+@agent_options
+def graph(task, regions_file, png_path, json_path, **kwargs):
+    """The region graph: regions, the doors between them and the lengths through each region."""
+    from distnav.config import load_regions_file, load_task
+    from distnav.world.topdown import save_graph_map
+    from distnav.world.world import World
+
+    task_cfg = load_task(task, **agent_overrides(kwargs))
+    if regions_file is not None:
+        task_cfg = load_regions_file(regions_file, task_cfg)
+    world = World.load(task_cfg)
+    region_graph = world.graph
+    names = region_graph.region_names
+    click.echo(f"{world.task.name}: {len(names)} regions, {len(region_graph.doors)} doors")
+    for door in region_graph.doors:
+        a, b = (names[k] for k in door.regions)
+        click.echo(f"  door {door.id:2d} ({door.kind}): {a} ↔ {b} at ({door.centre[0]:.1f}, {door.centre[1]:.1f}), "
+                   f"{len(door.cells[0]) + len(door.cells[1])} cells")
+    for k, node in enumerate(region_graph.regions):
+        others = ", ".join(names[j] for j in region_graph.neighbours(k))
+        click.echo(f"  {node.name} ({node.kind}, {node.cells} cells): doors {node.doors} to {others}")
+    if json_path is not None:
+        region_graph.write(json_path)
+        click.echo(f"wrote {json_path}", err=True)
+    if png_path is not None:
+        click.echo(f"wrote {save_graph_map(world, region_graph, png_path)}", err=True)

@@ -349,24 +349,56 @@ PRECISIONS = ("auto", "fp32", "bf16")
 """Numeric precisions of training and inference (distnav.precision)."""
 START_MODES = ("task", "random")
 """Where a whole-task episode starts: the task's start pose, or a random pose that can reach the goal."""
+GOAL_MODES = ("task", "random")
+"""Which target an episode has: the task's (its goal; a region env: its exit on the task's route), or one drawn
+at every reset — a random cell for the whole task, one of its doors or a cell inside it for a region env."""
 
 
-def check_env_options(where: str = "", *, reward_shaping: float = 0.0, leave_region: str = "truncate",
-                      region_target: str = "exit", entry_starts: float = 0.0, max_episode_steps: int = 1000,
-                      start: str = "task") -> None:
-    """Refuse invalid NavEnv options with one :class:`ConfigError` naming the option (``where`` prefixes it).
-    The one check of these values: the env runs it, and so does TrainConfig.validate before a run starts."""
-    choices = {"leave_region": (leave_region, LEAVE_REGION), "region_target": (region_target, REGION_TARGET),
-               "start": (start, START_MODES)}
-    for name, (value, allowed) in choices.items():
-        if value not in allowed:
-            raise ConfigError(f"{key_path(where, name)}: {value!r} is not one of {', '.join(map(repr, allowed))}")
-    if reward_shaping < 0:
-        raise ConfigError(f"{key_path(where, 'reward_shaping')}: must not be negative, got {reward_shaping}")
-    if not 0.0 <= entry_starts <= 1.0:
-        raise ConfigError(f"{key_path(where, 'entry_starts')}: must lie in [0, 1], got {entry_starts}")
-    if max_episode_steps < 1:
-        raise ConfigError(f"{key_path(where, 'max_episode_steps')}: must be at least 1, got {max_episode_steps}")
+@dataclass(frozen=True)
+class EnvOptions:
+    """The episode options of :class:`distnav.env.NavEnv`, with the paper's values as defaults.
+
+    The one place these values are typed: NavEnv's keywords default to them, the trainer's profiles take
+    the paper's from here (distnav.train.config.PROFILES), and :meth:`validate` is the one check."""
+
+    max_episode_steps: int = 1000
+    """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""
+    start: str = "task"
+    """Whole-task episodes: start at the task's start or at a random pose (START_MODES); a region env starts at random."""
+    reward_shaping: float = 0.0
+    """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
+    leave_region: str = "truncate"
+    """A region episode leaving its region other than by its target: 'truncate' (the paper) or 'fail' (LEAVE_REGION)."""
+    entry_starts: float = 0.0
+    """Probability that a region episode starts where a route enters its region instead of at random (0: the paper)."""
+    region_target: str = "exit"
+    """Where a region episode leaving by a door succeeds: its last cells ('exit', the paper) or the far side ('past-exit')."""
+    goal: str = "task"
+    """The task's goal, or a goal drawn at every reset (GOAL_MODES)."""
+
+    def validate(self, where: str = "") -> "EnvOptions":
+        """Refuse invalid values with one :class:`ConfigError` naming the option (``where`` prefixes it); → self."""
+        choices = {"leave_region": (self.leave_region, LEAVE_REGION), "region_target": (self.region_target, REGION_TARGET),
+                   "start": (self.start, START_MODES), "goal": (self.goal, GOAL_MODES)}
+        for name, (value, allowed) in choices.items():
+            if value not in allowed:
+                raise ConfigError(f"{key_path(where, name)}: {value!r} is not one of {', '.join(map(repr, allowed))}")
+        if not (math.isfinite(self.reward_shaping) and self.reward_shaping >= 0):
+            raise ConfigError(f"{key_path(where, 'reward_shaping')}: must be finite and not negative, got {self.reward_shaping}")
+        if not 0.0 <= self.entry_starts <= 1.0:  # NaN fails this too
+            raise ConfigError(f"{key_path(where, 'entry_starts')}: must lie in [0, 1], got {self.entry_starts}")
+        if self.max_episode_steps < 1:
+            raise ConfigError(f"{key_path(where, 'max_episode_steps')}: must be at least 1, got {self.max_episode_steps}")
+        return self
+
+
+PAPER_ENV = EnvOptions()
+"""The paper's episode setting (the defaults)."""
+
+
+def check_env_options(where: str = "", **values: Any) -> None:
+    """Refuse invalid NavEnv options (keywords of :class:`EnvOptions`) with one ConfigError naming the option."""
+    EnvOptions(**values).validate(where)
 
 
 # --------------------------------------------------------------------------------------------

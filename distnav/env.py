@@ -23,19 +23,26 @@
   ``entry_starts=p``, an episode starts with probability p where the route enters the region
   (:meth:`World.entry_poses`: the task's start, or one forward move past the previous region's
   exit); for the whole task (``start="random"``), at the task's start.
+* Any goal (``goal="random"``) — every reset draws the episode's target: for the whole task a random
+  cell of the regions it plays in; for a region env one of its doors (success on crossing it — its
+  far-side cells with ``region_target="past-exit"``, else its last cells before it — and the ``goal``
+  observation is the door's target pose, distnav.world.graph) or a random cell inside the region
+  (the observation: that cell, θ 0), each door and "inside" alike likely. ``reset(options={"goal":
+  ...})`` sets one episode's target: a region name, (x, y) or (x, y, θ) (:meth:`NavEnv.target_for`).
 * info — ``pose``, ``cell``, ``region``, ``collisions``, ``geodesic_distance`` (actions to the
-  target), ``is_success``.
+  target), ``is_success``, ``target`` (which: 'goal', 'exit', 'door <id>', 'cell <index>', a region).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from distnav.config import TaskConfig, check_env_options, load_task, stable_hash, to_dict
+from distnav.config import PAPER_ENV, EnvOptions, TaskConfig, load_task, stable_hash, to_dict
 from distnav.errors import ConfigError
 from distnav.world.grid import FORWARD, LEFT, RIGHT
 from distnav.world.world import World
@@ -58,6 +65,20 @@ def load_world(task: Any, resolution: int | None = None) -> World:
     return _WORLDS[key]
 
 
+@dataclass
+class Target:
+    """What an episode must reach, and what the ``goal`` observation says of it."""
+
+    poses: np.ndarray
+    """(N,) bool: the poses that end the episode successfully."""
+    distances: np.ndarray
+    """(N,) int32: fewest actions from each pose to one of them (−1: unreachable)."""
+    goal: np.ndarray
+    """(3,) float32 (x, y, θ) global frame: the observation's goal."""
+    name: str
+    """'goal' (the task's), 'exit' (a region's on the task's route), 'door <id>', 'cell <index>' or a region's name."""
+
+
 class NavEnv(gym.Env):
     """Navigate a task's scene (or one region of it) from camera images. See the module docstring."""
 
@@ -70,17 +91,19 @@ class NavEnv(gym.Env):
         resolution: int | None = None,
         backend: str = "auto",
         cache: bool = True,
-        max_episode_steps: int = 1000,
-        start: str = "task",
+        max_episode_steps: int = PAPER_ENV.max_episode_steps,
+        start: str = PAPER_ENV.start,
         render_mode: str | None = None,
         world: World | None = None,
-        reward_shaping: float = 0.0,
-        leave_region: str = "truncate",
-        entry_starts: float = 0.0,
-        region_target: str = "exit",
+        reward_shaping: float = PAPER_ENV.reward_shaping,
+        leave_region: str = PAPER_ENV.leave_region,
+        entry_starts: float = PAPER_ENV.entry_starts,
+        region_target: str = PAPER_ENV.region_target,
+        goal: str = PAPER_ENV.goal,
     ):
-        check_env_options(reward_shaping=reward_shaping, leave_region=leave_region, region_target=region_target,
-                          entry_starts=entry_starts, max_episode_steps=max_episode_steps, start=start)
+        self.options = EnvOptions(max_episode_steps=max_episode_steps, start=start, reward_shaping=reward_shaping,
+                                  leave_region=leave_region, entry_starts=entry_starts, region_target=region_target,
+                                  goal=goal).validate()
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode: {render_mode!r} is not supported (use 'rgb_array')")
         self.world = world if world is not None else load_world(task, resolution)
@@ -94,6 +117,7 @@ class NavEnv(gym.Env):
         self.backend = backend
         self.reward_shaping = float(reward_shaping)
         self.leave_region = leave_region
+        self.goal_mode = goal
         res = self.task.agent.resolution
         lo, hi = self.grid.positions.min(axis=0), self.grid.positions.max(axis=0)
         reach = 1.5 * self.grid.step  # a diagonal step is √2 steps long
@@ -110,16 +134,24 @@ class NavEnv(gym.Env):
         )
         self.action_space = spaces.Discrete(3)
 
-        self._targets = np.zeros(self.world.num_poses, dtype=bool)
         self.region_target = region_target
-        past_exit = region_target == "past-exit"
-        self._targets[self.world.target_poses(region, past_exit)] = True
-        self._dist = self.world.distances(region, past_exit)
-        self._start_poses = self._start_candidates()
         self.entry_starts = float(entry_starts)
-        entries = self.world.entry_poses(region)
-        self._entry_poses = entries[self._dist[entries] > 0]
-        self._goal = self.world.goal_xyt.copy()
+        past_exit = region_target == "past-exit"
+        targets = np.zeros(self.world.num_poses, dtype=bool)
+        targets[self.world.target_poses(region, past_exit)] = True
+        name = "goal" if region is None or self.world.next_region[self.region_id] < 0 else "exit"
+        self._task_target = Target(targets, self.world.distances(region, past_exit), self.world.goal_xyt.copy(), name)
+        self._use_target(self._task_target)
+        self._targets_kept: dict[Any, Target] = {}
+        if goal == "task":
+            self._start_poses = self._start_candidates()
+            entries = self.world.entry_poses(region)
+            self._entry_poses = entries[self._dist[entries] > 0]
+        else:  # starts are drawn for each episode's target (_starts_for); entries: through any door, or the start
+            self._start_poses = self._entry_poses = np.zeros(0, dtype=np.int64)
+            entries = (self.world.door_entry_poses(self.region_id) if region is not None
+                       else self.world.entry_poses(None))
+        self._entry_candidates = entries
         turn = 2.0 * np.pi / self.grid.num_headings
         self._fwd_len = self.grid.step
         self._turn = turn
@@ -135,6 +167,10 @@ class NavEnv(gym.Env):
         self.collisions = 0
 
     # ----------------------------------------------------------------------------------------
+    def _use_target(self, target: Target) -> None:
+        self.target = target
+        self._targets, self._dist, self._goal = target.poses, target.distances, target.goal
+
     def _start_candidates(self) -> np.ndarray:
         """Poses an episode may start from: reachable, not already at the target."""
         ok = (self._dist > 0)
@@ -172,24 +208,126 @@ class NavEnv(gym.Env):
             "collisions": self.collisions,
             "geodesic_distance": int(self._dist[self.pose]),
             "is_success": bool(self._targets[self.pose]),
+            "target": self.target.name,
         }
 
     # ----------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode. ``options={"pose": index}`` or ``{"pose": (x, y, θ)}`` picks the start."""
+        """Start an episode. ``options={"pose": index}`` or ``{"pose": (x, y, θ)}`` picks the start;
+        ``{"goal": (x, y)}``, ``(x, y, θ)`` (that heading only) or a region name picks the target
+        (:meth:`target_for`; else the task's, or with ``goal="random"`` one drawn for this episode)."""
         super().reset(seed=seed)
         options = options or {}
+        if "goal" in options:
+            target = self.target_for(options["goal"])
+        elif self.goal_mode == "random":
+            target = self._draw_target()
+        else:
+            target = self._task_target
+        self._use_target(target)
+        if target is self._task_target:
+            starts, entries = self._start_poses, self._entry_poses
+        else:
+            starts, entries = self._starts_for(target)
         if "pose" in options:
             self.pose = self._resolve_pose(options["pose"])
         elif self.start_mode == "task":
             self.pose = self.world.start_pose
-        elif len(self._entry_poses) and self.entry_starts and self.np_random.random() < self.entry_starts:
-            self.pose = int(self.np_random.choice(self._entry_poses))
+        elif len(entries) and self.entry_starts and self.np_random.random() < self.entry_starts:
+            self.pose = int(self.np_random.choice(entries))
         else:
-            self.pose = int(self.np_random.choice(self._start_poses))
+            self.pose = int(self.np_random.choice(starts))
         self.steps = 0
         self.collisions = 0
         return self._obs(self._zero.copy()), self._info()
+
+    # ---------------------------------------------------------------------------------------- targets
+    def target_for(self, goal: Any) -> Target:
+        """The target a goal names: a region's name (success on entering any of its cells; the observation's
+        goal is its centre cell), an (x, y) position in metres (success on reaching its cell, any heading) or
+        (x, y, θ) with θ in radians, the env's frame (that heading required too). A position off the
+        traversable floor is a ConfigError naming it."""
+        if isinstance(goal, Target):
+            return goal
+        world = self.world
+        if isinstance(goal, str):
+            k = world.region_index(goal)
+            key = ("region", k)
+            if key not in self._targets_kept:
+                poses = world.region_poses(k)
+                mask = np.zeros(world.num_poses, dtype=bool)
+                mask[poses] = True
+                centre = np.array(world.graph.regions[k].centre, dtype=np.float32)
+                self._targets_kept[key] = Target(mask, self.grid.distances_to(poses), centre, goal)
+            return self._targets_kept[key]
+        values = np.asarray(goal, dtype=np.float64).ravel()
+        if len(values) not in (2, 3) or not np.isfinite(values).all():
+            raise ConfigError(f"goal: expected (x, y) or (x, y, θ) in metres/radians or a region name, got {goal!r}")
+        cell = world.goal_cell_of(values[:2])
+        h = self.grid.num_headings
+        mask = np.zeros(world.num_poses, dtype=bool)
+        if len(values) == 3:
+            pose = cell * h + self.grid.nearest_heading(values[2])
+            mask[pose] = True
+            dist = self.grid.distances_to(np.array([pose]))
+            theta = self.grid.heading_angle(pose % h)
+        else:
+            mask[cell * h: (cell + 1) * h] = True
+            dist = world.cell_distances(cell)
+            theta = 0.0
+        x, y = self.grid.positions[cell]
+        return Target(mask, dist, np.array([x, y, theta], dtype=np.float32), f"cell {cell}")
+
+    def _draw_target(self) -> Target:
+        """``goal="random"``: a region env draws one of its doors (crossing it out of the region) or a cell
+        inside it, each door and "inside" alike likely; the whole task draws a cell of the regions it plays in."""
+        world = self.world
+        if self.region_id is None:
+            cells = np.flatnonzero(np.isin(world.cell_region, world.play_regions))
+            if self.start_mode == "task":
+                cells = cells[cells != world.start_pose // self.grid.num_headings]
+            return self._cell_target(int(self.np_random.choice(cells)))
+        doors = world.graph.regions[self.region_id].doors
+        pick = int(self.np_random.integers(len(doors) + 1))
+        if pick == len(doors):
+            return self._cell_target(int(self.np_random.choice(np.flatnonzero(world.cell_region == self.region_id))))
+        return self.door_target(doors[pick])
+
+    def door_target(self, door_id: int) -> Target:
+        """The target of leaving this region env's region by door ``door_id`` of the region graph (what a
+        ``goal="random"`` episode draws; ``reset(options={"goal": env.door_target(d)})`` plays it)."""
+        world = self.world
+        door = world.graph.doors[door_id]
+        if self.region_id is None or self.region_id not in door.regions:
+            raise ConfigError(f"door {door_id} ({' ↔ '.join(world.region_names[k] for k in door.regions)}) is not "
+                              f"a door of this env's region ({self.region})")
+        key = ("door", door.id)
+        if key not in self._targets_kept:
+            past_exit = self.region_target == "past-exit"
+            mask = np.zeros(world.num_poses, dtype=bool)
+            mask[world.door_targets(door, self.region_id, past_exit)] = True
+            self._targets_kept[key] = Target(mask, world.door_distances(door, self.region_id, past_exit),
+                                             np.array(door.target(self.region_id), dtype=np.float32), f"door {door.id}")
+        return self._targets_kept[key]
+
+    def _cell_target(self, cell: int) -> Target:
+        h = self.grid.num_headings
+        mask = np.zeros(self.world.num_poses, dtype=bool)
+        mask[cell * h: (cell + 1) * h] = True
+        x, y = self.grid.positions[cell]
+        return Target(mask, self.world.cell_distances(cell), np.array([x, y, 0.0], dtype=np.float32), f"cell {cell}")
+
+    def _starts_for(self, target: Target) -> tuple[np.ndarray, np.ndarray]:
+        """(starts, entry starts) of an episode with ``target``: the poses of the env's region (the whole task:
+        of the regions it plays in) that can reach it and are not on it."""
+        region = self.world.pose_region
+        here = (region == self.region_id) if self.region_id is not None else np.isin(region, self.world.play_regions)
+        starts = np.flatnonzero(here & (target.distances > 0))
+        if len(starts) == 0:
+            raise ConfigError(f"{self.task.source or self.task.name}: no start pose {'in region ' + repr(self.region) if self.region else ''} "
+                              f"can reach the target {target.name}")
+        entries = self._entry_candidates[target.distances[self._entry_candidates] > 0]
+        return starts, entries
 
     def _resolve_pose(self, pose) -> int:
         if np.ndim(pose) == 0:

@@ -43,6 +43,7 @@ from distnav.io import atomic_write, estimate_bytes, save_torch
 from distnav.model import ModelConfig, RegionModels
 from distnav.precision import cpu_has_bf16_engines
 from distnav.train.config import METHODS, PROFILE_NAMES, TrainConfig
+from distnav.world.graph import RegionGraph
 from distnav.world.world import World
 
 log = logging.getLogger("distnav")
@@ -58,7 +59,8 @@ EPISODES_NAME = "episodes.csv"
 TENSORBOARD_DIR = "tensorboard"
 DB_NAME = "embeddings.h5"
 SELECTOR_NAME = "selector.pt"
-TRAINING_FILES = (CONFIG_NAME, CHECKPOINT_NAME, CHECKPOINTS_DIR, EPISODES_NAME, TENSORBOARD_DIR)
+GRAPH_NAME = "graph.json"
+TRAINING_FILES = (CONFIG_NAME, CHECKPOINT_NAME, CHECKPOINTS_DIR, EPISODES_NAME, TENSORBOARD_DIR, GRAPH_NAME)
 """What `distnav train` writes: a folder holding any of them already has a run."""
 RUNS_ROOT = Path("runs")
 PERIODIC_PATTERN = "frames-*.pt"
@@ -90,7 +92,9 @@ def default_run_dirs(task_name: str) -> list[Path]:
 
 def run_dir_of(cfg: TrainConfig, task: TaskConfig) -> Path:
     """The run directory of ``cfg`` on ``task``: its ``out``, or the default."""
-    return Path(cfg.out) if cfg.out else default_run_dir(task.name, cfg.profile, cfg.method)
+    if cfg.out:
+        return Path(cfg.out)
+    return default_run_dir(task.name, cfg.profile, cfg.method + ("" if cfg.goals == "task" else f"-{cfg.goals}"))
 
 
 @dataclass(frozen=True)
@@ -139,6 +143,15 @@ class RunDir:
     def selector(self) -> Path:
         """selector.pt: the region selector of `distnav build-db`."""
         return self.root / SELECTOR_NAME
+
+    @property
+    def graph(self) -> Path:
+        """graph.json: the region graph the run trained on (distnav.world.graph; any-goal runs plan on it)."""
+        return self.root / GRAPH_NAME
+
+    def read_graph(self) -> RegionGraph:
+        """The region graph of :attr:`graph`."""
+        return RegionGraph.read(self.graph)
 
     def periodic_checkpoint(self, frames: int) -> Path:
         """checkpoints/frames-<frames>.pt, the periodic checkpoint at ``frames``."""
@@ -468,6 +481,11 @@ class TrainedRun:
     @property
     def method(self) -> str:
         return self.train.method
+
+    @property
+    def any_goal(self) -> bool:
+        """Trained with ``--goals any``: its heads cross doors and reach cells, and a plan tells them which."""
+        return self.train.goals == "any"
 
     @property
     def folder(self) -> RunDir:

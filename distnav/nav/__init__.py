@@ -6,3 +6,5 @@ STARTS = ("task", "random")
 """Where evaluation trials start: the task's start, or seeded random poses (distnav.nav.evaluate)."""
 SWITCH_RULES = ("reset", "keep")
 """What a region head's LSTM state does when the navigator switches to it (distnav.nav.navigator explains)."""
+EPISODE_MIN_ACTIONS = 10
+"""Fewest actions between the start and the goal of an evaluation episode (distnav.nav.episodes)."""

@@ -22,6 +22,7 @@ import numpy as np
 from distnav.config import load_task
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
+from distnav.nav.episodes import DOOR_BUCKETS, door_bucket, read_episodes
 from distnav.nav.metrics import TrialResult, summarize
 from distnav.nav.navigator import Navigator
 from distnav.nav.policies import OraclePolicy, RandomPolicy
@@ -90,21 +91,32 @@ class EvaluationReport:
             missing = value is None or (isinstance(value, float) and not np.isfinite(value))
             return na if missing else format(value, spec)
 
-        head = (f"| {self.task} | Success rate | Average hitting times | Average length | SPL | "
+        head = (f"| {self.task} | Success rate | Average hitting times | Average length | SPL | Soft-SPL | "
                 "Distance left | Selector accuracy |")
-        lines = [head, "|---|---|---|---|---|---|---|"]
+        lines = [head, "|---|---|---|---|---|---|---|---|"]
         for r in self.rows:
             s = r.summary
             label = r.name if r.kind == "run" else f"*{r.name}*"
             sel = na if s["selector_accuracy"] is None else f"{100 * s['selector_accuracy']:.1f}%"
             lines.append(
                 f"| {label} | {s['successes']}/{s['trials']} | {fmt(s['avg_collisions'], '.2f')} | "
-                f"{fmt(s['avg_length'], '.2f')} | {fmt(s['spl'], '.3f')} | {fmt(s['final_distance'], '.1f')} | {sel} |"
+                f"{fmt(s['avg_length'], '.2f')} | {fmt(s['spl'], '.3f')} | {fmt(s.get('soft_spl'), '.3f')} | "
+                f"{fmt(s['final_distance'], '.1f')} | {sel} |"
             )
         settings = self.settings
+        if any("by_doors" in r.summary for r in self.rows):
+            lines += ["", "| by doors on the shortest path | " + " | ".join(DOOR_BUCKETS) + " |",
+                      "|---|" + "---|" * len(DOOR_BUCKETS)]
+            for r in self.rows:
+                groups = r.summary.get("by_doors", {})
+                cells = [f"{100 * groups[b]['success_rate']:.0f}% ({groups[b]['trials']}), SPL {groups[b]['spl']:.2f}"
+                         if b in groups else "–" for b in DOOR_BUCKETS]
+                lines.append(f"| {r.name if r.kind == 'run' else '*' + r.name + '*'} | " + " | ".join(cells) + " |")
         lines.append("")
+        whence = (f"the episodes of {settings['episodes']}" if settings.get("episodes")
+                  else START_TEXT[settings.get("starts", "task")])
         lines.append(
-            f"{settings['trials']} trials per row from {START_TEXT[settings.get('starts', 'task')]}, "
+            f"{settings['trials']} trials per row from {whence}, "
             f"at most {settings['max_steps']} actions, "
             f"actions sampled, seed {settings['seed']}; hitting times and length over successful trials only; "
             "distance left in actions."
@@ -156,6 +168,12 @@ def evaluate(
             )
     echo = echo or (lambda _: None)
     trained = [open_run(r, task_cfg, precision) for r in runs]
+    episodes = None
+    if settings.episodes is not None:  # every row plays the file's episodes; each run's world must be theirs
+        for world in [t.world for t in trained] or [World.load(task_cfg)]:
+            episodes = read_episodes(settings.episodes, world)
+        settings = settings.replace(trials=len(episodes))
+        trials = settings.trials
     navigators = [Navigator.from_run(t, smooth_k=settings.smooth_k, switch_rule=settings.switch_rule, seed=seed)
                   for t in trained]
     names = [t.method for t in trained]
@@ -166,7 +184,7 @@ def evaluate(
     for name, t, nav in zip(names, trained, navigators):
         echo(f"evaluating {name} ({t.run_dir}): {trials} trials")
         row = _evaluate_policy(nav, name, "run", t.world, size, trials, max_steps, seed, backend, progress,
-                               str(t.run_dir), starts=starts)
+                               str(t.run_dir), starts=starts, episodes=episodes)
         row.budget = t.budget
         rows.append(row)
     if references:
@@ -174,18 +192,30 @@ def evaluate(
         envs = make_trial_envs(world, size, max_steps, backend, starts)
         for policy in (OraclePolicy(envs), RandomPolicy()):
             rows.append(_evaluate_policy(policy, policy.name, "reference", world, size, trials, max_steps,
-                                                    seed, backend, progress, envs=envs))
+                                         seed, backend, progress, envs=envs, episodes=episodes))
     return EvaluationReport(task_cfg.name, settings.recorded(), rows)
 
 
+def by_doors(results: list[TrialResult], episodes: list[dict]) -> dict[str, dict]:
+    """Success, SPL and Soft-SPL of the trials grouped by the doors on their episode's shortest path (0, 1, 2, 3+)."""
+    groups: dict[str, list[TrialResult]] = {}
+    for result, episode in zip(results, episodes):
+        groups.setdefault(door_bucket(episode["num_doors"]), []).append(result)
+    keep = ("trials", "successes", "success_rate", "spl", "soft_spl", "final_distance", "avg_collisions")
+    return {bucket: {k: summarize(groups[bucket])[k] for k in keep} for bucket in DOOR_BUCKETS if bucket in groups}
+
+
 def _evaluate_policy(policy: Policy, name, kind, world, size, trials, max_steps, seed, backend, progress,
-                     run_dir=None, envs=None, starts="task") -> EvaluationRow:
+                     run_dir=None, envs=None, starts="task", episodes=None) -> EvaluationRow:
     envs = envs or make_trial_envs(world, size, max_steps, backend, starts)
     start = time.perf_counter()
-    results = run_trials(policy, envs, trials, seed=seed, progress=progress, desc=name)
+    results = run_trials(policy, envs, trials, seed=seed, progress=progress, desc=name, episodes=episodes)
     elapsed = time.perf_counter() - start
     steps = sum(r.actions for r in results)
-    return EvaluationRow(name, kind, summarize(results), results, run_dir, world,
+    summary = summarize(results)
+    if episodes is not None:
+        summary["by_doors"] = by_doors(results, episodes)
+    return EvaluationRow(name, kind, summary, results, run_dir, world,
                          list(world.region_names) if policy.has_selector else None, steps / max(elapsed, 1e-9))
 
 

@@ -8,6 +8,8 @@ one policy (:func:`summarize`, keys :data:`JSON_KEYS`):
   *successful* trials only, as the paper defines them (None when no trial succeeded);
 * SPL (Anderson et al. 2018) — mean over all trials of S_i · l_i / max(p_i, l_i), with l_i the
   shortest path length and p_i the actions taken;
+* Soft-SPL (habitat-lab) — mean of (1 − d_i / l_i)⁺ · l_i / max(p_i, l_i), d_i the final distance: credit for
+  progress, success or not;
 * final distance — mean geodesic distance (actions) from the last pose to the goal;
 * selector accuracy — over every step of every trial, how often the region whose head acted was
   the true region of the pose (None for a policy without a selector).
@@ -20,8 +22,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "spl", "final_distance",
-             "selector_accuracy")
+JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "spl", "soft_spl",
+             "final_distance", "selector_accuracy")
 """The keys of :func:`summarize` (and of each row of ``distnav evaluate --json``)."""
 
 
@@ -57,6 +59,17 @@ def spl(success: Sequence[bool], shortest: Sequence[float], taken: Sequence[floa
     return float(np.mean(s * ratio))
 
 
+def soft_spl(shortest: Sequence[float], taken: Sequence[float], final: Sequence[float]) -> float:
+    """habitat-lab's Soft-SPL: mean of max(0, 1 − d_i / l_i) · l_i / max(p_i, l_i) (1.0 for a perfect agent)."""
+    l = np.asarray(shortest, dtype=np.float64)  # noqa: E741
+    if len(l) == 0:
+        return float("nan")
+    d, p = np.asarray(final, dtype=np.float64), np.asarray(taken, dtype=np.float64)
+    progress = np.clip(1.0 - np.divide(d, l, out=np.zeros_like(l), where=l > 0), 0.0, 1.0)
+    ratio = np.divide(l, np.maximum(p, l), out=np.ones_like(l), where=np.maximum(p, l) > 0)
+    return float(np.mean(progress * ratio))
+
+
 def mean_over_successes(values: Sequence[float], success: Sequence[bool]) -> float | None:
     """Mean of ``values`` over the successful trials; None when there is none (printed N/A)."""
     v, s = np.asarray(values, dtype=np.float64), np.asarray(success, dtype=bool)
@@ -84,6 +97,7 @@ def summarize(trials: Sequence[TrialResult]) -> dict[str, Any]:
         "avg_collisions": mean_over_successes([t.collisions for t in trials], success),
         "avg_length": mean_over_successes([t.actions for t in trials], success),
         "spl": spl(success, [t.shortest for t in trials], [t.actions for t in trials]),
+        "soft_spl": soft_spl([t.shortest for t in trials], [t.actions for t in trials], [t.final_distance for t in trials]),
         "final_distance": float(np.mean([t.final_distance for t in trials])) if n else float("nan"),
         "selector_accuracy": selector_accuracy(trials),
     }

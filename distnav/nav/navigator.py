@@ -25,6 +25,15 @@ as in the paper. The navigator, :meth:`Navigator.from_run` and ``distnav evaluat
 cell already looks into the next one, and a head switched in one step early acted from a pose it
 never trained in (README, 'Navigating the whole route').
 
+Any goal (a run trained with ``--goals any``): ``reset(goal=...)`` takes a region name or a pose (x, y in
+metres, θ in degrees, as the task YAML writes it; or None: each step's ``goal``), and each region's head
+is told the next door of the plan to the goal's region, re-planned when the robot leaves the plan
+(:mod:`distnav.nav.goals`, :mod:`distnav.nav.plan`)::
+
+    nav = Navigator.from_run("runs/task3/shaped/regional-any")
+    nav.reset(goal="office_n2")
+    action = nav.act(obs)             # a NavEnv observation (image, goal, last_action), or the three
+
 A baseline run (``distnav train --regions none``) has a single head and no selector: the same API
 acts with that head every step. :meth:`act_batch` steps ``B`` independent episodes at once (one
 batched forward per step), which is how evaluation runs its trials.
@@ -42,6 +51,7 @@ import torch.nn.functional as F
 from distnav.errors import DistnavError
 from distnav.model import RegionModels
 from distnav.nav import SMOOTH_K, SWITCH_RULES
+from distnav.nav.goals import GoalPlanner
 from distnav.nav.protocols import Selector
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run
@@ -77,10 +87,11 @@ class Navigator:
         switch_rule: str = "reset",
         sample: bool = True,
         seed: int = 0,
+        planner: GoalPlanner | None = None,
     ):
         """models: a RegionModels; selector: a RegionSelector over region names the models have heads for
         (None: the models must have exactly one head). sample: draw actions from the policy (True) or
-        take the most likely one."""
+        take the most likely one. planner: any-goal navigation's plans (None: every head is told the goal)."""
         if switch_rule not in SWITCH_RULES:
             raise DistnavError(f"switch rule {switch_rule!r} is not one of {', '.join(SWITCH_RULES)}")
         if smooth_k < 1:
@@ -105,6 +116,7 @@ class Navigator:
         self.sample = bool(sample)
         self.seed = int(seed)
         self._head_of = [self.head_names.index(n) for n in self.region_names]
+        self.planner = planner
         self.reset()
 
     # ---------------------------------------------------------------------------------------- construction
@@ -132,15 +144,31 @@ class Navigator:
                 scene_hash=trained.checkpoint.task_hash,
                 encoder_sha256=encoder_digest(models.encoder),
             )
-        nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed)
+        planner = None
+        if trained.any_goal and selector is not None:
+            graph = trained.folder.read_graph() if trained.folder.graph.is_file() else trained.world.graph
+            planner = GoalPlanner(graph, trained.world)
+        nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed,
+                  planner=planner)
         nav.run = trained
         return nav
 
     # ---------------------------------------------------------------------------------------- episodes
-    def reset(self, batch: int = 1, seed: int | None = None) -> None:
+    def reset(self, batch: int = 1, seed: int | None = None, goal: Any = None) -> None:
         """Start ``batch`` new episodes: no region selected, every head's LSTM state zero.
-        ``seed`` reseeds the action sampler (default: the navigator's seed)."""
+        ``seed`` reseeds the action sampler (default: the navigator's seed). ``goal`` (any-goal runs): a
+        region name or a pose (x, y, θ degrees) for every episode, or None: the goal each step passes."""
         self.batch = int(batch)
+        self.goal = None
+        if isinstance(goal, str) and self.planner is None:
+            raise DistnavError(f"a room goal ({goal!r}) needs a run trained with --goals any; give a pose instead")
+        if goal is not None:
+            if not isinstance(goal, str):
+                values = [float(v) for v in np.asarray(goal, dtype=np.float64).ravel()]
+                goal = values[:2] + [np.deg2rad(values[2]) if len(values) > 2 else 0.0]
+            self.goal = goal
+        if self.planner is not None:
+            self.planner.reset(self.batch, goal)
         self.generator = torch.Generator().manual_seed(self.seed if seed is None else int(seed))
         h, c = self.models.initial_hidden(self.batch)
         self.hidden = {name: (h.clone(), c.clone()) for name in self.head_names}
@@ -161,11 +189,20 @@ class Navigator:
         """(B,) index into ``region_names`` of the region whose head chose each row's last action."""
         return self.current
 
-    def act(self, image: np.ndarray, goal: Any, last_action: Any = None) -> int:
+    def act(self, image: Any, goal: Any = None, last_action: Any = None) -> int:
         """One robot's next action (0 forward, 1 left, 2 right) from its (H, W, 3) uint8 image and (3,)
-        global goal. ``last_action`` is the displacement (x_r, y_r, θ_r) the previous action actually
-        made, from the robot's odometry (zeros after a blocked forward; None: zeros, as at the start).
-        Heads trained with ``head_last_action`` read it; the others ignore it."""
+        global goal (x, y metres, θ radians; None: the one :meth:`reset` was given). ``last_action`` is the
+        displacement (x_r, y_r, θ_r) the previous action actually made, from the robot's odometry (zeros
+        after a blocked forward; None: zeros, as at the start). Heads trained with ``head_last_action`` read
+        it; the others ignore it. ``image`` may be a NavEnv observation instead: its image, goal, last action."""
+        if isinstance(image, dict):  # a NavEnv observation; what is given beside it wins
+            goal = image["goal"] if goal is None else goal
+            last_action = image.get("last_action") if last_action is None else last_action
+            image = image["image"]
+        if goal is None:
+            if self.goal is None:
+                raise ValueError("act() needs the goal: pass it, or give it to reset(goal=...)")
+            goal = np.zeros(3) if isinstance(self.goal, str) else self.goal  # a room goal: the planner has it
         if self.batch != 1:
             raise ValueError(f"act() steps one robot, but reset() started {self.batch} episodes: use act_batch()")
         last = None if last_action is None else np.asarray(last_action, dtype=np.float32)[None]
@@ -191,6 +228,9 @@ class Navigator:
         chosen = self._smooth(rows, raw)
         previous = self.current[rows]
         self.current[rows] = chosen
+        if self.planner is not None:  # any goal: each head is told the plan's next door, or the goal
+            told = self.planner.head_goals(rows, goals.numpy(), [self.region_names[c] for c in chosen])
+            goals = torch.from_numpy(told)
 
         logits = torch.zeros(len(rows), self.models.config.num_actions)
         for region in np.unique(chosen):

@@ -16,6 +16,7 @@ from tqdm import tqdm
 
 from distnav.env import NavEnv
 from distnav.errors import DistnavError
+from distnav.nav.episodes import episode_options
 from distnav.nav.metrics import TrialResult
 from distnav.nav.protocols import Policy
 from distnav.world.world import World
@@ -44,12 +45,14 @@ def _region_map(policy: Policy, world: World) -> np.ndarray | None:
 
 
 def run_trials(
-    policy: Policy, envs: list, trials: int, seed: int = 0, progress: bool = True, desc: str = ""
+    policy: Policy, envs: list, trials: int, seed: int = 0, progress: bool = True, desc: str = "",
+    episodes: list[dict] | None = None,
 ) -> list[TrialResult]:
     """Run ``trials`` trials of ``policy`` in lockstep batches of ``len(envs)``.
 
     Each batch reseeds the policy with ``seed`` + the index of its first trial, so the same seed and
-    batch size give the same trials.
+    batch size give the same trials. ``episodes`` (:mod:`distnav.nav.episodes`): trial i plays episode i,
+    its start and its goal.
     """
     world = envs[0].unwrapped.world
     region_map = _region_map(policy, world)
@@ -67,7 +70,8 @@ def run_trials(
             policy.reset(n, seed + first)
             obs, poses, selected, shortest = [], [], [], np.zeros(n, np.int64)
             for i in range(n):
-                o, info = envs[i].reset(seed=seed + first + i)
+                options = None if episodes is None else episode_options(episodes[first + i])
+                o, info = envs[i].reset(seed=seed + first + i, options=options)
                 obs.append(o)
                 poses.append([info["pose_index"]])
                 selected.append([])

@@ -53,6 +53,8 @@ PROFILE_NAMES = tuple(PROFILES)
 DEFAULT_PROFILE = PROFILE_NAMES[0]
 SYNC_MODES = ("sum", "average")
 """How the ranks' parameter changes combine at a synchronisation (distnav.train.distributed.ParameterSync); the first is the default."""
+TRAIN_GOALS = ("task", "any")
+"""What a run trains for (:attr:`TrainConfig.goals`): the task's route, or any goal; the first is the default."""
 BUDGETS = ("max_frames", "time_budget", "episodes")
 """The fields a resumed run may change."""
 
@@ -120,6 +122,8 @@ class TrainConfig:
     """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""
     baseline_start: typing.Literal[START_MODES] = "random"
     """Starts of the A3C baseline's whole-task episodes ('random', like the regions' random starts, or the task's start)."""
+    goals: typing.Literal[TRAIN_GOALS] = TRAIN_GOALS[0]
+    """'task': every head learns the task's route, the paper's single route; 'any': each region episode draws one of its region's targets — each of its doors, or a cell inside it — so that one run navigates from any room to any room over the region graph (the A3C baseline: random goals anywhere)."""
     backend: str = "auto"
     """OpenGL backend for the observation cache (auto, egl, osmesa)."""
     precision: typing.Literal[PRECISIONS] = "auto"
@@ -205,7 +209,8 @@ class TrainConfig:
         whole-task envs (a region env starts at random)."""
         return {"max_episode_steps": self.max_episode_steps, "start": self.baseline_start,
                 "reward_shaping": self.reward_shaping, "leave_region": self.leave_region,
-                "entry_starts": self.entry_starts, "region_target": self.region_target}
+                "entry_starts": self.entry_starts, "region_target": self.region_target,
+                "goal": "task" if self.goals == "task" else "random"}
 
     def with_default_budget(self) -> "TrainConfig":
         """This config, with the paper's 1200 episodes per region when no budget was given."""

@@ -267,6 +267,8 @@ def _write_config(setup: RunSetup) -> None:
     here = this_machine()
     machines = setup.machines + ([here] if not setup.machines or setup.machines[-1] != here else [])
     write_run_config(setup.run_dir, setup.cfg, setup.task, setup.task_hash, setup.heads, workers, machines)
+    if setup.cfg.goals != "task":  # what any-goal navigation plans on, saved beside the run's config
+        load_world(setup.task).graph.write(RunDir(setup.run_dir).graph)
 
 
 # -------------------------------------------------------------------------------------------- the entry points

@@ -239,9 +239,12 @@ class Grid:
         fwd = self.next_pose[:, FORWARD].reshape(self.num_cells, self.num_headings)
         return np.where(fwd >= 0, fwd // self.num_headings, -1)
 
-    def distances_to(self, target_poses: np.ndarray) -> np.ndarray:
-        """(num_poses,) int32: fewest actions from each pose to any of ``target_poses``; −1 if none."""
-        return bfs_to_targets(self.next_pose, np.asarray(target_poses))
+    def distances_to(self, target_poses: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
+        """(num_poses,) int32: fewest actions from each pose to any of ``target_poses``; −1 if none.
+        ``allowed`` (num_poses,) bool: only paths through these poses count (None: every pose)."""
+        if "_reverse" not in self.__dict__:  # kept: a world answers many such questions (any-goal episodes)
+            self.__dict__["_reverse"] = reversed_edges(self.next_pose)
+        return bfs_to_targets(self.next_pose, np.asarray(target_poses), allowed, self.__dict__["_reverse"])
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {
@@ -273,10 +276,10 @@ class Grid:
         )
 
 
-def bfs_to_targets(next_pose: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Fewest actions from every pose to the nearest target pose, by BFS on the reversed graph.
+def reversed_edges(next_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pose graph reversed, in CSR form: the predecessors of pose p are ``preds[starts[p]:starts[p + 1]]``.
 
-    next_pose: (N, A) int32 with −1 for missing edges. Returns (N,) int32, −1 where unreachable.
+    next_pose: (N, A) int32 with −1 for missing edges. Returns (starts (N + 1,) int64, preds (E,) int64).
     """
     n = len(next_pose)
     src = np.repeat(np.arange(n), next_pose.shape[1])
@@ -284,19 +287,37 @@ def bfs_to_targets(next_pose: np.ndarray, targets: np.ndarray) -> np.ndarray:
     keep = dst >= 0
     src, dst = src[keep], dst[keep]
     order = np.argsort(dst, kind="stable")
-    src_sorted = src[order]
-    starts = np.searchsorted(dst[order], np.arange(n + 1))
+    return np.searchsorted(dst[order], np.arange(n + 1)), src[order]
+
+
+def bfs_to_targets(next_pose: np.ndarray, targets: np.ndarray, allowed: np.ndarray | None = None,
+                   reverse: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Fewest actions from every pose to the nearest target pose, by BFS on the reversed graph.
+
+    next_pose: (N, A) int32 with −1 for missing edges; ``allowed`` (N,) bool: the poses a path may pass
+    through (None: all; the targets always count); ``reverse``: :func:`reversed_edges` of ``next_pose``,
+    when the caller keeps it. Returns (N,) int32, −1 where unreachable.
+    """
+    n = len(next_pose)
+    starts, preds = reverse if reverse is not None else reversed_edges(next_pose)
     dist = np.full(n, -1, dtype=np.int32)
     frontier = np.unique(np.asarray(targets, dtype=np.int64))
     dist[frontier] = 0
     level = 0
     while len(frontier):
         level += 1
-        preds = np.concatenate([src_sorted[starts[p] : starts[p + 1]] for p in frontier]) if len(frontier) else []
-        preds = np.unique(preds)
-        preds = preds[dist[preds] < 0]
-        dist[preds] = level
-        frontier = preds
+        counts = starts[frontier + 1] - starts[frontier]
+        total = int(counts.sum())
+        if total == 0:
+            break
+        # every predecessor of every frontier pose, as one gather over the CSR ranges
+        offsets = np.repeat(starts[frontier] - (np.cumsum(counts) - counts), counts) + np.arange(total)
+        found = np.unique(preds[offsets])
+        found = found[dist[found] < 0]
+        if allowed is not None:
+            found = found[allowed[found]]
+        dist[found] = level
+        frontier = found
     return dist
 
 

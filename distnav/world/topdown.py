@@ -80,3 +80,51 @@ def save_map(world, path: Path, title: str | None = None, trajectories=None) -> 
     atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return Path(path)
+
+
+def save_graph_map(world, graph, path: Path) -> Path:
+    """Write the region graph over the map (atomically): regions as faint areas, each door a marker at its
+    centre with its id, each door's edge drawn from one region's centre through the door to the other's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.colors as mcolors
+    import matplotlib.pyplot as plt
+
+    grid = world.grid
+    rows, cols = grid.floor.shape
+    extent = [grid.raster_origin[0], grid.raster_origin[0] + cols * RASTER_RES,
+              grid.raster_origin[1], grid.raster_origin[1] + rows * RASTER_RES]
+    span = np.array([cols, rows]) * RASTER_RES
+    width = 10.0
+    fig, ax = plt.subplots(figsize=(width, max(3.0, width * span[1] / max(span[0], 1e-6)) + 1.0))
+    shade = np.ones((rows, cols, 4))
+    shade[..., 3] = 0.0
+    shade[grid.obstacles] = [0.25, 0.25, 0.25, 1.0]
+    pos = grid.positions
+    for k, node in enumerate(graph.regions):
+        colour = mcolors.to_rgb(REGION_COLOURS[k % len(REGION_COLOURS)])
+        sel = world.cell_region == k
+        ax.scatter(pos[sel, 0], pos[sel, 1], s=40, marker="s", color=colour, alpha=0.18, linewidths=0, zorder=1)
+        cx, cy, _ = node.centre
+        ax.scatter([cx], [cy], s=60, color=colour, edgecolors="black", zorder=4)
+        ax.text(cx, cy + 0.35, f"{node.name}\n({node.kind}, {node.cells} cells)", fontsize=6, ha="center",
+                va="bottom", zorder=6, bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+    ax.imshow(shade, origin="lower", extent=extent, interpolation="nearest", zorder=2)
+    for door in graph.doors:
+        dx, dy = door.centre
+        for r in door.regions:
+            cx, cy, _ = graph.regions[r].centre
+            ax.plot([cx, dx], [cy, dy], color="black", lw=1.2, zorder=3)
+        marker = "D" if door.kind == "opening" else "s"
+        ax.scatter([dx], [dy], s=50, marker=marker, color="orange", edgecolors="black", zorder=5)
+        ax.text(dx, dy - 0.3, f"{door.id}", fontsize=6, ha="center", va="top", zorder=6)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"{world.task.name}: {len(graph.regions)} regions, {len(graph.doors)} doors "
+                 "(squares: doors, diamonds: openings; lines: region to door to region)", fontsize=9)
+    fig.tight_layout()
+    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+    return Path(path)

@@ -23,11 +23,16 @@ import numpy as np
 from distnav.config import RegionConfig, TaskConfig, load_task, stable_hash, to_dict
 from distnav.errors import ConfigError
 from distnav.world import cache as obs_cache
+from distnav.world.graph import Door, RegionGraph, build_graph
 from distnav.world.grid import FORWARD, GRID_VERSION, RASTER_RES, Grid, build_grid
 from distnav.world.regions import label_cells, region_exits
 from distnav.world.render import RENDER_VERSION, Renderer, select_backend
 from distnav.io import atomic_write
 from distnav.world.scene import SceneSource, detect_floor_height, load_geometry, scene_source
+
+
+CELL_DISTANCES_KEPT = 256
+"""Distance arrays to single cells a world keeps (:meth:`World.cell_distances`; ~40 KB each on Task 3)."""
 
 
 def cache_root() -> Path:
@@ -207,6 +212,67 @@ class World:
         if key not in store:
             store[key] = self.grid.distances_to(self.target_poses(region, past_exit))
         return store[key]
+
+    # ---------------------------------------------------------------------------------------- any goal
+    @cached_property
+    def graph(self) -> RegionGraph:
+        """The region graph: regions, the doors between them, lengths (:mod:`distnav.world.graph`)."""
+        return build_graph(self)
+
+    def region_poses(self, region: int) -> np.ndarray:
+        """Pose indices of region ``region`` (an index)."""
+        return np.flatnonzero(self.pose_region == region)
+
+    def door_targets(self, door: Door, region: int, past_exit: bool) -> np.ndarray:
+        """Poses that count as leaving ``region`` by ``door``: its far-side cells (``past_exit``) or its cells in
+        the region (the region's last cells before it), every heading."""
+        cells = door.far_cells(region) if past_exit else door.cells[door.side(region)]
+        h = self.grid.num_headings
+        return (cells[:, None] * h + np.arange(h)[None]).ravel()
+
+    def door_distances(self, door: Door, region: int, past_exit: bool) -> np.ndarray:
+        """(N,) int32 actions from every pose to :meth:`door_targets` (kept: a door is asked for often)."""
+        key = ("door", door.id, region, bool(past_exit))
+        store = self.__dict__.setdefault("_distances", {})
+        if key not in store:
+            store[key] = self.grid.distances_to(self.door_targets(door, region, past_exit))
+        return store[key]
+
+    def door_entry_poses(self, region: int) -> np.ndarray:
+        """Poses one forward move into ``region`` from the far side of any of its doors: where a route through a
+        door enters it (a region episode's entry starts when any goal is trained)."""
+        h = self.grid.num_headings
+        poses = []
+        for d in self.graph.regions[region].doors:
+            door = self.graph.doors[d]
+            outside = door.far_cells(region)
+            ahead = self.grid.next_pose[(outside[:, None] * h + np.arange(h)[None]).ravel(), FORWARD]
+            poses.extend(ahead[(ahead >= 0) & (self.pose_region[np.maximum(ahead, 0)] == region)].tolist())
+        return np.unique(np.array(poses, dtype=np.int64))
+
+    def cell_distances(self, cell: int) -> np.ndarray:
+        """(N,) int32 actions from every pose to cell ``cell`` (any heading); the last few asked are kept."""
+        store = self.__dict__.setdefault("_cell_distances", {})
+        if cell in store:
+            store[cell] = store.pop(cell)  # most recent last
+        else:
+            h = self.grid.num_headings
+            store[cell] = self.grid.distances_to(cell * h + np.arange(h))
+            while len(store) > CELL_DISTANCES_KEPT:
+                store.pop(next(iter(store)))
+        return store[cell]
+
+    def goal_cell_of(self, xy, where: str = "goal") -> int:
+        """The traversable cell a goal position (x, y) metres names: the lattice cell within half a step of it.
+        A goal in a wall, off the floor or on a cell the start cannot reach is one ConfigError naming it."""
+        x, y = float(xy[0]), float(xy[1])
+        cell, d = self.grid.nearest_cell((x, y))
+        if d > self.grid.step / 2 + 1e-6:
+            free = bool(self.grid.point_is_free(np.array([x, y])))
+            why = "not reachable from the start" if free else "inside an obstacle or off the floor"
+            raise ConfigError(f"{self.task.source or self.task.name}: {where} ({x:g}, {y:g}) is {why} (the nearest "
+                              f"traversable cell is {d:.2f} m away, at {_fmt_pose(self.grid.positions[cell])})")
+        return cell
 
     def _shorten_route(self, k: int, where: str) -> None:
         """``route_regions: k``: start where the route enters its k-th region from the goal; play in the last k."""

@@ -1,0 +1,319 @@
+"""The region graph: regions as nodes, the doors between them as edges, with geodesic lengths.
+
+Built from a world's lattice and region labels alone (no layout needed, so a user's mesh gets one too):
+
+* A *door* joins two regions a and b: a connected set of *boundary cells* — cells of a one forward move
+  from a cell of b, and those cells of b — grouped by lattice adjacency (a wall between two doors of the
+  same pair of rooms splits them). A procedural layout's door or opening is one door; two rooms joined
+  by two doors get two edges. ``cells[i]`` of a door are its cells in ``regions[i]``.
+* *Crossing* a door from region r means reaching its cells on the far side (the region-episode target
+  ``past-exit``); a head acting in r is told the door's *target pose*: the far-side cell nearest to their
+  centroid, facing the crossing direction (the heading most forward moves across it take), in the global
+  frame — the paper's goal input, pointed at the door.
+* ``lengths[r][i][j]``: fewest actions, inside region r (its poses and the far side's), from standing on
+  r's cells of door i (entering r through it) to having crossed door j; ``from_inside[r][j]``: the mean
+  over r's poses of the actions to cross door j — the planner's cost when it does not know where in r the
+  robot stands. −1: not reachable inside r.
+
+:meth:`RegionGraph.to_json` writes it as versioned JSON that a person can read (regions with kind,
+outline, neighbours; doors with their regions, cells, centre, kind, target poses; the lengths).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from distnav.errors import ConfigError
+from distnav.io import atomic_write
+
+World = Any
+"""A distnav.world.world.World (which imports this module, so it is not imported here)."""
+
+GRAPH_FORMAT = "distnav-region-graph"
+GRAPH_VERSION = 1
+"""Version of the JSON layout written by :meth:`RegionGraph.to_json`."""
+
+
+@dataclass
+class Door:
+    """An edge of the region graph: where two regions meet (see the module docstring)."""
+
+    id: int
+    regions: tuple[int, int]
+    """The two region indices, smaller first."""
+    cells: tuple[np.ndarray, np.ndarray]
+    """Boundary cell indices in ``regions[0]`` and in ``regions[1]``."""
+    centre: tuple[float, float]
+    """(x, y) metres: the mean position of all its boundary cells."""
+    kind: str
+    """'door' or 'opening' where the task's layout declares it, else 'passage' (a user's mesh)."""
+    targets: tuple[tuple[float, float, float], tuple[float, float, float]]
+    """(x, y, θ) metres/radians a head is told to cross it: ``targets[i]`` leads out of ``regions[i]``."""
+
+    def side(self, region: int) -> int:
+        """0 or 1: which of the door's regions ``region`` is."""
+        if region not in self.regions:
+            raise ValueError(f"door {self.id} does not touch region {region}")
+        return self.regions.index(region)
+
+    def other(self, region: int) -> int:
+        """The region across the door from ``region``."""
+        return self.regions[1 - self.side(region)]
+
+    def far_cells(self, region: int) -> np.ndarray:
+        """The cells reached by crossing the door out of ``region``."""
+        return self.cells[1 - self.side(region)]
+
+    def target(self, region: int) -> tuple[float, float, float]:
+        """The target pose of crossing the door out of ``region``."""
+        return self.targets[self.side(region)]
+
+
+@dataclass
+class RegionNode:
+    """A node of the region graph."""
+
+    name: str
+    kind: str
+    """'room', 'corridor', 'hall' where the task's layout says, else 'region'."""
+    outline: list[tuple[float, float]]
+    """Corners of the region's box or polygon, metres."""
+    cells: int
+    """Traversable cells."""
+    doors: list[int]
+    """Ids of its doors, in id order."""
+    centre: tuple[float, float, float]
+    """(x, y, θ): the region's cell nearest to the mean of its cells (θ 0) — a room goal's pose."""
+
+
+class RegionGraph:
+    """Regions, doors and lengths of one world (:func:`build_graph`)."""
+
+    def __init__(self, task_name: str, regions: list[RegionNode], doors: list[Door], lengths: list[np.ndarray],
+                 from_inside: list[np.ndarray], step: float):
+        self.task_name = task_name
+        self.regions = regions
+        self.doors = doors
+        self.lengths = lengths
+        """lengths[r]: (D_r, D_r) int, D_r = len(regions[r].doors), in the order of regions[r].doors."""
+        self.from_inside = from_inside
+        """from_inside[r]: (D_r,) float, mean actions from r's poses to crossing each of its doors."""
+        self.step = step
+
+    @property
+    def region_names(self) -> list[str]:
+        return [r.name for r in self.regions]
+
+    def region_index(self, name: str) -> int:
+        names = self.region_names
+        if name not in names:
+            raise ConfigError(f"{self.task_name}: no region named '{name}' (regions: {', '.join(names)})")
+        return names.index(name)
+
+    def neighbours(self, region: int) -> list[int]:
+        """Regions one door away, in door order, each once."""
+        seen: list[int] = []
+        for d in self.regions[region].doors:
+            other = self.doors[d].other(region)
+            if other not in seen:
+                seen.append(other)
+        return seen
+
+    def length(self, region: int, entry_door: int, exit_door: int) -> int:
+        """Actions inside ``region`` from entering through ``entry_door`` to crossing ``exit_door`` (−1: no way)."""
+        doors = self.regions[region].doors
+        return int(self.lengths[region][doors.index(entry_door), doors.index(exit_door)])
+
+    def inside_length(self, region: int, exit_door: int) -> float:
+        """Mean actions from anywhere in ``region`` to crossing ``exit_door``."""
+        return float(self.from_inside[region][self.regions[region].doors.index(exit_door)])
+
+    def edges(self) -> set[frozenset[str]]:
+        """The pairs of region names joined by at least one door."""
+        return {frozenset(self.region_names[k] for k in d.regions) for d in self.doors}
+
+    # ---------------------------------------------------------------------------------------- the file
+    def to_json(self) -> dict:
+        """The graph as JSON-ready data (format and version first)."""
+        names = self.region_names
+
+        def xy(p) -> list[float]:
+            return [round(float(v), 4) for v in p]
+
+        regions = []
+        for r, node in enumerate(self.regions):
+            regions.append({
+                "name": node.name, "kind": node.kind, "cells": node.cells, "outline": [xy(c) for c in node.outline],
+                "centre": xy(node.centre), "neighbours": [names[k] for k in self.neighbours(r)], "doors": node.doors,
+                "lengths": self.lengths[r].astype(int).tolist(),
+                "from_inside": [round(float(v), 2) for v in self.from_inside[r]],
+            })
+        doors = [{"id": d.id, "regions": [names[k] for k in d.regions], "kind": d.kind, "centre": xy(d.centre),
+                  "cells": [d.cells[0].astype(int).tolist(), d.cells[1].astype(int).tolist()],
+                  "targets": [xy(t) for t in d.targets]} for d in self.doors]
+        return {"format": GRAPH_FORMAT, "version": GRAPH_VERSION, "task": self.task_name, "step": self.step,
+                "regions": regions, "doors": doors,
+                "notes": "lengths[i][j]: actions inside the region from entering by its i-th door to crossing its "
+                         "j-th (the order of 'doors'), -1 if none; from_inside: mean actions from its poses to "
+                         "crossing each door; a door's cells: its boundary cells in each of its regions; "
+                         "targets[i]: the pose (x, y, theta rad) a head is told to cross it out of regions[i]"}
+
+    @classmethod
+    def from_json(cls, data: dict, where: str = "region graph") -> "RegionGraph":
+        """Read :meth:`to_json`'s data; another format or version is one clear error."""
+        if not isinstance(data, dict) or data.get("format") != GRAPH_FORMAT:
+            raise ConfigError(f"{where}: not a distnav region graph (format {data.get('format')!r})"
+                              if isinstance(data, dict) else f"{where}: not a distnav region graph")
+        if data.get("version") != GRAPH_VERSION:
+            raise ConfigError(f"{where}: region graph version {data.get('version')}, this distnav reads "
+                              f"version {GRAPH_VERSION}: build it again (`distnav scene graph`)")
+        names = [r["name"] for r in data["regions"]]
+        doors = [Door(d["id"], (names.index(d["regions"][0]), names.index(d["regions"][1])),
+                      (np.asarray(d["cells"][0], dtype=np.int64), np.asarray(d["cells"][1], dtype=np.int64)),
+                      tuple(d["centre"]), d["kind"], tuple(tuple(t) for t in d["targets"]))
+                 for d in data["doors"]]
+        regions = [RegionNode(r["name"], r["kind"], [tuple(c) for c in r["outline"]], r["cells"], list(r["doors"]),
+                              tuple(r["centre"])) for r in data["regions"]]
+        lengths = [np.asarray(r["lengths"], dtype=np.int64).reshape(len(r["doors"]), len(r["doors"]))
+                   for r in data["regions"]]
+        inside = [np.asarray(r["from_inside"], dtype=np.float64) for r in data["regions"]]
+        return cls(data["task"], regions, doors, lengths, inside, float(data["step"]))
+
+    def write(self, path) -> None:
+        """Write the JSON file atomically."""
+        text = json.dumps(self.to_json(), indent=1)
+        atomic_write(Path(path), lambda tmp: tmp.write_text(text + "\n"))
+
+    @classmethod
+    def read(cls, path) -> "RegionGraph":
+        try:
+            data = json.loads(open(path).read())
+        except (OSError, json.JSONDecodeError) as err:
+            raise ConfigError(f"{path}: cannot read the region graph ({err})") from None
+        return cls.from_json(data, str(path))
+
+
+# -------------------------------------------------------------------------------------------- building it
+def _components(cells: np.ndarray, adjacent: list[tuple[int, int]]) -> list[np.ndarray]:
+    """Connected components of ``cells`` under the undirected ``adjacent`` pairs (union-find)."""
+    parent = {int(c): int(c) for c in cells}
+
+    def root(c: int) -> int:
+        while parent[c] != c:
+            parent[c] = parent[parent[c]]
+            c = parent[c]
+        return c
+
+    for a, b in adjacent:
+        ra, rb = root(a), root(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    groups: dict[int, list[int]] = {}
+    for c in sorted(parent):
+        groups.setdefault(root(c), []).append(c)
+    return [np.array(g, dtype=np.int64) for g in sorted(groups.values(), key=lambda g: g[0])]
+
+
+def _layout_kinds(world: World) -> tuple[dict[str, str], dict[frozenset, list[str]]]:
+    """What a procedural layout says: each space's kind, and the kinds of the doors of each pair of spaces."""
+    layout = world.task.scene.layout or {}
+    spaces = {s.get("name"): s.get("kind", "room") for s in layout.get("spaces", []) if isinstance(s, dict)}
+    doors: dict[frozenset, list[str]] = {}
+    for d in layout.get("doors", []):
+        if isinstance(d, dict) and len(d.get("between", [])) == 2:
+            doors.setdefault(frozenset(d["between"]), []).append(d.get("kind", "door"))
+    return spaces, doors
+
+
+def build_graph(world: World) -> RegionGraph:
+    """The region graph of ``world`` (see the module docstring)."""
+    grid = world.grid
+    h = grid.num_headings
+    labels = world.cell_region
+    fwd = grid.forward_cell_neighbours()  # (C, H)
+    src = np.repeat(np.arange(grid.num_cells), h)
+    dst = fwd.ravel()
+    ok = dst >= 0
+    src, dst = src[ok], dst[ok]
+    crossing = labels[src] != labels[dst]
+    cross_src, cross_dst = src[crossing], dst[crossing]
+    cross_heading = np.repeat(np.arange(h)[None], grid.num_cells, axis=0).ravel()[ok][crossing]
+    same = ~crossing
+    space_kinds, door_kinds = _layout_kinds(world)
+    names = world.region_names
+    positions = grid.positions
+
+    doors: list[Door] = []
+    num_regions = len(names)
+    for a in range(num_regions):
+        for b in range(a + 1, num_regions):
+            pair = (labels[cross_src] == a) & (labels[cross_dst] == b)
+            if not pair.any():
+                continue
+            boundary = np.unique(np.concatenate([cross_src[pair], cross_dst[pair]]))
+            in_boundary = np.zeros(grid.num_cells, dtype=bool)
+            in_boundary[boundary] = True
+            links = [(int(u), int(v)) for u, v in zip(cross_src[pair], cross_dst[pair])]
+            along = same & in_boundary[src] & in_boundary[dst]
+            links += [(int(u), int(v)) for u, v in zip(src[along], dst[along])]
+            for group in _components(boundary, links):
+                cells = (group[labels[group] == a], group[labels[group] == b])
+                centre = tuple(float(v) for v in positions[group].mean(axis=0))
+                targets = []
+                for side in (0, 1):
+                    near, far = cells[side], cells[1 - side]
+                    moves = np.isin(cross_src, near) & np.isin(cross_dst, far)
+                    heading = int(np.bincount(cross_heading[moves], minlength=h).argmax())
+                    middle = positions[far].mean(axis=0)
+                    cell = far[np.argmin(np.linalg.norm(positions[far] - middle, axis=1))]
+                    x, y = positions[cell]
+                    targets.append((float(x), float(y), float(grid.heading_angle(heading))))
+                doors.append(Door(len(doors), (a, b), cells, centre, "passage", tuple(targets)))
+    # kinds from the layout, where the regions are its spaces: its doors of each pair, in the order found
+    for pair, kinds in door_kinds.items():
+        if not pair <= set(names):
+            continue
+        ids = {names.index(n) for n in pair}
+        found = [d for d in doors if set(d.regions) == ids]
+        for door, kind in zip(sorted(found, key=lambda d: d.centre), sorted(kinds)):
+            door.kind = kind
+        for door in found[len(kinds):]:
+            door.kind = "passage"
+
+    regions, lengths, inside = [], [], []
+    for r, name in enumerate(names):
+        mine = [d.id for d in doors if r in d.regions]
+        cells_r = np.flatnonzero(labels == r)
+        middle = positions[cells_r].mean(axis=0)
+        centre_cell = cells_r[np.argmin(np.linalg.norm(positions[cells_r] - middle, axis=1))]
+        cx, cy = positions[centre_cell]
+        region_cfg = world.task.regions[r]
+        regions.append(RegionNode(name, space_kinds.get(name, "region"), list(region_cfg.corners), int(len(cells_r)),
+                                  mine, (float(cx), float(cy), 0.0)))
+        allowed = np.repeat(labels == r, h)
+        table = np.full((len(mine), len(mine)), -1, dtype=np.int64)
+        means = np.full(len(mine), -1.0)
+        region_poses = np.flatnonzero(allowed)
+        for j, exit_id in enumerate(mine):
+            dist = crossing_distances(world, doors[exit_id], r, allowed)
+            reach = dist[region_poses]
+            means[j] = float(reach[reach >= 0].mean()) if (reach >= 0).any() else -1.0
+            for i, entry_id in enumerate(mine):
+                entry = doors[entry_id].cells[doors[entry_id].side(r)]
+                d = dist[(entry[:, None] * h + np.arange(h)[None]).ravel()]
+                d = d[d >= 0]
+                table[i, j] = int(d.min()) if len(d) else -1
+        lengths.append(table)
+        inside.append(means)
+    return RegionGraph(world.task.name, regions, doors, lengths, inside, grid.step)
+
+
+def crossing_distances(world: World, door: Door, region: int, allowed: np.ndarray | None = None) -> np.ndarray:
+    """(N,) int32 actions from every pose to crossing ``door`` out of ``region``: reaching its far-side cells
+    (any heading). ``allowed``: the poses a path may use (None: all)."""
+    return world.grid.distances_to(world.door_targets(door, region, past_exit=True), allowed)
