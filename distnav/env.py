@@ -27,7 +27,7 @@
   cell of the regions it plays in; for a region env one of its doors (success on crossing it — its
   far-side cells with ``region_target="past-exit"``, else its last cells before it — and the ``goal``
   observation is the door's target pose, distnav.world.graph) or a random cell inside the region
-  (the observation: that cell, θ 0), each door and "inside" alike likely. ``reset(options={"goal":
+  (the observation: that cell, θ 0) — half the episodes (:data:`INSIDE_SHARE`), the doors alike likely. ``reset(options={"goal":
   ...})`` sets one episode's target: a region name, (x, y) or (x, y, θ) (:meth:`NavEnv.target_for`).
 * info — ``pose``, ``cell``, ``region``, ``collisions``, ``geodesic_distance`` (actions to the
   target), ``is_success``, ``target`` (which: 'goal', 'exit', 'door <id>', 'cell <index>', a region).
@@ -50,6 +50,10 @@ from distnav.world.world import World
 GOAL_REWARD = 10.0
 STEP_REWARD = -0.01
 ACTION_NAMES = ("forward", "left", "right")
+INSIDE_SHARE = 0.5
+"""``goal="random"`` region envs: the share of episodes whose target is a cell inside the region (the rest cross
+one of its doors). Half: reaching any cell from a view is the harder job (doors are a few fixed targets), and
+every any-goal route ends with it in the goal's region."""
 
 
 _WORLDS: dict[str, World] = {}
@@ -279,8 +283,9 @@ class NavEnv(gym.Env):
         return Target(mask, dist, np.array([x, y, theta], dtype=np.float32), f"cell {cell}")
 
     def _draw_target(self) -> Target:
-        """``goal="random"``: a region env draws one of its doors (crossing it out of the region) or a cell
-        inside it, each door and "inside" alike likely; the whole task draws a cell of the regions it plays in."""
+        """``goal="random"``: a region env draws a cell inside it (:data:`INSIDE_SHARE` of the episodes) or one
+        of its doors, each alike likely (crossing it out of the region); the whole task draws a cell of the
+        regions it plays in."""
         world = self.world
         if self.region_id is None:
             cells = np.flatnonzero(np.isin(world.cell_region, world.play_regions))
@@ -288,10 +293,9 @@ class NavEnv(gym.Env):
                 cells = cells[cells != world.start_pose // self.grid.num_headings]
             return self._cell_target(int(self.np_random.choice(cells)))
         doors = world.graph.regions[self.region_id].doors
-        pick = int(self.np_random.integers(len(doors) + 1))
-        if pick == len(doors):
+        if not doors or self.np_random.random() < INSIDE_SHARE:
             return self._cell_target(int(self.np_random.choice(np.flatnonzero(world.cell_region == self.region_id))))
-        return self.door_target(doors[pick])
+        return self.door_target(doors[int(self.np_random.integers(len(doors)))])
 
     def door_target(self, door_id: int) -> Target:
         """The target of leaving this region env's region by door ``door_id`` of the region graph (what a

@@ -14,7 +14,8 @@ import re
 import typing
 from dataclasses import dataclass, field
 
-from distnav.config import LEAVE_REGION, PRECISIONS, REGION_TARGET, START_MODES, ModelConfig, check_env_options, key_path
+from distnav.config import (LEAVE_REGION, PAPER_ENV, PRECISIONS, REGION_TARGET, START_MODES, ModelConfig,
+                            check_env_options, key_path)
 from distnav.errors import ConfigError
 
 A3C_HEAD = "all"
@@ -24,9 +25,10 @@ METHODS = ("regional", "regional-noaux", "a3c")
 decoder (the ablation of Fig. 11–12), and plain A3C over the whole task (the paper's baseline)."""
 PROFILES: dict[str, dict] = {
     "shaped": {},
-    "sparse": {"reward_shaping": 0.0},
-    "paper": {"reward_shaping": 0.0, "leave_region": "truncate", "lr": 1e-3, "entry_starts": 0.0,
-              "model.head_last_action": False, "region_target": "exit"},
+    "sparse": {"reward_shaping": PAPER_ENV.reward_shaping},
+    "paper": {"reward_shaping": PAPER_ENV.reward_shaping, "leave_region": PAPER_ENV.leave_region, "lr": 1e-3,
+              "entry_starts": PAPER_ENV.entry_starts, "model.head_last_action": False,
+              "region_target": PAPER_ENV.region_target},
 }
 """Named settings: field values that differ from the defaults (which are the 'shaped' setting);
 ``model.<name>`` keys set a :class:`ModelConfig` field.
