@@ -1,0 +1,197 @@
+"""Any-goal navigation, measured: one `--goals any` training per building, then any room → any room.
+
+For each task it trains (resumable: a run with its budget is kept, an interrupted one resumed) the regional
+method with ``--goals any`` and, as the baseline, A3C with ``--goals any`` (one model on random starts and
+random goals at the same budget), builds the regional run's selector, draws the task's fixed episodes
+(`distnav episodes`, seeded: the same file every time, so it is not committed), and evaluates every run —
+these two, and the route-trained runs of `make reproduce` where their folders exist — over those episodes
+(success, SPL, Soft-SPL, distance left, hits, by doors on the shortest path) and on the task's own route
+from its start. The report, experiments/results/anygoal/REPORT.md, is written from those JSON files only.
+
+    python -m experiments.anygoal --tasks 3                       # Task 3: 90 min a run, 500 episodes
+    python -m experiments.anygoal --tasks 1 2 --methods regional  # the regional runs only, 8 min each
+    python -m experiments.anygoal --tasks 3 --profiles sparse     # under the paper's reward
+    python -m experiments.anygoal --stages report                 # only rewrite the report from the JSON
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from distnav.runs import RunDir
+from experiments.commands import distnav
+from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
+from experiments.reproduce import distnav_merged
+
+STAGES = ("train", "db", "evaluate", "report")
+METHODS = {"regional": "task", "a3c": "none"}
+"""The any-goal runs a task gets: method → ``--regions``."""
+BUDGETS = {"1": "8m", "2": "8m", "3": "90m", "real": "8m"}
+"""Each task's training budget a run (Tasks 1 and 2: their usual 8 minutes; Task 3: 90)."""
+EPISODES = {"1": 200, "2": 200, "3": 500, "real": 200}
+"""Episodes each task is evaluated over."""
+EPISODE_SEED = 0
+RUNS = Path("runs/anygoal")
+RESULTS = Path("experiments/results/anygoal")
+ROUTE_RUNS = Path("runs/reproduce")
+"""Where `make reproduce` keeps its route-trained runs (runs/reproduce/task<T>/<profile>/<method>-s1)."""
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m experiments.anygoal", description=__doc__.split("\n\n")[0])
+    p.add_argument("--tasks", nargs="+", default=["3"], choices=sorted(BUDGETS))
+    p.add_argument("--profiles", nargs="+", default=["shaped"], choices=["shaped", "sparse", "paper"])
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    p.add_argument("--budget", default=None, help="Training budget a run [default: the task's, BUDGETS]")
+    p.add_argument("--seed", type=int, default=1, help="Training seed")
+    p.add_argument("--resolution", type=int, default=RESOLUTION)
+    p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
+    return p.parse_args(argv)
+
+
+def run_dir(task: str, profile: str, method: str, seed: int) -> Path:
+    return RUNS / f"task{task}" / profile / f"{method}-any-s{seed}"
+
+
+def episodes_file(task: str) -> Path:
+    return RUNS / "episodes" / f"task{task}-{EPISODES[task]}-s{EPISODE_SEED}.json.gz"
+
+
+def results_json(task: str, kind: str) -> Path:
+    """kind: 'episodes' (over the fixed episodes) or 'route' (from the task's start)."""
+    return RESULTS / f"task{task}-{kind}.json"
+
+
+def train(task: str, profile: str, method: str, args) -> Path:
+    """Train (or resume, or keep) one any-goal run; → its folder."""
+    out = run_dir(task, profile, method, args.seed)
+    budget = args.budget or BUDGETS[task]
+    folder = RunDir(out)
+    if folder.checkpoint.is_file():
+        distnav("train", "--resume", str(out), "--time-budget", budget)  # refuses, harmlessly, when it is done
+        return out
+    distnav("train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
+            "--resolution", str(args.resolution), "--time-budget", budget, "--seed", str(args.seed),
+            "--out", str(out), "--force")
+    return out
+
+
+def evaluated_runs(task: str, profile: str, args) -> list[Path]:
+    """This study's trained runs of ``task`` and ``profile``, and the route-trained runs beside them."""
+    runs = [run_dir(task, profile, m, args.seed) for m in args.methods]
+    route = [ROUTE_RUNS / f"task{task}" / profile / f"{m}-s1" for m in ("regional", "a3c")]
+    return [r for r in runs + route if RunDir(r).checkpoint.is_file()]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+
+    def work() -> None:
+        for task in args.tasks:
+            for profile in args.profiles:
+                steps = {
+                    "train": lambda: [train(task, profile, m, args) for m in args.methods],
+                    "db": lambda: [distnav("build-db", "--run", str(r), "--selector", selector_of(profile))
+                                   for r in evaluated_runs(task, profile, args)
+                                   if not RunDir(r).selector.is_file() and "regional" in r.name],
+                    "evaluate": lambda: evaluate(task, profile, args),
+                }
+                run_stages(args.stages, steps)
+        if "report" in args.stages:
+            write_report()
+
+    return exit_status("experiments.anygoal", work)
+
+
+def evaluate(task: str, profile: str, args) -> None:
+    runs = evaluated_runs(task, profile, args)
+    if not runs:
+        print(f"experiments.anygoal: task {task}, {profile}: no trained run to evaluate", file=sys.stderr)
+        return
+    episodes = episodes_file(task)
+    if not episodes.is_file():
+        distnav("episodes", "--task", task, "--count", str(EPISODES[task]), "--seed", str(EPISODE_SEED),
+                "--out", str(episodes))
+    run_args = [a for r in runs for a in ("--run", str(r))]
+    distnav_merged(results_json(task, "episodes"), "evaluate", "--task", task, *run_args, "--episodes", str(episodes))
+    distnav_merged(results_json(task, "route"), "evaluate", "--task", task, *run_args)
+
+
+# -------------------------------------------------------------------------------------------- the report
+def load_results() -> dict[str, dict[str, dict]]:
+    """{task: {'episodes': JSON, 'route': JSON}} of every task with results."""
+    found: dict[str, dict[str, dict]] = {}
+    for path in sorted(RESULTS.glob("task*-*.json")):
+        task, kind = path.stem[len("task"):].rsplit("-", 1)
+        found.setdefault(task, {})[kind] = json.loads(path.read_text())
+    return found
+
+
+def _pct(value) -> str:
+    return "N/A" if value is None else f"{100 * value:.0f} %"
+
+
+def _num(value, spec: str) -> str:
+    return "N/A" if value is None else format(value, spec)
+
+
+def _budget(entry: dict) -> str:
+    budget = entry.get("budget") or {}
+    if not budget:
+        return "not recorded"
+    minutes = budget.get("trained_s")
+    frames = budget.get("trained_frames")
+    return (f"{budget.get('time_budget') or budget.get('max_frames')}: {frames:,} frames in {minutes / 60:.0f} min"
+            if frames and minutes else str(budget.get("time_budget") or budget.get("max_frames")))
+
+
+def render(results: dict[str, dict[str, dict]]) -> str:
+    """The report's Markdown (formatting only: every number is the evaluation JSON's)."""
+    lines = ["# Any-goal navigation: one training per building, any room to any room", "",
+             "Generated by `python -m experiments.anygoal` from the evaluation JSON beside this file. Each run is "
+             "evaluated over the task's fixed episodes (`distnav episodes`, start and goal drawn uniformly over the "
+             "traversable cells, at least the minimum distance apart) and on the task's own route from its start. "
+             "*-any* runs were trained with `--goals any`; the others are route-trained runs of `make reproduce` "
+             "(their heads know one goal), evaluated on the same episodes.", ""]
+    for task, kinds in sorted(results.items()):
+        lines += [f"## Task {task}", ""]
+        episodes = kinds.get("episodes")
+        route = kinds.get("route", {}).get("runs", {})
+        if episodes:
+            settings = episodes["settings"]
+            buckets = ["0", "1", "2", "3+"]
+            lines += [f"{settings['trials']} episodes ({settings.get('episodes')}), at most {settings['max_steps']} "
+                      f"actions, actions sampled (seed {settings['seed']}), the majority of the selector's last "
+                      f"{settings['smooth_k']} answers.", "",
+                      "| run | budget | success | SPL | Soft-SPL | distance left | hits (successes) | "
+                      + " | ".join(f"{b} doors" for b in buckets) + " | route from the start |",
+                      "|---|---|---|---|---|---|---|" + "---|" * len(buckets) + "---|"]
+            for name, row in {**episodes["runs"], **episodes.get("references", {})}.items():
+                groups = row.get("by_doors", {})
+                cells = [f"{_pct(groups[b]['success_rate'])} ({groups[b]['trials']})" if b in groups else "–"
+                         for b in buckets]
+                own = route.get(name) or next((r for r in route.values() if r.get("run") == row.get("run")), None)
+                label = name if row.get("run") else f"*{name}*"
+                lines.append(f"| {label} | {_budget(row) if row.get('run') else '–'} | {_pct(row['success_rate'])} | "
+                             f"{_num(row['spl'], '.3f')} | {_num(row.get('soft_spl'), '.3f')} | "
+                             f"{_num(row['final_distance'], '.1f')} | {_num(row['avg_collisions'], '.2f')} | "
+                             + " | ".join(cells) + f" | {_pct(own['success_rate']) if own else '–'} |")
+            lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def write_report() -> Path:
+    from distnav.io import atomic_write
+
+    text = render(load_results())
+    path = RESULTS / "REPORT.md"
+    atomic_write(path, lambda tmp: tmp.write_text(text))
+    print(f"wrote {path}")
+    return path
+
+
+if __name__ == "__main__":
+    sys.exit(main())
