@@ -10,6 +10,22 @@ import click
 from distnav_cli.options import agent_options, agent_overrides, backend_option, task_option
 
 
+regions_file_option = click.option(
+    "--regions", "regions_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="A regions YAML to use instead of the task's regions (as `distnav train --regions FILE`).")
+
+
+def _world(task, regions_file, agent_kwargs):
+    """The World of ``task`` with its agent overrides and, where given, a regions file's regions."""
+    from distnav.config import load_regions_file, load_task
+    from distnav.world.world import World
+
+    task_cfg = load_task(task, **agent_overrides(agent_kwargs))
+    if regions_file is not None:
+        task_cfg = load_regions_file(regions_file, task_cfg)
+    return World.load(task_cfg)
+
+
 @click.group()
 def scene():
     """Build and inspect a task's scene: mesh, traversable grid, map and observation cache."""
@@ -69,8 +85,7 @@ def show(task, pose, out, backend, **kwargs):
 
 @scene.command()
 @task_option
-@click.option("--regions", "regions_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="A regions YAML to use instead of the task's regions (as `distnav train --regions FILE`).")
+@regions_file_option
 @click.option("--map", "map_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the top-down map (regions, exits, route) as a PNG here.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
@@ -78,15 +93,10 @@ def show(task, pose, out, backend, **kwargs):
 @agent_options
 def info(task, regions_file, map_path, as_json, backend, **kwargs):
     """Cells per region, exits, route length and cache status."""
-    from distnav.config import load_regions_file, load_task
     from distnav.world import cache as obs_cache
     from distnav.world.topdown import save_map
-    from distnav.world.world import World
 
-    task_cfg = load_task(task, **agent_overrides(kwargs))
-    if regions_file is not None:
-        task_cfg = load_regions_file(regions_file, task_cfg)
-    world = World.load(task_cfg)
+    world = _world(task, regions_file, kwargs)
     if map_path is not None:
         click.echo(f"wrote {save_map(world, map_path)}", err=True)
     summary = world.summary()
@@ -184,8 +194,7 @@ def regions(task, out, png_path, min_cells, max_cells, wall_band, as_json, **kwa
 
 @scene.command()
 @task_option
-@click.option("--regions", "regions_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="A regions YAML to use instead of the task's regions (as `distnav train --regions FILE`).")
+@regions_file_option
 @click.option("--png", "png_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Draw the graph over the map as a PNG here.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -193,14 +202,9 @@ def regions(task, out, png_path, min_cells, max_cells, wall_band, as_json, **kwa
 @agent_options
 def graph(task, regions_file, png_path, json_path, **kwargs):
     """The region graph: regions, the doors between them and the lengths through each region."""
-    from distnav.config import load_regions_file, load_task
     from distnav.world.topdown import save_graph_map
-    from distnav.world.world import World
 
-    task_cfg = load_task(task, **agent_overrides(kwargs))
-    if regions_file is not None:
-        task_cfg = load_regions_file(regions_file, task_cfg)
-    world = World.load(task_cfg)
+    world = _world(task, regions_file, kwargs)
     region_graph = world.graph
     names = region_graph.region_names
     click.echo(f"{world.task.name}: {len(names)} regions, {len(region_graph.doors)} doors")

@@ -8,8 +8,8 @@ from __future__ import annotations
 import importlib
 import sys
 
-PARTS = ["experiments.bench_world", "experiments.bench_train", "experiments.bench_nav", "experiments.bench_large",
-         "experiments.bench_dist"]
+PARTS = ["experiments.bench_world", "experiments.bench_train", "experiments.bench_nav", "experiments.bench_anygoal",
+         "experiments.bench_large", "experiments.bench_dist"]
 
 
 def main(argv: list[str] | None = None) -> int:

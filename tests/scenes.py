@@ -131,3 +131,25 @@ def layout_task(folder: Path, name: str, spaces: list[dict], doors: list[dict], 
     path = folder / f"{name}.yaml"
     path.write_text(yaml.safe_dump(task, sort_keys=False))
     return path
+
+
+def tiny_two_rooms() -> trimesh.Trimesh:
+    """Two tiny rooms side by side (x 0–2 red and 2–4 blue, y 0–1.2), each 4 × 2 cells at 0.4 m, joined by a
+    1 m doorway in the wall at x = 2 (both cell rows pass it): the smallest building with a door."""
+    t, h = 0.1, 2.5
+    red, blue = (200, 50, 50), (50, 60, 200)
+    return trimesh.util.concatenate([
+        box([0, 0, -0.05], [4, 1.2, 0], (120, 120, 120)),
+        box([-t / 2, -t / 2, 0], [2, t / 2, h], red), box([2, -t / 2, 0], [4 + t / 2, t / 2, h], blue),
+        box([-t / 2, 1.2 - t / 2, 0], [2, 1.2 + t / 2, h], (220, 200, 40)),
+        box([2, 1.2 - t / 2, 0], [4 + t / 2, 1.2 + t / 2, h], (40, 200, 200)),
+        box([-t / 2, 0, 0], [t / 2, 1.2, h], (40, 160, 40)), box([4 - t / 2, 0, 0], [4 + t / 2, 1.2, h], (160, 40, 160)),
+        box([2 - t / 2, 0, 0], [2 + t / 2, 0.1, h], (90, 90, 90)), box([2 - t / 2, 1.1, 0], [2 + t / 2, 1.2, h], (90, 90, 90)),
+    ])
+
+
+def tiny_two_rooms_task(folder: Path) -> Path:
+    """The tiny two rooms as a task YAML at 32², a region per room."""
+    return write_task(folder, tiny_two_rooms(), name="tiny2", mesh_name="rooms.glb", start=(0.4, 0.4, 0.0),
+                      goal=(3.6, 0.8, 0.0), regions=[{"name": "west", "box": [0, 0, 2, 1.2]},
+                                                    {"name": "east", "box": [2, 0, 4, 1.2]}])
