@@ -46,6 +46,8 @@ $(STAMP): pyproject.toml | system-deps
 test: install
 	$(PY) -m pytest -q -n auto tests
 
+# `make demo`: the regional method beside A3C on Task 2 under the sparse reward, on a frame budget
+# (experiments/demo.py: DEMO_FRAMES, DEMO_TRIALS, DEMO_OUT); writes experiments/results/demo.json.
 demo: install
 	$(PY) -m experiments.demo
 
