@@ -375,6 +375,10 @@ class EnvOptions:
     """Where a region episode leaving by a door succeeds: its last cells ('exit', the paper) or the far side ('past-exit')."""
     goal: str = "task"
     """The task's goal, or a goal drawn at every reset (GOAL_MODES)."""
+    inside_share: float = 0.5
+    """``goal="random"`` region envs: the share of episodes whose target is a cell inside the region (the rest
+    cross one of its doors, alike likely). Half by default: reaching a cell from a view is the harder job (the
+    doors are a few fixed targets), and every any-goal route ends with it in the goal's region."""
 
     def validate(self, where: str = "") -> "EnvOptions":
         """Refuse invalid values with one :class:`ConfigError` naming the option (``where`` prefixes it); → self."""
@@ -385,8 +389,9 @@ class EnvOptions:
                 raise ConfigError(f"{key_path(where, name)}: {value!r} is not one of {', '.join(map(repr, allowed))}")
         if not (math.isfinite(self.reward_shaping) and self.reward_shaping >= 0):
             raise ConfigError(f"{key_path(where, 'reward_shaping')}: must be finite and not negative, got {self.reward_shaping}")
-        if not 0.0 <= self.entry_starts <= 1.0:  # NaN fails this too
-            raise ConfigError(f"{key_path(where, 'entry_starts')}: must lie in [0, 1], got {self.entry_starts}")
+        for name in ("entry_starts", "inside_share"):
+            if not 0.0 <= getattr(self, name) <= 1.0:  # NaN fails this too
+                raise ConfigError(f"{key_path(where, name)}: must lie in [0, 1], got {getattr(self, name)}")
         if self.max_episode_steps < 1:
             raise ConfigError(f"{key_path(where, 'max_episode_steps')}: must be at least 1, got {self.max_episode_steps}")
         return self

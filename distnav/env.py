@@ -27,7 +27,7 @@
   cell of the regions it plays in; for a region env one of its doors (success on crossing it — its
   far-side cells with ``region_target="past-exit"``, else its last cells before it — and the ``goal``
   observation is the door's target pose, distnav.world.graph) or a random cell inside the region
-  (the observation: that cell, θ 0) — half the episodes (:data:`INSIDE_SHARE`), the doors alike likely. ``reset(options={"goal":
+  (the observation: that cell, θ 0) — ``inside_share`` of the episodes (half), the doors alike likely. ``reset(options={"goal":
   ...})`` sets one episode's target: a region name, (x, y) or (x, y, θ) (:meth:`NavEnv.target_for`).
 * info — ``pose``, ``cell``, ``region``, ``collisions``, ``geodesic_distance`` (actions to the
   target), ``is_success``, ``target`` (which: 'goal', 'exit', 'door <id>', 'cell <index>', a region).
@@ -50,10 +50,6 @@ from distnav.world.world import World
 GOAL_REWARD = 10.0
 STEP_REWARD = -0.01
 ACTION_NAMES = ("forward", "left", "right")
-INSIDE_SHARE = 0.5
-"""``goal="random"`` region envs: the share of episodes whose target is a cell inside the region (the rest cross
-one of its doors). Half: reaching any cell from a view is the harder job (doors are a few fixed targets), and
-every any-goal route ends with it in the goal's region."""
 
 
 _WORLDS: dict[str, World] = {}
@@ -104,10 +100,11 @@ class NavEnv(gym.Env):
         entry_starts: float = PAPER_ENV.entry_starts,
         region_target: str = PAPER_ENV.region_target,
         goal: str = PAPER_ENV.goal,
+        inside_share: float = PAPER_ENV.inside_share,
     ):
         self.options = EnvOptions(max_episode_steps=max_episode_steps, start=start, reward_shaping=reward_shaping,
                                   leave_region=leave_region, entry_starts=entry_starts, region_target=region_target,
-                                  goal=goal).validate()
+                                  goal=goal, inside_share=inside_share).validate()
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode: {render_mode!r} is not supported (use 'rgb_array')")
         self.world = world if world is not None else load_world(task, resolution)
@@ -283,7 +280,7 @@ class NavEnv(gym.Env):
         return Target(mask, dist, np.array([x, y, theta], dtype=np.float32), f"cell {cell}")
 
     def _draw_target(self) -> Target:
-        """``goal="random"``: a region env draws a cell inside it (:data:`INSIDE_SHARE` of the episodes) or one
+        """``goal="random"``: a region env draws a cell inside it (``inside_share`` of the episodes) or one
         of its doors, each alike likely (crossing it out of the region); the whole task draws a cell of the
         regions it plays in."""
         world = self.world
@@ -293,7 +290,7 @@ class NavEnv(gym.Env):
                 cells = cells[cells != world.start_pose // self.grid.num_headings]
             return self._cell_target(int(self.np_random.choice(cells)))
         doors = world.graph.regions[self.region_id].doors
-        if not doors or self.np_random.random() < INSIDE_SHARE:
+        if not doors or self.np_random.random() < self.options.inside_share:
             return self._cell_target(int(self.np_random.choice(np.flatnonzero(world.cell_region == self.region_id))))
         return self.door_target(doors[int(self.np_random.integers(len(doors)))])
 

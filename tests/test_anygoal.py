@@ -20,6 +20,9 @@ from distnav.nav.plan import PlanError, Replanner, plan_route
 from distnav.world.graph import GRAPH_VERSION, Door, RegionGraph, RegionNode
 from scenes import two_rooms, write_task
 
+LEARNING_FRAMES = 40_000
+"""Frames the tiny any-goal learning test trains (two probes: both doors at 100 % greedy; at 24,000 one in three learnt)."""
+
 
 @pytest.fixture(scope="module")
 def rooms(tmp_path_factory):
@@ -217,3 +220,23 @@ def test_goals_any_trains_into_its_own_default_folder_and_saves_the_graph(rooms_
     saved = yaml.safe_load((rooms_run / "config.yaml").read_text())
     assert saved["train"]["goals"] == "any"
     assert RegionGraph.read(rooms_run / "graph.json").edges() == {frozenset({"room_a", "room_b"})}
+
+
+def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tmp_path):
+    """Door episodes only (inside_share 0): the west room's head must learn to cross east, the east room's to
+    cross west — the two directions of one door, told apart by the goal input, on a frame budget."""
+    from distnav.nav.heads import head_success
+    from distnav.runs import open_run
+    from distnav.train.config import profile_config
+    from distnav.train.trainer import train
+    from scenes import tiny_two_rooms_task
+
+    task = tiny_two_rooms_task(tmp_path / "task")
+    cfg = profile_config("shaped", task=str(task), out=str(tmp_path / "run"), goals="any", inside_share=0.0,
+                         envs_per_worker=4, n_steps=10, max_episode_steps=20, progress_interval=60.0,
+                         tensorboard=False, precision="fp32", max_frames=LEARNING_FRAMES)
+    assert train(cfg).status == "budget"
+    trained = open_run(tmp_path / "run")
+    success = head_success(trained, episodes=20, sample=False)
+    frames = trained.checkpoint.counters["head_frames"]
+    assert success["west"]["door 0 → east"] >= 0.8 and success["east"]["door 0 → west"] >= 0.8, (success, frames)

@@ -126,6 +126,8 @@ class TrainConfig:
     """Starts of the A3C baseline's whole-task episodes ('random', like the regions' random starts, or the task's start)."""
     goals: typing.Literal[TRAIN_GOALS] = TRAIN_GOALS[0]
     """'task': every head learns the task's route, the paper's single route; 'any': each region episode draws one of its region's targets — each of its doors, or a cell inside it — so that one run navigates from any room to any room over the region graph (the A3C baseline: random goals anywhere)."""
+    inside_share: float = PAPER_ENV.inside_share
+    """With goals 'any': the share of region episodes that reach a cell inside the region (the rest cross one of its doors)."""
     backend: str = "auto"
     """OpenGL backend for the observation cache (auto, egl, osmesa)."""
     precision: typing.Literal[PRECISIONS] = "auto"
@@ -212,7 +214,7 @@ class TrainConfig:
         return {"max_episode_steps": self.max_episode_steps, "start": self.baseline_start,
                 "reward_shaping": self.reward_shaping, "leave_region": self.leave_region,
                 "entry_starts": self.entry_starts, "region_target": self.region_target,
-                "goal": "task" if self.goals == "task" else "random"}
+                "goal": "task" if self.goals == "task" else "random", "inside_share": self.inside_share}
 
     def with_default_budget(self) -> "TrainConfig":
         """This config, with the paper's 1200 episodes per region when no budget was given."""
