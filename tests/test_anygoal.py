@@ -20,8 +20,8 @@ from distnav.nav.plan import PlanError, Replanner, plan_route
 from distnav.world.graph import GRAPH_VERSION, Door, RegionGraph, RegionNode
 from scenes import two_rooms, write_task
 
-LEARNING_FRAMES = 40_000
-"""Frames the tiny any-goal learning test trains (two probes: both doors at 100 % greedy; at 24,000 one in three learnt)."""
+LEARNING_FRAMES = 60_000
+"""Frames the tiny any-goal learning test trains (at 40,000 three runs in four had both doors ≥ 0.8 greedy; at 24,000 one in four)."""
 
 
 @pytest.fixture(scope="module")

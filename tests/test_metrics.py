@@ -105,7 +105,7 @@ def test_evaluate_reports_the_reference_rows(world):
     oracle = data["references"]["shortest-path oracle"]
     assert oracle["success_rate"] == 1.0 and oracle["spl"] == 1.0 and oracle["trials"] == 6
     table = report.to_markdown()
-    assert "| *shortest-path oracle* | 6/6 | 0.00 | 12.00 | 1.000 | 0.0 | N/A |" in table
+    assert "| *shortest-path oracle* | 6/6 | 0.00 | 12.00 | 1.000 | 1.000 | 0.0 | N/A |" in table
 
 
 def test_random_starts_are_seeded_and_the_same_for_every_row(world):
