@@ -311,7 +311,7 @@ class TaskConfig:
         for name in names:
             if names.count(name) > 1:
                 raise ConfigError(f"{where}regions: the name '{name}' is used twice")
-            if name == "none" or not name.replace("_", "").replace("-", "").isalnum():
+            if name == NO_REGIONS or not name.replace("_", "").replace("-", "").isalnum():
                 raise ConfigError(
                     f"{where}regions: '{name}' is not a usable region name (letters, digits, '_' and '-')"
                 )

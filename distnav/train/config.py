@@ -14,8 +14,8 @@ import re
 import typing
 from dataclasses import dataclass, field
 
-from distnav.config import (LEAVE_REGION, PAPER_ENV, PRECISIONS, REGION_TARGET, START_MODES, ModelConfig,
-                            check_env_options, key_path)
+from distnav.config import (LEAVE_REGION, NO_REGIONS, PAPER_ENV, PRECISIONS, REGION_TARGET, START_MODES,
+                            ModelConfig, check_env_options, key_path)
 from distnav.errors import ConfigError
 
 A3C_HEAD = "all"
@@ -180,7 +180,7 @@ class TrainConfig:
                 refuse(name, "finite and positive")
         if self.rebalance is not None and not 0.0 < self.rebalance <= 1.0:
             refuse("rebalance", "a success rate in (0, 1]")
-        if self.rebalance is not None and self.regions == "none":
+        if self.rebalance is not None and self.regions == NO_REGIONS:
             raise ConfigError(f"{key_path(where, 'rebalance')}: the A3C baseline (regions: none) trains one model; "
                               "there is no region to move compute to")
         check_env_options(where, **self.env_options())
@@ -192,7 +192,7 @@ class TrainConfig:
     @property
     def method(self) -> str:
         """One of :data:`METHODS`: 'a3c' (``regions: none``), 'regional', or 'regional-noaux' without the decoder."""
-        if self.regions == "none":
+        if self.regions == NO_REGIONS:
             return "a3c"
         return "regional" if self.model.aux else "regional-noaux"
 

@@ -37,7 +37,8 @@ from typing import Callable, Iterator
 import torch
 import torch.distributed as dist
 
-from distnav.config import AUTO_REGIONS, ModelConfig, TaskConfig, load_regions_file, load_task, with_auto_regions
+from distnav.config import (AUTO_REGIONS, NO_REGIONS, ModelConfig, TaskConfig, load_regions_file, load_task,
+                            with_auto_regions)
 from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError, DistnavError, WriteFailed
 from distnav.model import RegionModels
@@ -155,7 +156,7 @@ def _make_run_dir(run_dir: Path, existing: list[str]) -> None:
 def _heads(cfg: TrainConfig, world) -> list[str]:
     """The models a run trains: one per region in play (every region; a shortened route: its regions), or
     the baseline's single one."""
-    return [A3C_HEAD] if cfg.regions == "none" else [world.region_names[k] for k in world.play_regions]
+    return [A3C_HEAD] if cfg.regions == NO_REGIONS else [world.region_names[k] for k in world.play_regions]
 
 
 def _worker_specs(cfg: TrainConfig, task: TaskConfig, heads: list[str], regions: int) -> list[WorkerSpec]:
@@ -166,7 +167,7 @@ def _worker_specs(cfg: TrainConfig, task: TaskConfig, heads: list[str], regions:
     specs = []
     for rank in range(total):
         serves: tuple[int, ...] = ()
-        if cfg.regions == "none":
+        if cfg.regions == NO_REGIONS:
             head, region = A3C_HEAD, None
         else:
             if cfg.workers is None:
@@ -186,7 +187,7 @@ def _setup(cfg: TrainConfig, task: TaskConfig, run_dir: Path) -> RunSetup:
     heads = _heads(cfg, world)
     setup = RunSetup(cfg, task, run_dir, heads, _worker_specs(cfg, task, heads, len(world.play_regions)))
     setup.task_hash = task_hash(world)
-    regions = {None} if cfg.regions == "none" else {heads[h] for spec in setup.specs for h in spec.homes}
+    regions = {None} if cfg.regions == NO_REGIONS else {heads[h] for spec in setup.specs for h in spec.homes}
     for region in sorted(regions, key=str):
         NavEnv(setup.task, region=region, cache=False, world=world, **cfg.env_options()).close()
     return setup
