@@ -112,8 +112,8 @@ class GoalPlanner:
             goal = self.goals[row]
             if self.replanners[row] is None:
                 self.replanners[row] = Replanner(self.graph, goal.region, goal.costs)
-            door = self.replanners[row].update(self.graph.region_index(region_name))
-            self.doors[row] = -1 if door is None else door
             here = self.graph.region_index(region_name)
+            door = self.replanners[row].update(here)
+            self.doors[row] = -1 if door is None else door
             out[i] = goal.head_goal if door is None else self.graph.doors[door].target(here)
         return out
