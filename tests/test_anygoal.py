@@ -21,7 +21,8 @@ from distnav.world.graph import GRAPH_VERSION, Door, RegionGraph, RegionNode
 from scenes import two_rooms, write_task
 
 LEARNING_FRAMES = 60_000
-"""Frames the tiny any-goal learning test trains (at 40,000 three runs in four had both doors ≥ 0.8 greedy; at 24,000 one in four)."""
+"""Frames the tiny any-goal learning test trains, one worker serving both rooms (deterministic); with two Hogwild
+workers 40,000 frames got both doors to ≥ 0.8 greedy in three runs of four."""
 
 
 @pytest.fixture(scope="module")
@@ -232,8 +233,9 @@ def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tm
     from scenes import tiny_two_rooms_task
 
     task = tiny_two_rooms_task(tmp_path / "task")
+    # One worker serving both rooms in turn: a single process, so the run (and this test) is the same every time.
     cfg = profile_config("shaped", task=str(task), out=str(tmp_path / "run"), goals="any", inside_share=0.0,
-                         envs_per_worker=4, n_steps=10, max_episode_steps=20, progress_interval=60.0,
+                         workers=1, envs_per_worker=8, n_steps=10, max_episode_steps=20, progress_interval=60.0,
                          tensorboard=False, precision="fp32", max_frames=LEARNING_FRAMES)
     assert train(cfg).status == "budget"
     trained = open_run(tmp_path / "run")
