@@ -265,19 +265,15 @@ class NavEnv(gym.Env):
         if len(values) not in (2, 3) or not np.isfinite(values).all():
             raise ConfigError(f"goal: expected (x, y) or (x, y, θ) in metres/radians or a region name, got {goal!r}")
         cell = world.goal_cell_of(values[:2])
-        h = self.grid.num_headings
+        if len(values) == 2:
+            return self._cell_target(cell)
+        pose = cell * self.grid.num_headings + self.grid.nearest_heading(values[2])
         mask = np.zeros(world.num_poses, dtype=bool)
-        if len(values) == 3:
-            pose = cell * h + self.grid.nearest_heading(values[2])
-            mask[pose] = True
-            dist = self.grid.distances_to(np.array([pose]))
-            theta = self.grid.heading_angle(pose % h)
-        else:
-            mask[cell * h: (cell + 1) * h] = True
-            dist = world.cell_distances(cell)
-            theta = 0.0
+        mask[pose] = True
         x, y = self.grid.positions[cell]
-        return Target(mask, dist, np.array([x, y, theta], dtype=np.float32), f"cell {cell}")
+        theta = self.grid.heading_angle(pose % self.grid.num_headings)
+        return Target(mask, self.grid.distances_to(np.array([pose])), np.array([x, y, theta], dtype=np.float32),
+                      f"cell {cell}")
 
     def _draw_target(self) -> Target:
         """``goal="random"``: a region env draws a cell inside it (``inside_share`` of the episodes) or one

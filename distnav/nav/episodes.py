@@ -40,16 +40,6 @@ def door_bucket(doors: int) -> str:
     return DOOR_BUCKETS[min(int(doors), len(DOOR_BUCKETS) - 1)]
 
 
-def shortest_path(world, start_pose: int, distances: np.ndarray) -> np.ndarray:
-    """Pose indices along one shortest path from ``start_pose`` down ``distances`` to 0 (ties: lowest index)."""
-    pose, path = int(start_pose), [int(start_pose)]
-    while distances[pose] > 0:
-        nxt = world.grid.next_pose[pose]
-        pose = int(min(p for p in nxt if p >= 0 and distances[p] == distances[pose] - 1))
-        path.append(pose)
-    return np.array(path, dtype=np.int64)
-
-
 def crossings(world, path: np.ndarray) -> tuple[list[str], list[int]]:
     """The regions a pose path passes through (in order, each change once) and the doors it crosses."""
     graph = world.graph
@@ -99,7 +89,7 @@ def sample_episodes(world, count: int, seed: int = 0, min_actions: int = MIN_ACT
         actions = int(distances[start_pose])
         if actions < min_actions:
             continue
-        path = shortest_path(world, start_pose, distances)
+        path = world.shortest_route(start_pose, distances)
         regions, doors = crossings(world, path)
         sx, sy = grid.positions[start_cell]
         gx, gy = grid.positions[goal_cell]

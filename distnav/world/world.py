@@ -284,10 +284,11 @@ class World:
         self.start_pose = int(next(p for p in self.shortest_route() if self.pose_region[p] == keep[0]))
         self.play_regions = np.array(keep)
 
-    def shortest_route(self, start_pose: int | None = None) -> np.ndarray:
-        """Pose indices along one shortest path from ``start_pose`` (default: the task's start) to the goal."""
+    def shortest_route(self, start_pose: int | None = None, distances: np.ndarray | None = None) -> np.ndarray:
+        """Pose indices along one shortest path from ``start_pose`` (default: the task's start) down ``distances``
+        (default: to the goal; :meth:`distances` or :meth:`cell_distances` for another target) to 0."""
         pose = self.start_pose if start_pose is None else int(start_pose)
-        dist = self.distances(None)
+        dist = self.distances(None) if distances is None else distances
         route = [pose]
         while dist[pose] > 0:
             nxt = self.grid.next_pose[pose]
