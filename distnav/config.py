@@ -341,7 +341,9 @@ class TaskConfig:
 # --------------------------------------------------------------------------------------------
 # The environment's options (distnav.env.NavEnv; TrainConfig sets them for its workers)
 # --------------------------------------------------------------------------------------------
-LEAVE_REGION = ("truncate", "fail")
+LEAVE_REGION = ("truncate", "fail", "fail-timeout")
+GOAL_FRAMES = ("global", "robot")
+"""The frames a head's goal input can be in (:attr:`ModelConfig.goal_frame`); the first is the paper's."""
 """A region episode leaving its region other than by the exit: bootstrap from the critic, or fail."""
 REGION_TARGET = ("exit", "past-exit")
 """Where a region episode succeeds: the region's exit cells, or one forward move past them."""
@@ -368,7 +370,8 @@ class EnvOptions:
     reward_shaping: float = 0.0
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
     leave_region: str = "truncate"
-    """A region episode leaving its region other than by its target: 'truncate' (the paper) or 'fail' (LEAVE_REGION)."""
+    """A region episode leaving its region other than by its target: 'truncate' (the paper), 'fail' (ends it) or
+    'fail-timeout' (ends it, charging the step penalty of the steps left to the limit, as timing out would) (LEAVE_REGION)."""
     entry_starts: float = 0.0
     """Probability that a region episode starts where a route enters its region instead of at random (0: the paper)."""
     region_target: str = "exit"
@@ -429,6 +432,10 @@ class ModelConfig:
     """Metres that map to 1 when the goal's x and y enter the head."""
     head_last_action: bool = True
     """Feed the last action's displacement (x_r, y_r, θ_r; zeros after a blocked forward) to each head too (the paper: no)."""
+    goal_frame: str = "global"
+    """The frame the head's goal input is in (GOAL_FRAMES): 'global' (the paper: the target's (x, y, θ) in the
+    building's frame) or 'robot' (the target relative to the robot's pose — PointNav's GPS+compass goal —
+    the pose dead-reckoned from the start pose and the odometry by the navigator)."""
     num_actions: int = 3
     """Discrete actions: forward, left, right."""
 
@@ -443,6 +450,9 @@ class ModelConfig:
         for name in ("embedding_dim", "hidden_dim", "num_actions"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{key_path(where, name)}: must be positive, got {getattr(self, name)}")
+        if self.goal_frame not in GOAL_FRAMES:
+            raise ConfigError(f"{key_path(where, 'goal_frame')}: {self.goal_frame!r} is not one of "
+                              f"{', '.join(map(repr, GOAL_FRAMES))}")
         if self.goal_scale <= 0:
             raise ConfigError(f"{key_path(where, 'goal_scale')}: must be positive, got {self.goal_scale}")
 

@@ -14,7 +14,10 @@
   progress reward; it telescopes to c·d(start) along any path, so it cannot be farmed). Terminated
   at the target; truncated at ``max_episode_steps``. A region env that the robot leaves another way than
   by its exit truncates the episode (``leave_region="truncate"``, the learner bootstraps from the
-  critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap).
+  critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap; ``"fail-timeout"``:
+  also charged −0.01 for each step left to ``max_episode_steps``, so that under the sparse reward walking
+  out is never cheaper than searching until the limit — with ``"fail"`` it is, and a goal region's head
+  learns to leave at once; experiments/results/notes.md).
 * Frame — z up, x/y metres, θ radians counterclockwise from +x (turning left adds the turn angle).
 * Region env (``region=name``) — random starts in that region, target = the region's exit
   (distnav.world.regions: its last cells on the way to the next region), or with
@@ -362,7 +365,10 @@ class NavEnv(gym.Env):
             self.region_id is not None and not success and self.world.pose_region[self.pose] != self.region_id
         )
         # Python bools and float, not NumPy scalars: Gymnasium's API says bool, and checkers (SB3's) insist.
-        terminated = bool(success or (left_region and self.leave_region == "fail"))
+        failed = left_region and self.leave_region != "truncate"
+        if failed and self.leave_region == "fail-timeout":
+            reward += STEP_REWARD * (self.max_episode_steps - self.steps)
+        terminated = bool(success or failed)
         truncated = bool((not terminated) and (left_region or self.steps >= self.max_episode_steps))
         info = self._info()
         info["left_region"] = left_region

@@ -174,6 +174,13 @@ def test_leaving_a_region_can_end_the_episode_as_a_failure(task_path):
     _, reward, terminated, truncated, info = env_b.step(FORWARD)
     assert info["left_region"] and terminated and not truncated and not info["is_success"]
     assert reward == STEP_REWARD
+    # 'fail-timeout' charges the steps left to the limit: walking out is never cheaper than searching on.
+    env_t = NavEnv(task_path, region="room_b", leave_region="fail-timeout", max_episode_steps=50)
+    env_t.reset(options={"pose": door_west})
+    env_t.step(1), env_t.step(2)  # turn left and back: two steps spent
+    _, reward, terminated, truncated, info = env_t.step(FORWARD)
+    assert info["left_region"] and terminated and not truncated and not info["is_success"]
+    assert reward == pytest.approx(STEP_REWARD * (1 + 50 - 3))
     with pytest.raises(Exception, match="leave_region"):
         NavEnv(task_path, region="room_b", leave_region="bounce")
     with pytest.raises(Exception, match="reward_shaping"):

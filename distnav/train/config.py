@@ -115,7 +115,7 @@ class TrainConfig:
     reward_shaping: float = 0.1
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
     leave_region: typing.Literal[LEAVE_REGION] = "fail"
-    """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic, the paper) or 'fail' (ends it)."""
+    """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic, the paper), 'fail' (ends it) or 'fail-timeout' (ends it, charged the step penalty of the steps left to the limit: never cheaper than timing out)."""
     region_target: typing.Literal[REGION_TARGET] = "past-exit"
     """Where a region episode succeeds: 'exit' (the region's last cells before the next region, the paper) or 'past-exit' (the next region's first cells, so the step across the door is trained too)."""
     entry_starts: float = 0.25
