@@ -84,7 +84,8 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
         nav_goal = list(goal) + ([] if goal_heading is None else [goal_heading])
     obs, info = env.reset(options={"pose": start_pose, "goal": target})
     nav = Navigator.from_run(trained, sample=not greedy, seed=seed)
-    nav.reset(goal=nav_goal)
+    x, y, theta = info["pose"]
+    nav.reset(goal=nav_goal, start=(x, y, float(np.rad2deg(theta))))
     graph = world.graph
     if nav.planner is not None:
         goal_region = nav.planner.resolver.resolve(nav_goal if isinstance(nav_goal, str) else nav_goal[:2]).region

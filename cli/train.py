@@ -13,7 +13,7 @@ from pathlib import Path
 
 import click
 
-from distnav.config import field_docs
+from distnav.config import GOAL_FRAMES, ModelConfig, field_docs
 from distnav.train.config import PROFILES, TrainConfig, profile_values
 from distnav_cli.options import agent_options, agent_overrides, given_on_command_line, option_type, task_option
 
@@ -52,6 +52,10 @@ def train_config_options(func):
 @click.option("--head-last-action/--no-head-last-action", default=None,
               help="Feed the last action's displacement (zeros after a blocked forward) to each head too  "
                    f"[default: {_default_text('model.head_last_action', None)}]")
+@click.option("--goal-frame", type=click.Choice(GOAL_FRAMES), default=None,
+              help="The frame of the heads' goal input: 'global' (the paper) or 'robot' (the goal relative to the "
+                   "robot's pose, dead-reckoned from the start by the navigator)  "
+                   f"[default: {ModelConfig.goal_frame}]")
 @click.option("--no-tensorboard", is_flag=True, help="Do not write TensorBoard event files.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run directory  [default: runs/<task>/<profile>/<method>, method = regional, regional-noaux, a3c]")
@@ -60,7 +64,7 @@ def train_config_options(func):
               help="Continue the run in this directory from its last checkpoint (only the budgets may change).")
 @agent_options
 @click.pass_context
-def train(ctx, task, no_aux, head_last_action, no_tensorboard, out, force, resume_dir, **kwargs):
+def train(ctx, task, no_aux, head_last_action, goal_frame, no_tensorboard, out, force, resume_dir, **kwargs):
     """Train one model per region, all sharing one encoder, with Hogwild A3C (or the A3C baseline: --regions none).
 
     The shaped profile (the default) learns the built-in tasks in minutes; --profile paper is the
@@ -88,6 +92,8 @@ def train(ctx, task, no_aux, head_last_action, no_tensorboard, out, force, resum
         fields = {k: kwargs[k] for k in given if k in kwargs}
         if head_last_action is not None:
             fields["model.head_last_action"] = head_last_action
+        if goal_frame is not None:
+            fields["model.goal_frame"] = goal_frame
         cfg = profile_config(kwargs["profile"], task=str(task), out=str(out) if out else "",
                              tensorboard=not no_tensorboard, **{k: v for k, v in fields.items() if k != "profile"})
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, aux=not no_aux))

@@ -11,7 +11,9 @@
   predict survives the downsampling.
 * :class:`RegionHead` — FC over [embedding, goal] → LSTM cell → actor (3 logits) and critic.
   The goal (x, y, θ) in the global frame enters as (x / goal_scale, y / goal_scale, cos θ, sin θ):
-  coordinates of order one and a heading without the 2π jump. With ``head_last_action`` the last
+  coordinates of order one and a heading without the 2π jump. With ``goal_frame="robot"`` the goal is
+  first expressed in the robot's frame (x forward, y left, θ relative) from the robot's pose (PointNav's
+  GPS+compass goal; :func:`robot_frame`), so the head reads where the target lies from where it stands. With ``head_last_action`` the last
   action's displacement (x_r, y_r, θ_r) enters too — zeros after a blocked forward, so the head can
   tell that it hit something (the paper gives it to the decoder only; Mirowski et al. 2017 feed the
   last action to the LSTM).
@@ -104,12 +106,21 @@ def goal_features(goal: torch.Tensor, goal_scale: float) -> torch.Tensor:
     return torch.stack([goal[:, 0] / goal_scale, goal[:, 1] / goal_scale, goal[:, 2].cos(), goal[:, 2].sin()], 1)
 
 
+def robot_frame(goal: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+    """(B, 3) global goal and (B, 3) robot pose (x, y, θ) → (B, 3) the goal in the robot's frame
+    (x_r forward, y_r left, θ − θ_robot)."""
+    dx, dy = goal[:, 0] - pose[:, 0], goal[:, 1] - pose[:, 1]
+    cos, sin = pose[:, 2].cos(), pose[:, 2].sin()
+    return torch.stack([cos * dx + sin * dy, cos * dy - sin * dx, goal[:, 2] - pose[:, 2]], 1)
+
+
 class RegionHead(nn.Module):
     """One region's policy: FC([embedding, goal(, last action)]) → LSTM cell → actor logits and critic value."""
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.goal_scale = cfg.goal_scale
+        self.robot_frame = cfg.goal_frame == "robot"
         self.uses_last_action = cfg.head_last_action
         extra = 3 if cfg.head_last_action else 0
         self.fc = nn.Linear(cfg.embedding_dim + 4 + extra, cfg.hidden_dim)
@@ -123,10 +134,16 @@ class RegionHead(nn.Module):
         nn.init.zeros_(self.lstm.bias_hh)
 
     def forward(
-        self, embedding: torch.Tensor, goal: torch.Tensor, hidden: Hidden, last_action: torch.Tensor | None = None
+        self, embedding: torch.Tensor, goal: torch.Tensor, hidden: Hidden, last_action: torch.Tensor | None = None,
+        pose: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
         """→ logits (B, A), value (B,), new hidden. ``last_action`` (B, 3) is read only by a head built with
-        ``head_last_action`` (None there: zeros, as after a reset)."""
+        ``head_last_action`` (None there: zeros, as after a reset); ``pose`` (B, 3), the robot's (x, y, θ),
+        only by one built with ``goal_frame="robot"``, which needs it."""
+        if self.robot_frame:
+            if pose is None:
+                raise ValueError("this head reads its goal in the robot's frame: it needs the robot's pose")
+            goal = robot_frame(goal, pose.to(goal.dtype))
         inputs = [embedding, goal_features(goal, self.goal_scale)]
         if self.uses_last_action:
             inputs.append(embedding.new_zeros(len(embedding), 3) if last_action is None else last_action)
@@ -186,13 +203,16 @@ class RegionModels(nn.Module):
             return self.encoder(images_to_tensor(images)).float()
 
     def act(
-        self, name: str, embedding: torch.Tensor, goal: Any, hidden: Hidden, last_action: Any = None
+        self, name: str, embedding: torch.Tensor, goal: Any, hidden: Hidden, last_action: Any = None,
+        pose: Any = None,
     ) -> tuple[torch.Tensor, torch.Tensor, Hidden]:
         """Region ``name``'s policy: → logits (B, 3), value (B,), new hidden. ``goal`` is (B, 3) x, y, θ;
-        ``last_action`` (B, 3) x_r, y_r, θ_r, read by heads built with ``head_last_action``."""
+        ``last_action`` (B, 3) x_r, y_r, θ_r, read by heads built with ``head_last_action``; ``pose`` (B, 3)
+        the robot's x, y, θ, read (and needed) by heads built with ``goal_frame="robot"``."""
         with autocast(self.precision):
             logits, value, (h, c) = self.head(name)(embedding, _rows3(goal), hidden,
-                                                    None if last_action is None else _rows3(last_action))
+                                                    None if last_action is None else _rows3(last_action),
+                                                    None if pose is None else _rows3(pose))
         return logits.float(), value.float(), (h.float(), c.float())
 
     def reconstruct(self, embedding: torch.Tensor, last_action: torch.Tensor) -> torch.Tensor:
@@ -263,7 +283,7 @@ def count_flops(model: RegionModels, region: str | None = None) -> dict[str, int
     with torch.no_grad():
         r = model.config.resolution
         emb = model.embed(torch.zeros(1, r, r, 3, dtype=torch.uint8))
-        model.act(region, emb, torch.zeros(1, 3), model.initial_hidden(1))
+        model.act(region, emb, torch.zeros(1, 3), model.initial_hidden(1), pose=torch.zeros(1, 3))
         if model.decoder is not None:
             model.reconstruct(emb, torch.zeros(1, 3))
     for h in handles:

@@ -33,8 +33,8 @@ def recording(models):
     calls = []
     original = models.act
 
-    def act(name, embedding, goal, hidden, last_action=None):
-        out = original(name, embedding, goal, hidden, last_action)
+    def act(name, embedding, goal, hidden, last_action=None, pose=None):
+        out = original(name, embedding, goal, hidden, last_action, pose)
         calls.append((name, hidden[0].clone(), last_action, out[0].clone()))
         return out
 

@@ -154,11 +154,23 @@ class Navigator:
         return nav
 
     # ---------------------------------------------------------------------------------------- episodes
-    def reset(self, batch: int = 1, seed: int | None = None, goal: Any = None) -> None:
+    def reset(self, batch: int = 1, seed: int | None = None, goal: Any = None, start: Any = None) -> None:
         """Start ``batch`` new episodes: no region selected, every head's LSTM state zero.
         ``seed`` reseeds the action sampler (default: the navigator's seed). ``goal`` (any-goal runs): a
-        region name or a pose (x, y, θ degrees) for every episode, or None: the goal each step passes."""
+        region name or a pose (x, y, θ degrees) for every episode, or None: the goal each step passes.
+        ``start``: the robots' start poses (x, y metres, θ degrees; one, or one row per episode), from which
+        the navigator dead-reckons each robot's pose with the odometry :meth:`act` is given — needed by heads
+        trained with ``--goal-frame robot``, which read their goal relative to the robot."""
         self.batch = int(batch)
+        self.pose = np.full((self.batch, 3), np.nan)
+        """(B, 3) each robot's pose (x, y metres, θ radians), dead-reckoned from ``start`` (NaN: not given)."""
+        if start is not None:
+            rows = np.asarray(start, dtype=np.float64)
+            rows = rows.reshape(-1, rows.shape[-1]) if rows.ndim else rows
+            if rows.ndim != 2 or rows.shape[1] not in (2, 3) or len(rows) not in (1, self.batch):
+                raise ValueError(f"start: expected (x, y[, θ]) or one such row per episode, got shape {np.shape(start)}")
+            self.pose[:, :rows.shape[1]] = rows
+            self.pose[:, 2] = np.deg2rad(rows[:, 2]) if rows.shape[1] == 3 else 0.0
         self.goal = None
         if isinstance(goal, str) and self.planner is None:
             raise DistnavError(f"a room goal ({goal!r}) needs a run trained with --goals any; give a pose instead")
@@ -194,7 +206,8 @@ class Navigator:
         global goal (x, y metres, θ radians; None: the one :meth:`reset` was given). ``last_action`` is the
         displacement (x_r, y_r, θ_r) the previous action actually made, from the robot's odometry (zeros
         after a blocked forward; None: zeros, as at the start). Heads trained with ``head_last_action`` read
-        it; the others ignore it. ``image`` may be a NavEnv observation instead: its image, goal, last action."""
+        it; the others ignore it, but it moves the navigator's dead-reckoned pose (``start`` of :meth:`reset`).
+        ``image`` may be a NavEnv observation instead: its image, goal, last action."""
         if isinstance(image, dict):  # a NavEnv observation; what is given beside it wins
             goal = image["goal"] if goal is None else goal
             last_action = image.get("last_action") if last_action is None else last_action
@@ -215,6 +228,14 @@ class Navigator:
         """Next actions of the episodes ``rows`` (default: all) from (n, H, W, 3) uint8 images, (n, 3) goals
         and, for heads that read it, (n, 3) last actions (see :meth:`act`)."""
         rows = np.arange(self.batch) if rows is None else np.asarray(rows, dtype=np.int64)
+        if last_actions is not None:
+            self._dead_reckon(rows, np.asarray(last_actions, dtype=np.float64))
+        poses = None
+        if self.models.config.goal_frame == "robot":
+            if np.isnan(self.pose[rows]).any():
+                raise ValueError("this run's heads read their goal relative to the robot: "
+                                 "give the start pose to reset(start=...)")
+            poses = torch.as_tensor(self.pose[rows], dtype=torch.float32)
         embedding = self.models.embed(np.ascontiguousarray(images))
         goals = torch.as_tensor(np.asarray(goals, dtype=np.float32))
         if last_actions is not None:
@@ -244,7 +265,8 @@ class Navigator:
                 c[entering] = 0.0
             sel = torch.from_numpy(here)
             last = None if last_actions is None else last_actions[sel]
-            out, _, (h_new, c_new) = self.models.act(name, embedding[sel], goals[sel], (h[idx], c[idx]), last)
+            out, _, (h_new, c_new) = self.models.act(name, embedding[sel], goals[sel], (h[idx], c[idx]), last,
+                                                     None if poses is None else poses[sel])
             h[idx], c[idx] = h_new, c_new
             logits[sel] = out
         if self.sample:
@@ -252,6 +274,15 @@ class Navigator:
         else:
             actions = logits.argmax(dim=1)
         return actions.numpy()
+
+    def _dead_reckon(self, rows: np.ndarray, moved: np.ndarray) -> None:
+        """Move robots ``rows`` by the (n, 3) displacements (x_r forward, y_r left, θ_r) their last actions made."""
+        pose = self.pose[rows]
+        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        pose[:, 0] += cos * moved[:, 0] - sin * moved[:, 1]
+        pose[:, 1] += sin * moved[:, 0] + cos * moved[:, 1]
+        pose[:, 2] = np.mod(pose[:, 2] + moved[:, 2] + np.pi, 2 * np.pi) - np.pi
+        self.pose[rows] = pose
 
     def _smooth(self, rows: np.ndarray, raw: np.ndarray) -> np.ndarray:
         if self.smooth_k == 1:

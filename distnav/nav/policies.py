@@ -27,7 +27,7 @@ class OraclePolicy(_NoSelector):
     def __init__(self, envs: list):
         self.envs = envs
 
-    def reset(self, batch: int, seed: int | None = None) -> None:
+    def reset(self, batch: int, seed: int | None = None, start=None) -> None:
         pass
 
     def act_batch(self, images, goals, rows, last_actions=None) -> np.ndarray:
@@ -43,7 +43,7 @@ class RandomPolicy(_NoSelector):
         self.num_actions = num_actions
         self.rng = np.random.default_rng(0)
 
-    def reset(self, batch: int, seed: int | None = None) -> None:
+    def reset(self, batch: int, seed: int | None = None, start=None) -> None:
         self.rng = np.random.default_rng(seed)
 
     def act_batch(self, images, goals, rows, last_actions=None) -> np.ndarray:
@@ -57,7 +57,7 @@ class ConstantPolicy(_NoSelector):
         self.action = int(action)
         self.name = f"always {ACTION_NAMES[self.action]}"
 
-    def reset(self, batch: int, seed: int | None = None) -> None:
+    def reset(self, batch: int, seed: int | None = None, start=None) -> None:
         pass
 
     def act_batch(self, images, goals, rows, last_actions=None) -> np.ndarray:

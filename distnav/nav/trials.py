@@ -67,8 +67,7 @@ def run_trials(
     try:
         for first in range(0, trials, len(envs)):
             n = min(len(envs), trials - first)
-            policy.reset(n, seed + first)
-            obs, poses, selected, shortest = [], [], [], np.zeros(n, np.int64)
+            obs, poses, selected, shortest, starts = [], [], [], np.zeros(n, np.int64), np.zeros((n, 3))
             for i in range(n):
                 options = None if episodes is None else episode_options(episodes[first + i])
                 o, info = envs[i].reset(seed=seed + first + i, options=options)
@@ -76,6 +75,9 @@ def run_trials(
                 poses.append([info["pose_index"]])
                 selected.append([])
                 shortest[i] = info["geodesic_distance"]
+                starts[i] = info["pose"]
+            starts[:, 2] = np.rad2deg(starts[:, 2])
+            policy.reset(n, seed + first, start=starts)
             batch_results: list[TrialResult | None] = [None] * n
             active = np.ones(n, dtype=bool)
             while active.any():

@@ -72,11 +72,17 @@ def _stack(observations: list[dict], key: str) -> np.ndarray:
     return np.stack([o[key] for o in observations])
 
 
-def _act_on(model: RegionModels, head: RegionHead, observations: list[dict], hidden: Hidden):
-    """``head``'s (logits, value, hidden) on a list of observations, from ``hidden`` (for bootstrap values)."""
+def _act_on(model: RegionModels, head: RegionHead, observations: list[dict], hidden: Hidden, poses: np.ndarray):
+    """``head``'s (logits, value, hidden) on a list of observations and the robots' (n, 3) poses, from
+    ``hidden`` (for bootstrap values)."""
     return head(model.encoder(images_to_tensor(_stack(observations, "image"))),
                 torch.from_numpy(_stack(observations, "goal")), hidden,
-                torch.from_numpy(_stack(observations, "last_action")))
+                torch.from_numpy(_stack(observations, "last_action")), torch.from_numpy(poses))
+
+
+def _pose(info: dict) -> np.ndarray:
+    """The robot's (x, y, θ) from a NavEnv info: on the lattice, what dead reckoning from the start gives."""
+    return np.asarray(info.get("pose", (0.0, 0.0, 0.0)), dtype=np.float32)
 
 
 class EnvBatch:
@@ -86,7 +92,10 @@ class EnvBatch:
     def __init__(self, envs: list, seed: int, model: RegionModels):
         self.envs = envs
         seeds = np.random.SeedSequence(seed).generate_state(len(envs))
-        self.obs = [env.reset(seed=int(s))[0] for env, s in zip(envs, seeds)]
+        started = [env.reset(seed=int(s)) for env, s in zip(envs, seeds)]
+        self.obs = [obs for obs, _ in started]
+        self.poses = np.stack([_pose(info) for _, info in started])
+        """(B, 3) each robot's pose (x, y, θ), for heads that read their goal in the robot's frame."""
         self.hidden = model.initial_hidden(len(envs))
         self.previous = images_to_tensor(_stack(self.obs, "image"))  # the frame before each env's current one
         self.has_previous = torch.zeros(len(envs), dtype=torch.bool)  # False right after a reset
@@ -106,7 +115,8 @@ class EnvBatch:
             embedding = model.encoder(images)
             seen.append(embedding.detach())
             last_action = torch.from_numpy(_stack(self.obs, "last_action"))
-            logits, value, hidden = head(embedding, torch.from_numpy(_stack(self.obs, "goal")), hidden, last_action)
+            logits, value, hidden = head(embedding, torch.from_numpy(_stack(self.obs, "goal")), hidden, last_action,
+                                         torch.from_numpy(self.poses))
             if aux:  # decoded after the rollout, in one batch (it does not feed back into acting)
                 record["embeddings"].append(embedding)
                 record["last_actions"].append(last_action)
@@ -118,6 +128,7 @@ class EnvBatch:
             rewards, terminated, truncated = np.zeros(B, np.float32), np.zeros(B, bool), np.zeros(B, bool)
             for i, env in enumerate(self.envs):
                 self.obs[i], rewards[i], terminated[i], truncated[i], info = env.step(int(actions[i]))
+                self.poses[i] = _pose(info)
                 self.episode_return[i] += rewards[i]
                 self.episode_length[i] += 1
                 if terminated[i] or truncated[i]:
@@ -130,10 +141,12 @@ class EnvBatch:
             if truncated.any():
                 idx = torch.from_numpy(np.flatnonzero(truncated))
                 with torch.no_grad():
-                    _, v, _ = _act_on(model, head, [self.obs[i] for i in idx], (hidden[0][idx], hidden[1][idx]))
+                    _, v, _ = _act_on(model, head, [self.obs[i] for i in idx], (hidden[0][idx], hidden[1][idx]),
+                                      self.poses[idx.numpy()])
                 truncated_values[idx] = v.float()
             for i in np.flatnonzero(ended):
-                self.obs[i], _ = self.envs[i].reset()
+                self.obs[i], info = self.envs[i].reset()
+                self.poses[i] = _pose(info)
             self.previous = images
             self.has_previous = torch.from_numpy(~ended)
             keep = self.has_previous.float().unsqueeze(1)  # a new episode starts from a zero LSTM state
@@ -149,7 +162,7 @@ class EnvBatch:
 
         self.hidden = hidden
         with torch.no_grad():  # the state after the last step bootstraps the unfinished episodes
-            _, last_value, _ = _act_on(model, head, self.obs, hidden)
+            _, last_value, _ = _act_on(model, head, self.obs, hidden, self.poses)
         per_step = ("logits", "values", "actions", "rewards", "terminated", "ended", "truncated_values")
         decoder_inputs = ("embeddings", "last_actions", "previous_frames", "has_previous")
         return Rollout(last_value=last_value.float(), live_dims=live_fraction(torch.cat(seen)),
