@@ -29,7 +29,7 @@ JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_lengt
 
 @dataclass
 class TrialResult:
-    """One trial: outcome, counts and the poses it visited."""
+    """One trial: outcome, counts, the poses it visited and what the policy chose at each (what a video shows)."""
 
     success: bool
     actions: int
@@ -46,6 +46,11 @@ class TrialResult:
     """(actions,) world region index whose head chose each action; None without a selector."""
     true_regions: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     """(actions,) world region index of the pose each action was chosen at."""
+    taken: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """(actions,) the actions chosen, in order (indices into :data:`distnav.env.ACTION_NAMES`)."""
+    doors: np.ndarray | None = None
+    """(actions,) the door of the region graph the plan led to at each step (−1: none, the goal itself);
+    None for a policy without a plan (route-trained runs, the references)."""
 
 
 def spl(success: Sequence[bool], shortest: Sequence[float], taken: Sequence[float]) -> float:

@@ -201,6 +201,12 @@ class Navigator:
         """(B,) index into ``region_names`` of the region whose head chose each row's last action."""
         return self.current
 
+    @property
+    def plan_doors(self) -> np.ndarray | None:
+        """(B,) the door of the region graph each row's head was last told to cross (−1: the goal itself);
+        None without a planner (a route-trained run). Read by evaluation after each :meth:`act_batch`."""
+        return None if self.planner is None else self.planner.doors
+
     def act(self, image: Any, goal: Any = None, last_action: Any = None) -> int:
         """One robot's next action (0 forward, 1 left, 2 right) from its (H, W, 3) uint8 image and (3,)
         global goal (x, y metres, θ radians; None: the one :meth:`reset` was given). ``last_action`` is the

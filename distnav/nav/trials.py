@@ -68,6 +68,8 @@ def run_trials(
         for first in range(0, trials, len(envs)):
             n = min(len(envs), trials - first)
             obs, poses, selected, shortest, starts = [], [], [], np.zeros(n, np.int64), np.zeros((n, 3))
+            taken: list[list[int]] = [[] for _ in range(n)]
+            doors: list[list[int]] = [[] for _ in range(n)]
             for i in range(n):
                 options = None if episodes is None else episode_options(episodes[first + i])
                 o, info = envs[i].reset(seed=seed + first + i, options=options)
@@ -87,15 +89,22 @@ def run_trials(
                 last_actions = np.stack([obs[i]["last_action"] for i in rows])
                 actions = np.asarray(policy.act_batch(images, goals, rows, last_actions=last_actions))
                 chosen = None if region_map is None else region_map[np.asarray(policy.selected)[rows]]
+                # The plan's next door of each row (an any-goal navigator; None: a policy without a plan).
+                plan_doors = getattr(policy, "plan_doors", None)
+                told = None if plan_doors is None else np.asarray(plan_doors)[rows]
                 for k, i in enumerate(rows):
                     if chosen is not None:
                         selected[i].append(chosen[k])
+                    taken[i].append(int(actions[k]))
+                    if told is not None:
+                        doors[i].append(int(told[k]))
                     obs[i], _, terminated, truncated, info = envs[i].step(int(actions[k]))
                     poses[i].append(info["pose_index"])
                     if terminated or truncated:
                         active[i] = False
                         batch_results[i] = _trial_result(info, poses[i], int(shortest[i]),
-                                                         None if chosen is None else selected[i], pose_region)
+                                                         None if chosen is None else selected[i], pose_region,
+                                                         taken[i], None if told is None else doors[i])
                         bar.update(max_steps - batch_results[i].actions)
                         finished += 1
                         successes += int(batch_results[i].success)
@@ -108,7 +117,7 @@ def run_trials(
 
 
 def _trial_result(info: dict, poses: list[int], shortest: int, selected: list[int] | None,
-                  pose_region: np.ndarray) -> TrialResult:
+                  pose_region: np.ndarray, taken: list[int], doors: list[int] | None) -> TrialResult:
     """The record of a trial that just ended with the env's ``info``."""
     visited = np.asarray(poses, dtype=np.int64)
     return TrialResult(
@@ -120,4 +129,6 @@ def _trial_result(info: dict, poses: list[int], shortest: int, selected: list[in
         poses=visited,
         selected=None if selected is None else np.asarray(selected, dtype=np.int64),
         true_regions=pose_region[visited[:-1]].astype(np.int64),
+        taken=np.asarray(taken, dtype=np.int64),
+        doors=None if doors is None else np.asarray(doors, dtype=np.int64),
     )
