@@ -202,6 +202,7 @@ def regions(task, out, png_path, min_cells, max_cells, wall_band, as_json, **kwa
 @agent_options
 def graph(task, regions_file, png_path, json_path, **kwargs):
     """The region graph: regions, the doors between them and the lengths through each region."""
+    from distnav.world.graph import write_graph
     from distnav.world.topdown import save_graph_map
 
     world = _world(task, regions_file, kwargs)
@@ -216,7 +217,7 @@ def graph(task, regions_file, png_path, json_path, **kwargs):
         others = ", ".join(names[j] for j in region_graph.neighbours(k))
         click.echo(f"  {node.name} ({node.kind}, {node.cells} cells): doors {node.doors} to {others}")
     if json_path is not None:
-        region_graph.write(json_path)
+        write_graph(region_graph, json_path)
         click.echo(f"wrote {json_path}", err=True)
     if png_path is not None:
         click.echo(f"wrote {save_graph_map(world, region_graph, png_path)}", err=True)

@@ -4,20 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
-class DistnavError(Exception):
-    """A problem with the user's input (file, key, value) that the user can fix.
-
-    The message is printed as one line by the CLI, which then exits with :attr:`exit_code`.
-    It should name the file and the problem, and where possible say what to do.
-    """
-
-    exit_code = 2
-    """The CLI's exit status for this error (2: bad input)."""
-
-
-class ConfigError(DistnavError):
-    """An invalid, misspelled or inconsistent configuration value."""
+from distnav_runtime.errors import BundleError, ConfigError, DistnavError  # noqa: F401 (the shared base, re-exported)
 
 
 class SceneError(DistnavError):

@@ -31,11 +31,12 @@ def graph_build_seconds(world, repeats: int = 3) -> float:
 def planned_steps_per_second(world, models, selector, episodes: list[dict], batch: int, max_steps: int,
                              plan: bool) -> float:
     """Navigator steps/s over ``episodes`` (env steps included), ``batch`` in lockstep; ``plan``: any-goal's."""
-    from distnav.nav.goals import GoalPlanner
+    from distnav.nav.goals import GoalPlanner, GoalResolver
     from distnav.nav.navigator import Navigator
     from distnav.nav.trials import make_trial_envs, run_trials
 
-    nav = Navigator(models, selector, planner=GoalPlanner(world.graph, world) if plan else None)
+    planner = GoalPlanner(world.graph, GoalResolver(world.graph, world)) if plan else None
+    nav = Navigator(models, selector, planner=planner)
     envs = make_trial_envs(world, batch, max_steps)
     start = time.perf_counter()
     results = run_trials(nav, envs, len(episodes), progress=False, episodes=episodes)

@@ -17,7 +17,7 @@ from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError
 from distnav.nav.episodes import read_episodes, sample_episodes
 from distnav.nav.plan import PlanError, Replanner, plan_route
-from distnav.world.graph import GRAPH_VERSION, Door, RegionGraph, RegionNode
+from distnav.world.graph import GRAPH_VERSION, Door, RegionGraph, RegionNode, write_graph
 from scenes import two_rooms, write_task
 
 LEARNING_FRAMES = 60_000
@@ -80,7 +80,7 @@ def test_lengths_through_a_region_are_the_geodesics_inside_it():
 def test_the_graph_file_round_trips_and_refuses_another_version(tmp_path):
     graph = load_world("1").graph
     path = tmp_path / "graph.json"
-    graph.write(path)
+    write_graph(graph, path)
     again = RegionGraph.read(path)
     assert again.to_json() == graph.to_json()
     data = json.loads(path.read_text())

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from conftest import ROOT
 
-PACKAGES = {"distnav": ROOT / "distnav", "distnav_cli": ROOT / "cli", "experiments": ROOT / "experiments"}
+PACKAGES = {"distnav": ROOT / "distnav", "distnav_runtime": ROOT / "runtime" / "distnav_runtime", "distnav_cli": ROOT / "cli", "experiments": ROOT / "experiments"}
 
 
 def module_files() -> dict[str, Path]:
@@ -88,3 +88,11 @@ def test_the_report_loads_then_decides_then_renders():
     # A claim is a pure function of the loaded facts: the claims module reads no file.
     source = modules["experiments.report.claims"].read_text()
     assert not [word for word in FILE_READS if word in source], "experiments/report/claims.py reads files"
+
+
+def test_the_runtime_imports_nothing_of_the_training_stack():
+    modules = module_files()
+    for name, path in modules.items():
+        if name.startswith("distnav_runtime"):
+            bad = {m for m in imports_of(name, path, set(modules)) if not m.startswith("distnav_runtime")}
+            assert not bad, f"{name} imports {bad}: the robot-side runtime needs only numpy and onnxruntime"

@@ -51,28 +51,11 @@ import torch.nn.functional as F
 from distnav.errors import DistnavError
 from distnav.model import RegionModels
 from distnav.nav import SMOOTH_K, SWITCH_RULES
-from distnav.nav.goals import GoalPlanner
+from distnav.nav.goals import GoalPlanner, GoalResolver
 from distnav.nav.protocols import Selector
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run
-
-
-def majority_recent(history: np.ndarray, count: np.ndarray, num_regions: int) -> np.ndarray:
-    """Smoothed choice per row: the most frequent of the last ``count[i]`` entries of ``history[i]``.
-
-    history: (B, k) int ring of the newest answers, newest in column 0; count: (B,) valid entries.
-    Ties go to the tied region answered most recently. Returns (B,) int64.
-    """
-    B, k = history.shape
-    valid = np.arange(k)[None, :] < count[:, None]
-    votes = np.zeros((B, num_regions))
-    np.add.at(votes, (np.repeat(np.arange(B), k)[valid.ravel()], history[valid]), 1.0)
-    # Break ties by recency: a tiny bonus for each region's most recent (smallest) column.
-    recency = np.full((B, num_regions), k, dtype=np.float64)
-    for col in range(k - 1, -1, -1):
-        rows = np.flatnonzero(valid[:, col])
-        recency[rows, history[rows, col]] = col
-    return np.argmax(votes - recency / (k + 1.0), axis=1)
+from distnav_runtime.rules import dead_reckon, majority_recent  # noqa: F401 (majority_recent re-exported)
 
 
 class Navigator:
@@ -147,7 +130,7 @@ class Navigator:
         planner = None
         if trained.any_goal and selector is not None:
             graph = trained.folder.read_graph() if trained.folder.graph.is_file() else trained.world.graph
-            planner = GoalPlanner(graph, trained.world)
+            planner = GoalPlanner(graph, GoalResolver(graph, trained.world))
         nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed,
                   planner=planner)
         nav.run = trained
@@ -235,7 +218,7 @@ class Navigator:
         and, for heads that read it, (n, 3) last actions (see :meth:`act`)."""
         rows = np.arange(self.batch) if rows is None else np.asarray(rows, dtype=np.int64)
         if last_actions is not None:
-            self._dead_reckon(rows, np.asarray(last_actions, dtype=np.float64))
+            self.pose[rows] = dead_reckon(self.pose[rows], np.asarray(last_actions, dtype=np.float64))
         poses = None
         if self.models.config.goal_frame == "robot":
             if np.isnan(self.pose[rows]).any():
@@ -280,15 +263,6 @@ class Navigator:
         else:
             actions = logits.argmax(dim=1)
         return actions.numpy()
-
-    def _dead_reckon(self, rows: np.ndarray, moved: np.ndarray) -> None:
-        """Move robots ``rows`` by the (n, 3) displacements (x_r forward, y_r left, θ_r) their last actions made."""
-        pose = self.pose[rows]
-        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        pose[:, 0] += cos * moved[:, 0] - sin * moved[:, 1]
-        pose[:, 1] += sin * moved[:, 0] + cos * moved[:, 1]
-        pose[:, 2] = np.mod(pose[:, 2] + moved[:, 2] + np.pi, 2 * np.pi) - np.pi
-        self.pose[rows] = pose
 
     def _smooth(self, rows: np.ndarray, raw: np.ndarray) -> np.ndarray:
         if self.smooth_k == 1:

@@ -55,6 +55,7 @@ from distnav.train.runlog import ROLLING, RunLog
 from distnav.train.shared_optim import SharedOptimizer, make_optimizer
 from distnav.train.supervisor import Supervisor
 from distnav.train.worker import WorkerSpec, served_regions, worker_context
+from distnav.world.graph import write_graph
 
 
 class WorkerFailed(RuntimeError):
@@ -269,7 +270,7 @@ def _write_config(setup: RunSetup) -> None:
     machines = setup.machines + ([here] if not setup.machines or setup.machines[-1] != here else [])
     write_run_config(setup.run_dir, setup.cfg, setup.task, setup.task_hash, setup.heads, workers, machines)
     if setup.cfg.goals != "task":  # what any-goal navigation plans on, saved beside the run's config
-        load_world(setup.task).graph.write(RunDir(setup.run_dir).graph)
+        write_graph(load_world(setup.task).graph, RunDir(setup.run_dir).graph)
 
 
 # -------------------------------------------------------------------------------------------- the entry points

@@ -1,0 +1,36 @@
+"""The per-step rules both navigators follow — the training stack's (distnav.nav.navigator) and the robot
+side's (distnav_runtime.navigator) — so that they choose alike: the region vote and the dead reckoning."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def majority_recent(history: np.ndarray, count: np.ndarray, num_regions: int) -> np.ndarray:
+    """Smoothed choice per row: the most frequent of the last ``count[i]`` entries of ``history[i]``.
+
+    history: (B, k) int ring of the newest answers, newest in column 0; count: (B,) valid entries.
+    Ties go to the tied region answered most recently. Returns (B,) int64.
+    """
+    B, k = history.shape
+    valid = np.arange(k)[None, :] < count[:, None]
+    votes = np.zeros((B, num_regions))
+    np.add.at(votes, (np.repeat(np.arange(B), k)[valid.ravel()], history[valid]), 1.0)
+    # Break ties by recency: a tiny bonus for each region's most recent (smallest) column.
+    recency = np.full((B, num_regions), k, dtype=np.float64)
+    for col in range(k - 1, -1, -1):
+        rows = np.flatnonzero(valid[:, col])
+        recency[rows, history[rows, col]] = col
+    return np.argmax(votes - recency / (k + 1.0), axis=1)
+
+
+def dead_reckon(pose: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """(n, 3) poses (x, y metres, θ radians) moved by the (n, 3) displacements their last actions made
+    (x_r forward, y_r left, θ_r: the odometry) → the new (n, 3) poses, θ in [−π, π)."""
+    pose = np.array(pose, dtype=np.float64)
+    moved = np.asarray(moved, dtype=np.float64).reshape(pose.shape)
+    cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    pose[:, 0] += cos * moved[:, 0] - sin * moved[:, 1]
+    pose[:, 1] += sin * moved[:, 0] + cos * moved[:, 1]
+    pose[:, 2] = np.mod(pose[:, 2] + moved[:, 2] + np.pi, 2 * np.pi) - np.pi
+    return pose
