@@ -38,7 +38,7 @@ $(STAMP): pyproject.toml | system-deps
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q torch==2.13.0
-	$(PIP) install -q -e '.[dev]'
+	$(PIP) install -q -e '.[dev,video]'
 	@# pyrender pins PyOpenGL 3.1.0, which cannot create OSMesa contexts; 3.1.10 works (pip warns).
 	$(PIP) install -q 'PyOpenGL==3.1.10' 2>&1 | grep -v "dependency conflicts\|requires PyOpenGL==3.1.0\|dependency resolver" || true
 	touch $(STAMP)

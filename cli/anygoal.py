@@ -50,8 +50,11 @@ def episodes(task, count, seed, min_actions, out):
 @click.option("--max-steps", type=click.IntRange(min=1), default=DEFAULTS.max_steps, show_default=True)
 @click.option("--seed", type=int, default=DEFAULTS.seed, show_default=True, help="Seed of the sampled actions.")
 @click.option("--greedy", is_flag=True, help="Take the most likely action instead of sampling.")
+@click.option("--video", "video_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the walk as a video: the camera frame beside the map, the path, the region voted, the plan's "
+                   "next door, the action (MP4 with the 'video' extra, else GIF; a name ending in .gif: GIF).")
 @backend_option
-def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_steps, seed, greedy, backend):
+def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_steps, seed, greedy, video_path, backend):
     """Walk one episode with a run's navigator: print the plan over the region graph, each region entered, the
     result. A run trained with --goals any goes anywhere; a route-trained run takes --goal poses only."""
     import numpy as np
@@ -94,17 +97,38 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
     click.echo(f"start {info['region']} ({info['pose'][0]:.1f}, {info['pose'][1]:.1f}), goal {info['target']}: "
                f"{info['geodesic_distance']} actions at best")
     shortest, acting, steps = info["geodesic_distance"], None, 0
+    poses, voted, taken, doors = [info["pose_index"]], [], [], []  # what the video draws
     while True:
         action = nav.act(obs)
         steps += 1
         name = nav.region_names[int(nav.selected[0])]
+        if nav.has_selector:
+            voted.append(world.region_names.index(name))
+        taken.append(int(action))
+        doors.append(-1 if nav.plan_doors is None else int(nav.plan_doors[0]))
         if name != acting:
             door = "" if nav.planner is None or nav.planner.doors[0] < 0 else f", heading for door {nav.planner.doors[0]}"
             click.echo(f"  step {steps - 1:4d}: acting in {name} (robot in {info['region']}){door}")
             acting = name
         obs, _, terminated, truncated, info = env.step(action)
+        poses.append(info["pose_index"])
         if terminated or truncated:
             break
     spl = shortest / max(steps, shortest) if info["is_success"] else 0.0
     click.echo(f"{'success' if info['is_success'] else 'failure'}: {steps} actions ({shortest} at best, SPL {spl:.2f}), "
                f"{info['collisions']} hits, ended in {info['region']} {info['geodesic_distance']} actions from the goal")
+    if video_path is not None:
+        from distnav.nav import video
+        from distnav.nav.metrics import TrialResult
+
+        trial = TrialResult(success=bool(info["is_success"]), actions=steps, collisions=int(info["collisions"]),
+                            shortest=int(shortest), final_distance=int(info["geodesic_distance"]),
+                            poses=np.asarray(poses, dtype=np.int64),
+                            selected=np.asarray(voted, dtype=np.int64) if nav.has_selector else None,
+                            true_regions=world.pose_region[np.asarray(poses[:-1], dtype=np.int64)],
+                            taken=np.asarray(taken, dtype=np.int64),
+                            doors=None if nav.plan_doors is None else np.asarray(doors, dtype=np.int64))
+        star = None if to_region is not None else world.grid.positions[world.goal_cell_of(np.asarray(goal))]
+        title = f"{run_dir.name}: to {info['target']} (seed {seed}{', greedy' if greedy else ''})"
+        written = video.write_episode(video_path, trial, world, title=title, goal=star, backend=backend)
+        click.echo(f"wrote {written}", err=True)

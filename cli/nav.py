@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from distnav.config import PRECISIONS
-from distnav.nav import STARTS, SWITCH_RULES
+from distnav.nav import STARTS, SWITCH_RULES, VIDEOS
 from distnav.nav.settings import CURVE_DEFAULTS, DEFAULTS, EvaluationSettings
 from distnav_cli.options import backend_option, task_option
 
@@ -83,14 +83,23 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
               help="PNG of the trajectories on the top-down map, coloured by the selected region.")
 @click.option("--gif", "gif_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="GIF of one trial of the first run: first-person frames beside the map.")
+@click.option("--video-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write episode videos here, one sub-folder per run: the camera frame beside the map, the path, "
+                   "the region voted, the plan's next door, the action (MP4 with the 'video' extra, else GIF).")
+@click.option("--videos", "video_count", type=click.IntRange(min=1), default=None,
+              help=f"Episodes of each run written to --video-dir, its first ones  [default: {VIDEOS}]")
+@click.option("--failures-first", is_flag=True, help="With --video-dir: the failed episodes first, then the others.")
 @backend_option
 @precision_option
 def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, episodes, no_references,
-             json_path, plot_path, gif_path, backend, precision):
+             json_path, plot_path, gif_path, video_dir, video_count, failures_first, backend, precision):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
+    from distnav.errors import ConfigError
     from distnav.nav import evaluate as ev
-    from distnav.nav import figures
+    from distnav.nav import figures, video
 
+    if video_dir is None and (video_count is not None or failures_first):
+        raise ConfigError("--videos and --failures-first choose the episodes --video-dir writes: add --video-dir DIR")
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
     settings = EvaluationSettings(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
                                   switch_rule=switch_rule, batch=batch, starts=starts, episodes=episodes)
@@ -103,6 +112,11 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
         click.echo(f"wrote {figures.save_plot(report, plot_path)}", err=True)
     if gif_path is not None:
         click.echo(f"wrote {figures.save_gif(report, gif_path, backend=backend)}", err=True)
+    if video_dir is not None:
+        count = VIDEOS if video_count is None else video_count
+        written = video.write_report_videos(report, video_dir, count, failures_first, backend)
+        hint = "" if video.mp4_available() else " as GIF (MP4 needs the video extra: pip install 'distnav[video]')"
+        click.echo(f"wrote {len(written)} episode videos{hint} under {video_dir}", err=True)
 
 
 @click.command()

@@ -1,7 +1,7 @@
 """Pictures of an evaluation: every run's trajectories on the top-down map (:func:`save_plot`) and one
-trial as first-person frames beside the map (:func:`save_gif`).
+trial as first-person frames beside the map (:func:`save_gif`, drawn by :mod:`distnav.nav.video`).
 
-matplotlib and PIL are imported inside the two functions: they are heavy, and only these pictures
+matplotlib and PIL are imported inside the functions: they are heavy, and only these pictures
 need them, so importing the evaluation (or the CLI) stays fast.
 """
 
@@ -15,8 +15,8 @@ from distnav.errors import DistnavError
 from distnav.io import atomic_write
 from distnav.nav.evaluate import EvaluationReport
 from distnav.nav.policies import OraclePolicy
-from distnav.world.grid import RASTER_RES
-from distnav.world.topdown import REGION_COLOURS, draw_map
+from distnav.nav.video import REGION_ALPHA, draw_ground, write_report_episode  # noqa: F401  (REGION_ALPHA: the plots' too)
+from distnav.world.topdown import REGION_COLOURS
 
 UNSELECTED_COLOUR = "#333333"
 """The dots of a run without a selector."""
@@ -26,8 +26,6 @@ PLOT_TRIALS = 20
 
 TITLE_WIDTH = 90
 """Characters of a panel title's line before it wraps (the figure is 10 inches wide at 10-point type)."""
-REGION_ALPHA = 0.22
-"""Opacity of the regions' filled areas: faint, so that the paths on top are what the eye follows."""
 
 
 def short_name(name: str, parts: int = 2) -> str:
@@ -39,37 +37,15 @@ def short_name(name: str, parts: int = 2) -> str:
 
 def draw_regions(world, ax) -> list:
     """The top-down map with each region as a faint filled area (one raster square per cell, ``REGION_ALPHA``),
-    obstacles dark, the exits outlined and the start and goal marked: the ground the paths are drawn on.
+    obstacles dark, the exits outlined (:func:`distnav.nav.video.draw_ground`, the ground of the videos too) and
+    the start and goal marked: the ground the paths are drawn on.
     → legend handles of the regions (in the task's order), the start and the goal."""
     import matplotlib.colors as mcolors
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    grid = world.grid
-    rows, cols = grid.floor.shape
-    extent = [grid.raster_origin[0], grid.raster_origin[0] + cols * RASTER_RES,
-              grid.raster_origin[1], grid.raster_origin[1] + rows * RASTER_RES]
-    background = np.ones((rows, cols, 3))
-    background[grid.floor] = [0.96, 0.96, 0.96]
-    background[grid.obstacles] = [0.45, 0.45, 0.45]
-    ax.imshow(background, origin="lower", extent=extent, interpolation="nearest", zorder=0)
-    # The regions: a lattice image of the cells (step × step squares), each in its region's colour.
-    pos, step = grid.positions, grid.step
-    low = pos.min(axis=0)
-    index = np.round((pos - low) / step).astype(int)
-    areas = np.zeros((index[:, 1].max() + 1, index[:, 0].max() + 1, 4))
-    colours = np.array([mcolors.to_rgba(REGION_COLOURS[k % len(REGION_COLOURS)], REGION_ALPHA)
-                        for k in range(len(world.region_names))])
-    inside = world.cell_region >= 0
-    areas[index[inside, 1], index[inside, 0]] = colours[world.cell_region[inside]]
-    ax.imshow(areas, origin="lower", interpolation="nearest", zorder=1,
-              extent=[low[0] - step / 2, low[0] + (areas.shape[1] - 0.5) * step,
-                      low[1] - step / 2, low[1] + (areas.shape[0] - 0.5) * step])
-    for k in range(len(world.region_names)):
-        exits = world.exit_cells[k]
-        if len(exits) and world.next_region[k] >= 0:
-            ax.scatter(pos[exits, 0], pos[exits, 1], s=14, marker="s", facecolors="none", edgecolors="black",
-                       lw=0.5, zorder=2)
+    draw_ground(world, ax)
+    pos = world.grid.positions
     sx, sy, _ = world.poses_xyt[world.start_pose]
     gx, gy = pos[world.goal_cell]
     ax.scatter([sx], [sy], s=110, marker="o", color="limegreen", edgecolors="black", zorder=6)
@@ -137,63 +113,7 @@ def save_plot(report: EvaluationReport, path: Path, max_trials: int = PLOT_TRIAL
     return Path(path)
 
 
-def save_gif(report: EvaluationReport, path: Path, row_name: str | None = None, max_frames: int = 300,
-             backend: str = "auto") -> Path:
-    """One trial of a run (its first successful one, else its first) as first-person frames with the map
-    beside them: the path so far, the agent, and the region acting. At most ``max_frames`` frames."""
-    import matplotlib  # heavy, and only the pictures need them (module docstring)
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from PIL import Image, ImageDraw
-
-    runs = [r for r in report.rows if r.kind == "run"]
-    row = report.row(row_name) if row_name else (runs[0] if runs else report.rows[0])
-    trial = next((t for t in row.trials if t.success), row.trials[0])
-    world = row.world
-    cache = world.open_cache(backend)
-
-    # The map once, as pixels, with its data → pixel transform for drawing the agent on each frame.
-    span = np.ptp(world.grid.positions, axis=0) + 1.0
-    fig, ax = plt.subplots(figsize=(5.0, 5.0 * max(0.5, min(2.0, span[1] / max(span[0], 1e-6)))), dpi=90)
-    draw_map(world, ax, route=False)
-    ax.set_title(f"{row.name}: trial {row.trials.index(trial)} ({'success' if trial.success else 'failure'})",
-                 fontsize=9)
-    fig.tight_layout()
-    fig.canvas.draw()
-    background = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
-    xy_px = ax.transData.transform(world.poses_xyt[trial.poses][:, :2])
-    xy_px[:, 1] = background.shape[0] - xy_px[:, 1]  # matplotlib counts pixels up, PIL down
-    plt.close(fig)
-
-    poses = trial.poses
-    keep = np.unique(np.linspace(0, len(poses) - 1, min(max_frames, len(poses))).round().astype(int))
-    size = max(256, background.shape[0])
-    height = max(size, background.shape[0])
-    frames = []
-    for k in keep:
-        view = Image.fromarray(np.array(cache.images[poses[k]])).resize((size, size), Image.NEAREST)
-        panel = Image.fromarray(background)
-        draw = ImageDraw.Draw(panel)
-        if k > 0:
-            draw.line([tuple(p) for p in xy_px[: k + 1]], fill=(0, 0, 0), width=2)
-        theta = world.poses_xyt[poses[k], 2]
-        px, py = xy_px[k]
-        colour = "#000000"
-        label = ""
-        if trial.selected is not None and k < len(trial.selected):
-            colour = REGION_COLOURS[trial.selected[k] % len(REGION_COLOURS)]
-            label = f"  selected: {world.region_names[trial.selected[k]]}"
-        draw.ellipse([px - 6, py - 6, px + 6, py + 6], fill=colour, outline=(0, 0, 0))
-        draw.line([px, py, px + 14 * np.cos(theta), py - 14 * np.sin(theta)], fill=(0, 0, 0), width=2)
-        frame = Image.new("RGB", (size + panel.width, height), (255, 255, 255))
-        frame.paste(view, (0, 0))
-        frame.paste(panel, (size, 0))
-        ImageDraw.Draw(frame).text((4, 4), f"step {k}/{len(poses) - 1}{label}", fill=(255, 255, 255))
-        frames.append(frame)
-
-    def write(tmp: Path) -> None:
-        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=120, loop=0)
-
-    atomic_write(Path(path), write)
-    return Path(path)
+def save_gif(report: EvaluationReport, path: Path, row_name: str | None = None, backend: str = "auto") -> Path:
+    """One trial of a run (its first successful one, else its first) as a GIF of first-person frames beside the
+    map (:mod:`distnav.nav.video`'s drawing; at most :data:`~distnav.nav.video.GIF_MAX_FRAMES` frames)."""
+    return write_report_episode(report, Path(path), row_name, backend, kind="gif")
