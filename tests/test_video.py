@@ -14,7 +14,6 @@ from PIL import Image
 from conftest import TINY_TRAIN, assert_error, run
 from distnav.config import load_task
 from distnav.nav import video
-from distnav.nav.metrics import TrialResult
 from distnav.nav.policies import ConstantPolicy, OraclePolicy
 from distnav.nav.trials import make_trial_envs, run_trials
 from distnav.world.world import World

@@ -64,7 +64,7 @@ def _rgb(colour: str) -> tuple[int, int, int]:
     return tuple(int(colour[i:i + 2], 16) for i in (0, 2, 4))
 
 
-def region_colour(region: int) -> str:
+def region_colour(region: int | None) -> str:
     """The colour of the world region ``region`` (−1 or None: :data:`UNSELECTED_COLOUR`)."""
     return UNSELECTED_COLOUR if region is None or region < 0 else REGION_COLOURS[region % len(REGION_COLOURS)]
 
@@ -175,7 +175,7 @@ class Frame:
     """One picture of an episode."""
 
     image: np.ndarray
-    """(H, W, 3) uint8, the size of :attr:`EpisodeCanvas.size` (height, width swapped as numpy has them)."""
+    """(H, W, 3) uint8; (W, H) is the canvas's :attr:`EpisodeCanvas.size`."""
     step: int
     """The pose shown: 0 is the start, N the last."""
     seconds: float
@@ -409,7 +409,7 @@ def write_episodes(folder: str | Path, trials: Sequence[TrialResult], world, ind
     name: the policy's name, in each video's title. goals[i]: trial i's goal (x, y) metres (None: the task's
     goal for every trial). The map is drawn once for them all."""
     folder = Path(folder)
-    suffix = video_path(folder / "x.mp4").suffix
+    suffix = ".mp4" if mp4_available() else ".gif"
     if images is None:
         images = world.open_cache(backend).images
     written: list[Path] = []
