@@ -49,7 +49,8 @@ def head_success(trained, episodes: int = 20, seed: int = 0, sample: bool = True
                 hidden = models.initial_hidden(1)
                 while True:
                     embedding = models.embed(obs["image"][None])
-                    logits, _, hidden = models.act(name, embedding, obs["goal"][None], hidden, obs["last_action"][None])
+                    logits, _, hidden = models.act(name, embedding, obs["goal"][None], hidden, obs["last_action"][None],
+                                                   np.asarray(info["pose"], np.float32)[None])
                     if sample:
                         action = int(torch.multinomial(F.softmax(logits, -1), 1, generator=generator)[0, 0])
                     else:

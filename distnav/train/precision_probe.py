@@ -59,7 +59,7 @@ def bf16_speedup(cfg: TrainConfig, resolution: int) -> float:
                     hidden, loss, embeddings = model.initial_hidden(envs), 0.0, []
                     for _ in range(steps):
                         embedding = model.encoder(images_to_tensor(images))
-                        logits, value, hidden = head(embedding, goal, hidden, last)
+                        logits, value, hidden = head(embedding, goal, hidden, last, goal)  # a pose too, for heads that read one
                         loss = loss + logits.float().logsumexp(1).mean() + value.float().square().mean()
                         embeddings.append(embedding)
                     if model.decoder is not None:
