@@ -48,3 +48,5 @@ main.add_command(launch)
 from distnav_cli.anygoal import episodes, navigate  # noqa: E402
 main.add_command(episodes)
 main.add_command(navigate)
+from distnav_cli.export import export  # noqa: E402
+main.add_command(export)

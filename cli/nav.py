@@ -76,6 +76,10 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
 @click.option("--episodes", "episodes", type=click.Path(exists=True, dir_okay=False), default=DEFAULTS.episodes,
               help="An episodes file (`distnav episodes`): each row plays its episodes, their starts and goals "
                    "(--trials and --starts are then unused); the table adds Soft-SPL by doors on the shortest path.")
+@click.option("--bundle", "bundles", multiple=True, type=click.Path(file_okay=False, path_type=Path),
+              help="A navigator bundle (`distnav export`) to evaluate through the robot-side runtime, beside "
+                   "any --run (repeat for several; its own vote and switch rule, from its manifest).")
+@click.option("--greedy", is_flag=True, help="Take each step's most likely action instead of sampling it.")
 @click.option("--no-references", is_flag=True, help="Skip the shortest-path oracle and uniform random rows.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the numbers as JSON.")
@@ -91,8 +95,8 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
 @click.option("--failures-first", is_flag=True, help="With --video-dir: the failed episodes first, then the others.")
 @backend_option
 @precision_option
-def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, episodes, no_references,
-             json_path, plot_path, gif_path, video_dir, video_count, failures_first, backend, precision):
+def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, episodes, bundles, greedy,
+             no_references, json_path, plot_path, gif_path, video_dir, video_count, failures_first, backend, precision):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
     from distnav.errors import ConfigError
     from distnav.nav import evaluate as ev
@@ -102,9 +106,10 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
         raise ConfigError("--videos and --failures-first choose the episodes --video-dir writes: add --video-dir DIR")
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
     settings = EvaluationSettings(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
-                                  switch_rule=switch_rule, batch=batch, starts=starts, episodes=episodes)
+                                  switch_rule=switch_rule, batch=batch, starts=starts, episodes=episodes,
+                                  sample=not greedy)
     report = ev.evaluate(task, list(runs) or None, settings, references=not no_references, backend=backend,
-                         echo=echo, precision=precision)
+                         echo=echo, precision=precision, bundles=list(bundles))
     click.echo(report.to_markdown())
     if json_path is not None:
         click.echo(f"wrote {ev.write_json(report, json_path)}", err=True)

@@ -51,3 +51,20 @@ def oracle_episode(env, limit: int = 500) -> list[tuple]:
         if steps[-1][2] or steps[-1][3]:
             return steps
     pytest.fail(f"the oracle's episode did not end within {limit} steps")
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory):
+    """The session's derived-world folder (the autouse fixture's), set for a module's fixtures too."""
+    with pytest.MonkeyPatch.context() as mp:
+        folder = tmp_path_factory.getbasetemp() / "distnav-cache"
+        mp.setenv("DISTNAV_CACHE", str(folder))
+        yield folder
+
+
+@pytest.fixture(scope="module")
+def distinct_task(cache_dir, tmp_path_factory):
+    """Two rooms, red and blue, joined by a door (room_a → room_b): the task file."""
+    from scenes import distinct_rooms, write_task
+
+    return write_task(tmp_path_factory.mktemp("distinct") / "task", distinct_rooms(), name="distinct")

@@ -17,25 +17,14 @@ from distnav.nav import video
 from distnav.nav.policies import ConstantPolicy, OraclePolicy
 from distnav.nav.trials import make_trial_envs, run_trials
 from distnav.world.world import World
-from scenes import distinct_rooms, write_task
 
 MAX_STEPS = 30
 needs_mp4 = pytest.mark.skipif(not video.mp4_available(), reason="MP4 needs the video extra: pip install -e '.[video]'")
 
 
 @pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    """The session's derived-world folder (conftest's), set for the module's fixtures too."""
-    with pytest.MonkeyPatch.context() as mp:
-        folder = tmp_path_factory.getbasetemp() / "distnav-cache"
-        mp.setenv("DISTNAV_CACHE", str(folder))
-        yield folder
-
-
-@pytest.fixture(scope="module")
-def task(cache_dir, tmp_path_factory):
-    """Two rooms, red and blue, joined by a door (room_a → room_b)."""
-    return write_task(tmp_path_factory.mktemp("video") / "task", distinct_rooms(), name="distinct")
+def task(distinct_task):
+    return distinct_task
 
 
 @pytest.fixture(scope="module")

@@ -22,6 +22,7 @@ import numpy as np
 from distnav.config import load_task
 from distnav.errors import DistnavError
 from distnav.io import atomic_write
+from distnav.nav.bundle import BundlePolicy, bundle_world
 from distnav.nav.episodes import DOOR_BUCKETS, door_bucket, read_episodes
 from distnav.nav.metrics import TrialResult, summarize
 from distnav.nav.navigator import Navigator
@@ -32,6 +33,7 @@ from distnav.nav.trials import START_TEXT, make_trial_envs, run_trials
 from distnav.runs import RunDir, default_run_dirs, open_run
 from distnav.train.config import METHODS
 from distnav.world.world import World
+from distnav_runtime.bundle import Bundle
 
 
 @dataclass
@@ -118,7 +120,7 @@ class EvaluationReport:
         lines.append(
             f"{settings['trials']} trials per row from {whence}, "
             f"at most {settings['max_steps']} actions, "
-            f"actions sampled, seed {settings['seed']}; hitting times and length over successful trials only; "
+            f"actions {'sampled' if settings.get('sample', True) else 'greedy'}, seed {settings['seed']}; hitting times and length over successful trials only; "
             "distance left in actions."
         )
         return "\n".join(lines)
@@ -144,6 +146,7 @@ def evaluate(
     progress: bool = True,
     echo=None,
     precision: str | None = None,
+    bundles: Sequence[str | Path] = (),
     **overrides: Any,
 ) -> EvaluationReport:
     """Evaluate every run (default: those of :func:`distnav.runs.default_run_dirs` that exist) and the
@@ -158,6 +161,8 @@ def evaluate(
     settings = (settings or DEFAULTS).replace(**overrides)  # checks every value (EvaluationSettings)
     trials, max_steps, seed, starts = settings.trials, settings.max_steps, settings.seed, settings.starts
     task_cfg = load_task(task)
+    if runs is None and bundles:
+        runs = []
     if runs is None:
         candidates = default_run_dirs(task_cfg.name)
         runs = [r for r in candidates if RunDir(r).is_trained()]
@@ -174,8 +179,8 @@ def evaluate(
             episodes = read_episodes(settings.episodes, world)
         settings = settings.replace(trials=len(episodes))
         trials = settings.trials
-    navigators = [Navigator.from_run(t, smooth_k=settings.smooth_k, switch_rule=settings.switch_rule, seed=seed)
-                  for t in trained]
+    navigators = [Navigator.from_run(t, smooth_k=settings.smooth_k, switch_rule=settings.switch_rule, seed=seed,
+                                     sample=settings.sample) for t in trained]
     names = [t.method for t in trained]
     if len(set(names)) < len(names):
         names = [str(t.run_dir) for t in trained]
@@ -187,6 +192,13 @@ def evaluate(
                                str(t.run_dir), starts=starts, episodes=episodes)
         row.budget = t.budget
         rows.append(row)
+    for folder in bundles:  # the robot-side runtime on an exported bundle (its own vote and switch rule)
+        bundle = Bundle.load(folder)
+        world = bundle_world(bundle, task_cfg)
+        echo(f"evaluating the bundle {folder}: {trials} trials")
+        rows.append(_evaluate_policy(BundlePolicy(bundle, sample=settings.sample, seed=seed), f"bundle {folder}",
+                                     "run", world, size, trials, max_steps, seed, backend, progress, str(folder),
+                                     starts=starts, episodes=episodes))
     if references:
         world = trained[0].world if trained else World.load(task_cfg)
         envs = make_trial_envs(world, size, max_steps, backend, starts)

@@ -243,6 +243,7 @@ class Navigator:
             goals = torch.from_numpy(told)
 
         logits = torch.zeros(len(rows), self.models.config.num_actions)
+        values = torch.zeros(len(rows))
         for region in np.unique(chosen):
             name = self.head_names[self._head_of[region]]
             here = np.flatnonzero(chosen == region)
@@ -254,10 +255,12 @@ class Navigator:
                 c[entering] = 0.0
             sel = torch.from_numpy(here)
             last = None if last_actions is None else last_actions[sel]
-            out, _, (h_new, c_new) = self.models.act(name, embedding[sel], goals[sel], (h[idx], c[idx]), last,
-                                                     None if poses is None else poses[sel])
+            out, value, (h_new, c_new) = self.models.act(name, embedding[sel], goals[sel], (h[idx], c[idx]), last,
+                                                         None if poses is None else poses[sel])
             h[idx], c[idx] = h_new, c_new
-            logits[sel] = out
+            logits[sel], values[sel] = out, value
+        self.logits, self.values = logits.numpy(), values.numpy()
+        """The acting heads' (n, A) logits and (n,) values of the last step's rows (for logging and parity)."""
         if self.sample:
             actions = torch.multinomial(F.softmax(logits, dim=-1), 1, generator=self.generator).squeeze(1)
         else:

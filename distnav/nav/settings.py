@@ -33,6 +33,8 @@ class EvaluationSettings:
     """Trials stepped in lockstep; at most ``trials`` are (:attr:`lockstep`)."""
     starts: str = "task"
     """Where trials start: 'task' (the task's start) or 'random' (seeded poses the goal is reachable from; STARTS)."""
+    sample: bool = True
+    """Actions drawn from the policy (True), or its most likely one each step (False: `--greedy`)."""
     episodes: str | None = None
     """An episodes file (`distnav episodes`): each row plays its episodes, their starts and goals, one trial each
     (``trials`` is then their number and ``starts`` unused)."""
@@ -59,9 +61,10 @@ class EvaluationSettings:
 
     def recorded(self) -> dict:
         """The ``settings`` mapping of the evaluation JSON (`distnav evaluate --json`), exactly; keys in the order
-        the committed results have them. ``sample``: actions are sampled from the policy, never argmax."""
+        the committed results have them. ``sample``: actions sampled from the policy (False: its argmax)."""
         recorded = {"trials": self.trials, "max_steps": self.max_steps, "seed": self.seed, "batch": self.lockstep,
-                    "smooth_k": self.smooth_k, "switch_rule": self.switch_rule, "sample": True, "starts": self.starts}
+                    "smooth_k": self.smooth_k, "switch_rule": self.switch_rule, "sample": self.sample,
+                    "starts": self.starts}
         if self.episodes is not None:
             recorded["episodes"] = str(self.episodes)
         return recorded

@@ -18,6 +18,7 @@ import numpy as np
 from distnav.config import TaskConfig
 from distnav.errors import SceneError
 from distnav.io import atomic_write
+from distnav_runtime.bundle import sha256_of
 
 if TYPE_CHECKING:  # trimesh and the layout generator are imported where a mesh is built or loaded
     import trimesh
@@ -37,14 +38,6 @@ class SceneSource:
     """(4, 4) float64: file coordinates → world frame (z up, metres)."""
     sha256: str
     """Hash of the file's bytes (and, for .obj, its .mtl), for cache keys."""
-
-
-def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def up_axis_transform(up_axis: str, scale: float) -> np.ndarray:
@@ -80,13 +73,13 @@ def scene_source(task: TaskConfig, folder: Path | None = None) -> SceneSource:
             mesh = build_layout(layout, keep_free=[tuple(task.start[:2]), tuple(task.goal[:2])])
             export_procedural(mesh, folder)
         # glTF files are y-up on disk; trimesh keeps the coordinates as written, so nothing to undo.
-        return SceneSource(glb, np.eye(4), file_sha256(glb))
+        return SceneSource(glb, np.eye(4), sha256_of(glb))
     path = task.mesh_path()
     if path is None or not path.is_file():
         raise SceneError(f"{path}: mesh file not found (scene.mesh in {task.source or task.name})")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise SceneError(f"{path}: unsupported mesh format '{path.suffix}' (use .obj, .ply or .glb)")
-    parts = [file_sha256(path)] + [file_sha256(mtl) for mtl in obj_material_files(path)]
+    parts = [sha256_of(path)] + [sha256_of(mtl) for mtl in obj_material_files(path)]
     sha = parts[0] if len(parts) == 1 else hashlib.sha256("".join(parts).encode()).hexdigest()
     return SceneSource(path, up_axis_transform(task.scene.up_axis, task.scene.scale), sha)
 

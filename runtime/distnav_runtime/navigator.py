@@ -1,0 +1,157 @@
+"""The navigator on a robot: a bundle's encoder, selector and region heads, stepped one camera frame at a time.
+
+Each step follows the training stack's navigator (distnav.nav.navigator) rule for rule, so the two choose
+alike (a parity test holds them to it): the encoder embeds the frame; the selector answers a region; the
+region acted in is the most frequent of its last ``smooth_k`` answers (:func:`~distnav_runtime.rules.majority_recent`);
+a head switched into starts from a zero LSTM state (``switch_rule`` 'reset'); an any-goal bundle tells the head
+the next door of the plan to the goal's region (:mod:`distnav_runtime.goals`); the robot's pose is dead-reckoned
+from the start pose and the odometry (:func:`~distnav_runtime.rules.dead_reckon`) for heads that read their goal
+relative to the robot::
+
+    nav = Navigator.load("navigator/")
+    nav.reset(goal="office_n2", start=(2.0, 3.2, 90))    # any-goal bundle; or a pose (x, y, θ°); None: the task's
+    moved = None                                          # (x_r, y_r, θ_r) the last action moved: odometry
+    while True:
+        action, info = nav.act(camera_frame(), moved, info=True)   # 0 forward, 1 turn left, 2 turn right
+        moved = drive(action)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from distnav_runtime.bundle import Bundle
+from distnav_runtime.errors import BundleError, ConfigError
+from distnav_runtime.goals import GoalPlanner
+from distnav_runtime.rules import dead_reckon, majority_recent
+
+
+def _softmax(logits: np.ndarray) -> np.ndarray:
+    z = np.exp(logits - logits.max())
+    return z / z.sum()
+
+
+class Navigator:
+    """One robot's navigator over a loaded :class:`~distnav_runtime.bundle.Bundle` (see the module docstring)."""
+
+    def __init__(self, bundle: Bundle, *, sample: bool = False, seed: int = 0):
+        """``sample``: draw each action from the policy (as `distnav evaluate` does) instead of the most likely
+        one. Several navigators may share one bundle (its sessions), each its own robot."""
+        self.bundle = bundle
+        manifest = bundle.manifest
+        self.actions = list(manifest["actions"])
+        self.head_names = list(manifest["heads"])
+        self.region_names = list(manifest["selector"]["regions"] or self.head_names)
+        self._head_of = [self.head_names.index(n) for n in self.region_names]
+        self.smooth_k = int(manifest["vote"]["smooth_k"])
+        self.switch_rule = manifest["vote"]["switch_rule"]
+        self.robot_frame = manifest["model"]["goal_frame"] == "robot"
+        self.hidden_dim = int(manifest["model"]["hidden_dim"])
+        self.sample, self.seed = bool(sample), int(seed)
+        self.planner = GoalPlanner(bundle.graph, bundle.resolver) if bundle.resolver is not None else None
+        self.reset()
+
+    @classmethod
+    def load(cls, path: str | Path, threads: int = 1, *, sample: bool = False, seed: int = 0) -> "Navigator":
+        """The bundle at ``path`` (checked: format version, every file's sha256), its graphs on ``threads`` threads."""
+        return cls(Bundle.load(path, threads), sample=sample, seed=seed)
+
+    # ---------------------------------------------------------------------------------------- episodes
+    def reset(self, goal: Any = None, start: Any = None, seed: int | None = None) -> None:
+        """A new episode. ``goal``: a pose (x, y metres, θ degrees, as the task YAML writes it), a region name
+        (any-goal bundles), or None: the task's goal. ``start``: the robot's pose (x, y, θ°) in the same frame,
+        from which its pose is dead-reckoned (needed by bundles whose heads read the goal relative to the robot)."""
+        task_goal = self.bundle.manifest["task"]["goal"]
+        if isinstance(goal, str) and self.planner is None:
+            raise ConfigError(f"a room goal ({goal!r}) needs a bundle exported from a run trained with --goals any")
+        if goal is None:  # the goal the heads were trained on, as the env observes it (radians)
+            goal = [float(v) for v in task_goal]
+        elif not isinstance(goal, str):
+            values = [float(v) for v in np.asarray(goal, dtype=np.float64).ravel()]
+            if len(values) not in (2, 3) or not np.all(np.isfinite(values)):
+                raise ConfigError(f"goal: expected (x, y[, θ degrees]) or a region name, got {goal!r}")
+            goal = values[:2] + [float(np.deg2rad(values[2])) if len(values) > 2 else 0.0]
+        self.goal = goal
+        if self.planner is not None:
+            self.planner.reset(1, goal)
+        self.pose = np.full(3, np.nan)
+        """The robot's (x, y metres, θ radians), dead-reckoned from ``start`` (NaN: not given)."""
+        if start is not None:
+            values = np.asarray(start, dtype=np.float64).ravel()
+            if len(values) not in (2, 3):
+                raise ConfigError(f"start: expected (x, y[, θ degrees]), got {start!r}")
+            self.pose = np.array([values[0], values[1], np.deg2rad(values[2]) if len(values) > 2 else 0.0])
+        self.rng = np.random.default_rng(self.seed if seed is None else int(seed))
+        zeros = np.zeros((1, self.hidden_dim), dtype=np.float32)
+        self.hidden = {name: (zeros.copy(), zeros.copy()) for name in self.head_names}
+        """Each head's LSTM state (h, c), (1, hidden) float32."""
+        self.current = -1
+        """Index into ``region_names`` of the region acting now (−1 before the first step)."""
+        self.raw = -1
+        """The selector's last answer, before the vote."""
+        self._history = np.zeros((1, self.smooth_k), dtype=np.int64)
+        self._count = np.zeros(1, dtype=np.int64)
+        self.steps = 0
+
+    @property
+    def state(self) -> dict:
+        """What to log each step: region acting, selector's answer, pose, plan, step count (plain Python)."""
+        plan = self.planner.plan_of(0) if self.planner is not None else None
+        return {"step": self.steps, "region": self.region_names[self.current] if self.current >= 0 else None,
+                "selector": self.region_names[self.raw] if self.raw >= 0 else None,
+                "pose": self.pose.tolist(), "plan": None if plan is None else list(plan.doors),
+                "next_door": None if self.planner is None else int(self.planner.doors[0])}
+
+    # ---------------------------------------------------------------------------------------- one step
+    def act(self, frame: np.ndarray, moved: Any = None, info: bool = False):
+        """The next action (0 forward, 1 turn left, 2 turn right) from the (H, W, 3) uint8 camera ``frame``
+        and ``moved``, the displacement (x_r forward, y_r left, θ_r) the previous action actually made
+        (odometry; zeros after a blocked move; None: zeros). With ``info``: (action, dict) — the region voted,
+        the selector's answer, the plan, the logits and value."""
+        frame = np.asarray(frame)
+        r = self.bundle.resolution
+        if frame.shape != (r, r, 3) or frame.dtype != np.uint8:
+            raise BundleError(f"frame: expected ({r}, {r}, 3) uint8, as the policy was trained for "
+                              f"(manifest camera), got {frame.shape} {frame.dtype}")
+        moved = np.zeros(3) if moved is None else np.asarray(moved, dtype=np.float64).ravel()
+        self.pose = dead_reckon(self.pose[None], moved[None])[0]
+        if self.robot_frame and np.isnan(self.pose).any():
+            raise ConfigError("this bundle's heads read their goal relative to the robot: give reset(start=...)")
+        frames = frame[None]
+        embedding = self.bundle.embed(frames)
+        self.raw = int(self.bundle.select(embedding, frames)[0])
+        previous = self.current
+        self.current = int(self._vote(self.raw))
+        region = self.region_names[self.current]
+        if self.planner is not None:
+            goal = self.planner.head_goals(np.zeros(1, np.int64), np.zeros((1, 3), np.float32), [region])
+        else:
+            goal = np.asarray([self.goal], dtype=np.float32)
+        name = self.head_names[self._head_of[self.current]]
+        h, c = self.hidden[name]
+        if self.switch_rule == "reset" and previous != self.current:
+            h, c = np.zeros_like(h), np.zeros_like(c)
+        inputs = {"embedding": embedding, "goal": goal.astype(np.float32), "last_action": moved[None].astype(np.float32),
+                  "pose": np.nan_to_num(self.pose)[None].astype(np.float32), "h": h, "c": c}
+        logits, value, h, c = self.bundle.act(self._head_of[self.current], inputs)
+        self.hidden[name] = (h, c)
+        if self.sample:
+            action = int(self.rng.choice(len(self.actions), p=_softmax(logits[0].astype(np.float64))))
+        else:
+            action = int(np.argmax(logits[0]))
+        self.steps += 1
+        if not info:
+            return action
+        return action, {**self.state, "action": self.actions[action], "logits": logits[0].tolist(),
+                        "value": float(value[0]), "goal_input": goal[0].tolist()}
+
+    def _vote(self, raw: int) -> int:
+        if self.smooth_k == 1:
+            return raw
+        self._history[0, 1:] = self._history[0, :-1].copy()
+        self._history[0, 0] = raw
+        self._count[0] = min(self._count[0] + 1, self.smooth_k)
+        return int(majority_recent(self._history, self._count, len(self.region_names))[0])
