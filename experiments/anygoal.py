@@ -21,6 +21,7 @@ import json
 import sys
 from pathlib import Path
 
+from distnav.config import GOAL_FRAMES
 from distnav.runs import RunDir
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
@@ -49,11 +50,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=1, help="Training seed")
     p.add_argument("--resolution", type=int, default=RESOLUTION)
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
+    p.add_argument("--goal-frame", default=GOAL_FRAMES[0], choices=GOAL_FRAMES,
+                   help="The heads' goal frame (`distnav train --goal-frame`); runs of another than the paper's "
+                        "global frame are kept apart (<method>-any-<frame>-s<seed>)")
     return p.parse_args(argv)
 
 
-def run_dir(task: str, profile: str, method: str, seed: int) -> Path:
-    return RUNS / f"task{task}" / profile / f"{method}-any-s{seed}"
+def run_dir(task: str, profile: str, method: str, seed: int, goal_frame: str = GOAL_FRAMES[0]) -> Path:
+    frame = "" if goal_frame == GOAL_FRAMES[0] else f"-{goal_frame}"
+    return RUNS / f"task{task}" / profile / f"{method}-any{frame}-s{seed}"
 
 
 def episodes_file(task: str) -> Path:
@@ -67,7 +72,7 @@ def results_json(task: str, kind: str) -> Path:
 
 def train(task: str, profile: str, method: str, args) -> Path:
     """Train (or resume, or keep) one any-goal run; → its folder."""
-    out = run_dir(task, profile, method, args.seed)
+    out = run_dir(task, profile, method, args.seed, args.goal_frame)
     budget = args.budget or BUDGETS[task]
     folder = RunDir(out)
     if folder.checkpoint.is_file():
@@ -75,13 +80,13 @@ def train(task: str, profile: str, method: str, args) -> Path:
         return out
     distnav("train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
             "--resolution", str(args.resolution), "--time-budget", budget, "--seed", str(args.seed),
-            "--out", str(out), "--force")
+            "--goal-frame", args.goal_frame, "--out", str(out), "--force")
     return out
 
 
 def evaluated_runs(task: str, profile: str, args) -> list[Path]:
     """This study's trained runs of ``task`` and ``profile``, and the route-trained runs beside them."""
-    runs = [run_dir(task, profile, m, args.seed) for m in args.methods]
+    runs = [run_dir(task, profile, m, args.seed, args.goal_frame) for m in args.methods]
     route = [ROUTE_RUNS / f"task{task}" / profile / f"{m}-s1" for m in ("regional", "a3c")]
     return [r for r in runs + route if RunDir(r).checkpoint.is_file()]
 

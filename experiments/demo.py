@@ -8,7 +8,9 @@ same command gives the same amount of training on every machine; only the minute
 
 Task 2 (hall → long corridor → hall) under the sparse profile (the paper's Eq. 1 reward) is where
 the regional method wins clearly (experiments/results/REPORT.md); the regional run moves its
-compute to the region still learning (``--rebalance``), as measured in experiments/results/notes.md.
+compute to the region still learning (``--rebalance``) and charges a region episode that walks out by a
+wrong door the steps it had left (``--leave-region fail-timeout``), as measured in
+experiments/results/notes.md.
 
 Writes experiments/results/demo.json (DEMO_RESULTS): the settings, the table, the frames and
 minutes of each step, and the machine; README's demo paragraph quotes it (tests/test_demo.py keeps
@@ -41,10 +43,13 @@ class DemoSettings:
     """Task of both runs (DEMO_TASK)."""
     profile: str = "sparse"
     """Training profile of both runs (DEMO_PROFILE): sparse is the paper's Eq. 1 reward."""
-    max_frames: int = 1_000_000
+    max_frames: int = 1_200_000
     """Frame budget of each method (DEMO_FRAMES): the same for both."""
     rebalance: float | None = 0.9
     """The regional run's ``--rebalance`` (the A3C baseline trains one model: nothing to move)."""
+    leave_region: str | None = "fail-timeout"
+    """The regional run's ``--leave-region`` (the baseline's episodes never leave a region): with the sparse
+    profile's 'fail', a goal region's head can learn to walk out at once, which is cheaper than searching."""
     trials: int = 50
     """Whole-route trials per method (DEMO_TRIALS)."""
     resolution: int = RESOLUTION
@@ -71,6 +76,8 @@ def train_args(settings: DemoSettings, method: str, run: Path) -> list[str]:
             "--profile", settings.profile, "--max-frames", str(settings.max_frames), "--out", str(run), "--force"]
     if method != "none" and settings.rebalance is not None:
         args += ["--rebalance", str(settings.rebalance)]
+    if method != "none" and settings.leave_region is not None:
+        args += ["--leave-region", settings.leave_region]
     return args
 
 

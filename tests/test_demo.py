@@ -45,6 +45,8 @@ def quotes(record: dict) -> list[str]:
               "experiments/results/demo.json", f"same {row(record, 'regional')['workers']} worker processes"]
     if settings["rebalance"] is not None:
         pieces.append(f"`--rebalance {settings['rebalance']}`")
+    if settings.get("leave_region") is not None:
+        pieces.append(f"`--leave-region {settings['leave_region']}`")
     for method, label in (("regional", "regional"), ("a3c", "A3C")):
         r = row(record, method)
         pieces.append(f"{label} {r['successes']}/{r['trials']}, SPL {r['spl']:.2f}")
@@ -100,3 +102,5 @@ def test_train_args_same_budget_rebalance_only_regional():
         assert "--time-budget" not in args
     assert ("--rebalance" in regional) == (settings.rebalance is not None)
     assert "--rebalance" not in a3c  # the baseline's one model: distnav refuses it
+    assert ("--leave-region" in regional) == (settings.leave_region is not None)
+    assert "--leave-region" not in a3c  # whole-route episodes leave no region
