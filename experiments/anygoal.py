@@ -85,8 +85,9 @@ def train(task: str, profile: str, method: str, args) -> Path:
 
 
 def evaluated_runs(task: str, profile: str, args) -> list[Path]:
-    """This study's trained runs of ``task`` and ``profile``, and the route-trained runs beside them."""
-    runs = [run_dir(task, profile, m, args.seed, args.goal_frame) for m in args.methods]
+    """This study's trained runs of ``task`` and ``profile`` (of every goal frame), and the route-trained runs
+    beside them."""
+    runs = [run_dir(task, profile, m, args.seed, frame) for m in args.methods for frame in GOAL_FRAMES]
     route = [ROUTE_RUNS / f"task{task}" / profile / f"{m}-s1" for m in ("regional", "a3c")]
     return [r for r in runs + route if RunDir(r).checkpoint.is_file()]
 
