@@ -13,7 +13,7 @@ from pathlib import Path
 
 import click
 
-from distnav.config import GOAL_FRAMES, ModelConfig, field_docs
+from distnav.config import GOAL_FRAMES, field_docs
 from distnav.train.config import PROFILES, TrainConfig, profile_values
 from distnav_cli.options import agent_options, agent_overrides, given_on_command_line, option_type, task_option
 
@@ -55,7 +55,7 @@ def train_config_options(func):
 @click.option("--goal-frame", type=click.Choice(GOAL_FRAMES), default=None,
               help="The frame of the heads' goal input: 'global' (the paper) or 'robot' (the goal relative to the "
                    "robot's pose, dead-reckoned from the start by the navigator)  "
-                   f"[default: {ModelConfig.goal_frame}]")
+                   "[default: robot with --goals any, else global]")
 @click.option("--no-tensorboard", is_flag=True, help="Do not write TensorBoard event files.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run directory  [default: runs/<task>/<profile>/<method>, method = regional, regional-noaux, a3c]")

@@ -432,10 +432,11 @@ class ModelConfig:
     """Metres that map to 1 when the goal's x and y enter the head."""
     head_last_action: bool = True
     """Feed the last action's displacement (x_r, y_r, θ_r; zeros after a blocked forward) to each head too (the paper: no)."""
-    goal_frame: str = "global"
+    goal_frame: str | None = None
     """The frame the head's goal input is in (GOAL_FRAMES): 'global' (the paper: the target's (x, y, θ) in the
     building's frame) or 'robot' (the target relative to the robot's pose — PointNav's GPS+compass goal —
-    the pose dead-reckoned from the start pose and the odometry by the navigator)."""
+    the pose dead-reckoned from the start pose and the odometry by the navigator). None: the trainer's
+    default, 'robot' for a ``--goals any`` run and 'global' otherwise (:func:`distnav.train.trainer.model_for`)."""
     num_actions: int = 3
     """Discrete actions: forward, left, right."""
 
@@ -450,7 +451,7 @@ class ModelConfig:
         for name in ("embedding_dim", "hidden_dim", "num_actions"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{key_path(where, name)}: must be positive, got {getattr(self, name)}")
-        if self.goal_frame not in GOAL_FRAMES:
+        if self.goal_frame is not None and self.goal_frame not in GOAL_FRAMES:
             raise ConfigError(f"{key_path(where, 'goal_frame')}: {self.goal_frame!r} is not one of "
                               f"{', '.join(map(repr, GOAL_FRAMES))}")
         if self.goal_scale <= 0:

@@ -50,9 +50,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=1, help="Training seed")
     p.add_argument("--resolution", type=int, default=RESOLUTION)
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
-    p.add_argument("--goal-frame", default=GOAL_FRAMES[0], choices=GOAL_FRAMES,
-                   help="The heads' goal frame (`distnav train --goal-frame`); runs of another than the paper's "
-                        "global frame are kept apart (<method>-any-<frame>-s<seed>)")
+    p.add_argument("--goal-frame", default="robot", choices=GOAL_FRAMES,
+                   help="The heads' goal frame (`distnav train --goal-frame`; an any-goal run's default); runs of "
+                        "another than the paper's global frame are kept apart (<method>-any-<frame>-s<seed>)")
     return p.parse_args(argv)
 
 

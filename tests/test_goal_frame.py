@@ -99,3 +99,14 @@ def test_training_rollouts_give_the_heads_the_envs_pose(task_path):
     batch.collect(models, "all", 5, torch.Generator().manual_seed(0), lambda *a: None, aux=False)
     assert np.allclose(seen[0].numpy(), start)  # the first step acts from the reset poses
     assert np.allclose(batch.poses, [env._info()["pose"] for env in envs], atol=1e-6)
+
+
+def test_an_any_goal_run_reads_its_goal_relative_to_the_robot_unless_told_otherwise(task_path):
+    from distnav.config import load_task
+    from distnav.train.trainer import model_for
+
+    task = load_task(task_path)
+    assert model_for(ModelConfig(), task, "any").goal_frame == "robot"
+    assert model_for(ModelConfig(), task, "task").goal_frame == "global"  # the paper's route runs, as before
+    assert model_for(ModelConfig(goal_frame="global"), task, "any").goal_frame == "global"
+    assert model_for(ModelConfig(goal_frame="robot"), task, "task").goal_frame == "robot"

@@ -37,8 +37,8 @@ from typing import Callable, Iterator
 import torch
 import torch.distributed as dist
 
-from distnav.config import (AUTO_REGIONS, NO_REGIONS, ModelConfig, TaskConfig, load_regions_file, load_task,
-                            with_auto_regions)
+from distnav.config import (AUTO_REGIONS, GOAL_FRAMES, NO_REGIONS, ModelConfig, TaskConfig, load_regions_file,
+                            load_task, with_auto_regions)
 from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError, DistnavError, WriteFailed
 from distnav.model import RegionModels
@@ -46,7 +46,7 @@ from distnav.runs import (CONFIG_NAME, Checkpoint, RunDir, load_checkpoint, read
                           save_checkpoint, task_hash, this_machine, write_run_config)
 from distnav.train.budget import Budget, FrameShare
 from distnav.train.checkpointer import FIRST_CHECKPOINT_S, Checkpointer
-from distnav.train.config import A3C_HEAD, TrainConfig, check_resume_options, format_duration
+from distnav.train.config import A3C_HEAD, TRAIN_GOALS, TrainConfig, check_resume_options, format_duration
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import OneRank, RankInfo, RankSync, deal_workers, init_process_group
 from distnav.train.precision_probe import training_precision
@@ -194,10 +194,14 @@ def _setup(cfg: TrainConfig, task: TaskConfig, run_dir: Path) -> RunSetup:
     return setup
 
 
-def model_for(model: ModelConfig, task: TaskConfig) -> ModelConfig:
-    """The model of a run on ``task``: ``model`` at the task's resolution. The one place the model's resolution
-    is set (ModelConfig.resolution is derived: the task's agent.resolution); saved resolved in config.yaml."""
-    return dataclasses.replace(model, resolution=task.agent.resolution)
+def model_for(model: ModelConfig, task: TaskConfig, goals: str = TRAIN_GOALS[0]) -> ModelConfig:
+    """The model of a run on ``task`` training for ``goals``: ``model`` at the task's resolution, its goal frame
+    resolved. The one place both are set (ModelConfig.resolution is derived: the task's agent.resolution);
+    saved resolved in config.yaml. An any-goal run's heads read their goal relative to the robot unless told
+    otherwise: on Task 1 at the usual 8 minutes that crossed 95 % of 200 random episodes, the paper's global
+    frame 40 % (experiments/results/anygoal/REPORT.md)."""
+    frame = model.goal_frame or ("robot" if goals == "any" else GOAL_FRAMES[0])
+    return dataclasses.replace(model, resolution=task.agent.resolution, goal_frame=frame)
 
 
 def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool = False) -> RunSetup:
@@ -221,7 +225,7 @@ def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool =
     if cfg.route_regions is not None:
         task = dataclasses.replace(task, route_regions=cfg.route_regions)
     resolved = dataclasses.replace(
-        cfg.with_default_budget(), out=str(run_dir), eps=cfg.optimizer_eps, model=model_for(cfg.model, task))
+        cfg.with_default_budget(), out=str(run_dir), eps=cfg.optimizer_eps, model=model_for(cfg.model, task, cfg.goals))
     precision, why = training_precision(resolved)  # probed at the task's resolution
     resolved = dataclasses.replace(resolved, precision=precision)
     resolved.validate("train")
