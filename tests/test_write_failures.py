@@ -70,6 +70,7 @@ def test_estimated_sizes_count_arrays_tensors_and_text():
 
 
 def test_a_full_disk_while_building_the_observation_cache_is_one_line_exit_1(tmp_path, monkeypatch):
+    monkeypatch.setenv("DISTNAV_CACHE", str(tmp_path / "cache"))  # a cache of its own: another test's scene may be built
     task = write_task(tmp_path / "task", two_rooms())
     calls = []
 
