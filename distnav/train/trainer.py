@@ -198,8 +198,8 @@ def model_for(model: ModelConfig, task: TaskConfig, goals: str = TRAIN_GOALS[0])
     """The model of a run on ``task`` training for ``goals``: ``model`` at the task's resolution, its goal frame
     resolved. The one place both are set (ModelConfig.resolution is derived: the task's agent.resolution);
     saved resolved in config.yaml. An any-goal run's heads read their goal relative to the robot unless told
-    otherwise: on Task 1 at the usual 8 minutes that crossed 95 % of 200 random episodes, the paper's global
-    frame 40 % (experiments/results/anygoal/REPORT.md)."""
+    otherwise: at the same budget that crossed far more of the random episodes of Tasks 1 and 3 than the
+    paper's global frame (experiments/results/anygoal/REPORT.md)."""
     frame = model.goal_frame or ("robot" if goals == "any" else GOAL_FRAMES[0])
     return dataclasses.replace(model, resolution=task.agent.resolution, goal_frame=frame)
 
