@@ -68,3 +68,14 @@ def distinct_task(cache_dir, tmp_path_factory):
     from scenes import distinct_rooms, write_task
 
     return write_task(tmp_path_factory.mktemp("distinct") / "task", distinct_rooms(), name="distinct")
+
+
+def tiny_anygoal_run(task, folder, *extra):
+    """A tiny --goals any run of ``task`` in ``folder``/regional-any (a few hundred frames; ``extra`` train
+    options), with its kNN selector: → the run folder."""
+    out = folder / "regional-any"
+    code, text = run("train", "--task", task, "--goals", "any", "--out", out, *TINY_TRAIN, *extra)
+    assert code == 0, text
+    code, text = run("build-db", "--run", out, "--selector", "knn")
+    assert code == 0, text
+    return out

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import TINY_TRAIN, assert_error, run
+from conftest import assert_error, run, tiny_anygoal_run
 from distnav.config import ModelConfig, load_task
 from distnav.env import load_world
 from distnav.errors import DistnavError
@@ -42,13 +42,7 @@ def task(distinct_task):
 @pytest.fixture(scope="module")
 def anygoal_run(task, tmp_path_factory):
     """A tiny --goals any run of two rooms whose heads read the goal relative to the robot, with a kNN selector."""
-    folder = tmp_path_factory.mktemp("anyrun")
-    out = folder / "regional-any"
-    code, text = run("train", "--task", task, "--goals", "any", "--goal-frame", "robot", "--out", out, *TINY_TRAIN)
-    assert code == 0, text
-    code, text = run("build-db", "--run", out, "--selector", "knn")
-    assert code == 0, text
-    return out
+    return tiny_anygoal_run(task, tmp_path_factory.mktemp("anyrun"), "--goal-frame", "robot")
 
 
 @pytest.fixture(scope="module")

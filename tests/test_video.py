@@ -3,7 +3,6 @@ fallback, the choice of episodes, and `distnav evaluate --video-dir` / `distnav 
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -11,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import TINY_TRAIN, assert_error, run
+from conftest import assert_error, run, tiny_anygoal_run
 from distnav.config import load_task
 from distnav.nav import video
 from distnav.nav.policies import ConstantPolicy, OraclePolicy
@@ -191,18 +190,7 @@ def test_the_failures_come_first_on_request_and_name_their_files(scene, tmp_path
 @pytest.fixture(scope="module")
 def anygoal_run(task, tmp_path_factory):
     """A tiny --goals any run of the two rooms (a few hundred frames), with its kNN selector."""
-    folder = tmp_path_factory.mktemp("anyrun")
-    here = Path.cwd()
-    os.chdir(folder)
-    try:
-        code, out = run("train", "--task", task, "--goals", "any", *TINY_TRAIN)
-        assert code == 0, out
-    finally:
-        os.chdir(here)
-    run_dir = folder / "runs" / "distinct" / "shaped" / "regional-any"
-    code, out = run("build-db", "--run", run_dir, "--selector", "knn")
-    assert code == 0, out
-    return run_dir
+    return tiny_anygoal_run(task, tmp_path_factory.mktemp("anyrun"))
 
 
 def test_an_any_goal_navigator_records_its_plans_doors(task, anygoal_run, scene):
