@@ -13,7 +13,7 @@ from pathlib import Path
 
 import click
 
-from distnav.config import GOAL_FRAMES, field_docs
+from distnav.config import GOAL_FORMATS, GOAL_FRAMES, field_docs
 from distnav.train.config import PROFILES, TrainConfig, profile_values
 from distnav_cli.options import agent_options, agent_overrides, given_on_command_line, option_type, task_option
 
@@ -56,6 +56,9 @@ def train_config_options(func):
               help="The frame of the heads' goal input: 'global' (the paper) or 'robot' (the goal relative to the "
                    "robot's pose, dead-reckoned from the start by the navigator)  "
                    "[default: robot with --goals any, else global]")
+@click.option("--goal-format", type=click.Choice(GOAL_FORMATS), default=None,
+              help="How the goal's position enters the heads: 'cartesian' (x, y: the paper) or 'polar' (distance "
+                   "and bearing; robot frame only)  [default: polar in the robot's frame, else cartesian]")
 @click.option("--no-tensorboard", is_flag=True, help="Do not write TensorBoard event files.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run directory  [default: runs/<task>/<profile>/<method>, method = regional, regional-noaux, a3c]")
@@ -64,7 +67,7 @@ def train_config_options(func):
               help="Continue the run in this directory from its last checkpoint (only the budgets may change).")
 @agent_options
 @click.pass_context
-def train(ctx, task, no_aux, head_last_action, goal_frame, no_tensorboard, out, force, resume_dir, **kwargs):
+def train(ctx, task, no_aux, head_last_action, goal_frame, goal_format, no_tensorboard, out, force, resume_dir, **kwargs):
     """Train one model per region, all sharing one encoder, with Hogwild A3C (or the A3C baseline: --regions none).
 
     The shaped profile (the default) learns the built-in tasks in minutes; --profile paper is the
@@ -94,6 +97,8 @@ def train(ctx, task, no_aux, head_last_action, goal_frame, no_tensorboard, out, 
             fields["model.head_last_action"] = head_last_action
         if goal_frame is not None:
             fields["model.goal_frame"] = goal_frame
+        if goal_format is not None:
+            fields["model.goal_format"] = goal_format
         cfg = profile_config(kwargs["profile"], task=str(task), out=str(out) if out else "",
                              tensorboard=not no_tensorboard, **{k: v for k, v in fields.items() if k != "profile"})
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, aux=not no_aux))

@@ -344,6 +344,8 @@ class TaskConfig:
 LEAVE_REGION = ("truncate", "fail", "fail-timeout")
 GOAL_FRAMES = ("global", "robot")
 """The frames a head's goal input can be in (:attr:`ModelConfig.goal_frame`); the first is the paper's."""
+GOAL_FORMATS = ("cartesian", "polar")
+"""How a head's goal position enters it (:attr:`ModelConfig.goal_format`); the first is the paper's."""
 """A region episode leaving its region other than by the exit: bootstrap from the critic, or fail."""
 REGION_TARGET = ("exit", "past-exit")
 """Where a region episode succeeds: the region's exit cells, or one forward move past them."""
@@ -437,6 +439,11 @@ class ModelConfig:
     building's frame) or 'robot' (the target relative to the robot's pose — PointNav's GPS+compass goal —
     the pose dead-reckoned from the start pose and the odometry by the navigator). None: the trainer's
     default, 'robot' for a ``--goals any`` run and 'global' otherwise (:func:`distnav.train.trainer.model_for`)."""
+    goal_format: str | None = None
+    """How the goal's position enters the head (GOAL_FORMATS): 'cartesian' (x/s, y/s, the paper) or, in the
+    robot's frame only, 'polar' (ρ/s, cos φ, sin φ: the distance and bearing, habitat-lab's PointNav default,
+    so which way to turn is the sign of one input). The trainer sets it (:func:`distnav.train.trainer.model_for`):
+    polar in the robot's frame, cartesian in the global. None — a config saved before the field — builds cartesian."""
     num_actions: int = 3
     """Discrete actions: forward, left, right."""
 
@@ -454,6 +461,12 @@ class ModelConfig:
         if self.goal_frame is not None and self.goal_frame not in GOAL_FRAMES:
             raise ConfigError(f"{key_path(where, 'goal_frame')}: {self.goal_frame!r} is not one of "
                               f"{', '.join(map(repr, GOAL_FRAMES))}")
+        if self.goal_format is not None and self.goal_format not in GOAL_FORMATS:
+            raise ConfigError(f"{key_path(where, 'goal_format')}: {self.goal_format!r} is not one of "
+                              f"{', '.join(map(repr, GOAL_FORMATS))}")
+        if self.goal_format == "polar" and self.goal_frame == "global":
+            raise ConfigError(f"{key_path(where, 'goal_format')}: 'polar' needs the robot's goal frame "
+                              "(a bearing from the building's origin means nothing)")
         if self.goal_scale <= 0:
             raise ConfigError(f"{key_path(where, 'goal_scale')}: must be positive, got {self.goal_scale}")
 

@@ -13,7 +13,9 @@
   The goal (x, y, θ) in the global frame enters as (x / goal_scale, y / goal_scale, cos θ, sin θ):
   coordinates of order one and a heading without the 2π jump. With ``goal_frame="robot"`` the goal is
   first expressed in the robot's frame (x forward, y left, θ relative) from the robot's pose (PointNav's
-  GPS+compass goal; :func:`robot_frame`), so the head reads where the target lies from where it stands. With ``head_last_action`` the last
+  GPS+compass goal; :func:`robot_frame`), so the head reads where the target lies from where it stands; with
+  ``goal_format="polar"`` its position enters as (ρ / goal_scale, cos φ, sin φ), distance and bearing
+  (:func:`polar_features`, habitat-lab's PointNav format). With ``head_last_action`` the last
   action's displacement (x_r, y_r, θ_r) enters too — zeros after a blocked forward, so the head can
   tell that it hit something (the paper gives it to the decoder only; Mirowski et al. 2017 feed the
   last action to the LSTM).
@@ -106,6 +108,14 @@ def goal_features(goal: torch.Tensor, goal_scale: float) -> torch.Tensor:
     return torch.stack([goal[:, 0] / goal_scale, goal[:, 1] / goal_scale, goal[:, 2].cos(), goal[:, 2].sin()], 1)
 
 
+def polar_features(goal: torch.Tensor, goal_scale: float) -> torch.Tensor:
+    """(B, 3) goal (x, y, θ) in the robot's frame → (B, 5) (ρ/s, cos φ, sin φ, cos θ, sin θ), ρ and φ the
+    distance and bearing of (x, y); (0, 0) for the bearing at ρ = 0. No atan2 or hypot: ONNX has neither."""
+    rho = (goal[:, 0] ** 2 + goal[:, 1] ** 2).sqrt()
+    safe = rho.clamp_min(1e-6)
+    return torch.stack([rho / goal_scale, goal[:, 0] / safe, goal[:, 1] / safe, goal[:, 2].cos(), goal[:, 2].sin()], 1)
+
+
 def robot_frame(goal: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
     """(B, 3) global goal and (B, 3) robot pose (x, y, θ) → (B, 3) the goal in the robot's frame
     (x_r forward, y_r left, θ − θ_robot)."""
@@ -121,9 +131,10 @@ class RegionHead(nn.Module):
         super().__init__()
         self.goal_scale = cfg.goal_scale
         self.robot_frame = cfg.goal_frame == "robot"
+        self.polar = cfg.goal_format == "polar"
         self.uses_last_action = cfg.head_last_action
         extra = 3 if cfg.head_last_action else 0
-        self.fc = nn.Linear(cfg.embedding_dim + 4 + extra, cfg.hidden_dim)
+        self.fc = nn.Linear(cfg.embedding_dim + (5 if self.polar else 4) + extra, cfg.hidden_dim)
         self.lstm = nn.LSTMCell(cfg.hidden_dim, cfg.hidden_dim)
         self.actor = nn.Linear(cfg.hidden_dim, cfg.num_actions)
         self.critic = nn.Linear(cfg.hidden_dim, 1)
@@ -144,7 +155,7 @@ class RegionHead(nn.Module):
             if pose is None:
                 raise ValueError("this head reads its goal in the robot's frame: it needs the robot's pose")
             goal = robot_frame(goal, pose.to(goal.dtype))
-        inputs = [embedding, goal_features(goal, self.goal_scale)]
+        inputs = [embedding, (polar_features if self.polar else goal_features)(goal, self.goal_scale)]
         if self.uses_last_action:
             inputs.append(embedding.new_zeros(len(embedding), 3) if last_action is None else last_action)
         x = F.relu(self.fc(torch.cat(inputs, dim=1)))

@@ -41,7 +41,8 @@ def _navigator_parts(task: str, resolution: int, folder: Path, any_goal: bool = 
 
     world = load_world(task, resolution)
     torch.manual_seed(0)
-    models = RegionModels(ModelConfig(resolution=resolution, goal_frame="robot" if any_goal else "global"),
+    models = RegionModels(ModelConfig(resolution=resolution, goal_frame="robot" if any_goal else "global",
+                                     goal_format="polar" if any_goal else "cartesian"),
                           list(world.region_names)).eval()
     rng = np.random.default_rng(0)
     selector = KNNSelector(list(world.region_names)).fit(rng.random((world.num_poses, 256), dtype=np.float32),

@@ -117,7 +117,8 @@ def test_the_runtime_chooses_as_the_training_stack_on_the_tiny_any_goal_run(anyg
 
 def random_models(world, goal_frame: str) -> RegionModels:
     torch.manual_seed(0)
-    models = RegionModels(ModelConfig(resolution=world.task.agent.resolution, goal_frame=goal_frame),
+    models = RegionModels(ModelConfig(resolution=world.task.agent.resolution, goal_frame=goal_frame,
+                                     goal_format="polar" if goal_frame == "robot" else "cartesian"),
                           list(world.region_names)).eval()
     for head in models.heads.values():  # away from the near-uniform first policy, so the actions differ
         torch.nn.init.normal_(head.actor.weight, std=0.3)

@@ -10,7 +10,7 @@ import torch
 from distnav.config import ModelConfig
 from distnav.env import NavEnv
 from distnav.errors import ConfigError
-from distnav.model import RegionModels, robot_frame
+from distnav.model import RegionModels, polar_features, robot_frame
 from distnav.nav.navigator import Navigator
 from tests.scenes import two_rooms, write_task
 
@@ -22,9 +22,10 @@ def task_path(tmp_path_factory):
     return write_task(tmp_path_factory.mktemp("frame"), two_rooms())
 
 
-def robot_models(seed: int = 0) -> RegionModels:
+def robot_models(seed: int = 0, goal_format: str = "polar") -> RegionModels:
     torch.manual_seed(seed)
-    return RegionModels(ModelConfig(resolution=RES, hidden_dim=32, embedding_dim=32, goal_frame="robot"), ["all"])
+    return RegionModels(ModelConfig(resolution=RES, hidden_dim=32, embedding_dim=32, goal_frame="robot",
+                                    goal_format=goal_format), ["all"])
 
 
 def test_robot_frame_puts_the_goal_where_the_robot_sees_it():
@@ -34,9 +35,22 @@ def test_robot_frame_puts_the_goal_where_the_robot_sees_it():
     assert robot_frame(pose, pose)[0].tolist() == pytest.approx([0.0, 0.0, 0.0])
 
 
-def test_a_robot_frame_head_reads_only_the_goal_relative_to_the_robot():
+def test_polar_features_are_distance_and_bearing():
+    goal = torch.tensor([[3.0, 4.0, 0.0], [0.0, -2.0, math.pi], [0.0, 0.0, 0.0]])  # robot frame
+    features = polar_features(goal, goal_scale=10.0)
+    assert features[0].tolist() == pytest.approx([0.5, 0.6, 0.8, 1.0, 0.0])
+    assert features[1].tolist() == pytest.approx([0.2, 0.0, -1.0, -1.0, 0.0], abs=1e-6)  # to the right, behind-facing
+    assert features[2].tolist() == pytest.approx([0.0, 0.0, 0.0, 1.0, 0.0])  # at the goal: no bearing, no NaN
+    with pytest.raises(ConfigError, match="goal_format.*robot"):
+        ModelConfig(goal_frame="global", goal_format="polar").validate()
+    with pytest.raises(ConfigError, match="goal_format"):
+        ModelConfig(goal_format="spherical").validate()
+
+
+@pytest.mark.parametrize("goal_format", ["polar", "cartesian"])
+def test_a_robot_frame_head_reads_only_the_goal_relative_to_the_robot(goal_format):
     """Moving robot and goal together (a rotation and a shift of the building's frame) changes nothing."""
-    models = robot_models()
+    models = robot_models(goal_format=goal_format)
     embedding = torch.randn(4, 32)
     hidden = models.initial_hidden(4)
     goal = torch.tensor([[3.0, 1.0, 0.0], [-2.0, 4.0, 1.0], [0.5, 0.5, 2.0], [7.0, -1.0, -1.0]])
@@ -110,3 +124,7 @@ def test_an_any_goal_run_reads_its_goal_relative_to_the_robot_unless_told_otherw
     assert model_for(ModelConfig(), task, "task").goal_frame == "global"  # the paper's route runs, as before
     assert model_for(ModelConfig(goal_frame="global"), task, "any").goal_frame == "global"
     assert model_for(ModelConfig(goal_frame="robot"), task, "task").goal_frame == "robot"
+    # ... its position in polar form there (distance and bearing), the paper's x, y in the global frame
+    assert model_for(ModelConfig(), task, "any").goal_format == "polar"
+    assert model_for(ModelConfig(), task, "task").goal_format == "cartesian"
+    assert model_for(ModelConfig(goal_format="cartesian"), task, "any").goal_format == "cartesian"

@@ -37,7 +37,7 @@ from typing import Callable, Iterator
 import torch
 import torch.distributed as dist
 
-from distnav.config import (AUTO_REGIONS, GOAL_FRAMES, NO_REGIONS, ModelConfig, TaskConfig, load_regions_file,
+from distnav.config import (AUTO_REGIONS, GOAL_FORMATS, GOAL_FRAMES, NO_REGIONS, ModelConfig, TaskConfig, load_regions_file,
                             load_task, with_auto_regions)
 from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError, DistnavError, WriteFailed
@@ -199,9 +199,11 @@ def model_for(model: ModelConfig, task: TaskConfig, goals: str = TRAIN_GOALS[0])
     resolved. The one place both are set (ModelConfig.resolution is derived: the task's agent.resolution);
     saved resolved in config.yaml. An any-goal run's heads read their goal relative to the robot unless told
     otherwise: at the same budget that crossed far more of the random episodes of Tasks 1 and 3 than the
-    paper's global frame (experiments/results/anygoal/REPORT.md)."""
+    paper's global frame (experiments/results/anygoal/REPORT.md). In the robot's frame the goal enters in polar
+    form (distance and bearing), as habitat-lab's PointNav goal does; the global frame keeps the paper's x, y."""
     frame = model.goal_frame or ("robot" if goals == "any" else GOAL_FRAMES[0])
-    return dataclasses.replace(model, resolution=task.agent.resolution, goal_frame=frame)
+    form = model.goal_format or ("polar" if frame == "robot" else GOAL_FORMATS[0])
+    return dataclasses.replace(model, resolution=task.agent.resolution, goal_frame=frame, goal_format=form)
 
 
 def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool = False) -> RunSetup:
