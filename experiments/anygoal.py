@@ -11,6 +11,7 @@ from its start. The report, experiments/results/anygoal/REPORT.md, is written fr
     python -m experiments.anygoal --tasks 3                       # Task 3: 90 min a run, 500 episodes
     python -m experiments.anygoal --tasks 1 2 --methods regional  # the regional runs only, 8 min each
     python -m experiments.anygoal --tasks 3 --profiles sparse     # under the paper's reward
+    python -m experiments.anygoal --tasks 3 --methods regional --train-extra "--rebalance 0.9" --variant rebalance
     python -m experiments.anygoal --stages report                 # only rewrite the report from the JSON
 """
 
@@ -18,10 +19,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
-from distnav.config import GOAL_FRAMES
+from distnav.config import GOAL_FORMATS, GOAL_FRAMES
 from distnav.runs import RunDir
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
@@ -51,14 +53,31 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--resolution", type=int, default=RESOLUTION)
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
     p.add_argument("--goal-frame", default="robot", choices=GOAL_FRAMES,
-                   help="The heads' goal frame (`distnav train --goal-frame`; an any-goal run's default); runs of "
-                        "another than the paper's global frame are kept apart (<method>-any-<frame>-s<seed>)")
-    return p.parse_args(argv)
+                   help="The heads' goal frame (`distnav train --goal-frame`; an any-goal run's default)")
+    p.add_argument("--goal-format", default="polar", choices=GOAL_FORMATS,
+                   help="How the goal's position enters the heads (`distnav train --goal-format`; the robot frame's "
+                        "default); the global frame is always cartesian")
+    p.add_argument("--train-extra", default="",
+                   help="more `distnav train` options for the runs, e.g. '--rebalance 0.9' (needs a --variant)")
+    p.add_argument("--variant", default="",
+                   help="a label for runs trained with --train-extra: their folders are <method>-any<input>-<variant>-s<seed>")
+    args = p.parse_args(argv)
+    if args.train_extra and not args.variant:
+        p.error("--train-extra needs a --variant (runs trained otherwise must not share a folder)")
+    if args.goal_frame == "global":
+        args.goal_format = "cartesian"
+    return args
 
 
-def run_dir(task: str, profile: str, method: str, seed: int, goal_frame: str = GOAL_FRAMES[0]) -> Path:
-    frame = "" if goal_frame == GOAL_FRAMES[0] else f"-{goal_frame}"
-    return RUNS / f"task{task}" / profile / f"{method}-any{frame}-s{seed}"
+GOAL_INPUTS = {("global", "cartesian"): "", ("robot", "cartesian"): "-robot", ("robot", "polar"): "-polar"}
+"""The heads' goal input (frame, format) → the run folder's suffix, so runs of each are kept apart:
+<method>-any<suffix>-s<seed> (the paper's global x, y; the robot's frame in x, y; in distance and bearing)."""
+
+
+def run_dir(task: str, profile: str, method: str, seed: int, goal_frame: str = GOAL_FRAMES[0],
+            goal_format: str = GOAL_FORMATS[0], variant: str = "") -> Path:
+    label = f"{method}-any{GOAL_INPUTS[goal_frame, goal_format]}" + (f"-{variant}" if variant else "")
+    return RUNS / f"task{task}" / profile / f"{label}-s{seed}"
 
 
 def episodes_file(task: str) -> Path:
@@ -72,7 +91,7 @@ def results_json(task: str, kind: str) -> Path:
 
 def train(task: str, profile: str, method: str, args) -> Path:
     """Train (or resume, or keep) one any-goal run; → its folder."""
-    out = run_dir(task, profile, method, args.seed, args.goal_frame)
+    out = run_dir(task, profile, method, args.seed, args.goal_frame, args.goal_format, args.variant)
     budget = args.budget or BUDGETS[task]
     folder = RunDir(out)
     if folder.checkpoint.is_file():
@@ -80,14 +99,16 @@ def train(task: str, profile: str, method: str, args) -> Path:
         return out
     distnav("train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
             "--resolution", str(args.resolution), "--time-budget", budget, "--seed", str(args.seed),
-            "--goal-frame", args.goal_frame, "--out", str(out), "--force")
+            "--goal-frame", args.goal_frame, "--goal-format", args.goal_format, *shlex.split(args.train_extra),
+            "--out", str(out), "--force")
     return out
 
 
 def evaluated_runs(task: str, profile: str, args) -> list[Path]:
-    """This study's trained runs of ``task`` and ``profile`` (of every goal frame), and the route-trained runs
+    """This study's trained runs of ``task`` and ``profile`` (of every goal input), and the route-trained runs
     beside them."""
-    runs = [run_dir(task, profile, m, args.seed, frame) for m in args.methods for frame in GOAL_FRAMES]
+    runs = [run_dir(task, profile, m, args.seed, *goal_input, variant) for m in args.methods
+            for goal_input in GOAL_INPUTS for variant in {"", args.variant}]
     route = [ROUTE_RUNS / f"task{task}" / profile / f"{m}-s1" for m in ("regional", "a3c")]
     return [r for r in runs + route if RunDir(r).checkpoint.is_file()]
 
