@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install system-deps test demo bench reproduce scaling report clean
+.PHONY: install system-deps test demo demo-route demo-anygoal bench reproduce scaling report clean
 
 # `make reproduce`: Table II, Table III and Fig. 11-12 for Tasks 1, 2 and real, profiles shaped, sparse and paper (about 4.5 h on 2 cores:
 # 3.9 h of training, 24 min of checkpoint curves, minutes of selectors and evaluation
@@ -47,9 +47,17 @@ test: install
 	$(PY) -m pytest -q -n auto tests
 
 # `make demo`: the regional method beside A3C on Task 2 under the sparse reward, on a frame budget
-# (experiments/demo.py: DEMO_FRAMES, DEMO_TRIALS, DEMO_OUT); writes experiments/results/demo.json.
-demo: install
+# (`make demo-route`: experiments/demo.py: DEMO_FRAMES, DEMO_TRIALS, DEMO_OUT; writes
+# experiments/results/demo.json), then one any-goal run on Task 1 evaluated from anywhere to anywhere
+# (`make demo-anygoal`: experiments/demo_anygoal.py: DEMO_ANYGOAL_FRAMES, DEMO_ANYGOAL_EPISODES; writes
+# experiments/results/demo_anygoal.json).
+demo: demo-route demo-anygoal
+
+demo-route: install
 	$(PY) -m experiments.demo
+
+demo-anygoal: install
+	$(PY) -m experiments.demo_anygoal
 
 bench: install
 	$(PY) -m experiments.bench

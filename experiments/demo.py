@@ -154,20 +154,29 @@ def main() -> int:
         return err.returncode
     facts = {method: run_facts(run) for method, run in runs.items()}
     table = json.loads((out / "table.json").read_text())
+    record = write_record(results, settings, {"table": table_rows(table, runs, facts)}, seconds, started,
+                          facts["regional"]["precision"], table["settings"], render)
+    print(f"\ndemo finished in {record['minutes']:.1f} min; wrote {results}; run folders in {out}/")
+    return 0
+
+
+def write_record(results: Path, settings, body: dict, seconds: dict[str, float], started: float, precision: str,
+                 evaluation: dict, render) -> dict:
+    """Write a demo's record (its settings, ``body``, the seconds of each step, the minutes since ``started``,
+    the machine, the evaluation's settings) to ``results``, atomically, and print ``render(record)`` → the record."""
     record = {
         "settings": dataclasses.asdict(settings),
-        "table": table_rows(table, runs, facts),
+        **body,
         "seconds": {step: round(s, 1) for step, s in seconds.items()},
         "minutes": round((time.perf_counter() - started) / 60, 1),
-        "precision": facts["regional"]["precision"],
+        "precision": precision,
         "machine": this_machine(),
-        "evaluation": table["settings"],
+        "evaluation": evaluation,
     }
     text = json.dumps(record, indent=2) + "\n"
     atomic_write(results, lambda tmp: tmp.write_text(text))
     print("\n" + render(record))
-    print(f"\ndemo finished in {record['minutes']:.1f} min; wrote {results}; run folders in {out}/")
-    return 0
+    return record
 
 
 if __name__ == "__main__":

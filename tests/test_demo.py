@@ -1,4 +1,5 @@
-"""`make demo`'s record: README quotes experiments/results/demo.json, which records what demo.py runs.
+"""`make demo`'s records: README quotes experiments/results/demo.json and demo_anygoal.json, which record
+what demo.py and demo_anygoal.py run.
 
 No training: these read the committed record, README and demo.py's settings only.
 """
@@ -12,11 +13,13 @@ from pathlib import Path
 
 import pytest
 
-from experiments import demo
+from experiments import demo, demo_anygoal
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORD = ROOT / "experiments" / "results" / "demo.json"
+ANYGOAL_RECORD = ROOT / "experiments" / "results" / "demo_anygoal.json"
 README = ROOT / "README.md"
+NUMBER = r"\d[\d,.]*\d|\d"
 
 
 @pytest.fixture(scope="module")
@@ -24,12 +27,23 @@ def record() -> dict:
     return json.loads(RECORD.read_text())
 
 
-def demo_paragraph() -> str:
-    """README's paragraph that starts with `make demo`."""
+@pytest.fixture(scope="module")
+def anygoal_record() -> dict:
+    return json.loads(ANYGOAL_RECORD.read_text())
+
+
+def demo_paragraph(start: str = "`make demo`") -> str:
+    """README's paragraph that starts with ``start``."""
     paragraphs = re.split(r"\n\s*\n", README.read_text())
-    found = [p for p in paragraphs if p.startswith("`make demo`")]
-    assert len(found) == 1, "README.md: expected one paragraph starting with `make demo`"
+    found = [p for p in paragraphs if p.startswith(start)]
+    assert len(found) == 1, f"README.md: expected one paragraph starting with {start}"
     return " ".join(found[0].split())
+
+
+def stray_numbers(paragraph: str, pieces: list[str], *extra: str) -> list[str]:
+    """The numbers of ``paragraph`` that none of ``pieces`` (nor ``extra``) holds."""
+    allowed = {n for piece in pieces for n in re.findall(NUMBER, piece)} | set(extra)
+    return [n for n in re.findall(NUMBER, paragraph) if n.rstrip(".,") not in allowed]
 
 
 def row(record: dict, method: str) -> dict:
@@ -62,11 +76,7 @@ def test_readme_quotes_the_demo_record(record):
 
 def test_readme_demo_numbers_all_come_from_the_record(record):
     # Every number in the paragraph is one of the record's: a stale number left behind fails.
-    allowed = set()
-    for piece in quotes(record):
-        allowed.update(re.findall(r"\d[\d,.]*\d|\d", piece))
-    allowed.add(str(record["settings"]["resolution"]))
-    stray = [n for n in re.findall(r"\d[\d,.]*\d|\d", demo_paragraph()) if n.rstrip(".,") not in allowed]
+    stray = stray_numbers(demo_paragraph(), quotes(record), str(record["settings"]["resolution"]))
     assert not stray, f"README.md's `make demo` paragraph has numbers {stray} that experiments/results/demo.json lacks"
 
 
@@ -104,3 +114,49 @@ def test_train_args_same_budget_rebalance_only_regional():
     assert "--rebalance" not in a3c  # the baseline's one model: distnav refuses it
     assert ("--leave-region" in regional) == (settings.leave_region is not None)
     assert "--leave-region" not in a3c  # whole-route episodes leave no region
+
+
+# ------------------------------------------------------------------------- the any-goal part (Task 1)
+ANYGOAL_START = "`make demo-anygoal`"
+
+
+def anygoal_quotes(record: dict) -> list[str]:
+    """What README's any-goal demo paragraph must say, each piece rendered from demo_anygoal.json."""
+    settings, result, machine = record["settings"], record["result"], record["machine"]
+    pieces = [f"Task {settings['task']}", f"{settings['max_frames']:,} frames", f"{settings['episodes']} episodes",
+              f"seed {settings['episode_seed']}", f"{result['successes']}/{result['trials']}",
+              f"SPL {result['spl']:.2f}", f"{record['minutes']:.1f} minutes", machine["cpu"],
+              f"{machine['cores']} cores", record["precision"], "experiments/results/demo_anygoal.json",
+              f"--from {settings['walk_from']} --to {settings['walk_to']}"]
+    for doors, group in result["by_doors"].items():
+        pieces.append(f"{doors} door{'' if doors == '1' else 's'}: {group['successes']}/{group['trials']}")
+    return pieces
+
+
+def test_readme_quotes_the_anygoal_demo_record(anygoal_record):
+    paragraph = demo_paragraph(ANYGOAL_START)
+    missing = [piece for piece in anygoal_quotes(anygoal_record) if piece not in paragraph]
+    assert not missing, (f"README.md's {ANYGOAL_START} paragraph does not say {missing} (from "
+                         f"{ANYGOAL_RECORD.name}); quote the record of the last `make demo-anygoal` run")
+    stray = stray_numbers(paragraph, anygoal_quotes(anygoal_record), "10")  # "10 actions apart": the episodes' rule
+    assert not stray, f"README.md's {ANYGOAL_START} paragraph has numbers {stray} that {ANYGOAL_RECORD.name} lacks"
+
+
+def test_anygoal_record_holds_the_script_settings_and_its_budget(anygoal_record):
+    assert anygoal_record["settings"] == dataclasses.asdict(demo_anygoal.AnyGoalDemoSettings()), (
+        f"{ANYGOAL_RECORD}: recorded with other settings than experiments/demo_anygoal.py's; run `make demo-anygoal`")
+    result = anygoal_record["result"]
+    assert result["trials"] == anygoal_record["settings"]["episodes"]
+    assert sum(g["trials"] for g in result["by_doors"].values()) == result["trials"]
+    budget = anygoal_record["settings"]["max_frames"]
+    assert budget <= result["frames"] <= budget * 1.01, result
+
+
+def test_anygoal_knobs_and_train_args():
+    assert demo_anygoal.from_env({}) == demo_anygoal.AnyGoalDemoSettings()
+    settings = demo_anygoal.from_env({"DEMO_ANYGOAL_FRAMES": "20000", "DEMO_ANYGOAL_EPISODES": "7"})
+    assert (settings.max_frames, settings.episodes) == (20000, 7)
+    args = demo_anygoal.train_args(settings, Path("r"))
+    assert args[args.index("--goals") + 1] == "any"
+    assert args[args.index("--max-frames") + 1] == "20000"
+    assert "--time-budget" not in args

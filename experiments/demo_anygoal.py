@@ -1,0 +1,118 @@
+"""`make demo`'s second part: train once, go anywhere. One ``--goals any`` run on Task 1, on a frame budget.
+
+Runs the commands a user types (their output and progress are what a user sees): draw Task 1's region
+graph, train the regional method with ``--goals any`` (its heads learn every door of their region and
+goal poses inside it, told in distance and bearing from the robot), build its embedding database and
+selector, draw Task 1's fixed evaluation episodes (start and goal anywhere on the floor, at least 10
+actions apart) and evaluate over them, then walk one route the paper never trained: from the goal
+room back to the start room. A frame budget, not a clock: the same command trains the same amount on
+every machine.
+
+Writes experiments/results/demo_anygoal.json (DEMO_ANYGOAL_RESULTS): the settings, the result over the
+episodes (success, SPL, by doors on the shortest path), the frames and minutes of each step, and the
+machine; README's any-goal demo paragraph quotes it (tests/test_demo.py keeps them equal). Environment
+knobs: DEMO_ANYGOAL_FRAMES, DEMO_ANYGOAL_EPISODES, DEMO_OUT (run folders: <DEMO_OUT>/anygoal).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from experiments.common import RESOLUTION
+from experiments.demo import fmt, run_facts, timed, write_record
+
+
+@dataclass(frozen=True)
+class AnyGoalDemoSettings:
+    """What the any-goal demo trains and evaluates (knobs: :func:`from_env`)."""
+
+    task: str = "1"
+    """Task 1: start room → corridor → goal room, a chain of three regions."""
+    max_frames: int = 1_000_000
+    """Frame budget of the run (DEMO_ANYGOAL_FRAMES)."""
+    episodes: int = 200
+    """Evaluation episodes (DEMO_ANYGOAL_EPISODES), drawn with episode_seed: the issue's 200."""
+    episode_seed: int = 0
+    walk_from: str = "goal_room"
+    """The walk `distnav navigate` shows: a room → room route the paper's training never saw."""
+    walk_to: str = "start_room"
+    resolution: int = RESOLUTION
+    """Image side, pixels."""
+
+
+def from_env(environ: dict[str, str] | os._Environ = os.environ) -> AnyGoalDemoSettings:
+    """The defaults of :class:`AnyGoalDemoSettings`, overridden by DEMO_ANYGOAL_FRAMES and DEMO_ANYGOAL_EPISODES."""
+    base = AnyGoalDemoSettings()
+    return dataclasses.replace(base, max_frames=int(environ.get("DEMO_ANYGOAL_FRAMES", base.max_frames)),
+                               episodes=int(environ.get("DEMO_ANYGOAL_EPISODES", base.episodes)))
+
+
+def train_args(settings: AnyGoalDemoSettings, run: Path) -> list[str]:
+    """``distnav train`` arguments: the task's regions, any goal, the robot frame's defaults."""
+    return ["train", "--task", settings.task, "--regions", "task", "--goals", "any",
+            "--resolution", str(settings.resolution), "--max-frames", str(settings.max_frames),
+            "--out", str(run), "--force"]
+
+
+RESULT_KEYS = ("trials", "successes", "success_rate", "spl", "soft_spl", "final_distance", "avg_collisions",
+               "selector_accuracy", "by_doors")
+"""What the record keeps of `distnav evaluate --json`'s row."""
+
+
+def render(record: dict) -> str:
+    """The demo's table, as printed at the end (markdown)."""
+    settings, row = record["settings"], record["result"]
+    doors = row["by_doors"]
+    lines = [f"| Task {settings['task']}, --goals any | success | SPL | Soft-SPL | hits | "
+             + " | ".join(f"{b} doors" for b in doors) + " | frames | training min |",
+             "|---|---|---|---|---|" + "---|" * len(doors) + "---|---|",
+             f"| regional | {row['successes']}/{row['trials']} | {row['spl']:.3f} | {row['soft_spl']:.3f} | "
+             f"{fmt(row['avg_collisions'], '.2f')} | "
+             + " | ".join(f"{g['successes']}/{g['trials']}" for g in doors.values())
+             + f" | {row['frames']:,} | {row['train_s'] / 60:.1f} |"]
+    machine = record["machine"]
+    lines.append(f"\n{machine['cpu']}, {machine['cores']} cores, {record['precision']}; "
+                 f"{record['minutes']:.1f} min in all")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    settings = from_env()
+    out = Path(os.environ.get("DEMO_OUT", "runs/demo")) / "anygoal"
+    results = Path(os.environ.get("DEMO_ANYGOAL_RESULTS", "experiments/results/demo_anygoal.json"))
+    started = time.perf_counter()
+    run = out / "regional"
+    episodes = out / f"task{settings.task}-{settings.episodes}-s{settings.episode_seed}.json.gz"
+    seconds: dict[str, float] = {}
+    try:
+        seconds["graph"] = timed("scene", "graph", "--task", settings.task, "--png", str(out / "graph.png"),
+                                 "--json", str(out / "graph.json"))
+        seconds["train"] = timed(*train_args(settings, run))
+        seconds["build_db"] = timed("build-db", "--run", str(run))
+        seconds["episodes"] = timed("episodes", "--task", settings.task, "--count", str(settings.episodes),
+                                    "--seed", str(settings.episode_seed), "--out", str(episodes))
+        seconds["evaluate"] = timed("evaluate", "--task", settings.task, "--run", str(run), "--episodes",
+                                    str(episodes), "--json", str(out / "table.json"))
+        seconds["navigate"] = timed("navigate", "--run", str(run), "--from", settings.walk_from,
+                                    "--to", settings.walk_to)
+    except subprocess.CalledProcessError as err:
+        print(f"demo: a step failed with exit status {err.returncode}", file=sys.stderr)
+        return err.returncode
+    facts = run_facts(run)
+    table = json.loads((out / "table.json").read_text())
+    row = next(iter(table["runs"].values()))
+    record = write_record(results, settings, {"result": {**{key: row[key] for key in RESULT_KEYS}, **facts}},
+                          seconds, started, facts["precision"], table["settings"], render)
+    print(f"\nany-goal demo finished in {record['minutes']:.1f} min; wrote {results}; run folder {run}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
