@@ -116,11 +116,12 @@ EPISODE_BUDGET = ([('west', 10, 11.145773887634277, 7.613091468811035, 34.338722
 
 
 def close(got, expected) -> bool:
-    """Equal, floats within 1e-6."""
+    """Equal, floats within 1e-4 relative: the same code on another CPU's kernels (a Zen 1 EPYC against the
+    machine that recorded them) drifts by ~1e-5 over the recorded updates; a change of the loop moves them by far more."""
     if isinstance(expected, (list, tuple)):
         return len(got) == len(expected) and all(close(g, e) for g, e in zip(got, expected))
     if isinstance(expected, float):
-        return got == pytest.approx(expected, rel=1e-6, abs=1e-6)
+        return got == pytest.approx(expected, rel=1e-4, abs=1e-6)
     return got == expected
 
 
