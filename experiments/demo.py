@@ -125,10 +125,14 @@ def render(record: dict) -> str:
         lines.append(f"| {row['method']} | {row['successes']}/{row['trials']} | {row['spl']:.3f} | "
                      f"{fmt(row['avg_length'], '.1f')} | {fmt(row['avg_collisions'], '.1f')} | "
                      f"{fmt(row.get('frames'), ',')} | {train_min} |")
-    machine = record["machine"]
-    lines.append(f"\n{machine['cpu']}, {machine['cores']} cores, {record['precision']}; "
-                 f"{record['minutes']:.1f} min in all")
+    lines.append("\n" + machine_line(record))
     return "\n".join(lines)
+
+
+def machine_line(record: dict) -> str:
+    """A demo record's machine, precision and minutes, as its table's last line."""
+    machine = record["machine"]
+    return f"{machine['cpu']}, {machine['cores']} cores, {record['precision']}; {record['minutes']:.1f} min in all"
 
 
 def main() -> int:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from experiments.common import RESOLUTION
-from experiments.demo import fmt, run_facts, timed, write_record
+from experiments.demo import fmt, machine_line, run_facts, timed, write_record
 
 
 @dataclass(frozen=True)
@@ -77,9 +77,7 @@ def render(record: dict) -> str:
              f"{fmt(row['avg_collisions'], '.2f')} | "
              + " | ".join(f"{g['successes']}/{g['trials']}" for g in doors.values())
              + f" | {row['frames']:,} | {row['train_s'] / 60:.1f} |"]
-    machine = record["machine"]
-    lines.append(f"\n{machine['cpu']}, {machine['cores']} cores, {record['precision']}; "
-                 f"{record['minutes']:.1f} min in all")
+    lines.append("\n" + machine_line(record))
     return "\n".join(lines)
 
 
