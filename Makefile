@@ -51,7 +51,9 @@ test: install
 # experiments/results/demo.json), then one any-goal run on Task 1 evaluated from anywhere to anywhere
 # (`make demo-anygoal`: experiments/demo_anygoal.py: DEMO_ANYGOAL_FRAMES, DEMO_ANYGOAL_EPISODES; writes
 # experiments/results/demo_anygoal.json).
-demo: demo-route demo-anygoal
+demo: install
+	$(PY) -m experiments.demo
+	$(PY) -m experiments.demo_anygoal
 
 demo-route: install
 	$(PY) -m experiments.demo
