@@ -12,22 +12,27 @@ from its start. The report, experiments/results/anygoal/REPORT.md, is written fr
     python -m experiments.anygoal --tasks 1 2 --methods regional  # the regional runs only, 8 min each
     python -m experiments.anygoal --tasks 3 --profiles sparse     # under the paper's reward
     python -m experiments.anygoal --tasks 3 --methods regional --train-extra "--rebalance 0.9" --variant rebalance
+    python -m experiments.anygoal --tasks 3 --stages evaluate report --greedy  # each step's most likely action
     python -m experiments.anygoal --stages report                 # only rewrite the report from the JSON
+
+A run already evaluated with its present checkpoint and selector keeps its row (the fingerprint in the JSON).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import shlex
 import sys
 from pathlib import Path
 
 from distnav.config import GOAL_FORMATS, GOAL_FRAMES
+from distnav.nav.settings import EvaluationSettings
 from distnav.runs import RunDir
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
-from experiments.reproduce import distnav_merged
+from experiments.reproduce import distnav_merged, fingerprint_stamp, runs_to_evaluate
 
 STAGES = ("train", "db", "evaluate", "report")
 METHODS = {"regional": "task", "a3c": "none"}
@@ -61,6 +66,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="more `distnav train` options for the runs, e.g. '--rebalance 0.9' (needs a --variant)")
     p.add_argument("--variant", default="",
                    help="a label for runs trained with --train-extra: their folders are <method>-any<input>-<variant>-s<seed>")
+    p.add_argument("--greedy", action="store_true",
+                   help="Evaluate with each step's most likely action (`distnav evaluate --greedy`), into "
+                        "task<T>-<kind>-greedy.json beside the sampled actions' results")
     args = p.parse_args(argv)
     if args.train_extra and not args.variant:
         p.error("--train-extra needs a --variant (runs trained otherwise must not share a folder)")
@@ -84,9 +92,17 @@ def episodes_file(task: str) -> Path:
     return RUNS / "episodes" / f"task{task}-{EPISODES[task]}-s{EPISODE_SEED}.json.gz"
 
 
-def results_json(task: str, kind: str) -> Path:
-    """kind: 'episodes' (over the fixed episodes) or 'route' (from the task's start)."""
-    return RESULTS / f"task{task}-{kind}.json"
+KINDS = ("episodes", "route")
+"""What a task's runs are evaluated on: its fixed episodes, and its own route from its start."""
+ACTIONS = {False: "", True: "-greedy"}
+"""Greedy actions? → the results file's suffix (sampled actions: none)."""
+RESULT_NAME = re.compile(rf"task(?P<task>[^-]+)-(?P<kind>{'|'.join(KINDS)})(?P<actions>-greedy)?")
+
+
+def results_json(task: str, kind: str, greedy: bool = False) -> Path:
+    """kind: 'episodes' (over the fixed episodes) or 'route' (from the task's start); greedy: of the runs
+    evaluated with each step's most likely action."""
+    return RESULTS / f"task{task}-{kind}{ACTIONS[greedy]}.json"
 
 
 def train(task: str, profile: str, method: str, args) -> Path:
@@ -142,18 +158,33 @@ def evaluate(task: str, profile: str, args) -> None:
     if not episodes.is_file():
         distnav("episodes", "--task", task, "--count", str(EPISODES[task]), "--seed", str(EPISODE_SEED),
                 "--out", str(episodes))
-    run_args = [a for r in runs for a in ("--run", str(r))]
-    distnav_merged(results_json(task, "episodes"), "evaluate", "--task", task, *run_args, "--episodes", str(episodes))
-    distnav_merged(results_json(task, "route"), "evaluate", "--task", task, *run_args)
+    sample = not args.greedy
+    settings = {"episodes": EvaluationSettings(trials=EPISODES[task], episodes=str(episodes), sample=sample),
+                "route": EvaluationSettings(sample=sample)}
+    extra = {"episodes": ["--episodes", str(episodes)], "route": []}
+    for kind in KINDS:
+        out = results_json(task, kind, args.greedy)
+        todo = runs_to_evaluate(out, runs, settings[kind].recorded())
+        for run in runs:
+            if run not in todo:
+                print(f"{run}: evaluated on the {kind} with this checkpoint and selector, kept", flush=True)
+        if todo:
+            distnav_merged(out, "evaluate", "--task", task, *[a for r in todo for a in ("--run", str(r))],
+                           *extra[kind], *(["--greedy", "--no-references"] if args.greedy else []),  # references: above
+                           finish=fingerprint_stamp(todo))
 
 
 # -------------------------------------------------------------------------------------------- the report
-def load_results() -> dict[str, dict[str, dict]]:
-    """{task: {'episodes': JSON, 'route': JSON}} of every task with results."""
+def load_results(folder: Path = RESULTS) -> dict[str, dict[str, dict]]:
+    """{task: {'episodes': JSON, 'route': JSON, 'episodes-greedy': ..., 'route-greedy': ...}} of every task with
+    results in ``folder``."""
     found: dict[str, dict[str, dict]] = {}
-    for path in sorted(RESULTS.glob("task*-*.json")):
-        task, kind = path.stem[len("task"):].rsplit("-", 1)
-        found.setdefault(task, {})[kind] = json.loads(path.read_text())
+    for path in sorted(folder.glob("task*-*.json")):
+        name = RESULT_NAME.fullmatch(path.stem)
+        if name is None:
+            print(f"{path}: not a results file of experiments.anygoal (task<T>-<kind>[-greedy].json)", file=sys.stderr)
+            raise SystemExit(2)
+        found.setdefault(name["task"], {})[name["kind"] + (name["actions"] or "")] = json.loads(path.read_text())
     return found
 
 
@@ -185,29 +216,35 @@ def render(results: dict[str, dict[str, dict]]) -> str:
              "(their heads know one goal), evaluated on the same episodes.", ""]
     for task, kinds in sorted(results.items()):
         lines += [f"## Task {task}", ""]
-        episodes = kinds.get("episodes")
-        route = kinds.get("route", {}).get("runs", {})
-        if episodes:
-            settings = episodes["settings"]
-            buckets = ["0", "1", "2", "3+"]
-            lines += [f"{settings['trials']} episodes ({settings.get('episodes')}), at most {settings['max_steps']} "
-                      f"actions, actions sampled (seed {settings['seed']}), the majority of the selector's last "
-                      f"{settings['smooth_k']} answers.", "",
-                      "| run | budget | success | SPL | Soft-SPL | distance left | hits (successes) | "
-                      + " | ".join(f"{b} doors" for b in buckets) + " | route from the start |",
-                      "|---|---|---|---|---|---|---|" + "---|" * len(buckets) + "---|"]
-            for name, row in {**episodes["runs"], **episodes.get("references", {})}.items():
-                groups = row.get("by_doors", {})
-                cells = [f"{_pct(groups[b]['success_rate'])} ({groups[b]['trials']})" if b in groups else "–"
-                         for b in buckets]
-                own = route.get(name) or next((r for r in route.values() if r.get("run") == row.get("run")), None)
-                label = name if row.get("run") else f"*{name}*"
-                lines.append(f"| {label} | {_budget(row) if row.get('run') else '–'} | {_pct(row['success_rate'])} | "
-                             f"{_num(row['spl'], '.3f')} | {_num(row.get('soft_spl'), '.3f')} | "
-                             f"{_num(row['final_distance'], '.1f')} | {_num(row['avg_collisions'], '.2f')} | "
-                             + " | ".join(cells) + f" | {_pct(own['success_rate']) if own else '–'} |")
-            lines.append("")
+        for suffix in ACTIONS.values():
+            if f"episodes{suffix}" in kinds:
+                lines += episodes_table(kinds[f"episodes{suffix}"], kinds.get(f"route{suffix}", {}).get("runs", {}))
     return "\n".join(lines) + "\n"
+
+
+def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
+    """The table of one evaluation over a task's episodes (its settings said above it), each run's success on
+    the task's route (``route``, the runs of that evaluation with the same actions) in the last column."""
+    settings = episodes["settings"]
+    buckets = ["0", "1", "2", "3+"]
+    actions = (f"actions sampled (seed {settings['seed']})" if settings.get("sample", True)
+               else "each step's most likely action (`--greedy`)")
+    lines = [f"{settings['trials']} episodes ({settings.get('episodes')}), at most {settings['max_steps']} actions, "
+             f"{actions}, the majority of the selector's last {settings['smooth_k']} answers.", "",
+             "| run | budget | success | SPL | Soft-SPL | distance left | hits (successes) | "
+             + " | ".join(f"{b} doors" for b in buckets) + " | route from the start |",
+             "|---|---|---|---|---|---|---|" + "---|" * len(buckets) + "---|"]
+    for name, row in {**episodes["runs"], **episodes.get("references", {})}.items():
+        groups = row.get("by_doors", {})
+        cells = [f"{_pct(groups[b]['success_rate'])} ({groups[b]['trials']})" if b in groups else "–"
+                 for b in buckets]
+        own = route.get(name) or next((r for r in route.values() if r.get("run") == row.get("run")), None)
+        label = name if row.get("run") else f"*{name}*"
+        lines.append(f"| {label} | {_budget(row) if row.get('run') else '–'} | {_pct(row['success_rate'])} | "
+                     f"{_num(row['spl'], '.3f')} | {_num(row.get('soft_spl'), '.3f')} | "
+                     f"{_num(row['final_distance'], '.1f')} | {_num(row['avg_collisions'], '.2f')} | "
+                     + " | ".join(cells) + f" | {_pct(own['success_rate']) if own else '–'} |")
+    return lines + [""]
 
 
 def write_report() -> Path:

@@ -244,6 +244,19 @@ def runs_to_evaluate(path: Path, runs: list[Path], settings: dict) -> list[Path]
     return [run for run in runs if done.get(str(run)) != fingerprint(run)]
 
 
+def fingerprint_stamp(runs: Sequence[Path]) -> Callable[[dict], None]:
+    """A ``finish`` for :func:`distnav_merged` that writes each of ``runs``' :func:`fingerprint` into its
+    row, taken now, before the evaluation (a training may still write a checkpoint meanwhile)."""
+    prints = {str(run): fingerprint(run) for run in runs}
+
+    def stamp(merged: dict) -> None:
+        for entry in merged["runs"].values():
+            if entry.get("run") in prints:
+                entry["fingerprint"] = prints[entry["run"]]
+
+    return stamp
+
+
 def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
     """Table II of every trained run of ``task`` (from its start and from random starts) that is not
     evaluated yet (:func:`runs_to_evaluate`), merged into the results JSON (:func:`merge_results`), and
@@ -260,13 +273,7 @@ def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str
             print(f"{run}: evaluated from {start} starts with this checkpoint and selector, kept", flush=True)
         if not runs:
             continue
-        prints = {str(run): fingerprint(run) for run in runs}  # before: a training may still write a checkpoint
-
-        def stamp(merged: dict) -> None:
-            for entry in merged["runs"].values():
-                if entry.get("run") in prints:
-                    entry["fingerprint"] = prints[entry["run"]]
-
+        stamp = fingerprint_stamp(runs)
         args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", start, "--smooth-k", str(smooth_k)]
         for run in runs:
             args += ["--run", str(run)]

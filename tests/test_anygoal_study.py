@@ -1,0 +1,92 @@
+"""experiments.anygoal: its evaluate stage (runs kept when evaluated with their checkpoint and selector; greedy
+actions into their own files) and the report written from those files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from distnav.nav.settings import EvaluationSettings
+from experiments import anygoal, reproduce
+
+
+def _row(run: str, success: float) -> dict:
+    return {"run": run, "success_rate": success, "spl": 0.5, "soft_spl": 0.6, "final_distance": 1.0,
+            "avg_collisions": 2.0, "budget": {"time_budget": "90m", "trained_frames": 1000, "trained_s": 5400},
+            "by_doors": {"0": {"success_rate": success, "trials": 3}}}
+
+
+@pytest.fixture
+def study(tmp_path, monkeypatch):
+    """experiments.anygoal on a folder of its own, `distnav` faked: → (runs, the calls made, the results folder)."""
+    monkeypatch.setattr(anygoal, "RUNS", tmp_path / "runs")
+    monkeypatch.setattr(anygoal, "RESULTS", tmp_path / "results")
+    (tmp_path / "results").mkdir()
+    runs = [tmp_path / "runs" / "task3" / "shaped" / name for name in ("regional-any-polar-s1", "a3c-any-polar-s1")]
+    for run in runs:
+        run.mkdir(parents=True)
+        (run / "checkpoint.pt").write_bytes(b"weights of " + run.name.encode())
+    asked = []
+
+    def fake_distnav(*args):  # what `distnav episodes` and `distnav evaluate --json` write
+        if args[0] == "episodes":
+            Path(args[args.index("--out") + 1]).parent.mkdir(parents=True, exist_ok=True)
+            Path(args[args.index("--out") + 1]).write_bytes(b"episodes")
+            return
+        named = [args[i + 1] for i, a in enumerate(args) if a == "--run"]
+        asked.append(args)
+        episodes = args[args.index("--episodes") + 1] if "--episodes" in args else None
+        settings = EvaluationSettings(trials=500 if episodes else 100, episodes=episodes,
+                                                sample="--greedy" not in args).recorded()
+        rows = {run: _row(run, len(asked) / 10) for run in named}
+        Path(args[args.index("--json") + 1]).write_text(json.dumps({"settings": settings, "runs": rows}))
+
+    monkeypatch.setattr(anygoal, "distnav", fake_distnav)
+    monkeypatch.setattr(reproduce, "distnav", fake_distnav)
+    monkeypatch.setattr(anygoal, "evaluated_runs", lambda task, profile, args: runs)
+    return runs, asked, tmp_path / "results"
+
+
+def test_the_evaluate_stage_keeps_runs_evaluated_with_their_checkpoint_and_puts_greedy_apart(study):
+    runs, asked, results = study
+    sampled, greedy = SimpleNamespace(greedy=False), SimpleNamespace(greedy=True)
+    anygoal.evaluate("3", "shaped", sampled)
+    assert [("--episodes" in a, "--greedy" in a) for a in asked] == [(True, False), (False, False)]
+    anygoal.evaluate("3", "shaped", sampled)  # nothing changed: nothing evaluated again
+    assert len(asked) == 2
+    anygoal.evaluate("3", "shaped", greedy)  # greedy actions: their own files, every run
+    assert [("--episodes" in a, "--greedy" in a, "--no-references" in a) for a in asked[2:]] == [
+        (True, True, True), (False, True, True)]
+    assert sorted(p.name for p in results.iterdir()) == ["task3-episodes-greedy.json", "task3-episodes.json",
+                                                        "task3-route-greedy.json", "task3-route.json"]
+    (runs[0] / "checkpoint.pt").write_bytes(b"trained on")  # a new checkpoint: that run again, alone
+    anygoal.evaluate("3", "shaped", sampled)
+    assert [[a[i + 1] for i, x in enumerate(a) if x == "--run"] for a in asked[4:]] == [[str(runs[0])]] * 2
+    rows = json.loads((results / "task3-episodes.json").read_text())["runs"]
+    assert rows[str(runs[0])]["success_rate"] == 0.5 and rows[str(runs[1])]["success_rate"] == 0.1
+    assert rows[str(runs[0])]["fingerprint"] == reproduce.fingerprint(runs[0])
+
+
+def test_the_report_has_a_table_for_each_kind_of_actions(study):
+    runs, _, results = study
+    anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=False))
+    anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=True))
+    text = anygoal.render(anygoal.load_results(results))
+    assert text.count("## Task 3") == 1 and text.count("| run | budget |") == 2
+    sampled, greedy = text.split("most likely action")
+    assert "actions sampled (seed 0)" in sampled and "`--greedy`" in greedy
+    assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | 10 % |" in sampled  # the first evaluation's rows
+    assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | 30 % |" in greedy
+    assert greedy.splitlines()[4].endswith("| 40 % |")  # each table's route column from its own actions
+
+
+def test_a_stray_file_among_the_results_is_named(tmp_path, capsys):
+    (tmp_path / "task3-episodes-old.json").write_text("{}")
+    with pytest.raises(SystemExit) as stopped:
+        anygoal.load_results(tmp_path)
+    assert stopped.value.code == 2
+    assert capsys.readouterr().err == (f"{tmp_path / 'task3-episodes-old.json'}: not a results file of "
+                                       "experiments.anygoal (task<T>-<kind>[-greedy].json)\n")
