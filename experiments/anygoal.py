@@ -30,9 +30,10 @@ from pathlib import Path
 from distnav.config import GOAL_FORMATS, GOAL_FRAMES
 from distnav.nav.settings import EvaluationSettings
 from distnav.runs import RunDir
+from distnav.train.config import parse_duration
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
-from experiments.reproduce import distnav_merged, fingerprint_stamp, runs_to_evaluate
+from experiments.reproduce import distnav_merged, fingerprint_stamp, runs_to_evaluate, trained_seconds
 
 STAGES = ("train", "db", "evaluate", "report")
 METHODS = {"regional": "task", "a3c": "none"}
@@ -109,9 +110,13 @@ def train(task: str, profile: str, method: str, args) -> Path:
     """Train (or resume, or keep) one any-goal run; → its folder."""
     out = run_dir(task, profile, method, args.seed, args.goal_frame, args.goal_format, args.variant)
     budget = args.budget or BUDGETS[task]
-    folder = RunDir(out)
-    if folder.checkpoint.is_file():
-        distnav("train", "--resume", str(out), "--time-budget", budget)  # refuses, harmlessly, when it is done
+    done = trained_seconds(out)
+    if done is not None and done >= parse_duration(budget) - 1.0:
+        print(f"{out}: trained ({done:.0f} s), kept", flush=True)
+        return out
+    if done is not None:
+        print(f"\n{out}: trained {done:.0f} s of {budget}; resuming", flush=True)
+        distnav("train", "--resume", str(out), "--time-budget", budget)
         return out
     distnav("train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
             "--resolution", str(args.resolution), "--time-budget", budget, "--seed", str(args.seed),
