@@ -30,10 +30,9 @@ from pathlib import Path
 from distnav.config import GOAL_FORMATS, GOAL_FRAMES
 from distnav.nav.settings import EvaluationSettings
 from distnav.runs import RunDir
-from distnav.train.config import parse_duration
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
-from experiments.reproduce import distnav_merged, fingerprint_stamp, runs_to_evaluate, trained_seconds
+from experiments.reproduce import distnav_merged, fingerprint_stamp, runs_to_evaluate, train_to_budget
 
 STAGES = ("train", "db", "evaluate", "report")
 METHODS = {"regional": "task", "a3c": "none"}
@@ -110,18 +109,11 @@ def train(task: str, profile: str, method: str, args) -> Path:
     """Train (or resume, or keep) one any-goal run; → its folder."""
     out = run_dir(task, profile, method, args.seed, args.goal_frame, args.goal_format, args.variant)
     budget = args.budget or BUDGETS[task]
-    done = trained_seconds(out)
-    if done is not None and done >= parse_duration(budget) - 1.0:
-        print(f"{out}: trained ({done:.0f} s), kept", flush=True)
-        return out
-    if done is not None:
-        print(f"\n{out}: trained {done:.0f} s of {budget}; resuming", flush=True)
-        distnav("train", "--resume", str(out), "--time-budget", budget)
-        return out
-    distnav("train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
-            "--resolution", str(args.resolution), "--time-budget", budget, "--seed", str(args.seed),
-            "--goal-frame", args.goal_frame, "--goal-format", args.goal_format, *shlex.split(args.train_extra),
-            "--out", str(out), "--force")
+    train_to_budget(out, budget, [
+        "train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
+        "--resolution", str(args.resolution), "--time-budget", budget, "--seed", str(args.seed),
+        "--goal-frame", args.goal_frame, "--goal-format", args.goal_format, *shlex.split(args.train_extra),
+        "--out", str(out)])
     return out
 
 

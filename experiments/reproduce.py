@@ -146,18 +146,25 @@ def profile_changes(run: Path, profile: str, options: Sequence[str] = ()) -> lis
 
 
 def train(spec: RunSpec, budget: str, resolution: int, checkpoint_every: float | None = None) -> None:
-    done = trained_seconds(spec.path)
-    changes = profile_changes(spec.path, spec.profile, spec.extra) if done is not None else []
+    changes = profile_changes(spec.path, spec.profile, spec.extra) if trained_seconds(spec.path) is not None else []
     if changes:
         print(f"\n{spec.path}: the '{spec.profile}' profile has changed since this run ({', '.join(changes)}); "
               "retraining", flush=True)
-    if done is None or changes:  # new, started and stopped before its first checkpoint, or stale
-        distnav(*spec.train_args(budget, resolution, checkpoint_every), "--force")
+    train_to_budget(spec.path, budget, spec.train_args(budget, resolution, checkpoint_every), retrain=bool(changes))
+
+
+def train_to_budget(run: Path, budget: str, train_args: Sequence[str], retrain: bool = False) -> None:
+    """Bring ``run`` to its time ``budget``: keep it if it has trained that long, resume it if it stopped
+    short, else (new, stopped before its first checkpoint, or ``retrain``) `distnav TRAIN_ARGS --force`.
+    (`distnav train --resume` of a finished run exits 2: a study must not call it.)"""
+    done = trained_seconds(run)
+    if done is None or retrain:
+        distnav(*train_args, "--force")
     elif done < parse_duration(budget) - 1.0:
-        print(f"\n{spec.path}: trained {done:.0f} s of {budget}; resuming", flush=True)
-        distnav("train", "--resume", str(spec.path), "--time-budget", budget)
+        print(f"\n{run}: trained {done:.0f} s of {budget}; resuming", flush=True)
+        distnav("train", "--resume", str(run), "--time-budget", budget)
     else:
-        print(f"{spec.path}: trained ({done:.0f} s), kept", flush=True)
+        print(f"{run}: trained ({done:.0f} s), kept", flush=True)
 
 
 def build_db(spec: RunSpec) -> None:

@@ -95,11 +95,12 @@ def test_a_stray_file_among_the_results_is_named(tmp_path, capsys):
 def test_the_train_stage_keeps_a_finished_run_resumes_a_stopped_one_and_starts_a_new_one(tmp_path, monkeypatch):
     monkeypatch.setattr(anygoal, "RUNS", tmp_path)
     asked = []
-    monkeypatch.setattr(anygoal, "distnav", lambda *args: asked.append(args))
+    monkeypatch.setattr(reproduce, "distnav", lambda *args: asked.append(args))
     args = anygoal.parse_args(["--tasks", "3", "--budget", "90m"])
     for done, expected in ((5400.0, None), (1200.0, "--resume"), (None, "--task")):
-        monkeypatch.setattr(anygoal, "trained_seconds", lambda run: done)
+        monkeypatch.setattr(reproduce, "trained_seconds", lambda run: done)
         asked.clear()
         out = anygoal.train("3", "shaped", "regional", args)
         assert out == tmp_path / "task3" / "shaped" / "regional-any-polar-s1"
         assert [a[1] for a in asked] == ([expected] if expected else [])  # a finished run: no `distnav train`
+    assert asked[-1][-1] == "--force"  # a new run: over whatever a start stopped before its first checkpoint left
