@@ -146,7 +146,7 @@ def profile_changes(run: Path, profile: str, options: Sequence[str] = ()) -> lis
 
 
 def train(spec: RunSpec, budget: str, resolution: int, checkpoint_every: float | None = None) -> None:
-    changes = profile_changes(spec.path, spec.profile, spec.extra) if trained_seconds(spec.path) is not None else []
+    changes = profile_changes(spec.path, spec.profile, spec.extra) if RunDir(spec.path).is_trained() else []
     if changes:
         print(f"\n{spec.path}: the '{spec.profile}' profile has changed since this run ({', '.join(changes)}); "
               "retraining", flush=True)
