@@ -498,6 +498,8 @@ class _Session:
         if failed is not None:
             self.failure = self.failure or failed[1]
             self.status, self.reason = failed
+        if self.status == "budget":  # the last synchronisation adds the other ranks' last updates: say the final count
+            self.reason = self.budget.reached(self.counters.snapshot(), self.elapsed()) or self.reason
         self.sync.close()
         try:
             self.checkpoints.save(self.status)
