@@ -241,7 +241,35 @@ def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
                      f"{_num(row['spl'], '.3f')} | {_num(row.get('soft_spl'), '.3f')} | "
                      f"{_num(row['final_distance'], '.1f')} | {_num(row['avg_collisions'], '.2f')} | "
                      + " | ".join(cells) + f" | {_pct(own['success_rate']) if own else '–'} |")
-    return lines + [""]
+    return lines + [""] + failures_table(episodes["runs"])
+
+
+STOPPED_IN = 5
+"""How many regions a run's line in the failures table names (those where most failed episodes stopped)."""
+
+
+def failures_table(runs: dict[str, dict]) -> list[str]:
+    """Where each run's failed episodes stopped: the regions of their last poses, most first, and (any-goal
+    runs, ``failed_at``) the job the plan had the acting head do there: a door to cross or the goal."""
+    rows = []
+    for name, row in runs.items():
+        failed = row["trials"] - row["successes"]
+        where = row.get("failed_at")
+        counts = ({region: sum(jobs.values()) for region, jobs in where.items()} if where is not None
+                  else row.get("failed_in") or {})
+        if not failed or not counts:
+            continue
+        shown = sorted(counts, key=lambda region: -counts[region])[:STOPPED_IN]
+        parts = [f"{region} {counts[region]}" + (" (" + ", ".join(f"{job}: {n}" for job, n in where[region].items())
+                                                 + ")" if where is not None else "") for region in shown]
+        rest = sum(counts.values()) - sum(counts[region] for region in shown)
+        rows.append(f"| {name} | {failed} | " + "; ".join(parts) + (f"; elsewhere {rest}" if rest else "") + " |")
+    if not rows:
+        return []
+    return ["Where the failed episodes stopped: the region of the last pose (the regions with most failures), and for "
+            "runs evaluated since `failed_at` was recorded, what the plan had the acting head do there (a door to "
+            "cross, or the goal).", "",
+            "| run | failed | stopped in (episodes) |", "|---|---|---|", *rows, ""]
 
 
 def write_report() -> Path:

@@ -169,6 +169,31 @@ def test_an_any_goal_run_evaluates_over_episodes_with_the_door_breakdown(tmp_pat
     assert set(row["by_doors"]) <= {"0", "1"} and sum(g["trials"] for g in row["by_doors"].values()) == 6
     oracle = data["references"]["shortest-path oracle"]
     assert oracle["success_rate"] == 1.0 and oracle["spl"] == 1.0 and oracle["soft_spl"] == 1.0
+    # Where the failures stopped, and the job the plan gave the head there; the references have no plan.
+    assert sum(sum(jobs.values()) for jobs in row["failed_at"].values()) == row["trials"] - row["successes"]
+    assert "failed_at" not in oracle
+
+
+def test_failed_at_names_the_region_and_the_job_the_plan_gave_its_head(rooms):
+    from distnav.nav.evaluate import GOAL_JOB, EvaluationRow, failed_at
+    from distnav.nav.metrics import TrialResult
+
+    world = load_world(load_task(rooms))
+    a, b = (world.region_index(n) for n in ("room_a", "room_b"))
+    door = world.graph.doors[0].id
+    in_a, in_b = world.region_poses(a)[0], world.region_poses(b)[0]
+
+    def trial(success, last_pose, told):
+        return TrialResult(success=success, actions=2, collisions=0, shortest=1, final_distance=0 if success else 3,
+                           poses=np.array([in_a, in_a, last_pose]), doors=np.array([door, told]))
+
+    trials = [trial(False, in_a, door), trial(False, in_a, door), trial(False, in_b, -1), trial(False, in_b, door),
+              trial(True, in_b, -1)]
+    row = EvaluationRow("regional", "run", {}, trials, world=world)
+    assert failed_at(row) == {"room_a": {f"door {door} → room_b": 2},
+                              "room_b": {GOAL_JOB: 1, f"door {door} → room_a": 1}}
+    assert failed_at(EvaluationRow("oracle", "reference", {}, [TrialResult(False, 1, 0, 1, 1, np.array([in_a, in_a]))],
+                                   world=world)) is None
 
 
 def test_navigate_prints_the_plan_and_refuses_bad_goals_in_one_line(rooms_run):

@@ -14,8 +14,9 @@ from experiments import anygoal, reproduce
 
 
 def _row(run: str, success: float) -> dict:
-    return {"run": run, "success_rate": success, "spl": 0.5, "soft_spl": 0.6, "final_distance": 1.0,
-            "avg_collisions": 2.0, "budget": {"time_budget": "90m", "trained_frames": 1000, "trained_s": 5400},
+    return {"run": run, "trials": 500, "successes": round(500 * success), "success_rate": success, "spl": 0.5,
+            "soft_spl": 0.6, "final_distance": 1.0, "avg_collisions": 2.0,
+            "budget": {"time_budget": "90m", "trained_frames": 1000, "trained_s": 5400},
             "by_doors": {"0": {"success_rate": success, "trials": 3}}}
 
 
@@ -81,6 +82,21 @@ def test_the_report_has_a_table_for_each_kind_of_actions(study):
     assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | 10 % |" in sampled  # the first evaluation's rows
     assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | 30 % |" in greedy
     assert greedy.splitlines()[4].endswith("| 40 % |")  # each table's route column from its own actions
+
+
+def test_the_failures_table_names_regions_most_first_and_the_plans_job_where_recorded():
+    runs = {"any": {"trials": 10, "successes": 4, "failed_in": {"hall": 1, "lobby": 5},
+                    "failed_at": {"hall": {"the goal": 1}, "lobby": {"door 3 → hall": 4, "the goal": 1}}},
+            "route": {"trials": 10, "successes": 9, "failed_in": {"lobby": 1}},
+            "perfect": {"trials": 10, "successes": 10, "failed_in": {}, "failed_at": {}}}
+    lines = anygoal.failures_table(runs)
+    assert lines[-4:] == ["|---|---|---|",
+                          "| any | 6 | lobby 5 (door 3 → hall: 4, the goal: 1); hall 1 (the goal: 1) |",
+                          "| route | 1 | lobby 1 |", ""]
+    regions = {f"r{i}": i + 1 for i in range(anygoal.STOPPED_IN)} | {"r_": 1}
+    many = {"run": {"trials": 20, "successes": 4, "failed_in": regions}}
+    assert anygoal.failures_table(many)[-2].endswith("; elsewhere 1 |")
+    assert anygoal.failures_table({"perfect": runs["perfect"]}) == []
 
 
 def test_a_stray_file_among_the_results_is_named(tmp_path, capsys):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -74,6 +75,9 @@ class EvaluationReport:
         def entry(r):
             row = {"run": r.run_dir, **{k: clean(v) for k, v in r.summary.items()},
                    "steps_per_second": round(r.steps_per_second, 1), "failed_in": failed_in(r)}
+            jobs = failed_at(r)
+            if jobs is not None:
+                row["failed_at"] = jobs
             if r.budget is not None:
                 row["budget"] = r.budget
             return row
@@ -134,6 +138,35 @@ def failed_in(row: EvaluationRow) -> dict[str, int] | None:
     last = [int(row.world.pose_region[t.poses[-1]]) for t in row.trials if not t.success and len(t.poses)]
     counts = np.bincount(np.asarray(last, dtype=np.int64), minlength=len(names))
     return {name: int(n) for name, n in zip(names, counts) if n}
+
+
+GOAL_JOB = "the goal"
+""":func:`failed_at`'s name for the job of a head told the goal itself (the goal's region)."""
+
+
+def failed_at(row: EvaluationRow) -> dict[str, dict[str, int]] | None:
+    """Where the failed trials of an any-goal run stopped and what the plan had the acting head do there:
+    {region of the last pose: {"door <id> → <region across it>" or :data:`GOAL_JOB`: trials}}, the regions
+    in the task's order, the most frequent job first; None for a policy without a plan (a route-trained run,
+    the references). A door that does not touch the last pose's region (the selector's region was another)
+    is named with both its regions."""
+    if row.world is None:
+        return None
+    failed = [t for t in row.trials if not t.success and len(t.poses) and t.doors is not None and len(t.doors)]
+    if not failed:
+        return None if not any(t.doors is not None for t in row.trials) else {}
+    names, graph = list(row.world.region_names), row.world.graph
+    jobs: dict[int, Counter] = {}
+    for t in failed:
+        region, door = int(row.world.pose_region[t.poses[-1]]), int(t.doors[-1])
+        if door < 0:
+            job = GOAL_JOB
+        elif region in graph.doors[door].regions:
+            job = f"door {door} → {names[graph.doors[door].other(region)]}"
+        else:
+            job = f"door {door} ({' ↔ '.join(names[k] for k in graph.doors[door].regions)})"
+        jobs.setdefault(region, Counter())[job] += 1
+    return {names[k]: dict(jobs[k].most_common()) for k in sorted(jobs)}
 
 
 def evaluate(
