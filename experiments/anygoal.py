@@ -260,8 +260,10 @@ def failures_table(runs: dict[str, dict]) -> list[str]:
         if not failed or not counts:
             continue
         shown = sorted(counts, key=lambda region: -counts[region])[:STOPPED_IN]
-        parts = [f"{region} {counts[region]}" + (" (" + ", ".join(f"{job}: {n}" for job, n in where[region].items())
-                                                 + ")" if where is not None else "") for region in shown]
+        parts = [f"{region} {counts[region]}" for region in shown]
+        if where is not None:
+            parts = [f"{part} ({', '.join(f'{job}: {n}' for job, n in where[region].items())})"
+                     for part, region in zip(parts, shown)]
         rest = sum(counts.values()) - sum(counts[region] for region in shown)
         rows.append(f"| {name} | {failed} | " + "; ".join(parts) + (f"; elsewhere {rest}" if rest else "") + " |")
     if not rows:

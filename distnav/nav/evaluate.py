@@ -150,11 +150,9 @@ def failed_at(row: EvaluationRow) -> dict[str, dict[str, int]] | None:
     in the task's order, the most frequent job first; None for a policy without a plan (a route-trained run,
     the references). A door that does not touch the last pose's region (the selector's region was another)
     is named with both its regions."""
-    if row.world is None:
+    if row.world is None or all(t.doors is None for t in row.trials):
         return None
-    failed = [t for t in row.trials if not t.success and len(t.poses) and t.doors is not None and len(t.doors)]
-    if not failed:
-        return None if not any(t.doors is not None for t in row.trials) else {}
+    failed = [t for t in row.trials if not t.success and len(t.doors)]
     names, graph = list(row.world.region_names), row.world.graph
     jobs: dict[int, Counter] = {}
     for t in failed:
