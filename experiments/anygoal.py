@@ -254,15 +254,13 @@ def failures_table(runs: dict[str, dict]) -> list[str]:
     rows = []
     for name, row in runs.items():
         failed = row["trials"] - row["successes"]
-        where = row.get("failed_at")
-        counts = ({region: sum(jobs.values()) for region, jobs in where.items()} if where is not None
-                  else row.get("failed_in") or {})
+        counts, where = row.get("failed_in") or {}, row.get("failed_at")
         if not failed or not counts:
             continue
         shown = sorted(counts, key=lambda region: -counts[region])[:STOPPED_IN]
         parts = [f"{region} {counts[region]}" for region in shown]
         if where is not None:
-            parts = [f"{part} ({', '.join(f'{job}: {n}' for job, n in where[region].items())})"
+            parts = [f"{part} ({', '.join(f'{job}: {n}' for job, n in where.get(region, {}).items())})"
                      for part, region in zip(parts, shown)]
         rest = sum(counts.values()) - sum(counts[region] for region in shown)
         rows.append(f"| {name} | {failed} | " + "; ".join(parts) + (f"; elsewhere {rest}" if rest else "") + " |")
