@@ -202,11 +202,16 @@ def merge_results(path: Path, new: dict, finish: Callable[[dict], object] | None
                       for name, entry in new.get("runs", {}).items()}
     if old.get("settings") == new.get("settings"):
         # A run is the same run under another name (an evaluation names runs by method, or by folder when
-        # two share a method): its old row goes.
-        evaluated = set(new["runs"]) | set(merged["runs"])
-        kept = {name: entry for name, entry in old.get("runs", {}).items()
-                if name not in evaluated and entry.get("run", name) not in evaluated}
-        merged["runs"] = {**kept, **merged["runs"]}
+        # two share a method): its new row takes the old one's place, so the rows keep the order in which the
+        # runs were first evaluated; runs new to the file come last.
+        fresh, rows = merged["runs"], {}
+        for name, entry in old.get("runs", {}).items():
+            again = next((key for key in (name, entry.get("run", name)) if key in fresh), None)
+            if again is None:
+                rows[name] = entry
+            else:
+                rows[again] = fresh[again]
+        merged["runs"] = {**rows, **{name: entry for name, entry in fresh.items() if name not in rows}}
     if finish is not None:
         finish(merged)
     text = json.dumps(merged, indent=2) + "\n"

@@ -217,7 +217,8 @@ def test_evaluations_merge_with_the_rows_of_earlier_runs(tmp_path):
     merged = reproduce.merge_results(path, {"settings": settings, "references": {}, "runs": {"new": {"successes": 2}}})
     assert set(merged["runs"]) == {"old", "new"} and json.loads(path.read_text()) == merged
     again = reproduce.merge_results(path, {"settings": settings, "references": {}, "runs": {"old": {"successes": 5}}})
-    assert again["runs"]["old"] == {"successes": 5}  # a run evaluated again replaces its row
+    assert again["runs"]["old"] == {"successes": 5}  # a run evaluated again replaces its row, in its place
+    assert list(again["runs"]) == ["old", "new"] and list(json.loads(path.read_text())["runs"]) == ["old", "new"]
     renamed = reproduce.merge_results(path, {"settings": settings, "references": {},
                                              "runs": {"regional": {"run": "runs/r1", "successes": 3}}})
     renamed = reproduce.merge_results(path, {"settings": settings, "references": {},
