@@ -227,10 +227,12 @@ def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
     actions = (f"actions sampled (seed {settings['seed']})" if settings.get("sample", True)
                else "each step's most likely action (`--greedy`)")
     lines = [f"{settings['trials']} episodes ({settings.get('episodes')}), at most {settings['max_steps']} actions, "
-             f"{actions}, the majority of the selector's last {settings['smooth_k']} answers.", "",
-             "| run | budget | success | SPL | Soft-SPL | distance left | hits (successes) | "
+             f"{actions}, the majority of the selector's last {settings['smooth_k']} answers. SPL counts actions "
+             "(every turn and blocked move); SPL (m) counts the metres walked, as habitat-lab does (–: evaluated before "
+             "it was recorded).", "",
+             "| run | budget | success | SPL | SPL (m) | Soft-SPL | distance left | hits (successes) | "
              + " | ".join(f"{b} doors" for b in buckets) + " | route from the start |",
-             "|---|---|---|---|---|---|---|" + "---|" * len(buckets) + "---|"]
+             "|---|---|---|---|---|---|---|---|" + "---|" * len(buckets) + "---|"]
     for name, row in {**episodes["runs"], **episodes.get("references", {})}.items():
         groups = row.get("by_doors", {})
         cells = [f"{_pct(groups[b]['success_rate'])} ({groups[b]['trials']})" if b in groups else "–"
@@ -238,7 +240,7 @@ def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
         own = route.get(name) or next((r for r in route.values() if r.get("run") == row.get("run")), None)
         label = name if row.get("run") else f"*{name}*"
         lines.append(f"| {label} | {_budget(row) if row.get('run') else '–'} | {_pct(row['success_rate'])} | "
-                     f"{_num(row['spl'], '.3f')} | {_num(row.get('soft_spl'), '.3f')} | "
+                     f"{_num(row['spl'], '.3f')} | {_num(row['spl_metres'], '.3f') if 'spl_metres' in row else '–'} | {_num(row.get('soft_spl'), '.3f')} | "
                      f"{_num(row['final_distance'], '.1f')} | {_num(row['avg_collisions'], '.2f')} | "
                      + " | ".join(cells) + f" | {_pct(own['success_rate']) if own else '–'} |")
     return lines + [""] + failures_table(episodes["runs"])

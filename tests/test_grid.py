@@ -1,6 +1,7 @@
 """The traversable grid on meshes with known answers."""
 
 import numpy as np
+import pytest
 import trimesh
 
 from distnav.world.grid import FORWARD, LEFT, RIGHT, bfs_to_targets, build_grid
@@ -91,6 +92,28 @@ def test_diagonal_moves_with_45_degree_turns():
     grid = grid_of(two_rooms(), headings=8)
     start = grid.cell_index()[(0, 0)] * 8 + 1  # 45°
     assert np.allclose(grid.pose_xyt(grid.next_pose[start, FORWARD])[:2], [1.0, 1.8])
+
+
+def test_metres_to_a_cell_follow_forward_moves_and_cost_nothing_to_turn():
+    grid = grid_of(two_rooms(table=True), headings=8)
+    goal = grid.cell_index()[(0, 0)]
+    metres = grid.metres_to([goal])
+    assert metres[goal] == 0.0 and np.isfinite(metres).all()
+    # The one-step neighbours: a straight step is 0.4 m, a diagonal one 0.4·√2 (no turn is charged).
+    steps = {}
+    for heading in range(8):
+        nxt = grid.next_pose[goal * 8 + heading, FORWARD]
+        if nxt >= 0:
+            steps[heading % 2] = metres[nxt // 8]
+    assert steps == pytest.approx({0: 0.4, 1: 0.4 * np.sqrt(2)})
+    # Every cell is at least its straight-line distance away, and no farther than a neighbour's way plus the step.
+    straight = np.linalg.norm(grid.positions - grid.positions[goal], axis=1)
+    assert (metres >= straight - 1e-9).all()
+    fwd = grid.forward_cell_neighbours()
+    for cell in range(grid.num_cells):
+        for nxt in fwd[cell][fwd[cell] >= 0]:
+            step = np.linalg.norm(grid.positions[nxt] - grid.positions[cell])
+            assert metres[cell] <= metres[nxt] + step + 1e-9
 
 
 def test_y_up_glb_loads_like_the_z_up_original(tmp_path):

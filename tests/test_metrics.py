@@ -30,6 +30,16 @@ def test_spl_by_hand():
     assert math.isnan(spl([], [], []))
 
 
+def test_spl_in_metres_counts_the_metres_walked_and_needs_them_measured():
+    turned = TrialResult(True, 20, 5, 10, 0, shortest_metres=3.2, walked_metres=3.2)  # straight, with turns and bumps
+    strayed = TrialResult(True, 20, 0, 10, 0, shortest_metres=3.2, walked_metres=6.4)
+    failed = TrialResult(False, 1000, 0, 10, 4, shortest_metres=3.2, walked_metres=1.0)
+    s = summarize([turned, strayed, failed])
+    assert s["spl"] == pytest.approx((0.5 + 0.5 + 0) / 3)  # in actions the two successes look alike
+    assert s["spl_metres"] == pytest.approx((1.0 + 0.5 + 0) / 3)
+    assert summarize([turned, trial(True, 20)])["spl_metres"] is None  # a trial without its metres
+
+
 def test_means_over_successful_trials_only():
     assert mean_over_successes([10, 1000, 30], [True, False, True]) == 20.0
     assert mean_over_successes([10, 20], [False, False]) is None
@@ -72,6 +82,8 @@ def test_oracle_succeeds_every_time_with_spl_one_and_no_hits(world):
     results = run_trials(OraclePolicy(envs), envs, trials=10, progress=False)
     s = summarize(results)
     assert s["successes"] == 10 and s["spl"] == 1.0 and s["avg_collisions"] == 0.0
+    # The shortest route in actions is a shortest walk here: 3.6 m of forward moves on the 0.4 m lattice.
+    assert s["spl_metres"] == 1.0 and results[0].walked_metres == pytest.approx(results[0].shortest_metres)
     assert s["avg_length"] == 12.0 and s["final_distance"] == 0.0  # the task's shortest route
     first = results[0]
     assert first.poses[0] == world.start_pose and world.distances()[first.poses[-1]] == 0
@@ -84,6 +96,7 @@ def test_always_forward_into_a_wall_never_succeeds(facing_wall):
     s = summarize(results)
     assert s["successes"] == 0 and s["spl"] == 0.0 and s["avg_length"] is None
     assert all(r.actions == 50 and r.collisions == 47 for r in results)
+    assert all(r.walked_metres == pytest.approx(1.2) for r in results)  # the three moves; the 47 bumps walk none
     end = facing_wall.poses_xyt[results[0].poses[-1]]
     assert end[:2] == pytest.approx((0.6, 2.6))
     assert s["final_distance"] == facing_wall.distances()[results[0].poses[-1]]
@@ -105,7 +118,7 @@ def test_evaluate_reports_the_reference_rows(world):
     oracle = data["references"]["shortest-path oracle"]
     assert oracle["success_rate"] == 1.0 and oracle["spl"] == 1.0 and oracle["trials"] == 6
     table = report.to_markdown()
-    assert "| *shortest-path oracle* | 6/6 | 0.00 | 12.00 | 1.000 | 1.000 | 0.0 | N/A |" in table
+    assert "| *shortest-path oracle* | 6/6 | 0.00 | 12.00 | 1.000 | 1.000 | 1.000 | 0.0 | N/A |" in table
 
 
 def test_random_starts_are_seeded_and_the_same_for_every_row(world):

@@ -97,16 +97,17 @@ class EvaluationReport:
             missing = value is None or (isinstance(value, float) and not np.isfinite(value))
             return na if missing else format(value, spec)
 
-        head = (f"| {self.task} | Success rate | Average hitting times | Average length | SPL | Soft-SPL | "
+        head = (f"| {self.task} | Success rate | Average hitting times | Average length | SPL | SPL (m) | Soft-SPL | "
                 "Distance left | Selector accuracy |")
-        lines = [head, "|---|---|---|---|---|---|---|---|"]
+        lines = [head, "|---|---|---|---|---|---|---|---|---|"]
         for r in self.rows:
             s = r.summary
             label = r.name if r.kind == "run" else f"*{r.name}*"
             sel = na if s["selector_accuracy"] is None else f"{100 * s['selector_accuracy']:.1f}%"
             lines.append(
                 f"| {label} | {s['successes']}/{s['trials']} | {fmt(s['avg_collisions'], '.2f')} | "
-                f"{fmt(s['avg_length'], '.2f')} | {fmt(s['spl'], '.3f')} | {fmt(s.get('soft_spl'), '.3f')} | "
+                f"{fmt(s['avg_length'], '.2f')} | {fmt(s['spl'], '.3f')} | {fmt(s.get('spl_metres'), '.3f')} | "
+                f"{fmt(s.get('soft_spl'), '.3f')} | "
                 f"{fmt(s['final_distance'], '.1f')} | {sel} |"
             )
         settings = self.settings
@@ -125,7 +126,7 @@ class EvaluationReport:
             f"{settings['trials']} trials per row from {whence}, "
             f"at most {settings['max_steps']} actions, "
             f"actions {'sampled' if settings.get('sample', True) else 'greedy'}, seed {settings['seed']}; hitting times and length over successful trials only; "
-            "distance left in actions."
+            "SPL counts actions (turns and blocked moves too), SPL (m) metres walked (habitat-lab's); distance left in actions."
         )
         return "\n".join(lines)
 
@@ -244,7 +245,7 @@ def by_doors(results: list[TrialResult], episodes: list[dict]) -> dict[str, dict
     groups: dict[str, list[TrialResult]] = {}
     for result, episode in zip(results, episodes):
         groups.setdefault(door_bucket(episode["num_doors"]), []).append(result)
-    keep = ("trials", "successes", "success_rate", "spl", "soft_spl", "final_distance", "avg_collisions")
+    keep = ("trials", "successes", "success_rate", "spl", "spl_metres", "soft_spl", "final_distance", "avg_collisions")
     return {bucket: {k: summarize(groups[bucket])[k] for k in keep} for bucket in DOOR_BUCKETS if bucket in groups}
 
 

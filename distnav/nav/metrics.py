@@ -7,7 +7,10 @@ one policy (:func:`summarize`, keys :data:`JSON_KEYS`):
 * average hitting times and average length — mean collisions and mean actions over the
   *successful* trials only, as the paper defines them (None when no trial succeeded);
 * SPL (Anderson et al. 2018) — mean over all trials of S_i · l_i / max(p_i, l_i), with l_i the
-  shortest path length and p_i the actions taken;
+  shortest path length and p_i the actions taken, both in actions: every turn and every blocked move counts;
+* SPL in metres — the same with l_i the geodesic distance in metres and p_i the metres walked, as
+  habitat-lab measures it (a turn or a blocked move walks none): how far the walk strayed, not how often the
+  robot turned or bumped;
 * Soft-SPL (habitat-lab) — mean of (1 − d_i / l_i)⁺ · l_i / max(p_i, l_i), d_i the final distance: credit for
   progress, success or not;
 * final distance — mean geodesic distance (actions) from the last pose to the goal;
@@ -22,7 +25,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "spl", "soft_spl",
+JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "spl", "spl_metres", "soft_spl",
              "final_distance", "selector_accuracy")
 """The keys of :func:`summarize` (and of each row of ``distnav evaluate --json``)."""
 
@@ -48,6 +51,10 @@ class TrialResult:
     """(actions,) world region index of the pose each action was chosen at."""
     taken: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     """(actions,) the actions chosen, in order (indices into :data:`distnav.env.ACTION_NAMES`)."""
+    shortest_metres: float = float("nan")
+    """Geodesic distance from the start to the goal, metres (the l_i of SPL in metres; NaN: not measured)."""
+    walked_metres: float = float("nan")
+    """Metres walked (the p_i of SPL in metres)."""
     doors: np.ndarray | None = None
     """(actions,) the door of the region graph the plan led to at each step (−1: none, the goal itself);
     None for a policy without a plan (route-trained runs, the references)."""
@@ -62,6 +69,14 @@ def spl(success: Sequence[bool], shortest: Sequence[float], taken: Sequence[floa
         return float("nan")
     ratio = np.divide(l, np.maximum(p, l), out=np.ones_like(l), where=np.maximum(p, l) > 0)
     return float(np.mean(s * ratio))
+
+
+def spl_metres(trials: Sequence[TrialResult]) -> float | None:
+    """SPL in metres over ``trials``; None when a trial did not measure its metres."""
+    shortest, walked = [t.shortest_metres for t in trials], [t.walked_metres for t in trials]
+    if not np.all(np.isfinite(shortest + walked)):
+        return None
+    return spl([t.success for t in trials], shortest, walked)
 
 
 def soft_spl(shortest: Sequence[float], taken: Sequence[float], final: Sequence[float]) -> float:
@@ -102,6 +117,7 @@ def summarize(trials: Sequence[TrialResult]) -> dict[str, Any]:
         "avg_collisions": mean_over_successes([t.collisions for t in trials], success),
         "avg_length": mean_over_successes([t.actions for t in trials], success),
         "spl": spl(success, [t.shortest for t in trials], [t.actions for t in trials]),
+        "spl_metres": spl_metres(trials),
         "soft_spl": soft_spl([t.shortest for t in trials], [t.actions for t in trials], [t.final_distance for t in trials]),
         "final_distance": float(np.mean([t.final_distance for t in trials])) if n else float("nan"),
         "selector_accuracy": selector_accuracy(trials),

@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from distnav.env import NavEnv
 from distnav.errors import DistnavError
-from distnav.nav.episodes import episode_options
+from distnav.nav.episodes import episode_options, path_metres
 from distnav.nav.metrics import TrialResult
 from distnav.nav.protocols import Policy
 from distnav.world.world import World
@@ -57,6 +57,7 @@ def run_trials(
     world = envs[0].unwrapped.world
     region_map = _region_map(policy, world)
     pose_region = world.pose_region
+    h = world.grid.num_headings
     results: list[TrialResult] = []
     # The bar counts the step budget (trials × max steps); a trial ending early adds its unused steps.
     max_steps = envs[0].unwrapped.max_episode_steps
@@ -64,10 +65,12 @@ def run_trials(
     bar = tqdm(total=trials * max_steps, desc=desc or getattr(policy, "name", "trials"), unit="step",
                disable=not progress, leave=False, unit_scale=True)
     finished, successes = 0, 0
+    metres_to: dict[bytes, np.ndarray] = {}  # target cells → metres from every cell (the route's: one target)
     try:
         for first in range(0, trials, len(envs)):
             n = min(len(envs), trials - first)
             obs, poses, selected, shortest, starts = [], [], [], np.zeros(n, np.int64), np.zeros((n, 3))
+            shortest_metres = np.zeros(n)
             taken: list[list[int]] = [[] for _ in range(n)]
             doors: list[list[int]] = [[] for _ in range(n)]
             for i in range(n):
@@ -77,6 +80,7 @@ def run_trials(
                 poses.append([info["pose_index"]])
                 selected.append([])
                 shortest[i] = info["geodesic_distance"]
+                shortest_metres[i] = _metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h]
                 starts[i] = info["pose"]
             starts[:, 2] = np.rad2deg(starts[:, 2])
             policy.reset(n, seed + first, start=starts)
@@ -102,7 +106,8 @@ def run_trials(
                     poses[i].append(info["pose_index"])
                     if terminated or truncated:
                         active[i] = False
-                        batch_results[i] = _trial_result(info, poses[i], int(shortest[i]),
+                        batch_results[i] = _trial_result(world, info, poses[i], int(shortest[i]),
+                                                         float(shortest_metres[i]),
                                                          None if chosen is None else selected[i], pose_region,
                                                          taken[i], None if told is None else doors[i])
                         bar.update(max_steps - batch_results[i].actions)
@@ -116,8 +121,18 @@ def run_trials(
     return results
 
 
-def _trial_result(info: dict, poses: list[int], shortest: int, selected: list[int] | None,
-                  pose_region: np.ndarray, taken: list[int], doors: list[int] | None) -> TrialResult:
+def _metres_to_goal(env: NavEnv, known: dict[bytes, np.ndarray]) -> np.ndarray:
+    """(C,) metres from every cell to the cells of ``env``'s present target (``known``: those computed so far)."""
+    cells = np.unique(np.flatnonzero(env.target.poses) // env.grid.num_headings)
+    key = cells.tobytes()
+    if key not in known:
+        known[key] = env.grid.metres_to(cells)
+    return known[key]
+
+
+def _trial_result(world: World, info: dict, poses: list[int], shortest: int, shortest_metres: float,
+                  selected: list[int] | None, pose_region: np.ndarray, taken: list[int],
+                  doors: list[int] | None) -> TrialResult:
     """The record of a trial that just ended with the env's ``info``."""
     visited = np.asarray(poses, dtype=np.int64)
     return TrialResult(
@@ -131,4 +146,6 @@ def _trial_result(info: dict, poses: list[int], shortest: int, selected: list[in
         true_regions=pose_region[visited[:-1]].astype(np.int64),
         taken=np.asarray(taken, dtype=np.int64),
         doors=None if doors is None else np.asarray(doors, dtype=np.int64),
+        shortest_metres=shortest_metres,
+        walked_metres=path_metres(world, visited),
     )

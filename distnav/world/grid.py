@@ -246,6 +246,24 @@ class Grid:
             self.__dict__["_reverse"] = reversed_edges(self.next_pose)
         return bfs_to_targets(self.next_pose, np.asarray(target_poses), allowed, self.__dict__["_reverse"])
 
+    def metres_to(self, target_cells) -> np.ndarray:
+        """(C,) float64: the fewest metres from each cell to any of ``target_cells`` along forward moves (a diagonal
+        move is √2 steps) — the geodesic distance of habitat-lab's SPL, in which a turn or a blocked move walks no
+        distance; inf where no target can be reached."""
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        if "_cell_moves" not in self.__dict__:  # kept, as distances_to keeps the reversed pose graph
+            fwd = self.forward_cell_neighbours()
+            src = np.repeat(np.arange(self.num_cells), self.num_headings)
+            dst = fwd.ravel()
+            src, dst = src[dst >= 0], dst[dst >= 0]
+            length = np.linalg.norm(self.positions[dst] - self.positions[src], axis=1)
+            # reversed (dst → src), so that a search from the targets measures the way to them
+            self.__dict__["_cell_moves"] = csr_matrix((length, (dst, src)), shape=(self.num_cells,) * 2)
+        targets = np.unique(np.asarray(target_cells, dtype=np.int64))
+        return dijkstra(self.__dict__["_cell_moves"], directed=True, indices=targets, min_only=True)
+
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {
             "origin": self.origin,
