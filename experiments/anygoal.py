@@ -14,6 +14,7 @@ from its start. The report, experiments/results/anygoal/REPORT.md, is written fr
     python -m experiments.anygoal --tasks 3 --methods regional --train-extra "--rebalance 0.9" --variant rebalance
     python -m experiments.anygoal --tasks 3 --stages evaluate report --greedy  # each step's most likely action
     python -m experiments.anygoal --stages report                 # only rewrite the report from the JSON
+    python -m experiments.anygoal --tasks 3 --methods regional --variant noaux --stages evaluate report --again
 
 A run already evaluated with its present checkpoint and selector keeps its row (the fingerprint in the JSON).
 """
@@ -69,6 +70,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--greedy", action="store_true",
                    help="Evaluate with each step's most likely action (`distnav evaluate --greedy`), into "
                         "task<T>-<kind>-greedy.json beside the sampled actions' results")
+    p.add_argument("--again", action="store_true",
+                   help="Evaluate this invocation's own runs (--methods, --variant, --seed) again although their rows "
+                        "stand, e.g. for a metric recorded since; the route-trained runs beside them keep theirs")
     args = p.parse_args(argv)
     if args.train_extra and not args.variant:
         p.error("--train-extra needs a --variant (runs trained otherwise must not share a folder)")
@@ -162,6 +166,10 @@ def evaluate(task: str, profile: str, args) -> None:
     for kind in KINDS:
         out = results_json(task, kind, args.greedy)
         todo = runs_to_evaluate(out, runs, settings[kind].recorded())
+        if args.again:  # the runs this invocation trains (its methods, goal input, variant and seed)
+            own = {run_dir(task, profile, m, args.seed, args.goal_frame, args.goal_format, args.variant)
+                   for m in args.methods}
+            todo = [r for r in runs if r in todo or r in own]
         for run in runs:
             if run not in todo:
                 print(f"{run}: evaluated on the {kind} with this checkpoint and selector, kept", flush=True)

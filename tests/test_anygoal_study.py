@@ -53,7 +53,7 @@ def study(tmp_path, monkeypatch):
 
 def test_the_evaluate_stage_keeps_runs_evaluated_with_their_checkpoint_and_puts_greedy_apart(study):
     runs, asked, results = study
-    sampled, greedy = SimpleNamespace(greedy=False), SimpleNamespace(greedy=True)
+    sampled, greedy = SimpleNamespace(greedy=False, again=False), SimpleNamespace(greedy=True, again=False)
     anygoal.evaluate("3", "shaped", sampled)
     assert [("--episodes" in a, "--greedy" in a) for a in asked] == [(True, False), (False, False)]
     anygoal.evaluate("3", "shaped", sampled)  # nothing changed: nothing evaluated again
@@ -71,10 +71,20 @@ def test_the_evaluate_stage_keeps_runs_evaluated_with_their_checkpoint_and_puts_
     assert rows[str(runs[0])]["fingerprint"] == reproduce.fingerprint(runs[0])
 
 
+def test_again_evaluates_the_invocations_own_run_anew_and_keeps_the_others(study):
+    runs, asked, results = study
+    anygoal.evaluate("3", "shaped", anygoal.parse_args(["--methods", "regional"]))
+    assert len(asked) == 2  # both rows written (episodes, route)
+    anygoal.evaluate("3", "shaped", anygoal.parse_args(["--methods", "regional", "--again"]))
+    assert [[a[i + 1] for i, x in enumerate(a) if x == "--run"] for a in asked[2:]] == [[str(runs[0])]] * 2
+    rows = json.loads((results / "task3-episodes.json").read_text())["runs"]
+    assert list(rows) == [str(runs[0]), str(runs[1])] and rows[str(runs[0])]["success_rate"] == 0.3
+
+
 def test_the_report_has_a_table_for_each_kind_of_actions(study):
     runs, _, results = study
-    anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=False))
-    anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=True))
+    anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=False, again=False))
+    anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=True, again=False))
     text = anygoal.render(anygoal.load_results(results))
     assert text.count("## Task 3") == 1 and text.count("| run | budget |") == 2
     sampled, greedy = text.split("most likely action")
