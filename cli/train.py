@@ -48,7 +48,9 @@ def train_config_options(func):
 @click.command()
 @task_option
 @train_config_options
-@click.option("--no-aux", is_flag=True, help="Drop the auxiliary decoder (the ablation of Fig. 11–12).")
+@click.option("--aux/--no-aux", default=None,
+              help="Train the auxiliary decoder that reconstructs the previous frame (--no-aux: the ablation of "
+                   "Fig. 11–12)  [default: on; off with --goals any]")
 @click.option("--head-last-action/--no-head-last-action", default=None,
               help="Feed the last action's displacement (zeros after a blocked forward) to each head too  "
                    f"[default: {_default_text('model.head_last_action', None)}]")
@@ -67,7 +69,7 @@ def train_config_options(func):
               help="Continue the run in this directory from its last checkpoint (only the budgets may change).")
 @agent_options
 @click.pass_context
-def train(ctx, task, no_aux, head_last_action, goal_frame, goal_format, no_tensorboard, out, force, resume_dir, **kwargs):
+def train(ctx, task, aux, head_last_action, goal_frame, goal_format, no_tensorboard, out, force, resume_dir, **kwargs):
     """Train one model per region, all sharing one encoder, with Hogwild A3C (or the A3C baseline: --regions none).
 
     The shaped profile (the default) learns the built-in tasks in minutes; --profile paper is the
@@ -93,6 +95,8 @@ def train(ctx, task, no_aux, head_last_action, goal_frame, goal_format, no_tenso
     else:
         overrides = agent_overrides(kwargs)
         fields = {k: kwargs[k] for k in given if k in kwargs}
+        if aux is not None:
+            fields["model.aux"] = aux
         if head_last_action is not None:
             fields["model.head_last_action"] = head_last_action
         if goal_frame is not None:
@@ -101,7 +105,6 @@ def train(ctx, task, no_aux, head_last_action, goal_frame, goal_format, no_tenso
             fields["model.goal_format"] = goal_format
         cfg = profile_config(kwargs["profile"], task=str(task), out=str(out) if out else "",
                              tensorboard=not no_tensorboard, **{k: v for k, v in fields.items() if k != "profile"})
-        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, aux=not no_aux))
         if ranked:
             result = _run(lambda: trainer.run_ranked(ranked, lambda: (trainer.prepare(cfg, overrides, force), None), echo))
         else:

@@ -17,6 +17,9 @@ from its start. The report, experiments/results/anygoal/REPORT.md, is written fr
     python -m experiments.anygoal --tasks 3 --methods regional --variant noaux --stages evaluate report --again
 
 A run already evaluated with its present checkpoint and selector keeps its row (the fingerprint in the JSON).
+A run trains with the auxiliary decoder unless ``--train-extra`` says ``--no-aux`` (the ``noaux`` variants):
+the rows trained before `--goals any` dropped the decoder by default keep their meaning, and the same
+command trains the same run again.
 """
 
 from __future__ import annotations
@@ -113,10 +116,12 @@ def train(task: str, profile: str, method: str, args) -> Path:
     """Train (or resume, or keep) one any-goal run; → its folder."""
     out = run_dir(task, profile, method, args.seed, args.goal_frame, args.goal_format, args.variant)
     budget = args.budget or BUDGETS[task]
+    extra = shlex.split(args.train_extra)
+    decoder = [] if {"--aux", "--no-aux"} & set(extra) else ["--aux"]  # the study's rows name the decoder (module docstring)
     train_to_budget(out, budget, [
         "train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
         "--resolution", str(args.resolution), "--time-budget", budget, "--seed", str(args.seed),
-        "--goal-frame", args.goal_frame, "--goal-format", args.goal_format, *shlex.split(args.train_extra),
+        "--goal-frame", args.goal_frame, "--goal-format", args.goal_format, *decoder, *extra,
         "--out", str(out)])
     return out
 

@@ -42,7 +42,7 @@ def rooms_run(rooms, tmp_path_factory):
         assert code == 0, out
     finally:
         os.chdir(here)
-    run_dir = folder / "runs" / "rooms" / "shaped" / "regional-any"
+    run_dir = folder / "runs" / "rooms" / "shaped" / "regional-noaux-any"  # --goals any: no decoder by default
     code, out = run("build-db", "--run", run_dir, "--selector", "knn")
     assert code == 0, out
     return run_dir
@@ -164,7 +164,7 @@ def test_an_any_goal_run_evaluates_over_episodes_with_the_door_breakdown(tmp_pat
                     "--max-steps", "40", "--json", tmp_path / "table.json")
     assert code == 0, out
     data = json.loads((tmp_path / "table.json").read_text())
-    row = data["runs"]["regional"]
+    row = data["runs"]["regional-noaux"]  # a row is named by its method: --goals any trains without the decoder
     assert data["settings"]["episodes"].endswith("rooms.json.gz") and row["trials"] == 6
     assert set(row["by_doors"]) <= {"0", "1"} and sum(g["trials"] for g in row["by_doors"].values()) == 6
     oracle = data["references"]["shortest-path oracle"]
@@ -244,8 +244,22 @@ def test_a_goal_off_the_floor_or_an_unknown_region_is_a_config_error(rooms):
 
 def test_goals_any_trains_into_its_own_default_folder_and_saves_the_graph(rooms_run):
     saved = yaml.safe_load((rooms_run / "config.yaml").read_text())
-    assert saved["train"]["goals"] == "any"
+    assert saved["train"]["goals"] == "any" and saved["train"]["model"]["aux"] is False
     assert RegionGraph.read(rooms_run / "graph.json").edges() == {frozenset({"room_a", "room_b"})}
+
+
+@pytest.mark.parametrize("argv, aux", [((), True), (("--no-aux",), False), (("--goals", "any"), False),
+                                       (("--goals", "any", "--aux"), True), (("--goals", "any", "--no-aux"), False)])
+def test_an_any_goal_run_drops_the_decoder_unless_told_and_a_route_run_keeps_it(monkeypatch, argv, aux):
+    from distnav.train import trainer
+
+    trained = []
+    monkeypatch.setattr(trainer, "train", lambda cfg, *a, **k: trained.append(cfg) or
+                        type("Result", (), {"status": "budget", "summary": lambda self: "done"})())
+    code, out = run("train", "--task", "1", *argv)
+    assert code == 0, out
+    assert trained[0].model.aux is aux
+    assert trained[0].method == ("regional" if aux else "regional-noaux")  # the default folder says which
 
 
 def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tmp_path):

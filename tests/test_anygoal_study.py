@@ -130,3 +130,15 @@ def test_the_train_stage_keeps_a_finished_run_resumes_a_stopped_one_and_starts_a
         assert out == tmp_path / "task3" / "shaped" / "regional-any-polar-s1"
         assert [a[1] for a in asked] == ([expected] if expected else [])  # a finished run: no `distnav train`
     assert asked[-1][-1] == "--force"  # a new run: over whatever a start stopped before its first checkpoint left
+
+
+def test_the_study_names_the_decoder_so_its_rows_keep_their_meaning(tmp_path, monkeypatch):
+    monkeypatch.setattr(anygoal, "RUNS", tmp_path)
+    monkeypatch.setattr(reproduce, "trained_seconds", lambda run: None)
+    asked = []
+    monkeypatch.setattr(reproduce, "distnav", lambda *args: asked.append(args))
+    for extra, decoder in (([], "--aux"), (["--train-extra=--no-aux --inside-share 0.7", "--variant", "x"], "--no-aux")):
+        asked.clear()
+        anygoal.train("3", "shaped", "regional", anygoal.parse_args(["--tasks", "3", *extra]))
+        argv = asked[-1]
+        assert decoder in argv and ({"--aux", "--no-aux"} - {decoder}).isdisjoint(argv)

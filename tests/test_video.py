@@ -211,7 +211,7 @@ def test_evaluate_writes_the_chosen_episodes_of_each_run(task, anygoal_run, tmp_
     code, output = run("evaluate", "--task", task, "--run", anygoal_run, "--trials", "3", "--max-steps", "15",
                        "--no-references", "--video-dir", out, "--videos", "2", "--failures-first")
     assert code == 0, output
-    files = sorted((out / "regional").iterdir())
+    files = sorted((out / "regional-noaux").iterdir())  # a sub-folder per run, named by its method
     assert len(files) == 2 and all(f.suffix == ".mp4" for f in files), files
     assert f"wrote 2 episode videos under {out}" in output
     size, frames = read_mp4(files[0])

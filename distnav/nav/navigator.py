@@ -30,7 +30,7 @@ metres, θ in degrees, as the task YAML writes it; or None: each step's ``goal``
 is told the next door of the plan to the goal's region, re-planned when the robot leaves the plan
 (:mod:`distnav.nav.goals`, :mod:`distnav.nav.plan`)::
 
-    nav = Navigator.from_run("runs/task3/shaped/regional-any")
+    nav = Navigator.from_run("runs/task3/shaped/regional-noaux-any")
     nav.reset(goal="office_n2")
     action = nav.act(obs)             # a NavEnv observation (image, goal, last_action), or the three
 

@@ -57,6 +57,12 @@ SYNC_MODES = ("sum", "average")
 """How the ranks' parameter changes combine at a synchronisation (distnav.train.distributed.ParameterSync); the first is the default."""
 TRAIN_GOALS = ("task", "any")
 """What a run trains for (:attr:`TrainConfig.goals`): the task's route, or any goal; the first is the default."""
+GOALS_DEFAULTS: dict[str, dict] = {"task": {}, "any": {"model.aux": False}}
+"""Field values (as in PROFILES) a run's ``goals`` changes from the defaults, under the profile's and the user's.
+An any-goal run trains without the auxiliary decoder: under any goal the decoder did not pay for the frames
+it costs — without it, Tasks 2 and 3 crossed more of their fixed episodes at the same budget, every seed
+(experiments/results/anygoal/REPORT.md, the ``-noaux`` rows). ``--aux`` keeps it; ``--goals task`` runs keep
+the paper's decoder, bit for bit."""
 BUDGETS = ("max_frames", "time_budget", "episodes")
 """The fields a resumed run may change."""
 
@@ -230,10 +236,14 @@ def setting(cfg: TrainConfig, key: str):
 
 def profile_config(profile: str = DEFAULT_PROFILE, **given) -> TrainConfig:
     """A TrainConfig from a named profile and the values a user gave (TrainConfig fields, or ``model.<name>``
-    keys): defaults, then the profile's values, then ``given`` — what the user gave always wins."""
+    keys): defaults, then those of the run's goals (GOALS_DEFAULTS), then the profile's values, then ``given`` —
+    what the user gave always wins."""
     if profile not in PROFILES:
         raise ConfigError(f"profile: {profile!r} is not one of {', '.join(map(repr, PROFILES))}")
-    values = {**PROFILES[profile], **given, "profile": profile}
+    goals = given.get("goals", TrainConfig.goals)
+    if goals not in GOALS_DEFAULTS:
+        raise ConfigError(f"goals: {goals!r} is not one of {', '.join(map(repr, GOALS_DEFAULTS))}")
+    values = {**GOALS_DEFAULTS[goals], **PROFILES[profile], **given, "profile": profile}
     model = {k[len("model."):]: values.pop(k) for k in [k for k in values if k.startswith("model.")]}
     values["model"] = dataclasses.replace(values.get("model") or ModelConfig(), **model)
     unknown = set(values) - {f.name for f in dataclasses.fields(TrainConfig)}
