@@ -61,8 +61,8 @@ def train_args(settings: AnyGoalDemoSettings, run: Path) -> list[str]:
             "--out", str(run), "--force"]
 
 
-RESULT_KEYS = ("trials", "successes", "success_rate", "spl", "soft_spl", "final_distance", "avg_collisions",
-               "selector_accuracy", "by_doors")
+RESULT_KEYS = ("trials", "successes", "success_rate", "spl", "spl_metres", "soft_spl", "final_distance",
+               "avg_collisions", "selector_accuracy", "by_doors")
 """What the record keeps of `distnav evaluate --json`'s row."""
 
 
@@ -70,10 +70,11 @@ def render(record: dict) -> str:
     """The demo's table, as printed at the end (markdown)."""
     settings, row = record["settings"], record["result"]
     doors = row["by_doors"]
-    lines = [f"| Task {settings['task']}, --goals any | success | SPL | Soft-SPL | hits | "
+    lines = [f"| Task {settings['task']}, --goals any | success | SPL | SPL (m) | Soft-SPL | hits | "
              + " | ".join(f"{b} doors" for b in doors) + " | frames | training min |",
-             "|---|---|---|---|---|" + "---|" * len(doors) + "---|---|",
-             f"| regional | {row['successes']}/{row['trials']} | {row['spl']:.3f} | {row['soft_spl']:.3f} | "
+             "|---|---|---|---|---|---|" + "---|" * len(doors) + "---|---|",
+             f"| regional | {row['successes']}/{row['trials']} | {row['spl']:.3f} | {fmt(row.get('spl_metres'), '.3f')} | "
+             f"{row['soft_spl']:.3f} | "
              f"{fmt(row['avg_collisions'], '.2f')} | "
              + " | ".join(f"{g['successes']}/{g['trials']}" for g in doors.values())
              + f" | {row['frames']:,} | {row['train_s'] / 60:.1f} |"]
