@@ -60,9 +60,9 @@ TRAIN_GOALS = ("task", "any")
 GOALS_DEFAULTS: dict[str, dict] = {"task": {}, "any": {"model.aux": False}}
 """Field values (as in PROFILES) a run's ``goals`` changes from the defaults, under the profile's and the user's.
 An any-goal run trains without the auxiliary decoder: under any goal the decoder did not pay for the frames
-it costs — without it, Tasks 2 and 3 crossed more of their fixed episodes at the same budget, every seed
-(experiments/results/anygoal/REPORT.md, the ``-noaux`` rows). ``--aux`` keeps it; ``--goals task`` runs keep
-the paper's decoder, bit for bit."""
+it costs — without it (at the default inside share), Tasks 2 and 3 crossed more of their fixed episodes at the
+same budget, every seed (experiments/results/anygoal/REPORT.md, the ``-noaux`` rows). ``--aux`` keeps it;
+``--goals task`` runs keep the paper's decoder, bit for bit."""
 BUDGETS = ("max_frames", "time_budget", "episodes")
 """The fields a resumed run may change."""
 
