@@ -127,9 +127,7 @@ def anygoal_quotes(record: dict) -> list[str]:
               f"seed {settings['episode_seed']}", f"{result['successes']}/{result['trials']}",
               f"SPL {result['spl']:.2f}", f"{record['minutes']:.1f} minutes", machine["cpu"],
               f"{machine['cores']} cores", record["precision"], "experiments/results/demo_anygoal.json",
-              f"--from {settings['walk_from']} --to {settings['walk_to']}"]
-    if result.get("spl_metres") is not None:  # an older record lacks it
-        pieces.append(f"SPL (m) {result['spl_metres']:.2f}")
+              f"--from {settings['walk_from']} --to {settings['walk_to']}", f"SPL (m) {result['spl_metres']:.2f}"]
     for doors, group in result["by_doors"].items():
         pieces.append(f"{doors} door{'' if doors == '1' else 's'}: {group['successes']}/{group['trials']}")
     return pieces
