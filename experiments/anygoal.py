@@ -10,6 +10,7 @@ from its start. The report, experiments/results/anygoal/REPORT.md, is written fr
 
     python -m experiments.anygoal --tasks 3                       # Task 3: 90 min a run, 500 episodes
     python -m experiments.anygoal --tasks 1 2 --methods regional  # the regional runs only, 8 min each
+    python -m experiments.anygoal --tasks 1 --methods regional --budget 1000000  # a frame budget: any machine alike
     python -m experiments.anygoal --tasks 3 --profiles sparse     # under the paper's reward
     python -m experiments.anygoal --tasks 3 --methods regional --train-extra "--rebalance 0.9" --variant rebalance
     python -m experiments.anygoal --tasks 3 --stages evaluate report --greedy  # each step's most likely action
@@ -36,7 +37,7 @@ from distnav.nav.settings import EvaluationSettings
 from distnav.runs import RunDir
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
-from experiments.reproduce import distnav_merged, fingerprint_stamp, runs_to_evaluate, train_to_budget
+from experiments.reproduce import budget_options, distnav_merged, fingerprint_stamp, runs_to_evaluate, train_to_budget
 
 STAGES = ("train", "db", "evaluate", "report")
 METHODS = {"regional": "task", "a3c": "none"}
@@ -57,7 +58,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--tasks", nargs="+", default=["3"], choices=sorted(BUDGETS))
     p.add_argument("--profiles", nargs="+", default=["shaped"], choices=["shaped", "sparse", "paper"])
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
-    p.add_argument("--budget", default=None, help="Training budget a run [default: the task's, BUDGETS]")
+    p.add_argument("--budget", default=None,
+                   help="Training budget a run: a duration (8m, 90m) or a frame count (1000000), which trains the "
+                        "same on any machine [default: the task's, BUDGETS]")
     p.add_argument("--seed", type=int, default=1, help="Training seed")
     p.add_argument("--resolution", type=int, default=RESOLUTION)
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
@@ -120,7 +123,7 @@ def train(task: str, profile: str, method: str, args) -> Path:
     decoder = [] if {"--aux", "--no-aux"} & set(extra) else ["--aux"]  # the study's rows name the decoder (module docstring)
     train_to_budget(out, budget, [
         "train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
-        "--resolution", str(args.resolution), "--time-budget", budget, "--seed", str(args.seed),
+        "--resolution", str(args.resolution), *budget_options(budget), "--seed", str(args.seed),
         "--goal-frame", args.goal_frame, "--goal-format", args.goal_format, *decoder, *extra,
         "--out", str(out)])
     return out
@@ -207,13 +210,17 @@ def _num(value, spec: str) -> str:
 
 
 def _budget(entry: dict) -> str:
+    """The budget column: '8m: 384,640 frames in 8 min' (a duration) or '1,000,000 frames in 20 min' (a frame count)."""
     budget = entry.get("budget") or {}
     if not budget:
         return "not recorded"
     minutes = budget.get("trained_s")
     frames = budget.get("trained_frames")
-    return (f"{budget.get('time_budget') or budget.get('max_frames')}: {frames:,} frames in {minutes / 60:.0f} min"
-            if frames and minutes else str(budget.get("time_budget") or budget.get("max_frames")))
+    if not (frames and minutes):
+        return str(budget.get("time_budget") or budget.get("max_frames"))
+    if budget.get("time_budget"):
+        return f"{budget['time_budget']}: {frames:,} frames in {minutes / 60:.0f} min"
+    return f"{frames:,} frames in {minutes / 60:.0f} min"
 
 
 def render(results: dict[str, dict[str, dict]]) -> str:

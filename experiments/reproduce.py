@@ -123,13 +123,29 @@ def matrix(args: argparse.Namespace, task: str) -> list[RunSpec]:
 
 def trained_seconds(run: Path) -> float | None:
     """Wall time a run's last checkpoint has trained for (None: no loadable checkpoint)."""
+    return _trained(run, "elapsed_s")
+
+
+def trained_frames(run: Path) -> int | None:
+    """Frames a run's last checkpoint has trained on (None: no loadable checkpoint)."""
+    done = _trained(run, "frames")
+    return None if done is None else int(done)
+
+
+def _trained(run: Path, counter: str) -> float | None:
     folder = RunDir(run)
     if not folder.is_trained():
         return None
     try:
-        return float(folder.read_checkpoint().counters.get("elapsed_s", 0.0))
+        return float(folder.read_checkpoint().counters.get(counter, 0.0))
     except DistnavError:
         return None
+
+
+def budget_options(budget: str) -> list[str]:
+    """A study's budget as `distnav train` options: a frame count (digits, e.g. 1000000) → ``--max-frames``, else a
+    duration (8m, 1h30m) → ``--time-budget``."""
+    return ["--max-frames", budget] if budget.isdigit() else ["--time-budget", budget]
 
 
 def profile_changes(run: Path, profile: str, options: Sequence[str] = ()) -> list[str]:
@@ -154,17 +170,19 @@ def train(spec: RunSpec, budget: str, resolution: int, checkpoint_every: float |
 
 
 def train_to_budget(run: Path, budget: str, train_args: Sequence[str], retrain: bool = False) -> None:
-    """Bring ``run`` to its time ``budget``: keep it if it has trained that long, resume it if it stopped
-    short, else (new, stopped before its first checkpoint, or ``retrain``) `distnav TRAIN_ARGS --force`.
-    (`distnav train --resume` of a finished run exits 2: a study must not call it.)"""
-    done = trained_seconds(run)
+    """Bring ``run`` to its ``budget`` (a duration, or a frame count: :func:`budget_options`): keep it if it has
+    trained that long, resume it if it stopped short, else (new, stopped before its first checkpoint, or
+    ``retrain``) `distnav TRAIN_ARGS --force`. (`distnav train --resume` of a finished run exits 2: a study must
+    not call it.)"""
+    frames = budget.isdigit()
+    done = trained_frames(run) if frames else trained_seconds(run)
     if done is None or retrain:
         distnav(*train_args, "--force")
-    elif done < parse_duration(budget) - 1.0:
-        print(f"\n{run}: trained {done:.0f} s of {budget}; resuming", flush=True)
-        distnav("train", "--resume", str(run), "--time-budget", budget)
+    elif done < (int(budget) if frames else parse_duration(budget) - 1.0):
+        print(f"\n{run}: trained {f'{done:,} frames' if frames else f'{done:.0f} s'} of {budget}; resuming", flush=True)
+        distnav("train", "--resume", str(run), *budget_options(budget))
     else:
-        print(f"{run}: trained ({done:.0f} s), kept", flush=True)
+        print(f"{run}: trained ({f'{done:,} frames' if frames else f'{done:.0f} s'}), kept", flush=True)
 
 
 def build_db(spec: RunSpec) -> None:

@@ -132,6 +132,26 @@ def test_the_train_stage_keeps_a_finished_run_resumes_a_stopped_one_and_starts_a
     assert asked[-1][-1] == "--force"  # a new run: over whatever a start stopped before its first checkpoint left
 
 
+def test_a_frame_budget_trains_to_that_many_frames_and_its_column_says_so(tmp_path, monkeypatch):
+    monkeypatch.setattr(anygoal, "RUNS", tmp_path)
+    asked = []
+    monkeypatch.setattr(reproduce, "distnav", lambda *args: asked.append(args))
+    monkeypatch.setattr(reproduce, "trained_seconds", lambda run: pytest.fail("a frame budget asks for frames"))
+    args = anygoal.parse_args(["--tasks", "1", "--budget", "1000000"])
+    for done, expected in ((1_000_000, []), (999_040, ["train", "--resume"]), (None, ["train", "--task"])):
+        monkeypatch.setattr(reproduce, "trained_frames", lambda run: done)
+        asked.clear()
+        anygoal.train("1", "shaped", "regional", args)
+        assert [list(a[:2]) for a in asked] == ([expected] if expected else [])
+        if asked:
+            argv = list(asked[-1])
+            assert argv[argv.index("--max-frames") + 1] == "1000000" and "--time-budget" not in argv
+    budget = {"time_budget": None, "max_frames": 1_000_000, "trained_frames": 1_000_000, "trained_s": 1150}
+    assert anygoal._budget({"budget": budget}) == "1,000,000 frames in 19 min"
+    assert anygoal._budget({"budget": {**budget, "time_budget": "8m", "trained_s": 481}}) == \
+        "8m: 1,000,000 frames in 8 min"
+
+
 def test_the_study_names_the_decoder_so_its_rows_keep_their_meaning(tmp_path, monkeypatch):
     monkeypatch.setattr(anygoal, "RUNS", tmp_path)
     monkeypatch.setattr(reproduce, "trained_seconds", lambda run: None)
