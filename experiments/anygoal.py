@@ -60,7 +60,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     p.add_argument("--budget", default=None,
                    help="Training budget a run: a duration (8m, 90m) or a frame count (1000000), which trains the "
-                        "same on any machine [default: the task's, BUDGETS]")
+                        "same on any machine; a frame count wants a --variant of its own (a run trained to its minutes "
+                        "keeps them as a budget) [default: the task's, BUDGETS]")
     p.add_argument("--seed", type=int, default=1, help="Training seed")
     p.add_argument("--resolution", type=int, default=RESOLUTION)
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
