@@ -178,11 +178,13 @@ def train_to_budget(run: Path, budget: str, train_args: Sequence[str], retrain: 
     done = trained_frames(run) if frames else trained_seconds(run)
     if done is None or retrain:
         distnav(*train_args, "--force")
-    elif done < (int(budget) if frames else parse_duration(budget) - 1.0):
-        print(f"\n{run}: trained {f'{done:,} frames' if frames else f'{done:.0f} s'} of {budget}; resuming", flush=True)
+        return
+    trained = f"{done:,} frames" if frames else f"{done:.0f} s"
+    if done < (int(budget) if frames else parse_duration(budget) - 1.0):
+        print(f"\n{run}: trained {trained} of {budget}; resuming", flush=True)
         distnav("train", "--resume", str(run), *budget_options(budget))
     else:
-        print(f"{run}: trained ({f'{done:,} frames' if frames else f'{done:.0f} s'}), kept", flush=True)
+        print(f"{run}: trained ({trained}), kept", flush=True)
 
 
 def build_db(spec: RunSpec) -> None:
