@@ -54,13 +54,16 @@ FORMAT_VERSION = 2
 CHECKPOINT_FORMAT = "distnav-region-models-v1"
 CONFIG_NAME = "config.yaml"
 CHECKPOINT_NAME = "checkpoint.pt"
+BEST_NAME = "best.pt"
+HANDOFFS_NAME = "handoffs.csv"
 CHECKPOINTS_DIR = "checkpoints"
 EPISODES_NAME = "episodes.csv"
 TENSORBOARD_DIR = "tensorboard"
 DB_NAME = "embeddings.h5"
 SELECTOR_NAME = "selector.pt"
 GRAPH_NAME = "graph.json"
-TRAINING_FILES = (CONFIG_NAME, CHECKPOINT_NAME, CHECKPOINTS_DIR, EPISODES_NAME, TENSORBOARD_DIR, GRAPH_NAME)
+TRAINING_FILES = (CONFIG_NAME, CHECKPOINT_NAME, CHECKPOINTS_DIR, EPISODES_NAME, TENSORBOARD_DIR, GRAPH_NAME, BEST_NAME,
+                  HANDOFFS_NAME)
 """What `distnav train` writes: a folder holding any of them already has a run."""
 RUNS_ROOT = Path("runs")
 PERIODIC_PATTERN = "frames-*.pt"
@@ -118,6 +121,22 @@ class RunDir:
     def checkpoint(self) -> Path:
         """checkpoint.pt: the latest checkpoint."""
         return self.root / CHECKPOINT_NAME
+
+    @property
+    def best(self) -> Path:
+        """best.pt: the weights whose handoffs validated best (distnav.train.handoffs), without optimizer state."""
+        return self.root / BEST_NAME
+
+    @property
+    def policy(self) -> Path:
+        """The checkpoint build-db, evaluate, navigate and export use: best.pt where the run kept one, else
+        checkpoint.pt (a run trained without handoff validation, or before it existed)."""
+        return self.best if self.best.is_file() else self.checkpoint
+
+    @property
+    def handoffs(self) -> Path:
+        """handoffs.csv: every handoff validation's successes (distnav.train.handoffs)."""
+        return self.root / HANDOFFS_NAME
 
     @property
     def checkpoints(self) -> Path:
@@ -500,8 +519,9 @@ class TrainedRun:
 
 def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None,
              checkpoint: str | Path | None = None) -> TrainedRun:
-    """Load ``RUN/config.yaml`` and ``RUN/checkpoint.pt`` (or ``checkpoint``, e.g. one of the periodic
-    ones in RUN/checkpoints/) and check that they belong together.
+    """Load ``RUN/config.yaml`` and the run's policy checkpoint (:attr:`RunDir.policy`: ``RUN/best.pt`` where
+    training kept one, else ``RUN/checkpoint.pt``; or ``checkpoint``, e.g. one of the periodic ones in
+    RUN/checkpoints/) and check that they belong together.
 
     The models compute in ``precision`` ('auto', 'fp32', 'bf16'; default: the one the run trained in),
     which build-db, the navigator and evaluation then inherit.
@@ -514,7 +534,7 @@ def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None
     if not run_dir.is_dir():
         raise DistnavError(f"{run_dir}: no such run directory (train one with `distnav train --out {run_dir}`)")
     train_cfg, _, saved = read_run_config(run_dir)
-    checkpoint = load_checkpoint(run_dir / CHECKPOINT_NAME if checkpoint is None else Path(checkpoint))
+    checkpoint = load_checkpoint(RunDir(run_dir).policy if checkpoint is None else Path(checkpoint))
     heads = saved.get("heads")
     if heads is not None and list(heads) != checkpoint.models.region_names:
         raise DistnavError(

@@ -15,10 +15,12 @@ from pathlib import Path
 
 import pytest
 import yaml
+from PIL import Image
 from click.testing import CliRunner
 
 from conftest import assert_error, run
 from distnav.runs import load_checkpoint, load_models
+from distnav.train.handoffs import read_handoffs
 from distnav.train.runlog import EPISODE_FIELDS
 from distnav_cli.main import main
 from scenes import tiny_task
@@ -65,6 +67,9 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
         assert load_checkpoint(run_dir).counters["frames"] >= 200  # a few hundred frames
         rows = rows_of(run_dir)
         assert list(rows[0]) == EPISODE_FIELDS and {r["region"] for r in rows} == set(heads)
+        # The final validation of its handoffs: logged, and its weights kept for evaluation.
+        assert {r["head"] for r in read_handoffs(run_dir)} == set(heads) and (run_dir / "best.pt").is_file()
+    assert "kept for evaluation" in done.stdout and "weakest handoff" in done.stdout
     assert config["method"] == "a3c"
 
     # Resume with a larger budget: counters continue, nothing earlier is lost.
@@ -91,6 +96,7 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
     done = distnav("plot", "--run", regional, "--run", a3c, "--out", figure)
     assert done.returncode == 0, done.stderr
     assert figure.stat().st_size > 10_000
+    assert Image.open(figure).size[0] > 1_500  # a third column: each head's weakest handoff against frames
 
 
 def test_bad_input_is_one_line_and_status_2(task_path, tmp_path):
@@ -119,6 +125,12 @@ def test_bad_input_is_one_line_and_status_2(task_path, tmp_path):
     ("--sync-interval", "inf", "sync_interval: must be finite and positive"),
     ("--rebalance", "nan", "rebalance: must be a success rate in (0, 1]"),
     ("--max-frames", "0", "max_frames: must be at least 1"),
+    ("--stop-handoffs", "0", "stop_handoffs: must be a success rate in (0, 1], got 0.0"),
+    ("--stop-handoffs", "1.5", "stop_handoffs: must be a success rate in (0, 1], got 1.5"),
+    ("--stop-handoffs", "nan", "stop_handoffs: must be a success rate in (0, 1]"),
+    ("--validate-every", "0", "validate_every: must be at least 1, got 0"),
+    ("--stop-window", "0", "stop_window: must be at least 1, got 0"),
+    ("--handoff-episodes", "-1", "handoff_episodes: must be at least 0, got -1"),
 ])
 def test_a_number_out_of_range_is_an_input_error_before_anything_starts(task_path, tmp_path, option, value, message):
     code, out = run("train", "--task", task_path, option, value, "--out", tmp_path / "run")

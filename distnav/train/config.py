@@ -154,6 +154,15 @@ class TrainConfig:
     """Periodic checkpoints kept in RUN/checkpoints/ besides RUN/checkpoint.pt (the latest)."""
     progress_interval: float = 10.0
     """Seconds between two progress lines."""
+    # ---- handoffs: what a route needs of each head (distnav.train.handoffs)
+    validate_every: int = 100_000
+    """Frames between two handoff validations: every head played from where a route enters its region to each exit a route asks of it (any goal: each door to each other door and inside), handoff_episodes each; written to RUN/handoffs.csv, shown in the progress line, and the best-validated weights kept as RUN/best.pt, which build-db, evaluate, navigate and export use."""
+    handoff_episodes: int = 16
+    """Episodes of each handoff in a validation (0: no validation and no best.pt: the last checkpoint is used)."""
+    stop_handoffs: float | None = None
+    """End the run before its budget once every handoff's success reached this rate in stop_window validations in a row (none: train to the budget)."""
+    stop_window: int = 2
+    """With stop_handoffs: the validations in a row every handoff must pass."""
     tensorboard: bool = True
     """Write TensorBoard event files to RUN/tensorboard (when the tensorboard package is installed)."""
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -167,11 +176,11 @@ class TrainConfig:
             raise ConfigError(f"{key_path(where, name)}: must be {rule}, got {getattr(self, name)}")
 
         at_least_1 = ("workers_per_region", "envs_per_worker", "n_steps", "rebalance_home_every", "workers",
-                      "max_frames", "episodes", "route_regions")
+                      "max_frames", "episodes", "route_regions", "validate_every", "stop_window")
         for name in at_least_1:
             if getattr(self, name) is not None and getattr(self, name) < 1:
                 refuse(name, "at least 1")
-        for name in ("seed", "keep_checkpoints"):
+        for name in ("seed", "keep_checkpoints", "handoff_episodes"):
             if getattr(self, name) < 0:
                 refuse(name, "at least 0")
         for name in ("gamma", "gae_lambda"):
@@ -186,6 +195,11 @@ class TrainConfig:
                 refuse(name, "finite and positive")
         if self.rebalance is not None and not 0.0 < self.rebalance <= 1.0:
             refuse("rebalance", "a success rate in (0, 1]")
+        if self.stop_handoffs is not None and not 0.0 < self.stop_handoffs <= 1.0:
+            refuse("stop_handoffs", "a success rate in (0, 1]")
+        if self.stop_handoffs is not None and self.handoff_episodes == 0:
+            raise ConfigError(f"{key_path(where, 'stop_handoffs')}: needs the handoff validation it reads "
+                              "(handoff_episodes is 0); give --handoff-episodes 16, say")
         if self.rebalance is not None and self.regions == NO_REGIONS:
             raise ConfigError(f"{key_path(where, 'rebalance')}: the A3C baseline (regions: none) trains one model; "
                               "there is no region to move compute to")

@@ -91,14 +91,17 @@ class SharedCounters:
 
 class RebalanceSignals:
     """What rebalancing reads, not saved: each head's rolling success as the main process last computed it
-    (``rolling[k]``, over ``rolling_n[k]`` episodes), and the head each worker trains now (``training[rank]``,
-    −1 before its first update; the progress line shows it). ``ctx`` None: plain lists, for a worker loop run
+    (``rolling[k]``, over ``rolling_n[k]`` episodes), its weakest handoff at the last validation (``handoff[k]``,
+    −1 before one; distnav.train.handoffs), and the head each worker trains now (``training[rank]``, −1 before its
+    first update; the progress line shows it). ``ctx`` None: plain lists, for a worker loop run
     in the calling process."""
 
     def __init__(self, ctx, num_heads: int, num_workers: int):
         if ctx is None:
             self.rolling, self.rolling_n, self.training = [0.0] * num_heads, [0] * num_heads, [-1] * num_workers
+            self.handoff = [-1.0] * num_heads
             return
+        self.handoff = ctx.Array("d", [-1.0] * num_heads, lock=False)
         self.rolling = ctx.Array("d", [0.0] * num_heads, lock=False)
         self.rolling_n = ctx.Array("q", [0] * num_heads, lock=False)
         self.training = ctx.Array("q", [-1] * num_workers, lock=False)
@@ -108,3 +111,8 @@ class RebalanceSignals:
         for k, outcomes in enumerate(recent):
             self.rolling_n[k] = len(outcomes)
             self.rolling[k] = sum(outcomes) / len(outcomes) if outcomes else 0.0
+
+    def publish_handoffs(self, weakest: Sequence[float]) -> None:
+        """Hand the workers each head's weakest handoff rate (−1: none measured)."""
+        for k, rate in enumerate(weakest):
+            self.handoff[k] = rate

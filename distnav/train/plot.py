@@ -1,5 +1,6 @@
 """Training curves (paper Fig. 11/12): episode length and total reward against episodes, one row per region;
-runs with one label (the seeds of a method) drawn as their mean with a min–max band."""
+runs with one label (the seeds of a method) drawn as their mean with a min–max band; where a run validated its
+handoffs (RUN/handoffs.csv, distnav.train.handoffs), a third column: each head's weakest handoff against frames."""
 
 from __future__ import annotations
 
@@ -45,6 +46,18 @@ def _heads(run_dir: str | Path) -> list[str]:
         return []
 
 
+def read_weakest_handoffs(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``RUN/handoffs.csv`` → {head: (frames, its weakest handoff's success rate at each validation)}; {} without one."""
+    from distnav.train.handoffs import read_handoffs
+
+    per_head: dict[str, dict[int, float]] = {}
+    for row in read_handoffs(run_dir):
+        rate = row["successes"] / max(row["episodes"], 1)
+        at = per_head.setdefault(row["head"], {})
+        at[row["frames"]] = min(rate, at.get(row["frames"], 1.0))
+    return {head: (np.array(sorted(at)), np.array([at[f] for f in sorted(at)])) for head, at in per_head.items()}
+
+
 def rolling_mean(values: np.ndarray, window: int) -> np.ndarray:
     """Mean of each value and the up to ``window − 1`` before it (same length as ``values``)."""
     if window <= 1 or len(values) == 0:
@@ -84,6 +97,8 @@ def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None 
     if len(labels) != len(runs):
         raise DistnavError(f"plot: {len(labels)} labels for {len(runs)} runs")
     data = [read_episodes(r) for r in runs]
+    handoffs = [read_weakest_handoffs(r) for r in runs]
+    columns = 3 if any(handoffs) else 2
     regions: list[str] = []
     for run, curves in zip(runs, data):  # the task's order (config.yaml), then any others
         for name in _heads(run) + list(curves):
@@ -94,7 +109,7 @@ def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None 
     groups: dict[str, list[dict]] = {}
     for curves, label in zip(data, labels):
         groups.setdefault(label, []).append(curves)
-    fig, axes = plt.subplots(len(regions), 2, figsize=(10, 2.8 * len(regions)), squeeze=False)
+    fig, axes = plt.subplots(len(regions), columns, figsize=(5 * columns, 2.8 * len(regions)), squeeze=False)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for row, region in enumerate(regions):
         for col, (key, name) in enumerate((("length", "episode length"), ("return", "total reward"))):
@@ -112,6 +127,16 @@ def plot_runs(runs: list[str | Path], out: str | Path, labels: list[str] | None 
                 ax.plot(episode, mean, color=colour, linewidth=1.8, label=label)
             ax.set_title(f"{region}: {name}")
             ax.set_xlabel("episode")
+            ax.grid(alpha=0.3)
+        if columns == 3:
+            ax = axes[row][2]
+            for k, label in enumerate(groups):
+                for handoff, run_label in zip(handoffs, labels):
+                    if run_label == label and region in handoff:
+                        ax.plot(*handoff[region], color=colours[k % len(colours)], linewidth=1.5, marker=".")
+            ax.set_ylim(-0.03, 1.03)
+            ax.set_title(f"{region}: weakest handoff (validated)")
+            ax.set_xlabel("frames")
             ax.grid(alpha=0.3)
     handles = [plt.Line2D([], [], color=colours[k % len(colours)], linewidth=1.8) for k in range(len(groups))]
     legend = [f"{label} ({len(members)} runs: mean, min–max)" if len(members) > 1 else label

@@ -28,6 +28,8 @@ class Progress:
         self.cfg, self.heads, self.log, self.echo = cfg, heads, log, echo
         self.serving, self.enabled, self.clock = serving, enabled, clock
         self.collapse_warned = False
+        self.handoffs: Callable[[], dict[str, float]] = dict
+        """Each head's weakest handoff at the last validation (the trainer sets it: HandoffWatch.weakest)."""
         self.start(frames)
 
     def start(self, frames: int) -> None:
@@ -43,7 +45,7 @@ class Progress:
         if now - self.last >= self.cfg.progress_interval:
             fps = (frames - self.frames_then) / (now - self.last)
             shown = list(training) if self.serving else None
-            self.echo(progress_line(elapsed, frames, fps, self.log, self.cfg, self.heads, shown))
+            self.echo(progress_line(elapsed, frames, fps, self.log, self.cfg, self.heads, shown, self.handoffs()))
             self.last, self.frames_then = now, frames
             self.log.flush()
         if not self.collapse_warned and self.log.encoder_collapsed():
@@ -53,15 +55,17 @@ class Progress:
 
 
 def progress_line(elapsed: float, frames: int, fps: float, log: RunLog, cfg: TrainConfig, heads: list[str],
-                  training: list[int] | None = None) -> str:
+                  training: list[int] | None = None, handoffs: dict[str, float] | None = None) -> str:
     """One progress line; ``training`` (rebalancing, workers serving several regions): the head each worker
-    trains now, shown as ×workers."""
+    trains now, shown as ×workers; ``handoffs``: each head's weakest handoff at the last validation ('door')."""
     success = log.success()
     parts = [f"[{format_duration(elapsed)}] {frames:,} frames {fps:,.0f} f/s"]
     for k, head in enumerate(heads):
         rate = success.get(head)
         workers = f" ×{training.count(k)}" if training is not None else ""
-        parts.append(f"{head} {log.episodes[head]} ep {'-' if rate is None else f'{100 * rate:.0f}%'}{workers}")
+        door = (handoffs or {}).get(head)
+        door_text = "" if door is None else f" door {100 * door:.0f}%"
+        parts.append(f"{head} {log.episodes[head]} ep {'-' if rate is None else f'{100 * rate:.0f}%'}{door_text}{workers}")
     left = []
     if cfg.time_budget_s is not None:
         left.append(cfg.time_budget_s - elapsed)

@@ -77,21 +77,25 @@ class RebalancingScheduler(HeadScheduler):
 
     def choose(self, home: int, update: int, done: list[bool]) -> int:
         return choose_head(home, self.rank, update, self.signals.rolling, self.signals.rolling_n, self.threshold,
-                           self.home_every, done)
+                           self.home_every, done, self.signals.handoff)
 
 
 def choose_head(home: int, rank: int, update: int, rolling: Sequence[float], rolling_n: Sequence[int],
-                threshold: float | None, home_every: int, done: Sequence[bool] = ()) -> int:
+                threshold: float | None, home_every: int, done: Sequence[bool] = (),
+                handoff: Sequence[float] = ()) -> int:
     """The head a worker trains in its next update (rebalancing; ``threshold`` None: always ``home``).
 
     A head is *learnt* when its rolling success over the last :data:`ROLLING` episodes is at least
-    ``threshold`` (or its episode budget is used: ``done``). A worker whose home head is still
+    ``threshold`` and so is its weakest handoff at the last validation (``handoff[h]``; −1 or absent: not
+    validated yet, the rolling rate alone decides) — or when its episode budget is used (``done``). A rolling
+    rate over random starts can stay high while the one start a route needs (its entry door) is lost. A worker whose home head is still
     learning stays home. Once it is learnt, the worker trains the heads still learning — spread
     evenly, worker ``rank`` takes the ``rank``-th of them, weakest first — except one update in
     ``home_every``, which it spends at home, so its head's success stays measured and a head that
     falls back below the threshold gets its worker back."""
     def learnt(h: int) -> bool:
-        return (h < len(done) and done[h]) or (rolling_n[h] >= ROLLING and rolling[h] >= threshold)
+        validated = h >= len(handoff) or handoff[h] < 0 or handoff[h] >= threshold
+        return (h < len(done) and done[h]) or (rolling_n[h] >= ROLLING and rolling[h] >= threshold and validated)
 
     if threshold is None or not learnt(home) or update % home_every == 0:
         return home

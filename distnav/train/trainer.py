@@ -49,6 +49,7 @@ from distnav.train.checkpointer import FIRST_CHECKPOINT_S, Checkpointer
 from distnav.train.config import A3C_HEAD, TRAIN_GOALS, TrainConfig, check_resume_options, format_duration
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import OneRank, RankInfo, RankSync, deal_workers, init_process_group
+from distnav.train.handoffs import HandoffWatch
 from distnav.train.precision_probe import training_precision
 from distnav.train.progress import Echo, Progress
 from distnav.train.runlog import ROLLING, RunLog
@@ -76,6 +77,10 @@ class TrainResult:
     success: dict[str, float]
     """Rolling success rate of each region over its last episodes."""
     checkpoint: Path
+    kept: str | None = None
+    """Which checkpoint evaluation uses, and why (the handoff validation's best), or None without validation."""
+    handoffs: dict[str, float] = field(default_factory=dict)
+    """Each head's weakest handoff at the last validation."""
 
     def summary(self) -> str:
         fps = self.frames / max(self.elapsed_s, 1e-9)
@@ -85,8 +90,12 @@ class TrainResult:
         for head, n in self.episodes.items():
             rate = self.success.get(head)
             rate_text = "-" if rate is None else f"{100 * rate:.0f}%"
-            lines.append(f"  {head:16s} {n:7,d} episodes   success (last {ROLLING}) {rate_text}")
+            handoff = self.handoffs.get(head)
+            handoff_text = "" if handoff is None else f"   weakest handoff {100 * handoff:.0f}%"
+            lines.append(f"  {head:16s} {n:7,d} episodes   success (last {ROLLING}) {rate_text}{handoff_text}")
         lines.append(f"checkpoint: {self.checkpoint}")
+        if self.kept:
+            lines.append(self.kept)
         return "\n".join(lines)
 
 
@@ -316,6 +325,9 @@ def run_ranked(info: RankInfo, start: Callable[[], tuple[RunSetup, Checkpoint | 
         if setup.cfg.rebalance is not None:
             raise ConfigError("train: --rebalance works on one machine only (each rank would need every region's "
                               "rolling success)")
+        if setup.cfg.stop_handoffs is not None:
+            raise ConfigError("train: --stop-handoffs works on one machine only (rank 0 validates; the ranks would "
+                              "have to stop together); give a frame budget instead")
         shares = deal_workers(setup.specs, len(setup.heads), info.world_size, by_head=setup.cfg.regions != "none")
         setup = dataclasses.replace(setup, rank=info, shares=shares)
         if info.is_main:
@@ -409,6 +421,10 @@ class _Session:
         self.sync = OneRank() if setup.rank is None else RankSync(
             setup.rank, shared, {s.head_index for s in specs}, self.counters, self.log, self.cfg.sync_mode,
             self.share, self.cfg.sync_interval)
+        self.handoffs = HandoffWatch(setup.run_dir, self.cfg, load_world(setup.task), heads, self.counters.frames.value,
+                                     self._snapshot, self._write_best, self.signals.publish_handoffs, echo,
+                                     enabled=self.main)
+        self.progress.handoffs = self.handoffs.weakest
 
     def elapsed(self) -> float:
         return time.time() - self.start_time
@@ -452,7 +468,8 @@ class _Session:
         counters = self.counters.snapshot()
         latest = self.checkpoints.latest
         result = TrainResult(self.setup.run_dir, self.status, self.reason, int(counters["frames"]), self.elapsed(),
-                             dict(zip(self.setup.heads, counters["episodes"])), self.log.success(), latest)
+                             dict(zip(self.setup.heads, counters["episodes"])), self.log.success(), latest,
+                             self.handoffs.summary(), self.handoffs.weakest())
         if self.status == "failed":
             raise WorkerFailed(f"{self.failure}\nthe run stopped; the last state is saved in {latest}")
         return result
@@ -469,6 +486,8 @@ class _Session:
             if self.budget.reached(self.counters.peek(), self.elapsed()):
                 self.workers.stop()  # the time budget ends the workers' updates under way; the others stop themselves
             self.checkpoints.tick()
+            if self.handoffs.tick(self.counters.frames.value, self.elapsed()):
+                self.workers.stop()  # every handoff learnt: the run ends here, before its budget
             self.progress.tick(self.counters.frames.value, self.elapsed(), self.signals.training)
 
     def _ended(self, interrupted: threading.Event) -> tuple[str, str] | None:
@@ -481,7 +500,8 @@ class _Session:
         if self.failure:
             return "failed", self.failure.splitlines()[0]
         if self.workers.all_exited():
-            return "budget", self.budget.reached(self.counters.snapshot(), self.elapsed()) or "workers done"
+            return "budget", (self.handoffs.stopped or self.budget.reached(self.counters.snapshot(), self.elapsed())
+                              or "workers done")
         return None
 
     def _stop(self) -> None:
@@ -498,13 +518,17 @@ class _Session:
         if failed is not None:
             self.failure = self.failure or failed[1]
             self.status, self.reason = failed
-        if self.status == "budget":  # the last synchronisation adds the other ranks' last updates: say the final count
-            self.reason = self.budget.reached(self.counters.snapshot(), self.elapsed()) or self.reason
+        if self.status == "budget" and not self.handoffs.stopped:  # the last synchronisation adds the other ranks'
+            self.reason = self.budget.reached(self.counters.snapshot(), self.elapsed()) or self.reason  # updates
         self.sync.close()
         try:
             self.checkpoints.save(self.status)
+            if self.status == "budget":  # the final weights compete for best.pt too (not after Ctrl-C or a failure)
+                self.handoffs.validate(self.elapsed(), final=True)
         except WriteFailed as err:  # the earlier checkpoint is kept; said in one line by result()
             self.refused = err
+        finally:
+            self.handoffs.close()
         try:
             self.log.close()
         except WriteFailed as err:
@@ -515,6 +539,15 @@ class _Session:
         state = {**self.counters.snapshot(), "elapsed_s": self.elapsed(), "episodes_logged": self.log.rows}
         self.log.flush()
         return state
+
+    def _snapshot(self) -> tuple[RegionModels, dict]:
+        """A copy of the shared weights (workers may be stepping them) and the counters then, for a validation."""
+        copy = RegionModels(self.cfg.model, self.setup.heads)
+        copy.load_state_dict({k: v.detach().clone() for k, v in self.shared.state_dict().items()})
+        return copy.use_precision(self.cfg.precision).eval(), {**self.counters.snapshot(), "elapsed_s": self.elapsed()}
+
+    def _write_best(self, path: Path, models: RegionModels, counters: dict) -> None:
+        save_checkpoint(path, models, None, counters, self.setup.task, self.setup.task_hash, self.cfg, "best")
 
     def _write(self, path: Path, state: dict, status: str) -> None:
         save_checkpoint(path, self.shared, self.optimizer, state, self.setup.task, self.setup.task_hash, self.cfg,

@@ -238,12 +238,12 @@ class World:
             store[key] = self.grid.distances_to(self.door_targets(door, region, past_exit))
         return store[key]
 
-    def door_entry_poses(self, region: int) -> np.ndarray:
-        """Poses one forward move into ``region`` from the far side of any of its doors: where a route through a
-        door enters it (a region episode's entry starts when any goal is trained)."""
+    def door_entry_poses(self, region: int, door: int | None = None) -> np.ndarray:
+        """Poses one forward move into ``region`` from the far side of any of its doors (``door``: of that door
+        alone): where a route through a door enters it (a region episode's entry starts when any goal is trained)."""
         h = self.grid.num_headings
         poses = []
-        for d in self.graph.regions[region].doors:
+        for d in self.graph.regions[region].doors if door is None else [door]:
             door = self.graph.doors[d]
             outside = door.far_cells(region)
             ahead = self.grid.next_pose[(outside[:, None] * h + np.arange(h)[None]).ravel(), FORWARD]
