@@ -30,6 +30,7 @@ import os
 import platform
 import sys
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,7 @@ from distnav.errors import ConfigError, DistnavError
 from distnav.io import atomic_write, estimate_bytes, save_torch
 from distnav.model import ModelConfig, RegionModels
 from distnav.precision import cpu_has_bf16_engines
-from distnav.train.config import METHODS, PROFILE_NAMES, TrainConfig
+from distnav.train.config import METHODS, PROFILE_NAMES, TrainConfig, train_options
 from distnav.world.graph import RegionGraph
 from distnav.world.world import World
 
@@ -511,10 +512,33 @@ class TrainedRun:
         """The run folder's paths and readers."""
         return RunDir(self.run_dir)
 
+    @cached_property
+    def trained_counters(self) -> dict:
+        """The counters of the run's latest checkpoint (checkpoint.pt: all it trained), whichever was loaded."""
+        latest = self.folder.checkpoint
+        if self.checkpoint.path == latest or not latest.is_file():
+            return self.checkpoint.counters
+        return load_checkpoint(latest).counters
+
     @property
     def budget(self) -> dict:
-        """Its budget as configured and as trained (:func:`training_budget` of the checkpoint loaded)."""
-        return training_budget(self.train, self.checkpoint.counters)
+        """Its budget as configured and as trained (:func:`training_budget` of its latest checkpoint), and the frames
+        of the checkpoint loaded (``kept_frames``: best.pt's, where training kept one)."""
+        return {**training_budget(self.train, self.trained_counters),
+                "kept_frames": int(self.checkpoint.counters.get("frames", 0))}
+
+    @property
+    def record(self) -> dict:
+        """What an evaluated run's row says of its training: the options beyond the defaults (``train_options``,
+        :func:`distnav.train.config.train_options`; [] at the defaults), profile, goals, seed, precision, the frames
+        and minutes it trained, the frames of the checkpoint evaluated, and the machine it (last) trained on."""
+        machines = (read_run_config(self.run_dir)[2].get("machines") or [None])
+        return {"train_options": train_options(self.train), "profile": self.train.profile, "goals": self.train.goals,
+                "seed": self.train.seed, "precision": self.train.precision,
+                "frames": int(self.trained_counters.get("frames", 0)),
+                "kept_frames": int(self.checkpoint.counters.get("frames", 0)),
+                "train_minutes": round(float(self.trained_counters.get("elapsed_s", 0.0)) / 60, 1),
+                "machine": machines[-1]}
 
 
 def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None,

@@ -9,8 +9,13 @@ import torch
 from PIL import Image
 
 from conftest import TINY_TRAIN, assert_error, run
+from distnav.runs import this_machine
 from distnav.nav.metrics import JSON_KEYS
 from scenes import distinct_rooms, two_rooms, write_task
+
+
+POLICY = "best.pt"
+"""The checkpoint build-db and evaluate load: the weights the run's handoff validation kept."""
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +43,8 @@ def test_build_db_writes_the_database_and_selector(trained):
     with h5py.File(regional / "embeddings.h5") as f:
         n = f["embeddings"].shape[0]
         assert f["embeddings"].shape[1] == 256 and n == f["regions"].shape[0] == f["poses"].shape[0]
-        assert f.attrs["extra"] == 16 and f.attrs["encoder_checkpoint"].endswith("checkpoint.pt")
+        # The run's policy: the weights its handoff validation kept (best.pt), not only the last ones.
+        assert f.attrs["extra"] == 16 and f.attrs["encoder_checkpoint"].endswith("best.pt")
     payload = torch.load(regional / "selector.pt", weights_only=True)
     assert payload["kind"] in ("knn", "mlp") and set(payload["report"]["scores"]) == {"knn", "mlp"}
 
@@ -121,14 +127,15 @@ def copy_run(src, dst):
 def test_foreign_and_missing_files_in_a_run(trained, tmp_path):
     _, task, regional, a3c = trained
     mixed = copy_run(regional, tmp_path / "mixed")
-    shutil.copyfile(a3c / "checkpoint.pt", mixed / "checkpoint.pt")
-    assert_error(["evaluate", "--task", task, "--run", mixed], "checkpoint.pt", "different runs")
+    shutil.copyfile(a3c / "best.pt", mixed / POLICY)
+    assert_error(["evaluate", "--task", task, "--run", mixed], POLICY, "different runs")
     no_ckpt = copy_run(regional, tmp_path / "no_ckpt")
+    (no_ckpt / POLICY).unlink()  # without best.pt, checkpoint.pt is the policy; without either, nothing
     (no_ckpt / "checkpoint.pt").unlink()
     assert_error(["build-db", "--run", no_ckpt], "checkpoint.pt")
     foreign = copy_run(regional, tmp_path / "foreign")
-    (foreign / "checkpoint.pt").write_bytes(b"\x00garbage")
-    assert_error(["evaluate", "--task", task, "--run", foreign], "checkpoint.pt", "not a readable checkpoint")
+    (foreign / POLICY).write_bytes(b"\x00garbage")
+    assert_error(["evaluate", "--task", task, "--run", foreign], POLICY, "not a readable checkpoint")
     no_selector = copy_run(regional, tmp_path / "no_selector")
     (no_selector / "selector.pt").unlink()
     assert_error(["evaluate", "--task", task, "--run", no_selector], "selector.pt", "build-db")
@@ -149,23 +156,23 @@ def test_files_made_for_another_scene_are_refused(trained, tmp_path):
     assert_error(["evaluate", "--task", task, "--run", other_scene], "selector.pt", "another scene", "build-db")
 
     other_ckpt = copy_run(regional, tmp_path / "other_ckpt")
-    payload = torch.load(other_ckpt / "checkpoint.pt", weights_only=True)
+    payload = torch.load(other_ckpt / POLICY, weights_only=True)
     payload["task_hash"] = "0123456789abcdef"
-    torch.save(payload, other_ckpt / "checkpoint.pt")
-    assert_error(["build-db", "--run", other_ckpt], "checkpoint.pt", "does not match")
-    assert_error(["evaluate", "--task", task, "--run", other_ckpt], "checkpoint.pt", "does not match")
+    torch.save(payload, other_ckpt / POLICY)
+    assert_error(["build-db", "--run", other_ckpt], POLICY, "does not match")
+    assert_error(["evaluate", "--task", task, "--run", other_ckpt], POLICY, "does not match")
 
     retrained = copy_run(regional, tmp_path / "retrained")
-    payload = torch.load(retrained / "checkpoint.pt", weights_only=True)
+    payload = torch.load(retrained / POLICY, weights_only=True)
     payload["model"] = {k: v + 0.01 for k, v in payload["model"].items()}  # another encoder, same task
-    torch.save(payload, retrained / "checkpoint.pt")
+    torch.save(payload, retrained / POLICY)
     assert_error(["evaluate", "--task", task, "--run", retrained], "selector.pt", "another encoder")
 
 
 def test_a_task_that_does_not_match_the_run(trained, tmp_path):
     _, _, regional, _ = trained
     other = write_task(tmp_path / "other", two_rooms(), name="distinct", goal=(4.6, 1.4, 0.0))
-    assert_error(["evaluate", "--task", other, "--run", regional], "checkpoint.pt", "does not match")
+    assert_error(["evaluate", "--task", other, "--run", regional], POLICY, "does not match")
 
 
 def test_curve_evaluates_every_kept_checkpoint_without_touching_the_run(trained, tmp_path):
@@ -247,6 +254,12 @@ def test_the_cli_defaults_and_the_json_settings_are_the_settings_dataclass(train
         assert budget["trained_frames"] == counters["frames"] >= 120
         assert budget["trained_s"] == round(counters["elapsed_s"], 1) > 0
         assert budget["trained_episodes"] == sum(counters["episodes"])
+        assert budget["kept_frames"] == load_checkpoint(run_dir / "best.pt").counters["frames"] <= counters["frames"]
+        # What it was trained with beyond `distnav train`'s defaults (TINY_TRAIN's options), and where.
+        entry = data["runs"][name]
+        assert entry["train_options"] == ["--envs-per-worker 2", "--n-steps 10", "--max-episode-steps 60"]
+        assert entry["frames"] == counters["frames"] and entry["train_minutes"] == round(counters["elapsed_s"] / 60, 1)
+        assert entry["machine"] == this_machine() and entry["profile"] == "shaped" and entry["seed"] == 1
     assert "budget" not in data["references"]["shortest-path oracle"]
     with pytest.raises(Exception, match="switch rule"):
         EvaluationSettings(switch_rule="never")

@@ -192,3 +192,18 @@ def test_the_validator_counts_a_shortest_path_policy_as_crossing_every_handoff_a
                                                                          "east: west → goal": (0, 5)}
     finally:
         validator.close()
+
+
+def test_train_options_are_what_a_run_set_beyond_the_defaults_of_its_profile_and_goals():
+    from distnav.train.config import train_options
+
+    assert train_options(profile_config("shaped")) == []
+    assert train_options(profile_config("sparse")) == []  # the profile is said apart (the record's 'profile')
+    assert train_options(profile_config("sparse", rebalance=0.9, stop_handoffs=0.9)) == ["--rebalance 0.9",
+                                                                                         "--stop-handoffs 0.9"]
+    assert train_options(profile_config("shaped", goals="any")) == []  # no decoder: the any-goal default
+    assert train_options(profile_config("shaped", goals="any", **{"model.aux": True})) == ["--aux"]
+    assert train_options(profile_config("shaped", seed=5, max_frames=10, precision="fp32")) == []
+    assert train_options(profile_config("shaped", **{"model.goal_frame": "robot"})) == ["--goal-frame robot",
+                                                                                       "--goal-format polar"]
+    assert train_options(profile_config("shaped", **{"model.embedding_dim": 64})) == ["model.embedding_dim=64"]

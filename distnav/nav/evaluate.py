@@ -51,6 +51,8 @@ class EvaluationRow:
     steps_per_second: float = 0.0
     budget: dict | None = None
     """A run row's training budget as configured and as trained (:attr:`distnav.runs.TrainedRun.budget`)."""
+    record: dict | None = None
+    """A run row's training: options beyond the defaults, frames, minutes, machine (:attr:`distnav.runs.TrainedRun.record`)."""
 
 
 @dataclass
@@ -80,6 +82,8 @@ class EvaluationReport:
                 row["failed_at"] = jobs
             if r.budget is not None:
                 row["budget"] = r.budget
+            if r.record is not None:
+                row.update(r.record)
             return row
 
         return {
@@ -222,7 +226,7 @@ def evaluate(
         echo(f"evaluating {name} ({t.run_dir}): {trials} trials")
         row = _evaluate_policy(nav, name, "run", t.world, size, trials, max_steps, seed, backend, progress,
                                str(t.run_dir), starts=starts, episodes=episodes)
-        row.budget = t.budget
+        row.budget, row.record = t.budget, t.record
         rows.append(row)
     for folder in bundles:  # the robot-side runtime on an exported bundle (its own vote and switch rule)
         bundle = Bundle.load(folder)

@@ -14,8 +14,8 @@ import re
 import typing
 from dataclasses import dataclass, field
 
-from distnav.config import (LEAVE_REGION, NO_REGIONS, PAPER_ENV, PRECISIONS, REGION_TARGET, START_MODES,
-                            ModelConfig, check_env_options, key_path)
+from distnav.config import (GOAL_FORMATS, GOAL_FRAMES, LEAVE_REGION, NO_REGIONS, PAPER_ENV, PRECISIONS, REGION_TARGET,
+                            START_MODES, ModelConfig, check_env_options, key_path)
 from distnav.errors import ConfigError
 
 A3C_HEAD = "all"
@@ -241,6 +241,49 @@ class TrainConfig:
         if self.max_frames is None and self.time_budget is None and self.episodes is None:
             return dataclasses.replace(self, episodes=1200)
         return self
+
+
+def goal_input(goals: str, frame: str | None = None, form: str | None = None) -> tuple[str, str]:
+    """The heads' goal frame and format of a run training for ``goals``, where not given (``frame``, ``form``
+    None): the robot's frame for any goal, else the paper's global frame; polar in the robot's frame, else
+    cartesian (distnav.train.trainer.model_for explains why)."""
+    frame = frame or ("robot" if goals == "any" else GOAL_FRAMES[0])
+    return frame, form or ("polar" if frame == "robot" else GOAL_FORMATS[0])
+
+
+NOT_OPTIONS = frozenset({"task", "out", "precision", "eps", "seed", "backend", "tensorboard", "progress_interval",
+                         "checkpoint_interval", "keep_checkpoints", "sync_interval", "max_frames", "time_budget",
+                         "episodes", "profile", "goals", "model"})
+"""TrainConfig fields :func:`train_options` does not list: what a run is (its task, seed, budgets, goals, profile:
+said apart), where it is written, and what does not change what it learns (precision is said apart too)."""
+
+
+def train_options(cfg: TrainConfig) -> list[str]:
+    """What a run was trained with beyond the defaults of ``distnav train --profile P --goals G`` (its profile's and
+    its goals' values), as the options that set it — ``["--rebalance 0.9", "--no-aux"]``; [] for a run at them.
+    A model field without an option of its own reads ``model.<name>=<value>``."""
+    base = profile_config(cfg.profile, goals=cfg.goals)
+    out = []
+    for f in dataclasses.fields(TrainConfig):
+        value = getattr(cfg, f.name)
+        if f.name == "regions" and value == NO_REGIONS:  # the method (A3C), said apart
+            continue
+        if f.name not in NOT_OPTIONS and value != getattr(base, f.name):
+            out.append(f"--{f.name.replace('_', '-')} {value}")
+    frame, form = goal_input(cfg.goals, base.model.goal_frame, base.model.goal_format)
+    model_defaults = {**dataclasses.asdict(base.model), "goal_frame": frame, "goal_format": form,
+                      "resolution": cfg.model.resolution}
+    frame, form = goal_input(cfg.goals, cfg.model.goal_frame, cfg.model.goal_format)  # unresolved: the defaults
+    for name, value in {**dataclasses.asdict(cfg.model), "goal_frame": frame, "goal_format": form}.items():
+        if value == model_defaults[name]:
+            continue
+        if isinstance(value, bool) and name in ("aux", "head_last_action"):
+            out.append(f"--{'' if value else 'no-'}{name.replace('_', '-')}")
+        elif name in ("goal_frame", "goal_format"):
+            out.append(f"--{name.replace('_', '-')} {value}")
+        else:
+            out.append(f"model.{name}={value}")
+    return out
 
 
 def setting(cfg: TrainConfig, key: str):

@@ -37,7 +37,7 @@ from typing import Callable, Iterator
 import torch
 import torch.distributed as dist
 
-from distnav.config import (AUTO_REGIONS, GOAL_FORMATS, GOAL_FRAMES, NO_REGIONS, ModelConfig, TaskConfig, load_regions_file,
+from distnav.config import (AUTO_REGIONS, NO_REGIONS, ModelConfig, TaskConfig, load_regions_file,
                             load_task, with_auto_regions)
 from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError, DistnavError, WriteFailed
@@ -46,7 +46,7 @@ from distnav.runs import (CONFIG_NAME, Checkpoint, RunDir, load_checkpoint, read
                           save_checkpoint, task_hash, this_machine, write_run_config)
 from distnav.train.budget import Budget, FrameShare
 from distnav.train.checkpointer import FIRST_CHECKPOINT_S, Checkpointer
-from distnav.train.config import A3C_HEAD, TRAIN_GOALS, TrainConfig, check_resume_options, format_duration
+from distnav.train.config import A3C_HEAD, TRAIN_GOALS, TrainConfig, check_resume_options, format_duration, goal_input
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import OneRank, RankInfo, RankSync, deal_workers, init_process_group
 from distnav.train.handoffs import HandoffWatch
@@ -210,8 +210,7 @@ def model_for(model: ModelConfig, task: TaskConfig, goals: str = TRAIN_GOALS[0])
     otherwise: at the same budget that crossed far more of the random episodes of Tasks 1 and 3 than the
     paper's global frame (experiments/results/anygoal/REPORT.md). In the robot's frame the goal enters in polar
     form (distance and bearing), as habitat-lab's PointNav goal does; the global frame keeps the paper's x, y."""
-    frame = model.goal_frame or ("robot" if goals == "any" else GOAL_FRAMES[0])
-    form = model.goal_format or ("polar" if frame == "robot" else GOAL_FORMATS[0])
+    frame, form = goal_input(goals, model.goal_frame, model.goal_format)
     return dataclasses.replace(model, resolution=task.agent.resolution, goal_frame=frame, goal_format=form)
 
 
