@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install system-deps test demo demo-route demo-anygoal bench reproduce scaling report clean
+.PHONY: install system-deps test demo demo-route demo-anygoal bench reproduce scaling report docs clean
 
 # `make reproduce`: Table II, Table III and Fig. 11-12 for Tasks 1, 2 and real, profiles shaped, sparse and paper (about 4.5 h on 2 cores:
 # 3.9 h of training, 24 min of checkpoint curves, minutes of selectors and evaluation
@@ -73,6 +73,10 @@ scaling: install
 
 report: install
 	$(PY) -m experiments.reproduce --stages report
+
+# `make docs`: the pages under docs/ (mkdocs.yml) built into site/; --strict fails on a broken link or docstring.
+docs: install
+	$(VENV)/bin/mkdocs build --strict
 
 clean:
 	rm -rf runs .pytest_cache
