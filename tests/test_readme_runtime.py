@@ -1,4 +1,4 @@
-"""README's latency table ("On a robot") is experiments/results/runtime_bench.md, which `make bench`
+"""The docs' latency table (docs/robot.md, "Latency") is experiments/results/runtime_bench.md, which `make bench`
 (experiments/bench_runtime.py) writes: a number there that the benchmark did not print fails."""
 
 from __future__ import annotations
@@ -8,15 +8,15 @@ from pathlib import Path
 
 from experiments import bench_runtime
 
-README = Path(__file__).parents[1] / "README.md"
+PAGE = Path(__file__).parents[1] / "docs" / "robot.md"
 
 
-def test_readme_quotes_the_runtime_benchmark():
-    text = README.read_text()
+def test_the_robot_page_quotes_the_runtime_benchmark():
+    text = PAGE.read_text()
     start, end = "<!-- runtime-bench -->\n", "<!-- /runtime-bench -->"
     quoted = text[text.index(start) + len(start):text.index(end)]
     assert quoted == bench_runtime.TABLE.read_text(), (
-        "README.md's latency table differs from experiments/results/runtime_bench.md: paste the file between "
+        "docs/robot.md's latency table differs from experiments/results/runtime_bench.md: paste the file between "
         "the runtime-bench markers (or run `python -m experiments.bench_runtime` again)")
 
 
