@@ -1,0 +1,173 @@
+"""README's results table, rendered from the committed result files.
+
+Each row names the file its numbers come from; every cell is read from that file, and a row whose file does
+not record a value (frames, minutes or the machine of runs from before distnav recorded them) shows "–".
+The rows are the project's headline claims: both ``make demo`` parts (experiments/results/demo.json,
+demo_anygoal.json), Table II of the route-trained runs under the shaped profile (the quick start's) and the
+sparse one (where the paper's claim is tested) for the regional method and A3C on every task
+(experiments/results/task<N>.json with run_facts.json beside it), and the any-goal study's runs of each task
+(experiments/results/anygoal/task<N>-episodes.json).
+
+``python -m experiments.readme_results`` prints the table; ``--write`` puts it between README.md's
+``<!-- results:begin -->`` and ``<!-- results:end -->`` markers (tests/test_docs.py keeps them equal).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "experiments" / "results"
+README = ROOT / "README.md"
+BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+MISSING = "–"
+COLUMNS = ("task", "method", "success", "SPL", "frames", "minutes", "machine", "file")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row: ``kind`` says how to read ``file`` ('demo': a row of demo.json's table; 'anygoal-demo':
+    demo_anygoal.json; 'table2': a run of a task's evaluation JSON, its training facts from run_facts.json;
+    'anygoal': a run of the any-goal study's episodes JSON)."""
+
+    task: str
+    method: str
+    kind: str
+    file: str
+    key: str | None = None
+
+
+ROWS: tuple[Row, ...] = (
+    Row("2", "regional, sparse (`make demo`)", "demo", "demo.json", "regional"),
+    Row("2", "A3C, sparse (`make demo`)", "demo", "demo.json", "a3c"),
+    Row("1, any goal", "regional (`make demo-anygoal`)", "anygoal-demo", "demo_anygoal.json"),
+    Row("1", "regional, shaped, seed 1", "table2", "task1.json", "runs/reproduce/task1/shaped/regional-s1"),
+    Row("1", "A3C, shaped, seed 1", "table2", "task1.json", "runs/reproduce/task1/shaped/a3c-s1"),
+    Row("1", "regional, sparse, seed 1", "table2", "task1.json", "runs/reproduce/task1/sparse/regional-s1"),
+    Row("1", "A3C, sparse, seed 1", "table2", "task1.json", "runs/reproduce/task1/sparse/a3c-s1"),
+    Row("1", "regional, sparse, seed 2", "table2", "task1.json", "runs/reproduce/task1/sparse/regional-s2"),
+    Row("1", "A3C, sparse, seed 2", "table2", "task1.json", "runs/reproduce/task1/sparse/a3c-s2"),
+    Row("2", "regional, sparse, seed 1", "table2", "task2.json", "runs/reproduce/task2/sparse/regional-s1"),
+    Row("2", "A3C, sparse, seed 1", "table2", "task2.json", "runs/reproduce/task2/sparse/a3c-s1"),
+    Row("3", "regional, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/regional-s1"),
+    Row("3", "A3C, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s1"),
+    Row("1, any goal", "regional, no decoder, seed 3", "anygoal", "anygoal/task1-episodes.json",
+        "runs/anygoal/task1/shaped/regional-any-polar-noaux-1M-s3"),
+    Row("1, any goal", "A3C, no decoder, seed 3", "anygoal", "anygoal/task1-episodes.json",
+        "runs/anygoal/task1/shaped/a3c-any-polar-noaux-1M-s3"),
+    Row("2, any goal", "regional, no decoder, seed 1", "anygoal", "anygoal/task2-episodes.json",
+        "runs/anygoal/task2/shaped/regional-any-polar-noaux-s1"),
+    Row("2, any goal", "A3C, no decoder, seed 1", "anygoal", "anygoal/task2-episodes.json",
+        "runs/anygoal/task2/shaped/a3c-any-polar-noaux-s1"),
+    Row("3, any goal", "regional, no decoder, inside share 0.7, seed 1", "anygoal", "anygoal/task3-episodes.json",
+        "runs/anygoal/task3/shaped/regional-any-polar-noaux-inside07-s1"),
+    Row("3, any goal", "A3C, with the decoder, seed 1", "anygoal", "anygoal/task3-episodes.json",
+        "runs/anygoal/task3/shaped/a3c-any-polar-s1"),
+)
+
+
+def _load(results: Path, name: str, cache: dict[str, dict]) -> dict:
+    if name not in cache:
+        cache[name] = json.loads((results / name).read_text())
+    return cache[name]
+
+
+def _frames(value) -> str:
+    return MISSING if value is None else f"{int(value):,}"
+
+
+def _minutes(seconds) -> str:
+    return MISSING if seconds is None else f"{float(seconds) / 60:.1f}"
+
+
+def _machine(machine: dict | None) -> str:
+    if not machine or not machine.get("cpu"):
+        return MISSING
+    cores = machine.get("cores")
+    return machine["cpu"] if cores is None else f"{machine['cpu']}, {cores} cores"
+
+
+def _machines(machines: list[dict] | None) -> str:
+    said = [_machine(m) for m in machines or []]
+    said = [m for m in dict.fromkeys(said) if m != MISSING]
+    return " + ".join(said) if said else MISSING
+
+
+def _success(result: dict) -> str:
+    return f"{result['successes']}/{result['trials']}"
+
+
+def _spl(result: dict) -> str:
+    return MISSING if result.get("spl") is None else f"{result['spl']:.2f}"
+
+
+def cells(row: Row, results: Path = RESULTS, cache: dict[str, dict] | None = None) -> list[str]:
+    """The row's cells, in :data:`COLUMNS`' order, read from its file."""
+    cache = {} if cache is None else cache
+    record = _load(results, row.file, cache)
+    if row.kind == "demo":
+        result = next(r for r in record["table"] if r["method"] == row.key)
+        frames, seconds, machine = result.get("frames"), result.get("train_s"), _machine(record.get("machine"))
+    elif row.kind == "anygoal-demo":
+        result = record["result"]
+        frames, seconds, machine = result.get("frames"), result.get("train_s"), _machine(record.get("machine"))
+    elif row.kind == "table2":
+        result = record["runs"][row.key]
+        facts = _load(results, "run_facts.json", cache).get(row.key, {})
+        frames, seconds, machine = facts.get("frames"), facts.get("elapsed_s"), _machines(facts.get("machines"))
+    elif row.kind == "anygoal":
+        result = record["runs"][row.key]
+        budget = result.get("budget") or {}
+        frames, seconds = budget.get("trained_frames"), budget.get("trained_s")
+        machine = _machines(result.get("machines")) if "machines" in result else _machine(result.get("machine"))
+    else:
+        raise ValueError(f"unknown row kind {row.kind!r}")
+    files = row.file + (", run_facts.json" if row.kind == "table2" else "")
+    return [row.task, row.method, _success(result), _spl(result), _frames(frames), _minutes(seconds), machine,
+            files]
+
+
+def render(results: Path = RESULTS, rows: tuple[Row, ...] = ROWS) -> str:
+    """The markdown table (header, rule, one line per row), ending in a newline."""
+    cache: dict[str, dict] = {}
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(cells(row, results, cache)) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def quoted(text: str) -> str:
+    """What ``text`` (README's) holds between the results markers."""
+    start = text.index(BEGIN) + len(BEGIN)
+    return text[start:text.index(END, start)].strip("\n") + "\n"
+
+
+def replace(text: str, table: str) -> str:
+    """``text`` with ``table`` between the results markers."""
+    start = text.index(BEGIN) + len(BEGIN)
+    end = text.index(END, start)
+    return text[:start] + "\n" + table + text[end:]
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv not in ([], ["--write"]):
+        print("usage: python -m experiments.readme_results [--write]", file=sys.stderr)
+        return 2
+    table = render()
+    if not argv:
+        sys.stdout.write(table)
+        return 0
+    text = README.read_text()
+    if BEGIN not in text or END not in text:
+        print(f"error: {README}: no {BEGIN} … {END} markers to write the table between", file=sys.stderr)
+        return 2
+    README.write_text(replace(text, table))
+    print(f"wrote the results table into {README}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
