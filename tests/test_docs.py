@@ -1,0 +1,65 @@
+"""The docs: the site builds with `mkdocs build --strict` (no broken link, anchor or docstring), README.md stays a
+five-minute read (at most 200 lines), and its results table is what experiments/readme_results.py renders from
+the committed result files."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from experiments import readme_results
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+README_LINES = 200
+
+
+def test_readme_is_short():
+    lines = README.read_text().splitlines()
+    assert len(lines) <= README_LINES, (
+        f"README.md has {len(lines)} lines (at most {README_LINES}): move reference text into a docs/ page")
+
+
+def test_readme_results_table_is_the_generated_one():
+    assert readme_results.quoted(README.read_text()) == readme_results.render(), (
+        "README.md's results table differs from the result files: run `python -m experiments.readme_results --write`")
+
+
+def test_every_results_row_names_a_committed_file():
+    for row in readme_results.ROWS:
+        assert (readme_results.RESULTS / row.file).is_file(), row
+        cells = readme_results.cells(row)
+        assert len(cells) == len(readme_results.COLUMNS)
+        assert all(cells), (row, cells)  # a missing value reads "–", never an empty cell
+
+
+def test_a_missing_value_reads_a_dash(tmp_path):
+    (tmp_path / "demo.json").write_text(
+        '{"table": [{"method": "regional", "successes": 3, "trials": 4, "spl": 0.5}], "machine": null}')
+    row = readme_results.Row("2", "regional", "demo", "demo.json", "regional")
+    assert readme_results.cells(row, tmp_path) == ["2", "regional", "3/4", "0.50", "–", "–", "–", "demo.json"]
+
+
+def test_write_replaces_only_the_table():
+    text = "before\n" + readme_results.BEGIN + "\n| old |\n" + readme_results.END + "\nafter\n"
+    written = readme_results.replace(text, "| new |\n")
+    assert written == "before\n" + readme_results.BEGIN + "\n| new |\n" + readme_results.END + "\nafter\n"
+    assert readme_results.quoted(written) == "| new |\n"
+
+
+def test_mkdocs_builds_strict(tmp_path):
+    if importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None:
+        pytest.skip("mkdocs or mkdocstrings is not installed (the dev extra installs both)")
+    built = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                           check=False, cwd=ROOT, capture_output=True, text=True, timeout=300,
+                           env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
+    assert built.returncode == 0, built.stdout + built.stderr
+    assert (tmp_path / "site" / "index.html").is_file()
+    for page in ("api/env", "api/navigator", "api/runtime"):
+        html = (tmp_path / "site" / page / "index.html").read_text()
+        assert 'class="doc doc-object' in html, f"{page}: mkdocstrings rendered no object"
