@@ -83,6 +83,19 @@ def _minutes(seconds) -> str:
     return MISSING if seconds is None else f"{float(seconds) / 60:.1f}"
 
 
+def _own_record(result: dict, frames, seconds, machine: str) -> tuple:
+    """(frames, seconds, machine), preferring what an evaluation row records of its run's training itself
+    (``frames``, ``train_minutes``, ``machine``: rows evaluated since distnav writes them) over ``frames``,
+    ``seconds`` and ``machine`` read elsewhere."""
+    if result.get("frames") is not None:
+        frames = result["frames"]
+    if result.get("train_minutes") is not None:
+        seconds = float(result["train_minutes"]) * 60
+    if isinstance(result.get("machine"), dict) and _machine(result["machine"]) != MISSING:
+        machine = _machine(result["machine"])
+    return frames, seconds, machine
+
+
 def _machine(machine: dict | None) -> str:
     if not machine or not machine.get("cpu"):
         return MISSING
@@ -117,12 +130,12 @@ def cells(row: Row, results: Path = RESULTS, cache: dict[str, dict] | None = Non
     elif row.kind == "table2":
         result = record["runs"][row.key]
         facts = _load(results, "run_facts.json", cache).get(row.key, {})
-        frames, seconds, machine = facts.get("frames"), facts.get("elapsed_s"), _machines(facts.get("machines"))
+        frames, seconds, machine = _own_record(result, facts.get("frames"), facts.get("elapsed_s"),
+                                               _machines(facts.get("machines")))
     elif row.kind == "anygoal":
         result = record["runs"][row.key]
         budget = result.get("budget") or {}
-        frames, seconds = budget.get("trained_frames"), budget.get("trained_s")
-        machine = _machines(result.get("machines")) if "machines" in result else _machine(result.get("machine"))
+        frames, seconds, machine = _own_record(result, budget.get("trained_frames"), budget.get("trained_s"), MISSING)
     else:
         raise ValueError(f"unknown row kind {row.kind!r}")
     files = row.file + (", run_facts.json" if row.kind == "table2" else "")

@@ -5,6 +5,7 @@ the committed result files."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import subprocess
 import sys
@@ -63,3 +64,14 @@ def test_mkdocs_builds_strict(tmp_path):
     for page in ("api/env", "api/navigator", "api/runtime"):
         html = (tmp_path / "site" / page / "index.html").read_text()
         assert 'class="doc doc-object' in html, f"{page}: mkdocstrings rendered no object"
+
+
+def test_a_row_that_records_its_training_is_read_first(tmp_path):
+    # Rows evaluated since distnav writes them carry their run's frames, minutes and machine themselves.
+    run = "runs/reproduce/task1/sparse/regional-s1"
+    row_record = {"successes": 1, "trials": 2, "spl": 0.25, "frames": 1000, "train_minutes": 2.5,
+                  "machine": {"cpu": "Some CPU", "cores": 4}}
+    (tmp_path / "task1.json").write_text(json.dumps({"runs": {run: row_record}}))
+    (tmp_path / "run_facts.json").write_text(json.dumps({run: {"frames": 999, "elapsed_s": 60.0}}))
+    row = readme_results.Row("1", "regional", "table2", "task1.json", run)
+    assert readme_results.cells(row, tmp_path)[2:7] == ["1/2", "0.25", "1,000", "2.5", "Some CPU, 4 cores"]
