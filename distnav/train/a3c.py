@@ -1,4 +1,4 @@
-"""The A3C maths, as pure functions on tensors: GAE, the actor-critic loss, the auxiliary loss.
+"""The A3C maths, as pure functions on tensors: GAE, the actor-critic loss (and PPO's clipped one), the auxiliary loss.
 
 Shapes: T rollout steps × B environments. An episode *ends* at step t when it terminated (reached
 its target: the value after it is 0) or was truncated (left the region, hit the step limit: the
@@ -89,6 +89,37 @@ def a3c_loss(
     log_probs = F.log_softmax(logits, dim=-1)
     chosen = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
     policy = -(chosen * advantages.detach()).mean()
+    value = 0.5 * (returns.detach() - values).pow(2).mean()
+    entropy = -(log_probs.exp() * log_probs).sum(-1).mean()
+    total = policy + value_coef * value - entropy_coef * entropy + aux_weight * aux
+    return LossTerms(total, policy, value, entropy, aux)
+
+
+def ppo_loss(
+    logits: torch.Tensor,
+    actions: torch.Tensor,
+    old_log_probs: torch.Tensor,
+    values: torch.Tensor,
+    advantages: torch.Tensor,
+    returns: torch.Tensor,
+    aux: torch.Tensor,
+    clip: float,
+    value_coef: float,
+    entropy_coef: float,
+    aux_weight: float,
+) -> LossTerms:
+    """PPO's clipped surrogate (Schulman et al. 2017) over a (T, b) minibatch of a rollout, means over its steps.
+
+    ratio = π(a|s) / π_old(a|s); policy = −E[min(ratio·Â, clip(ratio, 1 − clip, 1 + clip)·Â)], Â the advantages
+    normalised over the minibatch (mean 0, std 1); value and entropy as :func:`a3c_loss`. ``old_log_probs`` (T, b):
+    log π_old(a|s) of the actions taken, from the rollout's own forward pass.
+    """
+    log_probs = F.log_softmax(logits, dim=-1)
+    chosen = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+    advantages = advantages.detach()
+    normalised = (advantages - advantages.mean()) / (advantages.std(unbiased=False) + 1e-8)
+    ratio = (chosen - old_log_probs.detach()).exp()
+    policy = -torch.min(ratio * normalised, ratio.clamp(1.0 - clip, 1.0 + clip) * normalised).mean()
     value = 0.5 * (returns.detach() - values).pow(2).mean()
     entropy = -(log_probs.exp() * log_probs).sum(-1).mean()
     total = policy + value_coef * value - entropy_coef * entropy + aux_weight * aux

@@ -63,6 +63,11 @@ An any-goal run trains without the auxiliary decoder: under any goal the decoder
 it costs — without it (at the default inside share), Tasks 2 and 3 crossed more of their fixed episodes at the
 same budget, every seed (experiments/results/anygoal/REPORT.md, the ``-noaux`` rows). ``--aux`` keeps it;
 ``--goals task`` runs keep the paper's decoder, bit for bit."""
+ALGOS = ("a3c", "ppo")
+"""How a worker learns from its rollouts (:attr:`TrainConfig.algo`); the first, the paper's, is the default."""
+ALGO_DEFAULTS: dict[str, dict] = {"a3c": {}, "ppo": {"gae_lambda": 0.95}}
+"""Field values (as in PROFILES) a run's ``algo`` changes from the defaults, under the profile's and the user's: PPO's
+usual GAE λ (Schulman et al. 2017); ``a3c`` changes nothing."""
 BUDGETS = ("max_frames", "time_budget", "episodes")
 """The fields a resumed run may change."""
 
@@ -92,7 +97,15 @@ class TrainConfig:
     """With rebalance: a worker whose region is learnt still trains it one update in this many, so the region's success stays measured and its head keeps up with the shared encoder."""
     envs_per_worker: int = 16
     """Environments each worker steps in lockstep (one batched forward per step; see the benchmark)."""
-    # ---- A3C
+    # ---- A3C (and PPO)
+    algo: typing.Literal[ALGOS] = ALGOS[0]
+    """How a worker learns from a rollout: 'a3c' (the paper: one gradient step of the actor-critic loss) or 'ppo' (the rollout replayed for ppo_epochs epochs of ppo_minibatches minibatches of its environments, each a step of PPO's clipped surrogate, inside the same Hogwild workers and shared encoder; GAE λ 0.95 unless given)."""
+    ppo_epochs: int = 4
+    """With algo ppo: passes over each rollout."""
+    ppo_minibatches: int = 2
+    """With algo ppo: minibatches each pass splits the rollout's environments into (whole sequences, for the LSTM); at most envs_per_worker."""
+    ppo_clip: float = 0.2
+    """With algo ppo: the clip range ε of the probability ratio, in (0, 1)."""
     n_steps: int = 20
     """Rollout length: steps per environment between two updates (one update = envs_per_worker × n_steps frames)."""
     gamma: float = 0.99
@@ -176,7 +189,8 @@ class TrainConfig:
             raise ConfigError(f"{key_path(where, name)}: must be {rule}, got {getattr(self, name)}")
 
         at_least_1 = ("workers_per_region", "envs_per_worker", "n_steps", "rebalance_home_every", "workers",
-                      "max_frames", "episodes", "route_regions", "validate_every", "stop_window")
+                      "max_frames", "episodes", "route_regions", "validate_every", "stop_window", "ppo_epochs",
+                      "ppo_minibatches")
         for name in at_least_1:
             if getattr(self, name) is not None and getattr(self, name) < 1:
                 refuse(name, "at least 1")
@@ -195,6 +209,10 @@ class TrainConfig:
                 refuse(name, "finite and positive")
         if self.rebalance is not None and not 0.0 < self.rebalance <= 1.0:
             refuse("rebalance", "a success rate in (0, 1]")
+        if not 0.0 < self.ppo_clip < 1.0:  # NaN fails this too
+            refuse("ppo_clip", "in (0, 1)")
+        if self.ppo_minibatches > self.envs_per_worker:
+            refuse("ppo_minibatches", f"at most envs_per_worker ({self.envs_per_worker})")
         if self.stop_handoffs is not None and not 0.0 < self.stop_handoffs <= 1.0:
             refuse("stop_handoffs", "a success rate in (0, 1]")
         if self.stop_handoffs is not None and self.handoff_episodes == 0:
@@ -253,7 +271,7 @@ def goal_input(goals: str, frame: str | None = None, form: str | None = None) ->
 
 NOT_OPTIONS = frozenset({"task", "out", "precision", "eps", "seed", "backend", "tensorboard", "progress_interval",
                          "checkpoint_interval", "keep_checkpoints", "sync_interval", "max_frames", "time_budget",
-                         "episodes", "profile", "goals", "model"})
+                         "episodes", "profile", "goals", "model", "algo"})
 """TrainConfig fields :func:`train_options` does not list: what a run is (its task, seed, budgets, goals, profile:
 said apart), where it is written, and what does not change what it learns (precision is said apart too)."""
 
@@ -261,9 +279,9 @@ said apart), where it is written, and what does not change what it learns (preci
 def train_options(cfg: TrainConfig) -> list[str]:
     """What a run was trained with beyond the defaults of ``distnav train --profile P --goals G`` (its profile's and
     its goals' values), as the options that set it — ``["--rebalance 0.9", "--no-aux"]``; [] for a run at them.
-    A model field without an option of its own reads ``model.<name>=<value>``."""
-    base = profile_config(cfg.profile, goals=cfg.goals)
-    out = []
+    A model field without an option of its own reads ``model.<name>=<value>``; ``--algo ppo`` brings its defaults."""
+    base = profile_config(cfg.profile, goals=cfg.goals, algo=cfg.algo)
+    out = [] if cfg.algo == ALGOS[0] else [f"--algo {cfg.algo}"]
     for f in dataclasses.fields(TrainConfig):
         value = getattr(cfg, f.name)
         if f.name == "regions" and value == NO_REGIONS:  # the method (A3C), said apart
@@ -300,7 +318,10 @@ def profile_config(profile: str = DEFAULT_PROFILE, **given) -> TrainConfig:
     goals = given.get("goals", TrainConfig.goals)
     if goals not in GOALS_DEFAULTS:
         raise ConfigError(f"goals: {goals!r} is not one of {', '.join(map(repr, GOALS_DEFAULTS))}")
-    values = {**GOALS_DEFAULTS[goals], **PROFILES[profile], **given, "profile": profile}
+    algo = given.get("algo", TrainConfig.algo)
+    if algo not in ALGO_DEFAULTS:
+        raise ConfigError(f"algo: {algo!r} is not one of {', '.join(map(repr, ALGO_DEFAULTS))}")
+    values = {**GOALS_DEFAULTS[goals], **ALGO_DEFAULTS[algo], **PROFILES[profile], **given, "profile": profile}
     model = {k[len("model."):]: values.pop(k) for k in [k for k in values if k.startswith("model.")]}
     values["model"] = dataclasses.replace(values.get("model") or ModelConfig(), **model)
     unknown = set(values) - {f.name for f in dataclasses.fields(TrainConfig)}

@@ -66,6 +66,48 @@ class Rollout:
     """(T·B,) bool: False on an episode's first step (no previous frame to reconstruct)."""
     live_dims: float = 1.0
     """The fraction of the embedding's dimensions that vary across the rollout's frames (> :data:`LIVE_STD`)."""
+    inputs: "RolloutInputs | None" = None
+    """What the model saw at each step, to play the rollout again with new weights (``keep_inputs``; PPO's epochs)."""
+
+
+@dataclass
+class RolloutInputs:
+    """A rollout's model inputs, (T, B, ...), and the LSTM state it started from: :func:`replay` recomputes it."""
+
+    images: torch.Tensor
+    """(T, B, 3, H, W) float in [0, 1]."""
+    goals: torch.Tensor
+    """(T, B, 3)."""
+    last_actions: torch.Tensor
+    """(T, B, 3)."""
+    poses: torch.Tensor
+    """(T, B, 3)."""
+    hidden: Hidden
+    """((B, H), (B, H)): the LSTM state before the first step."""
+
+
+def replay(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Tensor
+           ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The rollout's environments ``envs`` (indices into B) played again by ``model``: the encoder on all their
+    T·b frames at once, then the head step by step from the rollout's first LSTM state, zeroed after each end as
+    :meth:`EnvBatch.collect` did → logits (T, b, A), values (T, b), embeddings (T·b, E) in time-major order."""
+    inputs = rollout.inputs
+    assert inputs is not None, "collect the rollout with keep_inputs=True to replay it"
+    T, b = inputs.images.shape[0], len(envs)
+    images = inputs.images[:, envs]
+    embeddings = model.encoder(images.reshape(T * b, *images.shape[2:]))
+    per_step = embeddings.view(T, b, -1)
+    head = model.head(head_name)
+    hidden = (inputs.hidden[0][envs], inputs.hidden[1][envs])
+    logits, values = [], []
+    for t in range(T):
+        step_logits, step_value, hidden = head(per_step[t], inputs.goals[t, envs], hidden, inputs.last_actions[t, envs],
+                                               inputs.poses[t, envs])
+        logits.append(step_logits.float())
+        values.append(step_value.float())
+        keep = (~rollout.ended[t, envs]).float().unsqueeze(1)
+        hidden = (hidden[0] * keep, hidden[1] * keep)
+    return torch.stack(logits), torch.stack(values), embeddings
 
 
 def _stack(observations: list[dict], key: str) -> np.ndarray:
@@ -103,11 +145,13 @@ class EnvBatch:
         self.episode_length = np.zeros(len(envs), dtype=np.int64)
 
     def collect(self, model: RegionModels, head_name: str, steps: int, sampler: torch.Generator,
-                on_episode_end: EpisodeEnd, aux: bool) -> Rollout:
-        """Roll out ``steps`` steps of every env with one batched forward pass per step."""
+                on_episode_end: EpisodeEnd, aux: bool, keep_inputs: bool = False) -> Rollout:
+        """Roll out ``steps`` steps of every env with one batched forward pass per step (``keep_inputs``: also keep
+        what the model saw, :class:`RolloutInputs`, to :func:`replay` it)."""
         head = model.head(head_name)
         B = len(self.envs)
         hidden = (self.hidden[0].detach(), self.hidden[1].detach())  # carried over, cut from the last graph
+        first_hidden = hidden
         record: dict[str, list[torch.Tensor]] = defaultdict(list)
         seen: list[torch.Tensor] = []  # the embeddings, for the encoder's health (live_dims)
         for _ in range(steps):
@@ -115,8 +159,13 @@ class EnvBatch:
             embedding = model.encoder(images)
             seen.append(embedding.detach())
             last_action = torch.from_numpy(_stack(self.obs, "last_action"))
-            logits, value, hidden = head(embedding, torch.from_numpy(_stack(self.obs, "goal")), hidden, last_action,
-                                         torch.from_numpy(self.poses))
+            goal, poses = torch.from_numpy(_stack(self.obs, "goal")), torch.from_numpy(self.poses.copy())
+            logits, value, hidden = head(embedding, goal, hidden, last_action, poses)
+            if keep_inputs:
+                record["images"].append(images)
+                record["goals"].append(goal)
+                record["in_last_actions"].append(last_action)
+                record["poses"].append(poses)
             if aux:  # decoded after the rollout, in one batch (it does not feed back into acting)
                 record["embeddings"].append(embedding)
                 record["last_actions"].append(last_action)
@@ -165,7 +214,11 @@ class EnvBatch:
             _, last_value, _ = _act_on(model, head, self.obs, hidden, self.poses)
         per_step = ("logits", "values", "actions", "rewards", "terminated", "ended", "truncated_values")
         decoder_inputs = ("embeddings", "last_actions", "previous_frames", "has_previous")
-        return Rollout(last_value=last_value.float(), live_dims=live_fraction(torch.cat(seen)),
+        inputs = None
+        if keep_inputs:
+            inputs = RolloutInputs(torch.stack(record["images"]), torch.stack(record["goals"]),
+                                   torch.stack(record["in_last_actions"]), torch.stack(record["poses"]), first_hidden)
+        return Rollout(last_value=last_value.float(), live_dims=live_fraction(torch.cat(seen)), inputs=inputs,
                        **{key: torch.stack(record[key]) for key in per_step},
                        **({key: torch.cat(record[key]) for key in decoder_inputs} if aux else {}))
 

@@ -8,6 +8,10 @@ The loop, top to bottom (:func:`train_worker`), after asking its head scheduler 
 3. GAE over the rollout, the A3C loss plus the auxiliary reconstruction loss, backward;
 4. clip, push the local gradients to the shared parameters, step the shared optimizer.
 
+With ``algo: ppo`` steps 3–4 are PPO's (:func:`ppo_update`): the rollout, collected without gradients, is played
+again (:func:`~distnav.train.rollout.replay`) for ``ppo_epochs`` epochs of ``ppo_minibatches`` minibatches of its
+environments, each a clipped-surrogate loss, a push and a step, the shared weights pulled again after each.
+
 Why a local copy, rather than Hogwild directly on the shared parameters? The rollout then acts
 and back-propagates through one consistent snapshot of the weights (A3C's θ' ← θ), while other
 workers keep writing to the shared ones; the update itself is applied lock-free to shared memory.
@@ -27,17 +31,18 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import torch
+import torch.nn.functional as F
 
 from distnav.config import TaskConfig
 from distnav.env import NavEnv, load_world
 from distnav.model import RegionModels
 from distnav.precision import autocast, memory_format
-from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, reconstruction_loss
+from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, ppo_loss, reconstruction_loss
 from distnav.train.budget import Budget, FrameShare
 from distnav.train.config import TrainConfig
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import share_cores_as_one_machine
-from distnav.train.rollout import EpisodeEnd, Rollout
+from distnav.train.rollout import EpisodeEnd, Rollout, replay
 from distnav.train.schedule import HeadScheduler, RebalancingScheduler
 from distnav.train.shared_optim import SharedOptimizer, clear_gradients, pull_parameters, push_gradients
 
@@ -101,6 +106,37 @@ def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig) -> Los
                     cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
 
 
+def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optimizer: SharedOptimizer,
+               rollout: Rollout, name: str, cfg: TrainConfig, sampler: torch.Generator) -> tuple[LossTerms, float]:
+    """PPO's update of one rollout (collected with ``keep_inputs``, no gradients): GAE on its values, then
+    ``ppo_epochs`` epochs, each over ``ppo_minibatches`` random minibatches of its environments (whole sequences,
+    for the LSTM) — replay, clipped-surrogate loss (:func:`~distnav.train.a3c.ppo_loss`) plus the auxiliary loss,
+    backward, clip, push, step, pull — → the last minibatch's loss and gradient norm."""
+    next_values = next_state_values(rollout.values, rollout.last_value, rollout.truncated_values, rollout.ended)
+    advantages, returns = gae(rollout.rewards, rollout.values, next_values, rollout.terminated, rollout.ended,
+                              cfg.gamma, cfg.gae_lambda)
+    old_log_probs = F.log_softmax(rollout.logits, -1).gather(-1, rollout.actions.unsqueeze(-1)).squeeze(-1)
+    T, B = rollout.actions.shape
+    for _ in range(cfg.ppo_epochs):
+        for envs in torch.randperm(B, generator=sampler).chunk(cfg.ppo_minibatches):
+            logits, values, embeddings = replay(local, name, rollout, envs)
+            aux = torch.zeros(())
+            if rollout.embeddings is not None:  # the decoder's inputs and targets, (T·B, ...) time-major
+                rows = (torch.arange(T).unsqueeze(1) * B + envs.unsqueeze(0)).reshape(-1)
+                predicted = local.decoder(embeddings, rollout.last_actions[rows]).float()
+                aux = reconstruction_loss(predicted, rollout.previous_frames[rows], rollout.has_previous[rows])
+            loss = ppo_loss(logits, rollout.actions[:, envs], old_log_probs[:, envs], values, advantages[:, envs],
+                            returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
+            local.zero_grad()
+            loss.total.backward()
+            grad_norm = torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm)
+            push_gradients(local_parts, shared_parts)
+            optimizer.step()
+            clear_gradients(shared_parts)
+            pull_parameters(local_parts, shared_parts)
+    return loss, float(grad_norm)
+
+
 def head_scheduler(spec: WorkerSpec, heads: list[str], signals: RebalanceSignals,
                    counters: SharedCounters) -> HeadScheduler:
     """The worker's :class:`~distnav.train.schedule.HeadScheduler`: its own regions in turn, or with ``rebalance``
@@ -151,17 +187,24 @@ def train_worker(
         # 1. Pull the shared weights into the local copy: the rollout acts on one snapshot.
         pull_parameters(local_parts, shared_parts)
         # 2. Collect a rollout: n steps of the head's B environments (bf16: forward passes under autocast, weights fp32).
-        with autocast(cfg.precision):
-            rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head), aux)
-            # 3. Returns, loss (in fp32: the rollout's tensors are), local gradients.
-            loss = rollout_loss(local, rollout, cfg)
-        local.zero_grad()
-        loss.total.backward()
-        grad_norm = torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm)
-        # 4. Hand the gradients to the shared parameters and step them, without a lock (Hogwild).
-        push_gradients(local_parts, shared_parts)
-        optimizer.step()
-        clear_gradients(shared_parts)
+        if cfg.algo == "ppo":  # 3–4 as PPO's epochs over the rollout, replayed (ppo_update)
+            with autocast(cfg.precision):
+                with torch.no_grad():
+                    rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head),
+                                                                  aux, keep_inputs=True)
+                loss, grad_norm = ppo_update(local, local_parts, shared_parts, optimizer, rollout, name, cfg, sampler)
+        else:
+            with autocast(cfg.precision):
+                rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head), aux)
+                # 3. Returns, loss (in fp32: the rollout's tensors are), local gradients.
+                loss = rollout_loss(local, rollout, cfg)
+            local.zero_grad()
+            loss.total.backward()
+            grad_norm = float(torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm))
+            # 4. Hand the gradients to the shared parameters and step them, without a lock (Hogwild).
+            push_gradients(local_parts, shared_parts)
+            optimizer.step()
+            clear_gradients(shared_parts)
         frames = counters.add_update(cfg.envs_per_worker * cfg.n_steps, head)
         update += 1
         report(("update", update_stats(spec.rank, name, frames, loss, float(grad_norm), rollout.live_dims)))
