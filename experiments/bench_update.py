@@ -1,0 +1,87 @@
+"""What one worker update costs, part by part: the rollout, the loss, the backward pass and the optimizer step of
+``--algo a3c`` against ``--algo ppo``'s rollout and epochs, on a Task 2 and a Task 3 worker at 64² (fp32, one
+thread, B = 16, 20 steps), with and without the auxiliary decoder. Run by `make bench` (experiments.bench).
+
+Each figure is the mean over ``DISTNAV_BENCH_UPDATES`` updates (default 12) after 3 of warm-up, in this process;
+the frames/s is the worker's own (one process, one core), not a run's (several workers share the cores).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+
+import torch
+
+UPDATES = int(os.environ.get("DISTNAV_BENCH_UPDATES", "12"))
+WARMUP = 3
+
+
+def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatches: int = 2) -> dict[str, float]:
+    """Milliseconds an update spends in each part (a3c: collect, loss, backward, step; ppo: collect, epochs) and
+    the worker's frames/s, on the first region of ``task_name`` at 64²."""
+    from distnav.model import RegionModels
+    from distnav.train.rollout import EnvBatch
+    from distnav.train.shared_optim import make_optimizer
+    from distnav.train.worker import WorkerSpec, make_envs, ppo_update, rollout_loss
+    from experiments.bench_train import _setup
+
+    torch.set_num_threads(1)
+    task, cfg = _setup(64, 16, aux, "fp32", task_name)
+    cfg = dataclasses.replace(cfg, algo=algo, ppo_epochs=epochs, ppo_minibatches=minibatches)
+    region = task.region_names[0]
+    spec = WorkerSpec(0, region, 0, region, task, cfg, time.time())
+    shared, local = RegionModels(cfg.model, [region]), RegionModels(cfg.model, [region])
+    optimizer = make_optimizer(cfg.optimizer, shared.parameters(), cfg.lr, cfg.optimizer_eps)
+    batch = EnvBatch(make_envs(spec), spec.seed, local)
+    sampler = torch.Generator().manual_seed(0)
+    local_parts, shared_parts = local.region_modules(region), shared.region_modules(region)
+    parts: dict[str, float] = {}
+
+    def timed(name: str, start: float) -> float:
+        now = time.perf_counter()
+        parts[name] = parts.get(name, 0.0) + now - start
+        return now
+
+    for update in range(WARMUP + UPDATES):
+        if update == WARMUP:
+            parts.clear()
+        start = time.perf_counter()
+        if algo == "ppo":
+            with torch.no_grad():
+                rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux, keep_inputs=True)
+            start = timed("collect", start)
+            ppo_update(local, local_parts, shared_parts, optimizer, rollout, region, cfg, sampler)
+            timed(f"{epochs} epochs × {minibatches} minibatches", start)
+        else:
+            rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux)
+            start = timed("collect", start)
+            loss = rollout_loss(local, rollout, cfg)
+            start = timed("loss", start)
+            local.zero_grad()
+            loss.total.backward()
+            start = timed("backward", start)
+            torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm)
+            optimizer.step()
+            timed("step", start)
+    batch.close()
+    total = sum(parts.values())
+    return {**{k: 1000 * v / UPDATES for k, v in parts.items()},
+            "frames/s": UPDATES * cfg.envs_per_worker * cfg.n_steps / total}
+
+
+def main() -> None:
+    print(f"\nOne worker's update, part by part (ms, mean of {UPDATES}; 64², B = 16, 20 steps, fp32, one thread):")
+    print("| task | decoder | algo | parts (ms) | frames/s of the worker |\n|---|---|---|---|---|")
+    for task_name in ("2", "3"):
+        for aux in (True, False):
+            for algo in ("a3c", "ppo"):
+                cost = update_cost(task_name, algo, aux)
+                fps = cost.pop("frames/s")
+                parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items())
+                print(f"| {task_name} | {'yes' if aux else 'no'} | {algo} | {parts} | {fps:,.0f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
