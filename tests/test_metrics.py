@@ -118,7 +118,7 @@ def test_evaluate_reports_the_reference_rows(world):
     oracle = data["references"]["shortest-path oracle"]
     assert oracle["success_rate"] == 1.0 and oracle["spl"] == 1.0 and oracle["trials"] == 6
     table = report.to_markdown()
-    assert "| *shortest-path oracle* | 6/6 | 0.00 | 12.00 | 1.000 | 1.000 | 1.000 | 0.0 | N/A |" in table
+    assert "| *shortest-path oracle* | 6/6 | 0.00 | 12.00 | 1.000 | 1.000 | 1.000 | 1.000 | 0.0 | N/A |" in table
 
 
 def test_random_starts_are_seeded_and_the_same_for_every_row(world):
@@ -134,3 +134,16 @@ def test_random_starts_are_seeded_and_the_same_for_every_row(world):
     assert report.settings["starts"] == "random" and "random starts" in report.to_markdown()
     with pytest.raises(Exception, match="starts"):
         evaluate(world.task, runs=[], trials=2, starts="door", progress=False)
+
+
+def test_soft_spl_in_metres_is_habitat_labs_and_in_actions_is_named_so():
+    from distnav.nav.metrics import TrialResult, soft_spl_metres, summarize
+
+    # A success along 4 m walked in 5 m (0.8); a failure 1 m short of a 2 m goal after walking 2 m: (1 − 1/2)·2/2.
+    trials = [TrialResult(True, 20, 0, 10, 0, shortest_metres=4.0, walked_metres=5.0, final_metres=0.0),
+              TrialResult(False, 30, 1, 6, 3, shortest_metres=2.0, walked_metres=2.0, final_metres=1.0)]
+    assert soft_spl_metres(trials) == pytest.approx((0.8 + 0.5) / 2)
+    summary = summarize(trials)
+    assert summary["soft_spl_metres"] == pytest.approx(0.65)
+    assert summary["soft_spl"] == pytest.approx((10 / 20 + (1 - 3 / 6) * 6 / 30) / 2)  # in actions
+    assert soft_spl_metres([TrialResult(True, 1, 0, 1, 0)]) is None  # metres not measured

@@ -102,8 +102,8 @@ class EvaluationReport:
             return na if missing else format(value, spec)
 
         head = (f"| {self.task} | Success rate | Average hitting times | Average length | SPL | SPL (m) | Soft-SPL | "
-                "Distance left | Selector accuracy |")
-        lines = [head, "|---|---|---|---|---|---|---|---|---|"]
+                "Soft-SPL (m) | Distance left | Selector accuracy |")
+        lines = [head, "|---|---|---|---|---|---|---|---|---|---|"]
         for r in self.rows:
             s = r.summary
             label = r.name if r.kind == "run" else f"*{r.name}*"
@@ -111,7 +111,7 @@ class EvaluationReport:
             lines.append(
                 f"| {label} | {s['successes']}/{s['trials']} | {fmt(s['avg_collisions'], '.2f')} | "
                 f"{fmt(s['avg_length'], '.2f')} | {fmt(s['spl'], '.3f')} | {fmt(s.get('spl_metres'), '.3f')} | "
-                f"{fmt(s.get('soft_spl'), '.3f')} | "
+                f"{fmt(s.get('soft_spl'), '.3f')} | {fmt(s.get('soft_spl_metres'), '.3f')} | "
                 f"{fmt(s['final_distance'], '.1f')} | {sel} |"
             )
         settings = self.settings
@@ -130,7 +130,8 @@ class EvaluationReport:
             f"{settings['trials']} trials per row from {whence}, "
             f"at most {settings['max_steps']} actions, "
             f"actions {'sampled' if settings.get('sample', True) else 'greedy'}, seed {settings['seed']}; hitting times and length over successful trials only; "
-            "SPL counts actions (turns and blocked moves too), SPL (m) metres walked (habitat-lab's); distance left in actions."
+            "SPL and Soft-SPL count actions (turns and blocked moves too), SPL (m) and Soft-SPL (m) metres walked "
+            "(habitat-lab's); distance left in actions."
         )
         return "\n".join(lines)
 
@@ -249,7 +250,8 @@ def by_doors(results: list[TrialResult], episodes: list[dict]) -> dict[str, dict
     groups: dict[str, list[TrialResult]] = {}
     for result, episode in zip(results, episodes):
         groups.setdefault(door_bucket(episode["num_doors"]), []).append(result)
-    keep = ("trials", "successes", "success_rate", "spl", "spl_metres", "soft_spl", "final_distance", "avg_collisions")
+    keep = ("trials", "successes", "success_rate", "spl", "spl_metres", "soft_spl", "soft_spl_metres", "final_distance",
+            "avg_collisions")
     return {bucket: {k: summarize(groups[bucket])[k] for k in keep} for bucket in DOOR_BUCKETS if bucket in groups}
 
 

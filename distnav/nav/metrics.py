@@ -11,8 +11,10 @@ one policy (:func:`summarize`, keys :data:`JSON_KEYS`):
 * SPL in metres — the same with l_i the geodesic distance in metres and p_i the metres walked, as
   habitat-lab measures it (a turn or a blocked move walks none): how far the walk strayed, not how often the
   robot turned or bumped;
-* Soft-SPL (habitat-lab) — mean of (1 − d_i / l_i)⁺ · l_i / max(p_i, l_i), d_i the final distance: credit for
-  progress, success or not;
+* Soft-SPL in actions — mean of (1 − d_i / l_i)⁺ · l_i / max(p_i, l_i), d_i the final distance, all three
+  counted in actions: credit for progress, success or not;
+* Soft-SPL in metres — the same in metres (d_i the geodesic metres left, p_i the metres walked), as habitat-lab
+  measures it;
 * final distance — mean geodesic distance (actions) from the last pose to the goal;
 * selector accuracy — over every step of every trial, how often the region whose head acted was
   the true region of the pose (None for a policy without a selector).
@@ -26,7 +28,7 @@ from typing import Any, Sequence
 import numpy as np
 
 JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "spl", "spl_metres", "soft_spl",
-             "final_distance", "selector_accuracy")
+             "soft_spl_metres", "final_distance", "selector_accuracy")
 """The keys of :func:`summarize` (and of each row of ``distnav evaluate --json``)."""
 
 
@@ -55,6 +57,8 @@ class TrialResult:
     """Geodesic distance from the start to the goal, metres (the l_i of SPL in metres; NaN: not measured)."""
     walked_metres: float = float("nan")
     """Metres walked (the p_i of SPL in metres)."""
+    final_metres: float = float("nan")
+    """Geodesic metres from the last pose to the goal (the d_i of Soft-SPL in metres; 0 on success)."""
     doors: np.ndarray | None = None
     """(actions,) the door of the region graph the plan led to at each step (−1: none, the goal itself);
     None for a policy without a plan (route-trained runs, the references)."""
@@ -80,7 +84,8 @@ def spl_metres(trials: Sequence[TrialResult]) -> float | None:
 
 
 def soft_spl(shortest: Sequence[float], taken: Sequence[float], final: Sequence[float]) -> float:
-    """habitat-lab's Soft-SPL: mean of max(0, 1 − d_i / l_i) · l_i / max(p_i, l_i) (1.0 for a perfect agent)."""
+    """Soft-SPL: mean of max(0, 1 − d_i / l_i) · l_i / max(p_i, l_i) (1.0 for a perfect agent), in whatever unit the
+    three are given (actions, or metres as habitat-lab: :func:`soft_spl_metres`)."""
     l = np.asarray(shortest, dtype=np.float64)  # noqa: E741
     if len(l) == 0:
         return float("nan")
@@ -88,6 +93,15 @@ def soft_spl(shortest: Sequence[float], taken: Sequence[float], final: Sequence[
     progress = np.clip(1.0 - np.divide(d, l, out=np.zeros_like(l), where=l > 0), 0.0, 1.0)
     ratio = np.divide(l, np.maximum(p, l), out=np.ones_like(l), where=np.maximum(p, l) > 0)
     return float(np.mean(progress * ratio))
+
+
+def soft_spl_metres(trials: Sequence[TrialResult]) -> float | None:
+    """habitat-lab's Soft-SPL, in metres, over ``trials``; None when a trial did not measure its metres."""
+    shortest, walked = [t.shortest_metres for t in trials], [t.walked_metres for t in trials]
+    final = [t.final_metres for t in trials]
+    if not np.all(np.isfinite(shortest + walked + final)):
+        return None
+    return soft_spl(shortest, walked, final)
 
 
 def mean_over_successes(values: Sequence[float], success: Sequence[bool]) -> float | None:
@@ -119,6 +133,7 @@ def summarize(trials: Sequence[TrialResult]) -> dict[str, Any]:
         "spl": spl(success, [t.shortest for t in trials], [t.actions for t in trials]),
         "spl_metres": spl_metres(trials),
         "soft_spl": soft_spl([t.shortest for t in trials], [t.actions for t in trials], [t.final_distance for t in trials]),
+        "soft_spl_metres": soft_spl_metres(trials),
         "final_distance": float(np.mean([t.final_distance for t in trials])) if n else float("nan"),
         "selector_accuracy": selector_accuracy(trials),
     }

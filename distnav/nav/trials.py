@@ -106,8 +106,9 @@ def run_trials(
                     poses[i].append(info["pose_index"])
                     if terminated or truncated:
                         active[i] = False
+                        left = float(_metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h])
                         batch_results[i] = _trial_result(world, info, poses[i], int(shortest[i]),
-                                                         float(shortest_metres[i]),
+                                                         float(shortest_metres[i]), left,
                                                          None if chosen is None else selected[i], pose_region,
                                                          taken[i], None if told is None else doors[i])
                         bar.update(max_steps - batch_results[i].actions)
@@ -131,7 +132,7 @@ def _metres_to_goal(env: NavEnv, known: dict[bytes, np.ndarray]) -> np.ndarray:
 
 
 def _trial_result(world: World, info: dict, poses: list[int], shortest: int, shortest_metres: float,
-                  selected: list[int] | None, pose_region: np.ndarray, taken: list[int],
+                  final_metres: float, selected: list[int] | None, pose_region: np.ndarray, taken: list[int],
                   doors: list[int] | None) -> TrialResult:
     """The record of a trial that just ended with the env's ``info``."""
     visited = np.asarray(poses, dtype=np.int64)
@@ -148,4 +149,5 @@ def _trial_result(world: World, info: dict, poses: list[int], shortest: int, sho
         doors=None if doors is None else np.asarray(doors, dtype=np.int64),
         shortest_metres=shortest_metres,
         walked_metres=path_metres(world, visited),
+        final_metres=0.0 if info["is_success"] else final_metres,
     )
