@@ -133,13 +133,16 @@ def trained_frames(run: Path) -> int | None:
 
 
 def _trained(run: Path, counter: str) -> float | None:
+    """A counter of the run's checkpoint.pt; None: no checkpoint. One that cannot be read is refused (a
+    DistnavError naming it), never taken for untrained: that would train over it with --force."""
     folder = RunDir(run)
     if not folder.is_trained():
         return None
     try:
         return float(folder.read_checkpoint().counters.get(counter, 0.0))
-    except DistnavError:
-        return None
+    except DistnavError as err:
+        raise DistnavError(f"{err}; the study does not train over a run it cannot read: move {run} away (or "
+                           "delete it) to train it again") from None
 
 
 def budget_options(budget: str) -> list[str]:

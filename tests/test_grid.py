@@ -166,3 +166,22 @@ def test_textured_obj_with_mtl_loads_and_renders_its_texture(tmp_path):
         image = world.render_pose(renderer, 0.6, 0.6, np.pi / 4).reshape(-1, 3).astype(int)
     textured = (image[:, 1] > 150) & (image[:, 0] < 60) & (image[:, 2] < 80)
     assert textured.mean() > 0.5
+
+
+def test_a_corrupt_grid_cache_is_rebuilt_but_a_programming_error_is_not_hidden(tmp_path, monkeypatch):
+    from distnav.world import world as world_module
+    from distnav.world.grid import Grid
+    from scenes import tiny_task
+
+    task = tiny_task(tmp_path / "task")
+    first = world_module.World.load(task)
+    grid_file = first.folder / "grid.npz"
+    grid_file.write_bytes(b"garbage")  # a corrupt cache: rebuilt, silently
+    assert world_module.World.load(task).grid.num_poses == first.grid.num_poses
+
+    def broken(cls, arrays):
+        raise TypeError("a bug in from_arrays")
+
+    monkeypatch.setattr(Grid, "from_arrays", classmethod(broken))
+    with pytest.raises(TypeError, match="a bug"):
+        world_module.World.load(task)

@@ -450,3 +450,15 @@ def test_the_evaluate_stage_keeps_runs_evaluated_with_this_checkpoint_and_select
     assert saved[str(runs[0])]["trajectories"] == "task3_trajectories_sparse-regional-s1.png"
     reproduce.evaluate("3", root, 50, results, ["task"], 5)  # other settings: every run
     assert asked[-1] == ("task", [str(r) for r in runs])
+
+
+def test_a_run_whose_checkpoint_cannot_be_read_is_refused_not_trained_over(tmp_path):
+    from distnav.errors import DistnavError
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoint.pt").write_bytes(b"\x00not a checkpoint")
+    with pytest.raises(DistnavError, match=r"checkpoint.pt: not a readable checkpoint.*does not train over a run"):
+        reproduce.trained_frames(run)
+    assert reproduce.trained_frames(tmp_path / "nothing") is None  # no checkpoint at all: untrained
+    assert (run / "checkpoint.pt").read_bytes() == b"\x00not a checkpoint"

@@ -15,6 +15,7 @@ import dataclasses
 import json
 import os
 import shutil
+import zipfile
 from functools import cached_property
 from pathlib import Path
 
@@ -93,8 +94,8 @@ class World:
             try:
                 with np.load(grid_path) as arrays:
                     grid = Grid.from_arrays(arrays)
-            except Exception:
-                grid = None  # a corrupt or old grid is recomputed
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+                grid = None  # a corrupt file, or one of an older layout (a key missing): recomputed
         if grid is None:
             mesh = load_geometry(source)
             floor = task.scene.floor_height
