@@ -46,17 +46,17 @@ $(STAMP): pyproject.toml | system-deps
 test: install
 	$(PY) -m pytest -q -n auto tests
 
-# `make demo`: the regional method beside A3C on Task 2 under the sparse reward, on a frame budget
-# (`make demo-route`: experiments/demo.py: DEMO_FRAMES, DEMO_TRIALS, DEMO_OUT; writes
+# `make demo` (experiments/demo.py): the regional method beside A3C on Task 2 under the sparse reward, the regional
+# run until its handoffs are learnt (or its frame cap), A3C on the frames it took
+# (`make demo-route`: experiments/demo_route.py: DEMO_FRAMES, DEMO_TRIALS, DEMO_SEED, DEMO_OUT; writes
 # experiments/results/demo.json), then one any-goal run on Task 1 evaluated from anywhere to anywhere
 # (`make demo-anygoal`: experiments/demo_anygoal.py: DEMO_ANYGOAL_FRAMES, DEMO_ANYGOAL_EPISODES; writes
 # experiments/results/demo_anygoal.json).
 demo: install
 	$(PY) -m experiments.demo
-	$(PY) -m experiments.demo_anygoal
 
 demo-route: install
-	$(PY) -m experiments.demo
+	$(PY) -m experiments.demo_route
 
 demo-anygoal: install
 	$(PY) -m experiments.demo_anygoal

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from distnav.errors import format_bytes
-from distnav.nav import SMOOTH_K, SWITCH_RULES
+from distnav.nav import RESET, SMOOTH_K, SWITCH_RULES
 from distnav_cli.nav import run_dir_type
 
 
@@ -17,7 +17,7 @@ from distnav_cli.nav import run_dir_type
               help="The bundle's folder (written whole, then renamed into place).")
 @click.option("--smooth-k", type=click.IntRange(min=1), default=SMOOTH_K, show_default=True,
               help="The navigator acts with the majority of the selector's last k answers.")
-@click.option("--switch-rule", type=click.Choice(SWITCH_RULES), default="reset", show_default=True,
+@click.option("--switch-rule", type=click.Choice(SWITCH_RULES), default=RESET, show_default=True,
               help="reset: a region head's LSTM state restarts on entering its region; keep: it persists.")
 @click.option("--force", is_flag=True, help="Replace an existing bundle at --out.")
 def export(run_dir, out, smooth_k, switch_rule, force):

@@ -44,7 +44,7 @@ from distnav.env import ACTION_NAMES
 from distnav.errors import DistnavError
 from distnav.io import write_failure
 from distnav.model import RegionHead, images_to_tensor
-from distnav.nav import SMOOTH_K
+from distnav.nav import RESET, SMOOTH_K
 from distnav.nav.goals import GoalResolver
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run, task_hash
@@ -173,7 +173,7 @@ def goal_tables(world, graph) -> dict[str, np.ndarray]:
 
 
 def export_bundle(run: str | Path | TrainedRun, out: str | Path, *, force: bool = False,
-                  smooth_k: int = SMOOTH_K, switch_rule: str = "reset",
+                  smooth_k: int = SMOOTH_K, switch_rule: str = RESET,
                   echo: Callable[[str], None] | None = None) -> ExportResult:
     """Write the navigator bundle of ``run`` to the folder ``out`` (see the module docstring); the navigator
     votes over ``smooth_k`` selector answers and switches heads by ``switch_rule``, as `distnav evaluate`."""
@@ -195,7 +195,7 @@ def export_bundle(run: str | Path | TrainedRun, out: str | Path, *, force: bool 
 
 
 def write_bundle(out: str | Path, models, selector, world, *, graph=None, force: bool = False,
-                 smooth_k: int = SMOOTH_K, switch_rule: str = "reset", run: dict | None = None,
+                 smooth_k: int = SMOOTH_K, switch_rule: str = RESET, run: dict | None = None,
                  echo: Callable[[str], None] | None = None) -> ExportResult:
     """The bundle of a navigator made of ``models`` (a RegionModels), ``selector`` (None: one head) acting in
     ``world``; ``graph`` (a RegionGraph) makes it an any-goal bundle that plans over it. ``run``: where the

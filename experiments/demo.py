@@ -1,186 +1,33 @@
-"""`make demo`: the regional method beside plain A3C under the sparse reward, on a frame budget.
+"""`make demo`: the whole demo — the route part (experiments.demo_route: the regional method beside plain A3C
+under the sparse reward) and then the any-goal part (experiments.demo_anygoal: one run that goes from any room to
+any room) — under one progress line: a line per step, with the minutes so far and an estimate of those left.
 
-Runs the same commands a user types, so their output (and progress) is what a user sees: build the
-scene and its observation cache, train the distributed regional method and the A3C baseline on the
-same frame budget with the same number of worker processes, build the regional run's embedding
-database and selector, then evaluate both side by side (Table II). A frame budget, not a clock: the
-same command gives the same amount of training on every machine; only the minutes differ.
-
-Task 2 (hall → long corridor → hall) under the sparse profile (the paper's Eq. 1 reward) is where
-the regional method wins clearly (experiments/results/REPORT.md); the regional run moves its
-compute to the region still learning (``--rebalance``) and charges a region episode that walks out by a
-wrong door the steps it had left (``--leave-region fail-timeout``), as measured in
-experiments/results/notes.md.
-
-Writes experiments/results/demo.json (DEMO_RESULTS): the settings, the table, the frames and
-minutes of each step, and the machine; README's demo paragraph quotes it (tests/test_demo.py keeps
-them equal). Environment knobs: DEMO_FRAMES (frames per method), DEMO_TRIALS, DEMO_OUT (run
-folders, default runs/demo), DEMO_PROFILE, DEMO_TASK, DEMO_RESULTS.
+Each part writes its own record (experiments/results/demo.json, demo_anygoal.json; DEMO_RESULTS and
+DEMO_ANYGOAL_RESULTS override them); the environment knobs are the parts' own.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import os
-import subprocess
 import sys
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
-from distnav.io import atomic_write
-from distnav.runs import CHECKPOINT_NAME, load_checkpoint, read_run_config, this_machine
-from experiments.commands import distnav
-from experiments.common import RESOLUTION
-
-
-@dataclass(frozen=True)
-class DemoSettings:
-    """What the demo trains and evaluates (each field has an environment knob, named in :func:`from_env`)."""
-
-    task: str = "2"
-    """Task of both runs (DEMO_TASK)."""
-    profile: str = "sparse"
-    """Training profile of both runs (DEMO_PROFILE): sparse is the paper's Eq. 1 reward."""
-    max_frames: int = 1_200_000
-    """Frame budget of each method (DEMO_FRAMES): the same for both."""
-    rebalance: float | None = 0.9
-    """The regional run's ``--rebalance`` (the A3C baseline trains one model: nothing to move)."""
-    leave_region: str | None = "fail-timeout"
-    """The regional run's ``--leave-region`` (the baseline's episodes never leave a region): with the sparse
-    profile's 'fail', a goal region's head can learn to walk out at once, which is cheaper than searching."""
-    trials: int = 50
-    """Whole-route trials per method (DEMO_TRIALS)."""
-    resolution: int = RESOLUTION
-    """Image side, pixels."""
-
-
-def from_env(environ: dict[str, str] | os._Environ = os.environ) -> DemoSettings:
-    """The defaults of :class:`DemoSettings`, overridden by DEMO_TASK, DEMO_PROFILE, DEMO_FRAMES, DEMO_TRIALS."""
-    if "DEMO_BUDGET" in environ:
-        raise SystemExit("demo: DEMO_BUDGET (a clock budget) is gone; set DEMO_FRAMES (frames per method) instead")
-    base = DemoSettings()
-    return dataclasses.replace(
-        base,
-        task=environ.get("DEMO_TASK", base.task),
-        profile=environ.get("DEMO_PROFILE", base.profile),
-        max_frames=int(environ.get("DEMO_FRAMES", base.max_frames)),
-        trials=int(environ.get("DEMO_TRIALS", base.trials)),
-    )
-
-
-def train_args(settings: DemoSettings, method: str, run: Path) -> list[str]:
-    """``distnav train`` arguments of one method ('task': regional; 'none': the A3C baseline)."""
-    args = ["train", "--task", settings.task, "--regions", method, "--resolution", str(settings.resolution),
-            "--profile", settings.profile, "--max-frames", str(settings.max_frames), "--out", str(run), "--force"]
-    if method != "none" and settings.rebalance is not None:
-        args += ["--rebalance", str(settings.rebalance)]
-    if method != "none" and settings.leave_region is not None:
-        args += ["--leave-region", settings.leave_region]
-    return args
-
-
-def timed(*args: str) -> float:
-    """Run ``distnav ARGS`` (experiments.commands.distnav) → its wall-clock seconds."""
-    start = time.perf_counter()
-    distnav(*args)
-    return time.perf_counter() - start
-
-
-def run_facts(run: Path) -> dict:
-    """What a run folder says of its training: frames, seconds, workers, precision."""
-    _, _, config = read_run_config(run)
-    counters = load_checkpoint(run / CHECKPOINT_NAME).counters
-    return {"frames": int(counters["frames"]), "train_s": round(float(counters["elapsed_s"]), 1),
-            "workers": len(config["workers"]), "precision": config["train"]["precision"]}
-
-
-def table_rows(table: dict, runs: dict[str, Path], facts: dict[str, dict]) -> list[dict]:
-    """One row per method, then the references, from ``distnav evaluate --json``'s output."""
-    by_run = {entry["run"]: entry for entry in table["runs"].values()}
-    rows = []
-    for method, run in runs.items():
-        entry = by_run[str(run)]
-        rows.append({"method": method, "successes": entry["successes"], "trials": entry["trials"],
-                     "spl": entry["spl"], "avg_length": entry["avg_length"],
-                     "avg_collisions": entry["avg_collisions"], **facts[method]})
-    for name, entry in table["references"].items():
-        rows.append({"method": name, "successes": entry["successes"], "trials": entry["trials"],
-                     "spl": entry["spl"], "avg_length": entry["avg_length"],
-                     "avg_collisions": entry["avg_collisions"]})
-    return rows
-
-
-def fmt(value, spec: str) -> str:
-    return "N/A" if value is None else format(value, spec)
-
-
-def render(record: dict) -> str:
-    """The demo's table, as printed at the end (markdown)."""
-    lines = [f"| Task {record['settings']['task']}, {record['settings']['profile']} | crossed | SPL | "
-             "average length | hits | frames | training min |", "|---|---|---|---|---|---|---|"]
-    for row in record["table"]:
-        train_min = fmt(row["train_s"] / 60 if "train_s" in row else None, ".1f")
-        lines.append(f"| {row['method']} | {row['successes']}/{row['trials']} | {row['spl']:.3f} | "
-                     f"{fmt(row['avg_length'], '.1f')} | {fmt(row['avg_collisions'], '.1f')} | "
-                     f"{fmt(row.get('frames'), ',')} | {train_min} |")
-    lines.append("\n" + machine_line(record))
-    return "\n".join(lines)
-
-
-def machine_line(record: dict) -> str:
-    """A demo record's machine, precision and minutes, as its table's last line."""
-    machine = record["machine"]
-    return f"{machine['cpu']}, {machine['cores']} cores, {record['precision']}; {record['minutes']:.1f} min in all"
+from distnav.train.config import format_duration
+from experiments import demo_anygoal, demo_route
 
 
 def main() -> int:
-    settings = from_env()
+    route, anygoal = demo_route.from_env(), demo_anygoal.from_env()
     out = Path(os.environ.get("DEMO_OUT", "runs/demo"))
-    results = Path(os.environ.get("DEMO_RESULTS", "experiments/results/demo.json"))
-    started = time.perf_counter()
-    runs = {"regional": out / "regional", "a3c": out / "a3c"}
-    seconds: dict[str, float] = {}
-    try:
-        seconds["scene"] = timed("scene", "build", "--task", settings.task, "--resolution", str(settings.resolution),
-                                 "--out", str(out / "scene"))
-        for method, regions in (("regional", "task"), ("a3c", "none")):
-            seconds[f"train_{method}"] = timed(*train_args(settings, regions, runs[method]))
-        # The A3C baseline acts with its one model: no selector to fit.
-        seconds["build_db"] = timed("build-db", "--run", str(runs["regional"]))
-        seconds["evaluate"] = timed(
-            "evaluate", "--task", settings.task, "--run", str(runs["regional"]), "--run", str(runs["a3c"]),
-            "--trials", str(settings.trials), "--json", str(out / "table.json"),
-            "--plot", str(out / "trajectories.png"))
-    except subprocess.CalledProcessError as err:
-        print(f"demo: a step failed with exit status {err.returncode}", file=sys.stderr)
-        return err.returncode
-    facts = {method: run_facts(run) for method, run in runs.items()}
-    table = json.loads((out / "table.json").read_text())
-    record = write_record(results, settings, {"table": table_rows(table, runs, facts)}, seconds, started,
-                          facts["regional"]["precision"], table["settings"], render)
-    print(f"\ndemo finished in {record['minutes']:.1f} min; wrote {results}; run folders in {out}/")
-    return 0
-
-
-def write_record(results: Path, settings, body: dict, seconds: dict[str, float], started: float, precision: str,
-                 evaluation: dict, render) -> dict:
-    """Write a demo's record (its settings, ``body``, the seconds of each step, the minutes since ``started``,
-    the machine, the evaluation's settings) to ``results``, atomically, and print ``render(record)`` → the record."""
-    record = {
-        "settings": dataclasses.asdict(settings),
-        **body,
-        "seconds": {step: round(s, 1) for step, s in seconds.items()},
-        "minutes": round((time.perf_counter() - started) / 60, 1),
-        "precision": precision,
-        "machine": this_machine(),
-        "evaluation": evaluation,
-    }
-    text = json.dumps(record, indent=2) + "\n"
-    atomic_write(results, lambda tmp: tmp.write_text(text))
-    print("\n" + render(record))
-    return record
+    progress = demo_route.DemoProgress(demo_route.planned_steps(route) + demo_anygoal.planned_steps(anygoal))
+    status = demo_route.run_route(route, out, Path(os.environ.get("DEMO_RESULTS", demo_route.RESULTS)), progress)
+    if status:
+        return status
+    status = demo_anygoal.run_anygoal(anygoal, out / "anygoal",
+                                      Path(os.environ.get("DEMO_ANYGOAL_RESULTS", demo_anygoal.RESULTS)), progress)
+    if status == 0:
+        print(f"\ndemo finished in {format_duration(progress.clock() - progress.started)}")
+    return status
 
 
 if __name__ == "__main__":

@@ -26,7 +26,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from experiments.common import RESOLUTION
-from experiments.demo import fmt, machine_line, run_facts, timed, write_record
+from experiments.demo_route import DemoProgress, fmt, machine_line, run_facts, write_record
+
+RESULTS = "experiments/results/demo_anygoal.json"
+"""Where the record goes (DEMO_ANYGOAL_RESULTS overrides it)."""
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,14 @@ class AnyGoalDemoSettings:
     task: str = "1"
     """Task 1: start room → corridor → goal room, a chain of three regions."""
     max_frames: int = 1_000_000
-    """Frame budget of the run (DEMO_ANYGOAL_FRAMES)."""
+    """Frame cap of the run (DEMO_ANYGOAL_FRAMES); it stops earlier once its handoffs are learnt."""
+    stop_handoffs: float | None = 0.9
+    """``--stop-handoffs``: the run ends once every handoff (each door to each other door, and inside) crossed this
+    share of its validation episodes ``stop_window`` times in a row (None: train to the cap)."""
+    stop_window: int = 2
+    validate_every: int = 50_000
+    seed: int = 1
+    """Base seed of the run (DEMO_SEED)."""
     episodes: int = 200
     """Evaluation episodes (DEMO_ANYGOAL_EPISODES), drawn with episode_seed: the issue's 200."""
     episode_seed: int = 0
@@ -51,14 +61,18 @@ def from_env(environ: dict[str, str] | os._Environ = os.environ) -> AnyGoalDemoS
     """The defaults of :class:`AnyGoalDemoSettings`, overridden by DEMO_ANYGOAL_FRAMES and DEMO_ANYGOAL_EPISODES."""
     base = AnyGoalDemoSettings()
     return dataclasses.replace(base, max_frames=int(environ.get("DEMO_ANYGOAL_FRAMES", base.max_frames)),
-                               episodes=int(environ.get("DEMO_ANYGOAL_EPISODES", base.episodes)))
+                               episodes=int(environ.get("DEMO_ANYGOAL_EPISODES", base.episodes)),
+                               seed=int(environ.get("DEMO_SEED", base.seed)))
 
 
 def train_args(settings: AnyGoalDemoSettings, run: Path) -> list[str]:
     """``distnav train`` arguments: the task's regions, any goal, the robot frame's defaults."""
-    return ["train", "--task", settings.task, "--regions", "task", "--goals", "any",
+    args = ["train", "--task", settings.task, "--regions", "task", "--goals", "any",
             "--resolution", str(settings.resolution), "--max-frames", str(settings.max_frames),
-            "--out", str(run), "--force"]
+            "--seed", str(settings.seed), "--validate-every", str(settings.validate_every), "--out", str(run), "--force"]
+    if settings.stop_handoffs is not None:
+        args += ["--stop-handoffs", str(settings.stop_handoffs), "--stop-window", str(settings.stop_window)]
+    return args
 
 
 RESULT_KEYS = ("trials", "successes", "success_rate", "spl", "spl_metres", "soft_spl", "final_distance",
@@ -82,25 +96,33 @@ def render(record: dict) -> str:
     return "\n".join(lines)
 
 
-def main() -> int:
-    settings = from_env()
-    out = Path(os.environ.get("DEMO_OUT", "runs/demo")) / "anygoal"
-    results = Path(os.environ.get("DEMO_ANYGOAL_RESULTS", "experiments/results/demo_anygoal.json"))
+STEPS = ["draw the region graph", "train one any-goal run (until its handoffs are learnt)",
+         "build its database and selector", "draw the evaluation episodes", "evaluate from anywhere to anywhere",
+         "walk a route the paper never trained"]
+
+
+def planned_steps(settings: AnyGoalDemoSettings) -> list[tuple[str, int | None]]:
+    """The any-goal part's steps for :class:`~experiments.demo_route.DemoProgress` (what each does, the frames it trains)."""
+    return [(what, settings.max_frames if i == 1 else None) for i, what in enumerate(STEPS)]
+
+
+def run_anygoal(settings: AnyGoalDemoSettings, out: Path, results: Path, progress: DemoProgress) -> int:
+    """The any-goal part: train, evaluate, walk, write ``results``; → the exit status."""
     started = time.perf_counter()
     run = out / "regional"
     episodes = out / f"task{settings.task}-{settings.episodes}-s{settings.episode_seed}.json.gz"
     seconds: dict[str, float] = {}
     try:
-        seconds["graph"] = timed("scene", "graph", "--task", settings.task, "--png", str(out / "graph.png"),
-                                 "--json", str(out / "graph.json"))
-        seconds["train"] = timed(*train_args(settings, run))
-        seconds["build_db"] = timed("build-db", "--run", str(run))
-        seconds["episodes"] = timed("episodes", "--task", settings.task, "--count", str(settings.episodes),
-                                    "--seed", str(settings.episode_seed), "--out", str(episodes))
-        seconds["evaluate"] = timed("evaluate", "--task", settings.task, "--run", str(run), "--episodes",
-                                    str(episodes), "--json", str(out / "table.json"))
-        seconds["navigate"] = timed("navigate", "--run", str(run), "--from", settings.walk_from,
-                                    "--to", settings.walk_to)
+        seconds["graph"] = progress.run("scene", "graph", "--task", settings.task, "--png", str(out / "graph.png"),
+                                        "--json", str(out / "graph.json"))
+        seconds["train"] = progress.run(*train_args(settings, run))
+        seconds["build_db"] = progress.run("build-db", "--run", str(run))
+        seconds["episodes"] = progress.run("episodes", "--task", settings.task, "--count", str(settings.episodes),
+                                           "--seed", str(settings.episode_seed), "--out", str(episodes))
+        seconds["evaluate"] = progress.run("evaluate", "--task", settings.task, "--run", str(run), "--episodes",
+                                           str(episodes), "--json", str(out / "table.json"))
+        seconds["navigate"] = progress.run("navigate", "--run", str(run), "--from", settings.walk_from,
+                                           "--to", settings.walk_to)
     except subprocess.CalledProcessError as err:
         print(f"demo: a step failed with exit status {err.returncode}", file=sys.stderr)
         return err.returncode
@@ -109,8 +131,15 @@ def main() -> int:
     row = next(iter(table["runs"].values()))
     record = write_record(results, settings, {"result": {**{key: row[key] for key in RESULT_KEYS}, **facts}},
                           seconds, started, facts["precision"], table["settings"], render)
-    print(f"\nany-goal demo finished in {record['minutes']:.1f} min; wrote {results}; run folder {run}")
+    print(f"\nany-goal part finished in {record['minutes']:.1f} min; wrote {results}; run folder {run}")
     return 0
+
+
+def main() -> int:
+    settings = from_env()
+    out = Path(os.environ.get("DEMO_OUT", "runs/demo")) / "anygoal"
+    results = Path(os.environ.get("DEMO_ANYGOAL_RESULTS", RESULTS))
+    return run_anygoal(settings, out, results, DemoProgress(planned_steps(settings)))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments import demo, demo_anygoal
+from experiments import demo_anygoal, demo_route as demo
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORD = ROOT / "experiments" / "results" / "demo.json"
@@ -82,16 +82,19 @@ def test_readme_demo_numbers_all_come_from_the_record(record):
 
 def test_record_holds_demo_py_settings(record):
     assert record["settings"] == dataclasses.asdict(demo.DemoSettings()), (
-        f"{RECORD}: recorded with other settings than experiments/demo.py's defaults; run `make demo` again")
+        f"{RECORD}: recorded with other settings than experiments/demo_route.py's defaults; run `make demo` again")
 
 
-def test_both_methods_trained_the_frame_budget_with_the_same_workers(record):
-    budget = record["settings"]["max_frames"]
+def test_both_methods_trained_the_same_frames_with_the_same_workers(record):
+    cap = record["settings"]["max_frames"]
     regional, a3c = row(record, "regional"), row(record, "a3c")
     assert regional["workers"] == a3c["workers"]
+    # The regional run stops at its cap or earlier (its handoffs learnt); the baseline trains what it took, within
+    # a few updates (one update: 16 envs × 20 steps per worker).
+    assert regional["frames"] <= cap * 1.01, regional
+    assert regional["frames"] <= a3c["frames"] <= regional["frames"] * 1.01, (regional, a3c)
     for r in (regional, a3c):
-        # The budget holds within a few updates (one update: 16 envs × 20 steps per worker).
-        assert budget <= r["frames"] <= budget * 1.01, r
+        assert 0 < r["kept_frames"] <= r["frames"], r  # the checkpoint evaluated: the best-validated one
 
 
 def test_knobs():
@@ -102,18 +105,44 @@ def test_knobs():
         demo.from_env({"DEMO_BUDGET": "5m"})
 
 
-def test_train_args_same_budget_rebalance_only_regional():
+def test_train_args_the_baseline_trains_the_regional_runs_frames_and_only_regional_stops_early():
     settings = demo.DemoSettings()
     regional = demo.train_args(settings, "task", Path("r"))
-    a3c = demo.train_args(settings, "none", Path("a"))
+    a3c = demo.train_args(settings, "none", Path("a"), frames=654_321)
+    assert regional[regional.index("--max-frames") + 1] == str(settings.max_frames)
+    assert a3c[a3c.index("--max-frames") + 1] == "654321"
     for args in (regional, a3c):
-        assert args[args.index("--max-frames") + 1] == str(settings.max_frames)
         assert args[args.index("--profile") + 1] == settings.profile
+        assert args[args.index("--seed") + 1] == str(settings.seed)
+        assert args[args.index("--validate-every") + 1] == str(settings.validate_every)
         assert "--time-budget" not in args
+    assert regional[regional.index("--stop-handoffs") + 1] == str(settings.stop_handoffs)
+    assert "--stop-handoffs" not in a3c  # equal frames: the baseline trains all of them
     assert ("--rebalance" in regional) == (settings.rebalance is not None)
     assert "--rebalance" not in a3c  # the baseline's one model: distnav refuses it
     assert ("--leave-region" in regional) == (settings.leave_region is not None)
     assert "--leave-region" not in a3c  # whole-route episodes leave no region
+
+
+def test_the_demo_prints_one_line_a_step_with_the_time_so_far_and_an_estimate_of_the_time_left(monkeypatch, capsys):
+    now = [0.0]
+    durations = iter([10.0, 100.0, 50.0])
+
+    def fake_timed(*args):
+        seconds = next(durations)
+        now[0] += seconds
+        return seconds
+
+    monkeypatch.setattr(demo, "timed", fake_timed)
+    progress = demo.DemoProgress([("build", None), ("train a", 150_000), ("train b", 100_000)], clock=lambda: now[0])
+    progress.run("scene")
+    progress.run("train", "--max-frames", "150000")  # 1,500 frames/s, measured
+    progress.run("train", frames=75_000)  # known better now than at the start: the first run's frames
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("=== demo")]
+    # Before a training is measured: 30 s a step, 1,500 frames/s; then the measured rate.
+    assert lines == ["=== demo step 1/3 · 0s in · ~3m17s left: build",
+                     "=== demo step 2/3 · 10s in · ~2m47s left: train a",
+                     "=== demo step 3/3 · 1m50s in · ~50s left: train b"]
 
 
 # ------------------------------------------------------------------------- the any-goal part (Task 1)

@@ -50,7 +50,7 @@ import torch.nn.functional as F
 
 from distnav.errors import DistnavError
 from distnav.model import RegionModels
-from distnav.nav import SMOOTH_K, SWITCH_RULES
+from distnav.nav import RESET, SMOOTH_K, SWITCH_RULES
 from distnav.nav.goals import GoalPlanner, GoalResolver
 from distnav.nav.protocols import Selector
 from distnav.nav.selector import load_selector
@@ -67,7 +67,7 @@ class Navigator:
         selector: Selector | None = None,
         *,
         smooth_k: int = SMOOTH_K,
-        switch_rule: str = "reset",
+        switch_rule: str = RESET,
         sample: bool = True,
         seed: int = 0,
         planner: GoalPlanner | None = None,
@@ -110,7 +110,7 @@ class Navigator:
         *,
         task: Any = None,
         smooth_k: int = SMOOTH_K,
-        switch_rule: str = "reset",
+        switch_rule: str = RESET,
         sample: bool = True,
         seed: int = 0,
     ) -> "Navigator":
@@ -249,7 +249,7 @@ class Navigator:
             here = np.flatnonzero(chosen == region)
             idx = torch.from_numpy(rows[here])
             h, c = self.hidden[name]
-            if self.switch_rule == "reset":
+            if self.switch_rule == RESET:
                 entering = torch.from_numpy(rows[here][previous[here] != region])
                 h[entering] = 0.0
                 c[entering] = 0.0

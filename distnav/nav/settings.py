@@ -8,8 +8,9 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from distnav.config import PAPER_ENV
 from distnav.errors import DistnavError
-from distnav.nav import SMOOTH_K, STARTS, SWITCH_RULES
+from distnav.nav import RESET, SMOOTH_K, STARTS, SWITCH_RULES
 
 CURVE_TRIALS = 20
 """Trials per checkpoint in `distnav curve` (a curve has many points; Table II's 100 per run would take hours)."""
@@ -21,13 +22,13 @@ class EvaluationSettings:
 
     trials: int = 100
     """Trials per run and per reference row."""
-    max_steps: int = 1000
+    max_steps: int = PAPER_ENV.max_episode_steps
     """Actions before a trial fails."""
     seed: int = 0
     """Seed of the sampled actions and the random starts (the same seed and batch give the same trials)."""
     smooth_k: int = SMOOTH_K
     """The navigator acts with the majority of the selector's last k answers (1: the paper's per-frame choice)."""
-    switch_rule: str = "reset"
+    switch_rule: str = RESET
     """'reset': a region head's LSTM state restarts on entering its region; 'keep': it persists (SWITCH_RULES)."""
     batch: int = 100
     """Trials stepped in lockstep; at most ``trials`` are (:attr:`lockstep`)."""

@@ -139,7 +139,7 @@ class TrainConfig:
     """Where a region episode succeeds: 'exit' (the region's last cells before the next region, the paper) or 'past-exit' (the next region's first cells, so the step across the door is trained too)."""
     entry_starts: float = 0.25
     """Probability that an episode starts where the route enters its region (the task's start, or one step past the previous region's exit) instead of a random pose (0: the paper)."""
-    max_episode_steps: int = 1000
+    max_episode_steps: int = PAPER_ENV.max_episode_steps
     """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""
     baseline_start: typing.Literal[START_MODES] = "random"
     """Starts of the A3C baseline's whole-task episodes ('random', like the regions' random starts, or the task's start)."""

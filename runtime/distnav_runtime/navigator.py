@@ -26,7 +26,7 @@ import numpy as np
 from distnav_runtime.bundle import Bundle
 from distnav_runtime.errors import BundleError, ConfigError
 from distnav_runtime.goals import GoalPlanner
-from distnav_runtime.rules import dead_reckon, majority_recent
+from distnav_runtime.rules import RESET, dead_reckon, majority_recent
 
 
 def _softmax(logits: np.ndarray) -> np.ndarray:
@@ -132,7 +132,7 @@ class Navigator:
             goal = np.asarray([self.goal], dtype=np.float32)
         name = self.head_names[self._head_of[self.current]]
         h, c = self.hidden[name]
-        if self.switch_rule == "reset" and previous != self.current:
+        if self.switch_rule == RESET and previous != self.current:
             h, c = np.zeros_like(h), np.zeros_like(c)
         inputs = {"embedding": embedding, "goal": goal.astype(np.float32), "last_action": moved[None].astype(np.float32),
                   "pose": np.nan_to_num(self.pose)[None].astype(np.float32), "h": h, "c": c}

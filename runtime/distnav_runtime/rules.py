@@ -5,6 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
+SWITCH_RULES = ("reset", "keep")
+"""What a region head's LSTM state does when a navigator switches to it: ``RESET`` (the default, the paper's:
+every head keeps its own state, and a head switched into starts from a zero one) or ``KEEP`` (it goes on from its
+own last state). The one place the names are spelled; both navigators, the bundle and the CLI read them here."""
+RESET, KEEP = SWITCH_RULES
+
 
 def majority_recent(history: np.ndarray, count: np.ndarray, num_regions: int) -> np.ndarray:
     """Smoothed choice per row: the most frequent of the last ``count[i]`` entries of ``history[i]``.
