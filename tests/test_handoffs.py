@@ -3,8 +3,6 @@ run whose door is learnt, the checkpoint kept, the early stop."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -84,7 +82,6 @@ class FakeValidator:
 def test_the_checkpoint_kept_is_the_best_by_its_validation_and_the_run_stops_when_learnt(task_path, tmp_path):
     cfg = config(task_path, tmp_path, stop_handoffs=0.75, stop_window=2)
     saved, lines = [], []
-    frames = iter(range(1_000, 100_000, 1_000))
 
     def snapshot():
         return f"weights at {frames_now[0]}", {"frames": frames_now[0]}

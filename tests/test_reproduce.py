@@ -419,9 +419,9 @@ def test_a_scaling_fit_lists_each_k_once_and_needs_two_k():
 def test_the_evaluate_stage_keeps_runs_evaluated_with_this_checkpoint_and_selector(tmp_path, monkeypatch):
     root, results = tmp_path / "runs", tmp_path / "results"
     runs = [root / "task3" / "sparse" / name for name in ("regional-s1", "a3c-s1")]
-    for run in runs:
-        run.mkdir(parents=True)
-        (run / "checkpoint.pt").write_bytes(b"weights of " + run.name.encode())
+    for folder in runs:
+        folder.mkdir(parents=True)
+        (folder / "checkpoint.pt").write_bytes(b"weights of " + folder.name.encode())
     (runs[0] / "selector.pt").write_bytes(b"selector")
     asked = []
 

@@ -39,7 +39,7 @@ from distnav.config import NO_REGIONS
 from distnav.env import NavEnv
 from distnav.io import write_failures_reported
 from distnav.model import RegionModels
-from distnav.runs import HANDOFFS_NAME, RunDir
+from distnav.runs import RunDir
 from distnav.train.config import TrainConfig
 
 HANDOFF_FIELDS = ["frames", "elapsed_s", "head", "handoff", "successes", "episodes"]
