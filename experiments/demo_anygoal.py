@@ -39,14 +39,7 @@ class AnyGoalDemoSettings:
     task: str = "1"
     """Task 1: start room → corridor → goal room, a chain of three regions."""
     max_frames: int = 1_000_000
-    """Frame cap of the run (DEMO_ANYGOAL_FRAMES); it stops earlier once its handoffs are learnt."""
-    stop_handoffs: float | None = 0.9
-    """``--stop-handoffs``: the run ends once every handoff (each door to each other door, and inside) crossed this
-    share of its validation episodes ``stop_window`` times in a row (None: train to the cap)."""
-    stop_window: int = 2
-    validate_every: int = 50_000
-    seed: int = 1
-    """Base seed of the run (DEMO_SEED)."""
+    """Frame budget of the run (DEMO_ANYGOAL_FRAMES)."""
     episodes: int = 200
     """Evaluation episodes (DEMO_ANYGOAL_EPISODES), drawn with episode_seed: the issue's 200."""
     episode_seed: int = 0
@@ -61,18 +54,14 @@ def from_env(environ: dict[str, str] | os._Environ = os.environ) -> AnyGoalDemoS
     """The defaults of :class:`AnyGoalDemoSettings`, overridden by DEMO_ANYGOAL_FRAMES and DEMO_ANYGOAL_EPISODES."""
     base = AnyGoalDemoSettings()
     return dataclasses.replace(base, max_frames=int(environ.get("DEMO_ANYGOAL_FRAMES", base.max_frames)),
-                               episodes=int(environ.get("DEMO_ANYGOAL_EPISODES", base.episodes)),
-                               seed=int(environ.get("DEMO_SEED", base.seed)))
+                               episodes=int(environ.get("DEMO_ANYGOAL_EPISODES", base.episodes)))
 
 
 def train_args(settings: AnyGoalDemoSettings, run: Path) -> list[str]:
     """``distnav train`` arguments: the task's regions, any goal, the robot frame's defaults."""
-    args = ["train", "--task", settings.task, "--regions", "task", "--goals", "any",
+    return ["train", "--task", settings.task, "--regions", "task", "--goals", "any",
             "--resolution", str(settings.resolution), "--max-frames", str(settings.max_frames),
-            "--seed", str(settings.seed), "--validate-every", str(settings.validate_every), "--out", str(run), "--force"]
-    if settings.stop_handoffs is not None:
-        args += ["--stop-handoffs", str(settings.stop_handoffs), "--stop-window", str(settings.stop_window)]
-    return args
+            "--out", str(run), "--force"]
 
 
 RESULT_KEYS = ("trials", "successes", "success_rate", "spl", "spl_metres", "soft_spl", "final_distance",
@@ -96,7 +85,7 @@ def render(record: dict) -> str:
     return "\n".join(lines)
 
 
-STEPS = ["draw the region graph", "train one any-goal run (until its handoffs are learnt)",
+STEPS = ["draw the region graph", "train one any-goal run",
          "build its database and selector", "draw the evaluation episodes", "evaluate from anywhere to anywhere",
          "walk a route the paper never trained"]
 

@@ -59,6 +59,14 @@ class DemoSettings:
     stop_window: int = 2
     validate_every: int = 50_000
     """Frames between two handoff validations of both runs (``--validate-every``)."""
+    algo: str = "ppo"
+    """How both runs' workers learn (``--algo``; DEMO_ALGO): the same learner for the regions and the one model.
+    PPO: with A3C, seed 1 of this demo had not learnt every handoff at the 1.2M-frame cap (twice); with PPO it had
+    at 550,000 frames (experiments/results/notes.md, session 27)."""
+    ppo_epochs: int = 2
+    """With algo ppo: ``--ppo-epochs`` of both runs."""
+    ppo_minibatches: int = 2
+    """With algo ppo: ``--ppo-minibatches`` of both runs."""
     rebalance: float | None = 0.9
     """The regional run's ``--rebalance`` (the A3C baseline trains one model: nothing to move)."""
     leave_region: str | None = "fail-timeout"
@@ -83,6 +91,7 @@ def from_env(environ: dict[str, str] | os._Environ = os.environ) -> DemoSettings
         profile=environ.get("DEMO_PROFILE", base.profile),
         max_frames=int(environ.get("DEMO_FRAMES", base.max_frames)),
         seed=int(environ.get("DEMO_SEED", base.seed)),
+        algo=environ.get("DEMO_ALGO", base.algo),
         trials=int(environ.get("DEMO_TRIALS", base.trials)),
     )
 
@@ -91,7 +100,9 @@ def train_args(settings: DemoSettings, method: str, run: Path, frames: int | Non
     """``distnav train`` arguments of one method ('task': regional; 'none': the A3C baseline, on ``frames``)."""
     args = ["train", "--task", settings.task, "--regions", method, "--resolution", str(settings.resolution),
             "--profile", settings.profile, "--max-frames", str(frames or settings.max_frames), "--seed", str(settings.seed),
-            "--validate-every", str(settings.validate_every), "--out", str(run), "--force"]
+            "--validate-every", str(settings.validate_every), "--algo", settings.algo, "--out", str(run), "--force"]
+    if settings.algo == "ppo":
+        args += ["--ppo-epochs", str(settings.ppo_epochs), "--ppo-minibatches", str(settings.ppo_minibatches)]
     if method != "none" and settings.stop_handoffs is not None:
         args += ["--stop-handoffs", str(settings.stop_handoffs), "--stop-window", str(settings.stop_window)]
     if method != "none" and settings.rebalance is not None:

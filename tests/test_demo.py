@@ -53,10 +53,18 @@ def row(record: dict, method: str) -> dict:
 def quotes(record: dict) -> list[str]:
     """What README's demo paragraph must say, each piece rendered from demo.json."""
     settings, machine = record["settings"], record["machine"]
-    pieces = [f"Task {settings['task']}", f"{settings['profile']} profile",
-              f"{settings['max_frames']:,} frames per method", f"{settings['trials']} trials",
+    regional, a3c = row(record, "regional"), row(record, "a3c")
+    pieces = [f"Task {settings['task']}", f"{settings['profile']} profile", f"cap of {settings['max_frames']:,} frames",
+              f"stopped at {regional['frames']:,} frames", f"A3C baseline on {a3c['frames']:,} frames",
+              f"`--stop-handoffs {settings['stop_handoffs']}`", f"{settings['stop_window']} validations in a row",
+              f"every {settings['validate_every']:,} frames", f"{settings['trials']} trials",
               f"{record['minutes']:.1f} minutes", machine["cpu"], f"{machine['cores']} cores", record["precision"],
-              "experiments/results/demo.json", f"same {row(record, 'regional')['workers']} worker processes"]
+              "experiments/results/demo.json", f"same {regional['workers']} worker processes",
+              f"`--algo {settings['algo']}`"]
+    if settings["algo"] == "ppo":
+        pieces.append(f"`--ppo-epochs {settings['ppo_epochs']} --ppo-minibatches {settings['ppo_minibatches']}`")
+    for method in ("regional", "a3c"):
+        pieces.append(f"{row(record, method)['train_s'] / 60:.1f} min of training")
     if settings["rebalance"] is not None:
         pieces.append(f"`--rebalance {settings['rebalance']}`")
     if settings.get("leave_region") is not None:
