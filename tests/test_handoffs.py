@@ -42,11 +42,13 @@ def test_a_routes_handoffs_start_where_the_route_enters_each_region(task_path, t
 
 def test_an_any_goal_runs_handoffs_are_its_doors_and_cells_inside(task_path, tmp_path):
     world = load_world(load_task(str(task_path)))
-    jobs = handoff_jobs(world, config(task_path, tmp_path, goals="any"), ["west", "east"], episodes=4)
+    jobs = handoff_jobs(world, config(task_path, tmp_path, goals="any"), ["west", "east"], episodes=16)
     # One door each: from inside the region to it, and from it to cells inside.
-    assert [job.key for job in jobs] == ["west: inside → east", "west: east → inside", "east: inside → west",
-                                         "east: west → inside"]
+    door = world.graph.doors[0].id
+    assert [job.key for job in jobs] == [f"west: inside → east (door {door})", "west: east → inside",
+                                         f"east: inside → west (door {door})", "east: west → inside"]
     assert set(jobs[1].starts) <= set(world.door_entry_poses(world.region_index("west")).tolist())
+    assert all(len(job.starts) == 4 for job in jobs)  # a quarter of the episodes each: one per pair of doors
 
 
 def test_a_handoff_episode_is_capped_at_five_times_its_shortest_path():

@@ -70,9 +70,17 @@ def _cell_xy(world, cell: int) -> tuple[float, float]:
     return float(x), float(y)
 
 
+ANY_GOAL_SHARE = 4
+"""An any-goal head has a handoff per pair of its doors (Task 3: 74 in all): each gets 1/this of ``episodes``."""
+
+
 def handoff_jobs(world, cfg: TrainConfig, heads: list[str], episodes: int, seed: int = 0) -> list[HandoffJob]:
-    """Every handoff of a run's heads (see the module docstring), ``episodes`` each, drawn from ``seed``."""
+    """Every handoff of a run's heads (see the module docstring), ``episodes`` each (an any-goal run's:
+    ``episodes`` / :data:`ANY_GOAL_SHARE`, at least 1), drawn from ``seed``. An any-goal handoff is labelled
+    '<from> → <to> (door <id>)', the door it leaves by."""
     rng = np.random.default_rng(seed)
+    if cfg.goals != "task":
+        episodes = max(1, -(-episodes // ANY_GOAL_SHARE))
     past_exit = cfg.region_target == "past-exit"
     names = world.region_names
 
@@ -114,8 +122,8 @@ def handoff_jobs(world, cfg: TrainConfig, heads: list[str], episodes: int, seed:
                 starts = starts[reach[starts] > 0]
                 source = "inside" if entry is None else names[graph.doors[entry].other(k)]
                 if len(starts):
-                    jobs.append(HandoffJob(head, f"{source} → {names[door.other(k)]}", head, draw(starts),
-                                           [target] * episodes))
+                    jobs.append(HandoffJob(head, f"{source} → {names[door.other(k)]} (door {exit_door})", head,
+                                           draw(starts), [target] * episodes))
         for entry in doors:
             starts = world.door_entry_poses(k, entry)
             if len(starts) and len(inside):
