@@ -147,3 +147,10 @@ def test_soft_spl_in_metres_is_habitat_labs_and_in_actions_is_named_so():
     assert summary["soft_spl_metres"] == pytest.approx(0.65)
     assert summary["soft_spl"] == pytest.approx((10 / 20 + (1 - 3 / 6) * 6 / 30) / 2)  # in actions
     assert soft_spl_metres([TrialResult(True, 1, 0, 1, 0)]) is None  # metres not measured
+
+
+def test_turns_are_counted_over_the_successful_trials_like_the_hits():
+    trials = [TrialResult(True, 5, 1, 3, 0, taken=np.array([0, 1, 0, 2, 0])),
+              TrialResult(True, 3, 0, 3, 0, taken=np.array([0, 0, 0])),
+              TrialResult(False, 4, 2, 3, 2, taken=np.array([1, 1, 1, 1]))]
+    assert summarize(trials)["avg_turns"] == 1.0  # (2 + 0) / 2: the failure's turns do not count

@@ -5,7 +5,9 @@ one policy (:func:`summarize`, keys :data:`JSON_KEYS`):
 
 * success — successes / trials;
 * average hitting times and average length — mean collisions and mean actions over the
-  *successful* trials only, as the paper defines them (None when no trial succeeded);
+  *successful* trials only, as the paper defines them (None when no trial succeeded); average turns, the
+  same for the turns on the spot (left or right): with the hits, where a success's actions beyond the shortest
+  path went;
 * SPL (Anderson et al. 2018) — mean over all trials of S_i · l_i / max(p_i, l_i), with l_i the
   shortest path length and p_i the actions taken, both in actions: every turn and every blocked move counts;
 * SPL in metres — the same with l_i the geodesic distance in metres and p_i the metres walked, as
@@ -27,8 +29,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "spl", "spl_metres", "soft_spl",
-             "soft_spl_metres", "final_distance", "selector_accuracy")
+from distnav.world.grid import LEFT, RIGHT
+
+TURNS = (LEFT, RIGHT)
+"""The actions that turn on the spot."""
+JSON_KEYS = ("success_rate", "successes", "trials", "avg_collisions", "avg_length", "avg_turns", "spl", "spl_metres",
+             "soft_spl", "soft_spl_metres", "final_distance", "selector_accuracy")
 """The keys of :func:`summarize` (and of each row of ``distnav evaluate --json``)."""
 
 
@@ -130,6 +136,7 @@ def summarize(trials: Sequence[TrialResult]) -> dict[str, Any]:
         "success_rate": wins / n if n else float("nan"),
         "avg_collisions": mean_over_successes([t.collisions for t in trials], success),
         "avg_length": mean_over_successes([t.actions for t in trials], success),
+        "avg_turns": mean_over_successes([int(np.isin(t.taken, TURNS).sum()) for t in trials], success),
         "spl": spl(success, [t.shortest for t in trials], [t.actions for t in trials]),
         "spl_metres": spl_metres(trials),
         "soft_spl": soft_spl([t.shortest for t in trials], [t.actions for t in trials], [t.final_distance for t in trials]),
