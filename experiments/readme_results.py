@@ -42,7 +42,7 @@ class Row:
 
 ROWS: tuple[Row, ...] = (
     Row("2", "regional, sparse (`make demo`)", "demo", "demo.json", "regional"),
-    Row("2", "A3C, sparse (`make demo`)", "demo", "demo.json", "a3c"),
+    Row("2", "one model (the A3C baseline's), sparse (`make demo`)", "demo", "demo.json", "a3c"),
     Row("1, any goal", "regional (`make demo-anygoal`)", "anygoal-demo", "demo_anygoal.json"),
     Row("1", "regional, shaped, seed 1", "table2", "task1.json", "runs/reproduce/task1/shaped/regional-s1"),
     Row("1", "A3C, shaped, seed 1", "table2", "task1.json", "runs/reproduce/task1/shaped/a3c-s1"),
@@ -139,8 +139,11 @@ def cells(row: Row, results: Path = RESULTS, cache: dict[str, dict] | None = Non
     else:
         raise ValueError(f"unknown row kind {row.kind!r}")
     files = row.file + (", run_facts.json" if row.kind == "table2" else "")
-    return [row.task, row.method, _success(result), _spl(result), _frames(frames), _minutes(seconds), machine,
-            files]
+    method = row.method
+    algo = record.get("settings", {}).get("algo") if row.kind == "demo" else None
+    if algo is not None:  # the learner both demo runs trained with
+        method = method.replace(" (`make demo`)", f", `--algo {algo}` (`make demo`)")
+    return [row.task, method, _success(result), _spl(result), _frames(frames), _minutes(seconds), machine, files]
 
 
 def render(results: Path = RESULTS, rows: tuple[Row, ...] = ROWS) -> str:
