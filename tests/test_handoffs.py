@@ -135,14 +135,17 @@ def test_the_progress_line_shows_each_heads_weakest_handoff(task_path, tmp_path)
 
 def test_a_tiny_two_room_run_learns_its_door_and_keeps_the_best_validated_weights(task_path, tmp_path):
     out = tmp_path / "run"
-    result = train(config(task_path, out, max_frames=40_000, stop_handoffs=0.9, stop_window=2))
+    # One worker serving both rooms in turn: one process, so the same seed learns the same way every time.
+    result = train(config(task_path, out, max_frames=40_000, stop_handoffs=0.9, stop_window=2, workers=1))
     rows = read_handoffs(out)
     by_frames: dict[int, list[float]] = {}
     for row in rows:
         by_frames.setdefault(row["frames"], []).append(row["successes"] / row["episodes"])
     weakest = [min(rates) for rates in by_frames.values()]
     assert weakest[0] < 0.9, weakest  # the door is not crossed before training...
-    assert weakest[-1] >= 0.9 and weakest[-2] >= 0.9, weakest  # ...and is learnt: the run stopped on it
+    # ...and is learnt: the run stopped on its two last periodic validations (the final one, on the weights the
+    # stop left, competes for best.pt too)
+    assert weakest[-3] >= 0.9 and weakest[-2] >= 0.9, weakest
     assert result.status == "budget" and "every handoff ≥ 90%" in result.reason and result.frames < 40_000
     kept = load_checkpoint(RunDir(out).best)
     assert kept.optimizer is None and tuple(kept.counters["handoff_score"]) == max(
