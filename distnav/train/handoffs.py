@@ -39,7 +39,7 @@ from distnav.config import NO_REGIONS
 from distnav.env import NavEnv
 from distnav.io import write_failures_reported
 from distnav.model import RegionModels
-from distnav.runs import RunDir
+from distnav.runs import RunDir, load_checkpoint
 from distnav.train.config import TrainConfig
 
 HANDOFF_FIELDS = ["frames", "elapsed_s", "head", "handoff", "successes", "episodes"]
@@ -142,12 +142,15 @@ class HandoffValidator:
         self.world, self.cfg, self.seed = world, cfg, seed
         self.jobs = handoff_jobs(world, cfg, heads, episodes, seed)
         options = cfg.env_options()
-        self.envs: dict[str, list[NavEnv]] = {}
+        episodes_of: dict[str, int] = {}
+        region_of: dict[str, str | None] = {}
         for job in self.jobs:
-            envs = self.envs.setdefault(job.head, [])
-            while len(envs) < sum(len(j.starts) for j in self.jobs if j.head == job.head):
-                envs.append(NavEnv(world.task, region=job.region, world=world, backend=backend, cache=True,
-                                   **options))
+            episodes_of[job.head] = episodes_of.get(job.head, 0) + len(job.starts)
+            region_of[job.head] = job.region
+        self.envs: dict[str, list[NavEnv]] = {  # one env per episode of a head's handoffs, played in lockstep
+            head: [NavEnv(world.task, region=region_of[head], world=world, backend=backend, cache=True, **options)
+                   for _ in range(count)]
+            for head, count in episodes_of.items()}
 
     @torch.no_grad()
     def run(self, models: RegionModels) -> dict[str, tuple[int, int]]:
@@ -255,7 +258,6 @@ class HandoffWatch:
         self.validator = HandoffValidator(world, cfg, heads, cfg.handoff_episodes, seed=cfg.seed, backend=cfg.backend)
         kept = self.run.best
         if kept.is_file():  # a resumed run: the best so far is the one to beat
-            from distnav.runs import load_checkpoint
             counters = load_checkpoint(kept).counters
             if "handoff_score" in counters:
                 self.best = tuple(counters["handoff_score"])  # type: ignore[assignment]
