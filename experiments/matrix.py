@@ -49,10 +49,16 @@ class RunSpec:
         (RUN/checkpoints/, all of them), which the success-against-time figure evaluates."""
         args = ["train", "--task", self.task, "--regions", NO_REGIONS if self.method == "a3c" else self.regions,
                 "--profile", self.profile, "--seed", str(self.base_seed), "--resolution", str(resolution),
-                "--time-budget", budget, "--out", str(self.path), "--no-tensorboard", "--progress-interval", "30"]
+                *budget_options(budget), "--out", str(self.path), "--no-tensorboard", "--progress-interval", "30"]
         if checkpoint_every:
             args += ["--checkpoint-interval", f"{checkpoint_every:g}", "--keep-checkpoints", "1000"]
         return args + (["--no-aux"] if self.method.endswith("-noaux") else []) + list(self.extra)
+
+
+def budget_options(budget: str) -> list[str]:
+    """A study's budget as `distnav train` options: a frame count (digits, e.g. 1000000) → ``--max-frames``, else a
+    duration (8m, 1h30m) → ``--time-budget``."""
+    return ["--max-frames", budget] if budget.isdigit() else ["--time-budget", budget]
 
 
 def run_parts(run: str | Path) -> tuple[str, str, str]:

@@ -46,7 +46,7 @@ from distnav.runs import RunDir
 from distnav.train.config import parse_duration, setting
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, STAGES, exit_status, profile_settings, run_stages, selector_of
-from experiments.matrix import METHODS, PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts, trajectories_png
+from experiments.matrix import METHODS, budget_options, PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts, trajectories_png
 from experiments.report import write_report
 
 TASKS = ("1", "2", "3", "real")
@@ -77,6 +77,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help=f"image size (default {RESOLUTION}, the CPU profile)")
     p.add_argument("--seeds", type=int, default=2, help="seeds per configuration on Task 1 (default 2)")
     p.add_argument("--task2-seeds", type=int, default=1, help="seeds per configuration on Task 2 and real (default 1)")
+    p.add_argument("--first-seed", type=int, default=1,
+                   help="train and evaluate seeds from this one up to --seeds (--task2-seeds): more seeds beside runs "
+                        "that live on another machine (default 1)")
     p.add_argument("--checkpoint-every", type=parse_duration, default=60.0,
                    help="keep a checkpoint of every run this often (default 1m), for the success-against-time figure")
     p.add_argument("--regions", default="task",
@@ -100,6 +103,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--results", type=Path, default=RESULTS, help="where REPORT.md, the JSON and figures go")
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES, help="what to do (default: all)")
     args = p.parse_args(argv)
+    if args.first_seed < 1:
+        p.error(f"--first-seed: expected a whole number of at least 1, got {args.first_seed}")
     if args.curve_every < 1:
         p.error(f"--curve-every: expected a whole number of at least 1, got {args.curve_every}")
     return args
@@ -118,7 +123,7 @@ def matrix(args: argparse.Namespace, task: str) -> list[RunSpec]:
     extra = tuple(shlex.split(args.train_extra))
     methods = args.methods or (TASK3_METHODS if task == "3" else METHODS)
     return [RunSpec(task, profile, method, seed, args.runs, variant=args.variant, regions=args.regions, extra=extra)
-            for profile in args.profiles for seed in range(1, seeds + 1) for method in methods]
+            for profile in args.profiles for seed in range(args.first_seed, seeds + 1) for method in methods]
 
 
 def trained_seconds(run: Path) -> float | None:
@@ -143,12 +148,6 @@ def _trained(run: Path, counter: str) -> float | None:
     except DistnavError as err:
         raise DistnavError(f"{err}; the study does not train over a run it cannot read: move {run} away (or "
                            "delete it) to train it again") from None
-
-
-def budget_options(budget: str) -> list[str]:
-    """A study's budget as `distnav train` options: a frame count (digits, e.g. 1000000) → ``--max-frames``, else a
-    duration (8m, 1h30m) → ``--time-budget``."""
-    return ["--max-frames", budget] if budget.isdigit() else ["--time-budget", budget]
 
 
 def profile_changes(run: Path, profile: str, options: Sequence[str] = ()) -> list[str]:

@@ -193,6 +193,17 @@ def test_report_is_generated_from_the_evaluation_json(tmp_path, monkeypatch):
     assert "cut at 325 episodes (1.25 × the last episode" in text  # every region reached 80 %, the last at 260
 
 
+def test_more_seeds_beside_earlier_ones_train_on_a_frame_budget():
+    args = reproduce.parse_args(["--tasks", "2", "--profiles", "sparse", "--methods", "regional", "a3c",
+                                 "--task2-seeds", "3", "--first-seed", "2", "--budget", "1700000"])
+    specs = reproduce.matrix(args, "2")
+    assert [(s.method, s.seed) for s in specs] == [("regional", 2), ("a3c", 2), ("regional", 3), ("a3c", 3)]
+    argv = specs[0].train_args(reproduce.budget_of(args, "2"), 64)
+    assert argv[argv.index("--max-frames") + 1] == "1700000" and "--time-budget" not in argv
+    with pytest.raises(SystemExit):
+        reproduce.parse_args(["--first-seed", "0"])
+
+
 def test_a_variant_has_its_own_folders_and_regions():
     args = reproduce.parse_args(["--tasks", "2", "--profiles", "sparse", "--methods", "regional", "a3c",
                                  "--regions", "experiments/regions/task2-split-hall.yaml", "--variant", "split-hall"])
