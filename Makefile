@@ -9,12 +9,12 @@ export MKL_NUM_THREADS ?= 1
 
 .PHONY: install system-deps test demo demo-route demo-anygoal bench reproduce scaling report docs clean
 
-# `make reproduce`: Table II, Table III and Fig. 11-12 for Tasks 1, 2 and real, profiles shaped, sparse and paper (about 4.5 h on 2 cores:
-# 3.9 h of training, 24 min of checkpoint curves, minutes of selectors and evaluation
-# with the defaults);
+# `make reproduce`: Table II, Table III and Fig. 11-12 for Tasks 1, 2 and real, profiles shaped, sparse and paper (with the
+# defaults 3.9 h of training: 27 runs of 8m on Tasks 1 and 2 and 9 of 2m on real; then each run's checkpoint
+# curve, selector and evaluation);
 # e.g. `make reproduce TASKS=1 BUDGET=3m`. Interrupted runs resume; the report merges what exists.
 # `make reproduce TASKS=3`: the 12-region office floor, regional and A3C × shaped, sparse, paper, TASK3_BUDGET
-# a run (4.5 h of training at 45m); `make scaling`: routes of 2, 4 and 6 regions in it, both methods, shaped
+# a run (6 runs: 4.5 h of training at 45m); `make scaling`: routes of 2, 4 and 6 regions in it, both methods, shaped
 # and sparse (1.6 h of training; experiments/scaling.py).
 TASKS      ?= 1 2 real
 TASK3_BUDGET ?= 45m

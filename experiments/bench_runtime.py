@@ -4,7 +4,7 @@ time, the runtime process's peak memory, and the bundles' sizes for Task 1 and T
 
 Random weights of the paper's sizes (speed does not depend on them) and a kNN selector over as many embeddings
 as the task has poses (the size of its database). Writes experiments/results/runtime_bench.json and the table
-experiments/results/runtime_bench.md, which README's "On a robot" quotes (tests/test_readme_runtime.py keeps
+experiments/results/runtime_bench.md, which docs/robot.md's "Latency" quotes (tests/test_readme_runtime.py keeps
 them equal). ``DISTNAV_BENCH_STEPS`` sets the steps timed per resolution.
 """
 

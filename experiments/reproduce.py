@@ -16,7 +16,7 @@ the same settings, checkpoint and selector is kept, a curve whose checkpoints ar
 kept. So a task can be run on its own (``--tasks 2``); the evaluation JSON keeps the rows of runs
 evaluated earlier with the same settings, and the report merges every task that has results.
 
-    python -m experiments.reproduce                       # every task and profile, the defaults (≈ 4.5 h)
+    python -m experiments.reproduce                       # every task and profile, the defaults (3.9 h of training)
     python -m experiments.reproduce --tasks 1 --profiles sparse --budget 3m --stages train db
     python -m experiments.reproduce --tasks 2 --profiles sparse --methods regional \
         --regions experiments/regions/task2-split-hall.yaml --variant split-hall   # a variant beside the matrix
@@ -67,8 +67,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help=f"methods to train (default: {' '.join(METHODS)}; on Task 3 {' '.join(TASK3_METHODS)}, whose "
                         "question is regions against one model: the decoder's ablation is Tasks 1, 2 and real's)")
     p.add_argument("--budget", default="8m",
-                   help="wall-clock training budget of every run on Tasks 1 and 2 (default 8m: 27 runs and their selectors ≈ 4 h "
-                        "on 2 cores, and their curves)")
+                   help="wall-clock training budget of every run on Tasks 1 and 2 (default 8m: 27 runs, 3.6 h of training "
+                        "before their curves)")
     p.add_argument("--real-budget", default="2m",
                    help="the budget of every run on the real environment (Table III: 2 regions, 1 m steps; default 2m)")
     p.add_argument("--task3-budget", default="45m",

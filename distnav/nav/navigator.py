@@ -23,7 +23,7 @@ answers (ties go to the most recent of the tied regions); ``k = 1`` follows the 
 as in the paper. The navigator, :meth:`Navigator.from_run` and ``distnav evaluate`` default to
 ``k = 5`` (:data:`SMOOTH_K`, the one place the default is set): the selector's answers flicker in doorways, where a view from a region's last
 cell already looks into the next one, and a head switched in one step early acted from a pose it
-never trained in (README, 'Navigating the whole route').
+never trained in (docs/navigation.md, 'Navigating the whole route').
 
 Any goal (a run trained with ``--goals any``): ``reset(goal=...)`` takes a region name or a pose (x, y in
 metres, θ in degrees, as the task YAML writes it; or None: each step's ``goal``), and each region's head

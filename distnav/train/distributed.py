@@ -7,7 +7,7 @@ last synchronisation — the encoder and decoder on every rank, a head on the ra
 and every rank applies the **sum** of those changes (``sync_mode: sum``; :class:`ParameterSync`):
 Hogwild across machines, each rank's updates arriving at the others up to one interval late, where
 averaging them (local SGD, ``sync_mode: average``) moved the shared encoder half as far per frame
-with two ranks and learned Task 1 worse (README "Several machines"). What the workers write while
+with two ranks and learned Task 1 worse (docs/distributed.md). What the workers write while
 the collective runs is kept, not lost. Heads trained on one rank reach the others the same way, so
 every rank, and rank 0's checkpoint, holds every head. The optimizer's moments stay per rank (like
 the Hogwild workers of one machine, which share one optimizer, each rank's optimizer sees its own
@@ -111,7 +111,7 @@ class ParameterSync:
       parameters are ``base + Σ_ranks (p_r − base)`` — every rank's updates applied, as the Hogwild workers of
       one machine apply all of theirs to one copy; across machines they arrive up to one interval late.
     * ``average`` (local SGD, model averaging): ``base + Σ_ranks w_r (p_r − base)`` with w = 1 / (ranks training
-      the parameter): the mean of the ranks' changes. Measured worse (README "Several machines"): with two
+      the parameter): the mean of the ranks' changes. Measured worse (docs/distributed.md): with two
       ranks the shared encoder moves half as far per frame as on one machine.
 
     Either way each rank then adds what its workers wrote while the collective ran (kept, not lost; nothing

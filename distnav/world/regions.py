@@ -1,6 +1,6 @@
 """Region labels of traversable cells, and each region's exit.
 
-Rules (also in the README):
+Rules (also in docs/tasks.md, 'Regions found from the geometry'):
 
 * A cell belongs to the first region, in the task's order, whose box or polygon contains it
   (overlaps resolve by precedence). A traversable cell inside no region (a doorway between two

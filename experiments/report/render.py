@@ -97,7 +97,7 @@ def profiles_sentence() -> str:
     said = [f"*{default}* (distnav train's default) = {values(changes[default])}"]
     said += [f"*{p}* = *{default}* with {values(changes[p])}" for p in others]
     selectors = [f"`{kind}` for {p}" for p, kind in SELECTORS.items()]
-    return ("Profiles (distnav.train.config.PROFILES; README, 'Profiles'): " + "; ".join(said) + ". Selectors "
+    return ("Profiles (distnav.train.config.PROFILES; docs/training.md, 'Profiles'): " + "; ".join(said) + ". Selectors "
             f"(`distnav build-db --selector`): {', '.join(selectors)}, `{DEFAULT_SELECTOR}` for the others (the "
             "fine-tuned CNN selector competes with the ones on the embeddings).")
 
@@ -543,7 +543,7 @@ def regions_lines(data: dict, present: set[str], evaluations: dict[str, tuple[di
     rooms, and the found regions that span two hand regions; the figures ``present``; and the runs trained on
     the found regions (``evaluations``: per task its start and random-starts JSON)."""
     lines = ["## Regions found from the geometry (`distnav scene regions`)", "",
-             "The distance-transform segmentation of Bormann et al. (README, 'Regions found from the geometry') with its "
+             "The distance-transform segmentation of Bormann et al. (docs/tasks.md, 'Regions found from the geometry') with its "
              "defaults, against each task's hand-drawn regions: per hand region the IoU of its cells with the found "
              "region that matches it best; a found region *spans* two hand regions when under 90 % of its cells lie in "
              "one. Written by `python -m experiments.regions`.", "",
