@@ -1,7 +1,7 @@
 """`distnav train` and `distnav plot`: train the region models (or the A3C baseline), plot the curves.
 
 Every TrainConfig field is an option here, with the field's default and its doc line as help; the
-profile's values and the resume rules are the library's (distnav.train.config).
+profile's values and the resume rules are the library's (distnav.train_config).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 import click
 
 from distnav.config import GOAL_FORMATS, GOAL_FRAMES, field_docs
-from distnav.train.config import PROFILES, TrainConfig, profile_values
+from distnav.train_config import PROFILES, TrainConfig, profile_values
 from distnav_cli.options import agent_options, agent_overrides, given_on_command_line, option_type, task_option
 
 SKIP = {"task", "out", "model", "tensorboard"}
@@ -80,7 +80,7 @@ def train(ctx, task, aux, head_last_action, goal_frame, goal_format, no_tensorbo
     given: 1200 episodes per region). Ctrl-C saves a checkpoint; --resume RUN continues it.
     """
     from distnav.train import trainer
-    from distnav.train.config import profile_config
+    from distnav.train_config import profile_config
     from distnav.train.distributed import launched_by_torchrun
 
     echo = lambda text: click.echo(text, err=True)  # noqa: E731

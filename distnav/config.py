@@ -363,7 +363,7 @@ class EnvOptions:
     """The episode options of :class:`distnav.env.NavEnv`, with the paper's values as defaults.
 
     The one place these values are typed: NavEnv's keywords default to them, the trainer's profiles take
-    the paper's from here (distnav.train.config.PROFILES), and :meth:`validate` is the one check."""
+    the paper's from here (distnav.train_config.PROFILES), and :meth:`validate` is the one check."""
 
     max_episode_steps: int = 1000
     """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""

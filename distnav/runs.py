@@ -43,7 +43,7 @@ from distnav.errors import ConfigError, DistnavError
 from distnav.io import atomic_write, estimate_bytes, save_torch
 from distnav.model import ModelConfig, RegionModels
 from distnav.precision import cpu_has_bf16_engines
-from distnav.train.config import METHODS, PROFILE_NAMES, TrainConfig, train_options
+from distnav.train_config import METHODS, PROFILE_NAMES, TrainConfig, train_options
 from distnav.world.graph import RegionGraph
 from distnav.world.world import World
 
@@ -530,7 +530,7 @@ class TrainedRun:
     @property
     def record(self) -> dict:
         """What an evaluated run's row says of its training: the options beyond the defaults (``train_options``,
-        :func:`distnav.train.config.train_options`; [] at the defaults), profile, goals, seed, precision, the frames
+        :func:`distnav.train_config.train_options`; [] at the defaults), profile, goals, seed, precision, the frames
         and minutes it trained, the frames of the checkpoint evaluated, and the machine it (last) trained on."""
         machines = (read_run_config(self.run_dir)[2].get("machines") or [None])
         return {"train_options": train_options(self.train), "profile": self.train.profile, "goals": self.train.goals,

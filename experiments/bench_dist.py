@@ -72,7 +72,7 @@ def sync_cost(heads: int, world: int = 2) -> tuple[int, float]:
 
 
 def main() -> None:
-    from distnav.train.config import TrainConfig
+    from distnav.train_config import TrainConfig
     from experiments.bench_train import hogwild_fps
 
     interval = TrainConfig().sync_interval

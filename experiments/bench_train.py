@@ -41,7 +41,7 @@ def matmul_gflops(n: int = 1024, seconds: float = 2.0, dtype: torch.dtype = torc
 def _setup(resolution: int, envs: int, aux: bool = True, precision: str = "fp32", task_name: str = TASK):
     from distnav.config import load_task
     from distnav.env import load_world
-    from distnav.train.config import TrainConfig
+    from distnav.train_config import TrainConfig
 
     task = load_task(task_name, resolution=resolution)
     load_world(task).ensure_cache(progress=False)
@@ -175,7 +175,7 @@ def print_probe_ratios() -> None:
     """The ``--precision auto`` probe's bf16 ÷ fp32 speed at each size it decides (distnav.train.precision_probe):
     the timing tests/test_precision.py leaves to `make bench` (a timed test fails on a loaded machine)."""
     from distnav.train import precision_probe as probe
-    from distnav.train.config import profile_config
+    from distnav.train_config import profile_config
 
     print(f"\n--precision auto's probe (best of {probe.PROBE_UPDATES} updates; bf16 chosen from "
           f"{probe.PROBE_MARGIN:.2f}×):")

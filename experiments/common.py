@@ -7,7 +7,7 @@ import subprocess
 import sys
 from collections.abc import Callable, Mapping, Sequence
 
-from distnav.train.config import PROFILES, TrainConfig, setting
+from distnav.train_config import PROFILES, TrainConfig, setting
 
 RESOLUTION = 64
 """The image size (pixels a side) every study trains at unless told otherwise: the CPU profile's (the paper's
@@ -26,7 +26,7 @@ def selector_of(profile: str) -> str:
 
 
 def profile_settings(profile: str) -> dict:
-    """Every key any profile sets (distnav.train.config.PROFILES), at the value ``profile`` gives it:
+    """Every key any profile sets (distnav.train_config.PROFILES), at the value ``profile`` gives it:
     its own values over TrainConfig's defaults. → {key: value}, keys in PROFILES' order."""
     keys = list(dict.fromkeys(k for values in PROFILES.values() for k in values))
     defaults = TrainConfig()

@@ -12,7 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-from distnav.train.config import format_duration
+from distnav.train_config import format_duration
 from experiments import demo_anygoal, demo_route
 
 

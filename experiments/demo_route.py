@@ -37,7 +37,7 @@ from pathlib import Path
 
 from distnav.io import atomic_write
 from distnav.runs import RunDir, load_checkpoint, read_run_config, this_machine
-from distnav.train.config import format_duration
+from distnav.train_config import format_duration
 from experiments.commands import distnav
 from experiments.common import RESOLUTION
 

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from distnav.runs import RunDir
-from distnav.train.config import TrainConfig
+from distnav.train_config import TrainConfig
 from experiments import common
 from experiments.common import RESOLUTION, exit_status, run_stages
 from experiments.matrix import RESULTS, RunSpec, results_json, run_parts

@@ -1,7 +1,7 @@
 """The experiment matrix of `make reproduce` (task × profile × method × seed), and where its files go.
 
 Shared by the reproduction script (which trains and evaluates the runs) and the report (which reads
-them back): the method and profile names are distnav's own (distnav.train.config).
+them back): the method and profile names are distnav's own (distnav.train_config).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from distnav.config import NO_REGIONS
-from distnav.train.config import METHODS, PROFILE_NAMES
+from distnav.train_config import METHODS, PROFILE_NAMES
 
 PROFILE_ORDER = PROFILE_NAMES
 """The profiles in the order `make reproduce` trains them: distnav train's default first."""

@@ -43,7 +43,7 @@ from distnav.io import atomic_write
 from distnav.nav import SMOOTH_K, STARTS
 from distnav.nav.settings import EvaluationSettings
 from distnav.runs import RunDir
-from distnav.train.config import parse_duration, setting
+from distnav.train_config import parse_duration, setting
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, STAGES, exit_status, profile_settings, run_stages, selector_of
 from experiments.matrix import METHODS, budget_options, PROFILE_ORDER, RESULTS, RunSpec, results_json, run_parts, trajectories_png

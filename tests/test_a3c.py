@@ -9,7 +9,7 @@ import torch
 from distnav.errors import ConfigError
 from distnav.train.a3c import a3c_loss, gae, next_state_values, reconstruction_loss
 from distnav.config import field_docs
-from distnav.train.config import TrainConfig, format_duration, parse_duration
+from distnav.train_config import TrainConfig, format_duration, parse_duration
 
 
 def reference_gae(rewards, values, last_value, terminated, truncated, truncated_values, gamma, lam):

@@ -267,7 +267,7 @@ def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tm
     cross west — the two directions of one door, told apart by the goal input, on a frame budget."""
     from distnav.nav.heads import head_success
     from distnav.runs import open_run
-    from distnav.train.config import profile_config
+    from distnav.train_config import profile_config
     from distnav.train.trainer import train
     from scenes import tiny_two_rooms_task
 

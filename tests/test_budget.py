@@ -8,7 +8,7 @@ import multiprocessing as mp
 import pytest
 
 from distnav.train.budget import Budget, FrameShare
-from distnav.train.config import TrainConfig
+from distnav.train_config import TrainConfig
 
 CTX = mp.get_context("spawn")
 

@@ -9,7 +9,7 @@ import pytest
 from distnav.env import load_world
 from distnav.config import load_task
 from distnav.runs import RunDir, load_checkpoint, open_run
-from distnav.train.config import TrainConfig, profile_config
+from distnav.train_config import TrainConfig, profile_config
 from distnav.train.handoffs import HandoffWatch, handoff_jobs, handoff_steps, read_handoffs, score, weakest_by_head
 from distnav.train.progress import progress_line
 from distnav.train.runlog import ROLLING, RunLog
@@ -197,7 +197,7 @@ def test_the_validator_counts_a_shortest_path_policy_as_crossing_every_handoff_a
 
 
 def test_train_options_are_what_a_run_set_beyond_the_defaults_of_its_profile_and_goals():
-    from distnav.train.config import train_options
+    from distnav.train_config import train_options
 
     assert train_options(profile_config("shaped")) == []
     assert train_options(profile_config("sparse")) == []  # the profile is said apart (the record's 'profile')

@@ -1,5 +1,6 @@
-"""The packages import one way (world → env → model → train → runs → nav → cli, experiments on top):
-no import cycle among distnav's, the CLI's and the experiments' modules, counting imports inside functions too."""
+"""The packages import one way (config → world → env → model → train_config → runs → train → nav → export → cli,
+experiments on top): no import cycle among distnav's, the CLI's and the experiments' modules, counting imports
+inside functions too, and distnav's own layers in that order."""
 
 from __future__ import annotations
 
@@ -60,6 +61,27 @@ def test_no_import_cycles():
         if name not in state:
             visit(name, [name])
     assert not cycles, "\n".join(" → ".join(c) for c in cycles)
+
+
+LAYERS = ("distnav.errors", "distnav.config", "distnav.io", "distnav.precision", "distnav.world", "distnav.env",
+          "distnav.model", "distnav.train_config", "distnav.runs", "distnav.train", "distnav.nav", "distnav.export")
+"""distnav's layers, bottom up (a subpackage counts as one): each imports only layers before it."""
+
+
+def layer_of(module: str) -> str | None:
+    return next((layer for layer in LAYERS if module == layer or module.startswith(layer + ".")), None)
+
+
+def test_distnav_layers_import_only_the_layers_below():
+    modules = module_files()
+    for name, path in modules.items():
+        here = layer_of(name)
+        if here is None:
+            continue
+        for target in imports_of(name, path, set(modules)):
+            there = layer_of(target)
+            if there is not None and there != here:
+                assert LAYERS.index(there) < LAYERS.index(here), f"{name} imports {target}: {here} sits below {there}"
 
 
 def test_the_library_never_imports_the_cli_or_the_experiments():

@@ -18,7 +18,7 @@ import yaml
 from conftest import ROOT, TINY_TRAIN, run
 from distnav.env import NavEnv
 from distnav.runs import FORMAT_VERSION, read_run_config
-from distnav.train.config import DEFAULT_PROFILE, profile_config
+from distnav.train_config import DEFAULT_PROFILE, profile_config
 from scenes import distinct_rooms, tiny_task, two_rooms, write_task
 
 

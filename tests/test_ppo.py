@@ -17,7 +17,7 @@ from distnav.env import load_world
 from distnav.errors import ConfigError
 from distnav.model import ModelConfig, RegionModels
 from distnav.train.a3c import ppo_loss
-from distnav.train.config import profile_config, train_options
+from distnav.train_config import profile_config, train_options
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.rollout import EnvBatch, replay
 from distnav.train.shared_optim import SharedAdam

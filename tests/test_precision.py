@@ -14,7 +14,7 @@ from distnav import precision as prec
 from distnav.model import ModelConfig, RegionModels
 from distnav.nav.selector import CNNSelector, make_selector
 from distnav.runs import load_checkpoint, open_run
-from distnav.train.config import profile_config
+from distnav.train_config import profile_config
 from distnav.train import precision_probe as probe
 from distnav.train.trainer import prepare, train
 from conftest import TINY_TRAIN, run

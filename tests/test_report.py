@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from distnav.train import config as train_config
+from distnav import train_config
 from distnav.train.runlog import ROLLING
 from experiments.report import claims, load, render
 

@@ -14,7 +14,7 @@ import yaml
 from distnav.config import ModelConfig, load_regions_file, load_task
 from distnav.model import RegionModels
 from distnav.runs import save_checkpoint, this_machine, write_run_config
-from distnav.train.config import PROFILES, TrainConfig
+from distnav.train_config import PROFILES, TrainConfig
 from distnav.train.runlog import EPISODE_FIELDS
 from experiments import reproduce
 from experiments.report import episodes_to, write_report

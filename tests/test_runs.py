@@ -8,7 +8,7 @@ from distnav.config import load_task
 from distnav.errors import DistnavError
 from distnav.model import ModelConfig, RegionModels
 from distnav.runs import load_checkpoint, load_models, save_checkpoint
-from distnav.train.config import TrainConfig
+from distnav.train_config import TrainConfig
 from scenes import two_rooms, write_task
 
 

@@ -20,7 +20,7 @@ from distnav.config import load_task
 from distnav.errors import ConfigError
 from distnav.model import ModelConfig, RegionModels
 from distnav.runs import load_checkpoint, this_machine
-from distnav.train.config import TrainConfig, profile_config
+from distnav.train_config import TrainConfig, profile_config
 from distnav.train import trainer
 from distnav.train.budget import FrameShare
 from distnav.train.counters import RebalanceSignals, SharedCounters

@@ -19,7 +19,7 @@ from distnav.config import load_task
 from distnav.env import load_world
 from distnav.model import ModelConfig, RegionModels
 from distnav.runs import load_checkpoint
-from distnav.train.config import profile_config
+from distnav.train_config import profile_config
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.runlog import ROLLING
 from distnav.train.shared_optim import SharedAdam

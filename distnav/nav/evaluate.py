@@ -32,7 +32,7 @@ from distnav.nav.protocols import Policy
 from distnav.nav.settings import DEFAULTS, EvaluationSettings
 from distnav.nav.trials import START_TEXT, make_trial_envs, run_trials
 from distnav.runs import RunDir, default_run_dirs, open_run
-from distnav.train.config import METHODS
+from distnav.train_config import METHODS
 from distnav.world.world import World
 from distnav_runtime.bundle import Bundle
 

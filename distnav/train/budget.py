@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Iterable, Mapping, Sequence
 
-from distnav.train.config import TrainConfig, format_duration
+from distnav.train_config import TrainConfig, format_duration
 
 NO_LIMIT = 2**62
 """The frame limit of a run without a frame budget (an int64 shared value: never reached)."""

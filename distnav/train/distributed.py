@@ -35,7 +35,7 @@ import torch
 import torch.distributed as dist
 
 from distnav.errors import DistnavError
-from distnav.train.config import SYNC_MODES
+from distnav.train_config import SYNC_MODES
 
 COLLECTIVE_TIMEOUT_S = 45.0
 """A collective that waits longer than this (a rank died, its machine is gone) raises, so no rank hangs."""

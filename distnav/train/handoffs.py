@@ -40,7 +40,7 @@ from distnav.env import NavEnv
 from distnav.io import write_failures_reported
 from distnav.model import RegionModels
 from distnav.runs import RunDir, load_checkpoint
-from distnav.train.config import TrainConfig
+from distnav.train_config import TrainConfig
 
 HANDOFF_FIELDS = ["frames", "elapsed_s", "head", "handoff", "successes", "episodes"]
 """Columns of RUN/handoffs.csv: one row per handoff per validation."""

@@ -14,7 +14,7 @@ import torch
 
 from distnav.model import RegionModels, images_to_tensor
 from distnav.precision import autocast, cpu_has_bf16_engines, memory_format
-from distnav.train.config import TrainConfig
+from distnav.train_config import TrainConfig
 
 PROBE_UPDATES = 3
 """Timed updates per precision (after one that warms up)."""

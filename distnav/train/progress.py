@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from typing import Callable, Sequence
 
-from distnav.train.config import TrainConfig, format_duration
+from distnav.train_config import TrainConfig, format_duration
 from distnav.train.runlog import COLLAPSED, HEALTH_UPDATES, RunLog
 
 COLLAPSE_WARNING = ("warning: the shared encoder has collapsed: in each of the last {updates} updates fewer than "

@@ -46,7 +46,7 @@ from distnav.runs import (CONFIG_NAME, Checkpoint, RunDir, load_checkpoint, read
                           save_checkpoint, task_hash, this_machine, write_run_config)
 from distnav.train.budget import Budget, FrameShare
 from distnav.train.checkpointer import FIRST_CHECKPOINT_S, Checkpointer
-from distnav.train.config import A3C_HEAD, TRAIN_GOALS, TrainConfig, check_resume_options, format_duration, goal_input
+from distnav.train_config import A3C_HEAD, TRAIN_GOALS, TrainConfig, check_resume_options, format_duration, goal_input
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import OneRank, RankInfo, RankSync, deal_workers, init_process_group
 from distnav.train.handoffs import HandoffWatch
@@ -298,7 +298,7 @@ def train(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool = F
 
 def resume(run_dir: str | Path, echo: Echo | None = None, **given) -> TrainResult:
     """Continue a run from its last checkpoint, counters preserved; ``given`` may hold larger budgets
-    (:data:`~distnav.train.config.BUDGETS`) and nothing else."""
+    (:data:`~distnav.train_config.BUDGETS`) and nothing else."""
     setup, checkpoint = prepare_resume(run_dir, given)
     _write_config(setup)
     return run(setup, checkpoint, echo)

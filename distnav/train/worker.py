@@ -39,7 +39,7 @@ from distnav.model import RegionModels
 from distnav.precision import autocast, memory_format
 from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, ppo_loss, reconstruction_loss
 from distnav.train.budget import Budget, FrameShare
-from distnav.train.config import TrainConfig
+from distnav.train_config import TrainConfig
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import share_cores_as_one_machine
 from distnav.train.rollout import EpisodeEnd, Rollout, replay

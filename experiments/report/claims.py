@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from distnav.train.config import PROFILES
+from distnav.train_config import PROFILES
 from experiments.common import profile_settings
 from experiments.matrix import METHODS, PROFILE_ORDER
 from experiments.report.load import THRESHOLDS, WINDOW_BEFORE_RECORDED

@@ -12,7 +12,7 @@ from distnav.errors import DistnavError
 from distnav.nav.figures import PLOT_TRIALS
 from distnav.runs import EPISODES_NAME
 from distnav.train.plot import plot_runs
-from distnav.train.config import TrainConfig
+from distnav.train_config import TrainConfig
 from distnav.train.runlog import ROLLING
 from experiments.common import RESOLUTION, SELECTORS, DEFAULT_SELECTOR
 from experiments.matrix import run_parts, trajectories_png
@@ -87,7 +87,7 @@ def task_title(task: str) -> str:
 
 # -------------------------------------------------------------------------------------------- the profiles
 def profiles_sentence() -> str:
-    """What each profile sets, from distnav.train.config.PROFILES, and the selector its regional runs get."""
+    """What each profile sets, from distnav.train_config.PROFILES, and the selector its regional runs get."""
     changes = claims.profile_changes()
     default, *others = changes
 
@@ -97,7 +97,7 @@ def profiles_sentence() -> str:
     said = [f"*{default}* (distnav train's default) = {values(changes[default])}"]
     said += [f"*{p}* = *{default}* with {values(changes[p])}" for p in others]
     selectors = [f"`{kind}` for {p}" for p, kind in SELECTORS.items()]
-    return ("Profiles (distnav.train.config.PROFILES; docs/training.md, 'Profiles'): " + "; ".join(said) + ". Selectors "
+    return ("Profiles (distnav.train_config.PROFILES; docs/training.md, 'Profiles'): " + "; ".join(said) + ". Selectors "
             f"(`distnav build-db --selector`): {', '.join(selectors)}, `{DEFAULT_SELECTOR}` for the others (the "
             "fine-tuned CNN selector competes with the ones on the embeddings).")
 
