@@ -61,8 +61,10 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
 
     from distnav.env import NavEnv
     from distnav.errors import ConfigError
+    from distnav.nav.metrics import summarize
     from distnav.nav.navigator import Navigator
     from distnav.nav.plan import plan_route
+    from distnav.nav.trials import metres_to_goal, trial_result
     from distnav.runs import open_run
 
     if (to_region is None) == (goal is None):
@@ -114,20 +116,19 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
         poses.append(info["pose_index"])
         if terminated or truncated:
             break
-    spl = shortest / max(steps, shortest) if info["is_success"] else 0.0
-    click.echo(f"{'success' if info['is_success'] else 'failure'}: {steps} actions ({shortest} at best, SPL {spl:.2f}), "
-               f"{info['collisions']} hits, ended in {info['region']} {info['geodesic_distance']} actions from the goal")
+    metres_to: dict[bytes, np.ndarray] = {}
+    h = world.grid.num_headings
+    trial = trial_result(world, info, poses, int(shortest), float(metres_to_goal(env, metres_to)[poses[0] // h]),
+                         float(metres_to_goal(env, metres_to)[poses[-1] // h]), voted if nav.has_selector else None,
+                         world.pose_region, taken, None if nav.plan_doors is None else doors)
+    row = summarize([trial])
+    click.echo(f"{'success' if trial.success else 'failure'}: {trial.actions} actions ({trial.shortest} at best, "
+               f"SPL {row['spl']:.2f}; {trial.walked_metres:.1f} m walked, {trial.shortest_metres:.1f} m at best, "
+               f"SPL (m) {row['spl_metres']:.2f}), {trial.collisions} hits, ended in {info['region']} "
+               f"{trial.final_distance} actions from the goal")
     if video_path is not None:
         from distnav.nav import video
-        from distnav.nav.metrics import TrialResult
 
-        trial = TrialResult(success=bool(info["is_success"]), actions=steps, collisions=int(info["collisions"]),
-                            shortest=int(shortest), final_distance=int(info["geodesic_distance"]),
-                            poses=np.asarray(poses, dtype=np.int64),
-                            selected=np.asarray(voted, dtype=np.int64) if nav.has_selector else None,
-                            true_regions=world.pose_region[np.asarray(poses[:-1], dtype=np.int64)],
-                            taken=np.asarray(taken, dtype=np.int64),
-                            doors=None if nav.plan_doors is None else np.asarray(doors, dtype=np.int64))
         star = None if to_region is not None else world.grid.positions[world.goal_cell_of(np.asarray(goal))]
         title = f"{run_dir.name}: to {info['target']} (seed {seed}{', greedy' if greedy else ''})"
         written = video.write_episode(video_path, trial, world, title=title, goal=star, backend=backend)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gzip
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -200,6 +201,10 @@ def test_navigate_prints_the_plan_and_refuses_bad_goals_in_one_line(rooms_run):
     code, out = run("navigate", "--run", rooms_run, "--from", "room_a", "--to", "room_b", "--max-steps", "30")
     assert code == 0, out
     assert "plan: room_a → room_b (doors [0]" in out and ("success" in out or "failure" in out)
+    # The result line is distnav.nav.metrics' record of the walk: SPL in actions and in metres, as evaluate counts.
+    result = [line for line in out.splitlines() if line.startswith(("success:", "failure:"))][-1]
+    assert re.search(r"\d+ actions \(\d+ at best, SPL [\d.]+; [\d.]+ m walked, [\d.]+ m at best, SPL \(m\) [\d.]+\)",
+                     result), result
     assert_error(["navigate", "--run", rooms_run, "--to", "attic"], "no region named 'attic'")
     assert_error(["navigate", "--run", rooms_run, "--goal", "3.0", "0.4"], "inside an obstacle or off the floor")
     assert_error(["navigate", "--run", rooms_run, "--to", "room_b", "--goal", "1", "1"], "exactly one of")

@@ -11,6 +11,8 @@ the reference policies of :mod:`distnav.nav.policies`; each trial is one
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 from tqdm import tqdm
 
@@ -69,7 +71,8 @@ def run_trials(
     try:
         for first in range(0, trials, len(envs)):
             n = min(len(envs), trials - first)
-            obs, poses, selected, shortest, starts = [], [], [], np.zeros(n, np.int64), np.zeros((n, 3))
+            obs, poses, shortest, starts = [], [], np.zeros(n, np.int64), np.zeros((n, 3))
+            selected: list[list[int]] = []
             shortest_metres = np.zeros(n)
             taken: list[list[int]] = [[] for _ in range(n)]
             doors: list[list[int]] = [[] for _ in range(n)]
@@ -80,7 +83,7 @@ def run_trials(
                 poses.append([info["pose_index"]])
                 selected.append([])
                 shortest[i] = info["geodesic_distance"]
-                shortest_metres[i] = _metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h]
+                shortest_metres[i] = metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h]
                 starts[i] = info["pose"]
             starts[:, 2] = np.rad2deg(starts[:, 2])
             policy.reset(n, seed + first, start=starts)
@@ -96,7 +99,7 @@ def run_trials(
                 # The plan's next door of each row (an any-goal navigator; None: a policy without a plan).
                 plan_doors = getattr(policy, "plan_doors", None)
                 told = None if plan_doors is None else np.asarray(plan_doors)[rows]
-                for k, i in enumerate(rows):
+                for k, i in enumerate(rows.tolist()):
                     if chosen is not None:
                         selected[i].append(chosen[k])
                     taken[i].append(int(actions[k]))
@@ -106,23 +109,23 @@ def run_trials(
                     poses[i].append(info["pose_index"])
                     if terminated or truncated:
                         active[i] = False
-                        left = float(_metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h])
-                        batch_results[i] = _trial_result(world, info, poses[i], int(shortest[i]),
-                                                         float(shortest_metres[i]), left,
-                                                         None if chosen is None else selected[i], pose_region,
-                                                         taken[i], None if told is None else doors[i])
-                        bar.update(max_steps - batch_results[i].actions)
+                        left = float(metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h])
+                        result = trial_result(world, info, poses[i], int(shortest[i]), float(shortest_metres[i]),
+                                               left, None if chosen is None else selected[i], pose_region,
+                                               taken[i], None if told is None else doors[i])
+                        batch_results[i] = result
+                        bar.update(max_steps - result.actions)
                         finished += 1
-                        successes += int(batch_results[i].success)
+                        successes += int(result.success)
                 bar.update(len(rows))
                 bar.set_postfix_str(f"{finished}/{trials} trials, {successes} successes", refresh=False)
-            results.extend(batch_results)
+            results.extend(cast("list[TrialResult]", batch_results))  # every row has ended: none is None
     finally:
         bar.close()
     return results
 
 
-def _metres_to_goal(env: NavEnv, known: dict[bytes, np.ndarray]) -> np.ndarray:
+def metres_to_goal(env: NavEnv, known: dict[bytes, np.ndarray]) -> np.ndarray:
     """(C,) metres from every cell to the cells of ``env``'s present target (``known``: those computed so far)."""
     cells = np.unique(np.flatnonzero(env.target.poses) // env.grid.num_headings)
     key = cells.tobytes()
@@ -131,7 +134,7 @@ def _metres_to_goal(env: NavEnv, known: dict[bytes, np.ndarray]) -> np.ndarray:
     return known[key]
 
 
-def _trial_result(world: World, info: dict, poses: list[int], shortest: int, shortest_metres: float,
+def trial_result(world: World, info: dict, poses: list[int], shortest: int, shortest_metres: float,
                   final_metres: float, selected: list[int] | None, pose_region: np.ndarray, taken: list[int],
                   doors: list[int] | None) -> TrialResult:
     """The record of a trial that just ended with the env's ``info``."""
