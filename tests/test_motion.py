@@ -1,0 +1,154 @@
+"""Continuous motion (distnav.world.motion): the noise models' draws, contact without sliding, odometry, seeds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from distnav.errors import ConfigError
+from distnav.world.grid import FORWARD, LEFT, RIGHT, build_grid
+from distnav.world.motion import (LEAST, NOISE_MODELS, TRUNCATE, Motion, check_motion, dead_reckon, nearest_pose,
+                                  noise_model)
+from scenes import two_rooms
+
+STEP, RADIUS, HEIGHT = 0.4, 0.2, 1.4
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return build_grid(two_rooms(door_width=0.9, table=True), (0.6, 1.4), STEP, RADIUS, HEIGHT, 4, 0.0)
+
+
+def draws(motion, action, n, seed=0, theta=0.0):
+    rng = np.random.default_rng(seed)
+    return np.array([motion.command(action, rng, theta) for _ in range(n)])
+
+
+@pytest.mark.parametrize("name", ["gaussian", "robot"])
+def test_each_models_draws_have_its_means_and_spreads(grid, name):
+    model = noise_model(name)
+    motion = Motion(grid, STEP, 90.0, name)
+    metres, radians = (STEP, math.pi / 2) if model.relative else (1.0, 1.0)
+    n = 20_000
+    forward, left, right = draws(motion, FORWARD, n), draws(motion, LEFT, n, 1), draws(motion, RIGHT, n, 2)
+    # A normal truncated at 3 σ keeps 98.6 % of its variance: σ of the draws ≈ 0.987 σ.
+    for column, expected, g in [(forward[:, 0] - STEP, None, model.forward_along),
+                                (forward[:, 1], None, model.forward_across), (forward[:, 2], None, model.forward_turn),
+                                (left[:, 2] - math.pi / 2, None, model.turn_angle),
+                                (-right[:, 2] - math.pi / 2, None, model.turn_angle),
+                                (left[:, 0], None, model.turn_along), (left[:, 1], None, model.turn_across)]:
+        scale = radians if g in (model.forward_turn, model.turn_angle) else metres
+        sigma, mean = g.sigma * scale, g.mean * scale
+        assert abs(column.mean() - mean) <= 4 * sigma / math.sqrt(n) + 1e-12
+        assert column.std() == pytest.approx(0.987 * sigma, rel=0.03, abs=1e-12)
+        assert np.all(np.abs(column - mean) <= TRUNCATE * sigma + 1e-12)
+    assert forward[:, 0].min() >= LEAST * STEP - 1e-12 and left[:, 2].min() >= LEAST * math.pi / 2 - 1e-12
+
+
+def test_the_multiplier_scales_the_noise_and_zero_is_exact(grid):
+    one, two = draws(Motion(grid, STEP, 90.0, "robot", 1.0), FORWARD, 5000), draws(
+        Motion(grid, STEP, 90.0, "robot", 2.0), FORWARD, 5000)
+    assert two[:, 1].std() == pytest.approx(2 * one[:, 1].std(), rel=0.08)
+    zero = draws(Motion(grid, STEP, 90.0, "robot", 0.0), FORWARD, 10)
+    assert np.all(zero == [STEP, 0.0, 0.0])
+
+
+def test_without_noise_a_walk_visits_exactly_the_lattices_poses(grid):
+    motion, rng = Motion(grid, STEP, 90.0, "none"), np.random.default_rng(3)
+    pose_index = int(grid.cell_index()[(0, 0)] * 4)
+    pose = tuple(grid.pose_xyt(pose_index))
+    for _ in range(3000):
+        allowed = [a for a in (FORWARD, LEFT, RIGHT) if grid.next_pose[pose_index, a] >= 0]
+        action = int(rng.choice(allowed))
+        step = motion.move(pose, action, rng)
+        pose_index = int(grid.next_pose[pose_index, action])
+        assert step.pose == tuple(grid.pose_xyt(pose_index)) and not step.hit  # bit for bit, no drift
+        assert step.odometry == step.moved
+        pose = step.pose
+
+
+def test_a_move_into_a_wall_stops_at_contact_and_counts_a_hit(grid):
+    motion, rng = Motion(grid, STEP, 90.0, "none"), np.random.default_rng(0)
+    # Room A's west wall and its poster end at x = 0.06: at x = 0.4 facing west, the 0.2 m disc touches them at
+    # x = 0.26 (the raster is conservative by a pixel or two of 2 cm).
+    step = motion.move((0.4, 1.4, math.pi), FORWARD, rng)
+    assert step.hit and 0.26 <= step.pose[0] <= 0.30 and step.pose[1] == pytest.approx(1.4)
+    assert step.moved[0] == pytest.approx(0.4 - step.pose[0]) and step.moved[1] == pytest.approx(0.0, abs=1e-9)
+    # Against the wall already: a forward moves nothing and still counts a hit; a turn never does.
+    again = motion.move(step.pose, FORWARD, rng)
+    assert again.hit and again.pose[:2] == pytest.approx(step.pose[:2], abs=RASTER_TOL)
+    assert not motion.move(step.pose, LEFT, rng).hit
+
+
+RASTER_TOL = 0.021
+
+
+def test_long_noisy_walks_never_stand_inside_an_obstacle(grid):
+    for name, k in [("gaussian", 2.0), ("robot", 1.0), ("robot", 2.0)]:
+        motion, rng = Motion(grid, STEP, 90.0, name, k), np.random.default_rng(7)
+        pose = (0.6, 1.4, 0.0)
+        hits = 0
+        for _ in range(2000):
+            step = motion.move(pose, int(rng.choice(3, p=[0.6, 0.2, 0.2])), rng)
+            assert grid.point_is_free(np.array(step.pose[:2])), (name, k, step.pose)
+            assert 0.0 <= step.pose[2] < 2 * math.pi
+            hits += step.hit
+            pose = step.pose
+        assert hits > 0  # a 6 × 3 m floor with a table: a random walk meets its walls
+
+
+def test_the_same_seed_walks_the_same_walk(grid):
+    def walk(seed):
+        motion, rng = Motion(grid, STEP, 90.0, "robot"), np.random.default_rng(seed)
+        pose, out = (0.6, 1.4, 0.0), []
+        for action in [0, 0, 1, 0, 2, 0, 0, 1, 1, 0] * 10:
+            step = motion.move(pose, action, rng)
+            out.append((step.pose, step.odometry))
+            pose = step.pose
+        return out
+
+    assert walk(5) == walk(5) and walk(5) != walk(6)
+
+
+def test_dead_reckoning_from_odometry_stays_within_the_odometrys_noise(grid):
+    for name in ("gaussian", "robot"):
+        motion, rng = Motion(grid, STEP, 90.0, name), np.random.default_rng(11)
+        errors, exact = [], []
+        for _ in range(200):  # 200 walks of 20 commands
+            pose = believed = perfect = (0.6, 1.4, 0.0)
+            for _ in range(20):
+                step = motion.move(pose, int(rng.choice(3, p=[0.6, 0.2, 0.2])), rng)
+                believed, perfect = dead_reckon(believed, step.odometry), dead_reckon(perfect, step.moved)
+                pose = step.pose
+            errors.append(math.hypot(believed[0] - pose[0], believed[1] - pose[1]))
+            exact.append(math.hypot(perfect[0] - pose[0], perfect[1] - pose[1]))
+        assert max(exact) < 1e-9  # the true motion, integrated, is the walk
+        # 20 commands of at most ~0.6 m, each read with σ = odometry_distance of it in x and y, plus the heading's
+        # error swinging later moves: the median error stays well inside a step.
+        assert 0.0 < float(np.median(errors)) < STEP / 2, (name, np.median(errors))
+
+
+def test_a_continuous_pose_reads_as_the_nearest_lattice_pose_it_can_see(grid):
+    cell = grid.cell_index()[(0, 0)]
+    assert nearest_pose(grid, (0.6 + 0.15, 1.4 - 0.1, math.radians(40))) == cell * 4 + 0
+    assert nearest_pose(grid, (0.6, 1.4, math.radians(50))) == cell * 4 + 1
+    # Beside the dividing wall (x = 3): the nearest cell across it is nearer, the one on this side is chosen.
+    x, y = 2.74, 0.6
+    index = nearest_pose(grid, (x, y, 0.0))
+    cx, cy = grid.positions[index // 4]
+    assert cx < 3.0
+
+
+def test_bad_motion_options_are_refused_in_one_line():
+    for args, needle in [(("walk", "none", 1.0), "motion: 'walk' is not one of"),
+                         (("continuous", "loud", 1.0), "actuation_noise: 'loud' is not one of"),
+                         (("continuous", "robot", -1.0), "noise_multiplier: must be a finite number"),
+                         (("continuous", "robot", float("nan")), "noise_multiplier"),
+                         (("continuous", "robot", float("inf")), "noise_multiplier"),
+                         (("lattice", "gaussian", 1.0), "needs motion 'continuous'")]:
+        with pytest.raises(ConfigError, match=needle.replace("(", r"\(")):
+            check_motion(*args)
+    check_motion("continuous", "robot", 0.5)
+    assert set(NOISE_MODELS) == {"none", "gaussian", "robot"}
