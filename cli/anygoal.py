@@ -8,8 +8,8 @@ import click
 
 from distnav.nav import EPISODE_MIN_ACTIONS
 from distnav.nav.settings import DEFAULTS
-from distnav_cli.nav import run_dir_type
-from distnav_cli.options import backend_option, task_option
+from .nav import run_dir_type
+from .options import backend_option, task_option
 
 
 @click.command()

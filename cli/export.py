@@ -8,7 +8,7 @@ import click
 
 from distnav.errors import format_bytes
 from distnav.nav import RESET, SMOOTH_K, SWITCH_RULES
-from distnav_cli.nav import run_dir_type
+from .nav import run_dir_type
 
 
 @click.command()

@@ -32,21 +32,21 @@ def main():
     """Distributed deep RL for indoor visual navigation (one A3C per region, a shared encoder)."""
 
 
-from distnav_cli.scene import scene  # noqa: E402
+from .scene import scene  # noqa: E402
 
 main.add_command(scene)
 # commands from other modules
-from distnav_cli.train import plot, train  # noqa: E402
+from .train import plot, train  # noqa: E402
 main.add_command(train)
 main.add_command(plot)
-from distnav_cli.nav import build_db, curve, evaluate  # noqa: E402
+from .nav import build_db, curve, evaluate  # noqa: E402
 main.add_command(build_db)
 main.add_command(evaluate)
 main.add_command(curve)
-from distnav_cli.launch import launch  # noqa: E402
+from .launch import launch  # noqa: E402
 main.add_command(launch)
-from distnav_cli.anygoal import episodes, navigate  # noqa: E402
+from .anygoal import episodes, navigate  # noqa: E402
 main.add_command(episodes)
 main.add_command(navigate)
-from distnav_cli.export import export  # noqa: E402
+from .export import export  # noqa: E402
 main.add_command(export)

@@ -10,7 +10,7 @@ import click
 from distnav.config import PRECISIONS
 from distnav.nav import STARTS, SWITCH_RULES, VIDEOS
 from distnav.nav.settings import CURVE_DEFAULTS, DEFAULTS, EvaluationSettings
-from distnav_cli.options import backend_option, task_option
+from .options import backend_option, task_option
 
 run_dir_type = click.Path(file_okay=False, path_type=Path)
 precision_option = click.option(

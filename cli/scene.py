@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from distnav_cli.options import agent_options, agent_overrides, backend_option, task_option
+from .options import agent_options, agent_overrides, backend_option, task_option
 
 
 regions_file_option = click.option(

@@ -15,7 +15,7 @@ import click
 
 from distnav.config import GOAL_FORMATS, GOAL_FRAMES, field_docs
 from distnav.train_config import PROFILES, TrainConfig, profile_values
-from distnav_cli.options import agent_options, agent_overrides, given_on_command_line, option_type, task_option
+from .options import agent_options, agent_overrides, given_on_command_line, option_type, task_option
 
 SKIP = {"task", "out", "model", "tensorboard"}
 """TrainConfig fields without an option of their own (task, out and the model's are written below)."""

@@ -64,7 +64,7 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
             except ConfigError as err:
                 errors.append(str(err))
         raise ConfigError(errors[0] if len(errors) == 1 else f"{where}: {value!r} is not a valid value")
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return from_dict(tp, value, where)
     if tp is Any:
         return value
@@ -156,7 +156,9 @@ def to_dict(obj: Any) -> Any:
 def field_docs(cls: type) -> dict[str, str]:
     """The one-line doc written under each field of a dataclass (the CLI's help text comes from here)."""
     tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
+    definition = tree.body[0]
+    assert isinstance(definition, ast.ClassDef), cls
+    body = definition.body
     docs = {}
     for node, nxt in zip(body, body[1:]):
         if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
@@ -273,6 +275,7 @@ class RegionConfig:
         if self.box is not None:
             x0, y0, x1, y1 = self.box
             return [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        assert self.polygon is not None, "a region has a box or a polygon (validate checks)"
         return list(self.polygon)
 
 
@@ -341,21 +344,33 @@ class TaskConfig:
 # --------------------------------------------------------------------------------------------
 # The environment's options (distnav.env.NavEnv; TrainConfig sets them for its workers)
 # --------------------------------------------------------------------------------------------
-LEAVE_REGION = ("truncate", "fail", "fail-timeout")
+# Each set of choices is a Literal type (what a field is annotated with, and the CLI's click.Choice) and its tuple.
+LeaveRegion = typing.Literal["truncate", "fail", "fail-timeout"]
+LEAVE_REGION = typing.get_args(LeaveRegion)
+"""A region episode leaving its region other than by the exit: bootstrap from the critic, or fail."""
 GOAL_FRAMES = ("global", "robot")
 """The frames a head's goal input can be in (:attr:`ModelConfig.goal_frame`); the first is the paper's."""
 GOAL_FORMATS = ("cartesian", "polar")
 """How a head's goal position enters it (:attr:`ModelConfig.goal_format`); the first is the paper's."""
-"""A region episode leaving its region other than by the exit: bootstrap from the critic, or fail."""
-REGION_TARGET = ("exit", "past-exit")
+RegionTarget = typing.Literal["exit", "past-exit"]
+REGION_TARGET = typing.get_args(RegionTarget)
 """Where a region episode succeeds: the region's exit cells, or one forward move past them."""
-PRECISIONS = ("auto", "fp32", "bf16")
+Precision = typing.Literal["auto", "fp32", "bf16"]
+PRECISIONS = typing.get_args(Precision)
 """Numeric precisions of training and inference (distnav.precision)."""
-START_MODES = ("task", "random")
+StartMode = typing.Literal["task", "random"]
+START_MODES = typing.get_args(StartMode)
 """Where a whole-task episode starts: the task's start pose, or a random pose that can reach the goal."""
 GOAL_MODES = ("task", "random")
 """Which target an episode has: the task's (its goal; a region env: its exit on the task's route), or one drawn
 at every reset — a random cell for the whole task, one of its doors or a cell inside it for a region env."""
+MotionKind = typing.Literal["lattice", "continuous"]
+MOTIONS = typing.get_args(MotionKind)
+"""How the robot moves (distnav.world.motion): the lattice's exact cells and headings (the paper), or a continuous
+pose moved by noisy commands; the first is the default."""
+ActuationNoise = typing.Literal["none", "gaussian", "robot"]
+ACTUATION_NOISE = typing.get_args(ActuationNoise)
+"""The noise models of continuous motion (distnav.world.motion.NOISE_MODELS); the first is the default."""
 
 
 @dataclass(frozen=True)
@@ -384,6 +399,13 @@ class EnvOptions:
     """``goal="random"`` region envs: the share of episodes whose target is a cell inside the region (the rest
     cross one of its doors, alike likely). Half by default: reaching a cell from a view is the harder job (the
     doors are a few fixed targets), and every any-goal route ends with it in the goal's region."""
+    motion: str = "lattice"
+    """How the robot moves (MOTIONS): 'lattice' (exact cells and headings, the paper) or 'continuous'
+    (distnav.world.motion: noisy commands, contact without sliding, the goal read from odometry)."""
+    actuation_noise: str = "none"
+    """With continuous motion, the noise of each command (ACTUATION_NOISE: 'none', 'gaussian', 'robot')."""
+    noise_multiplier: float = 1.0
+    """Scales the actuation and odometry noise (habitat-sim's noise_multiplier; 0: noiseless)."""
 
     def validate(self, where: str = "") -> "EnvOptions":
         """Refuse invalid values with one :class:`ConfigError` naming the option (``where`` prefixes it); → self."""
@@ -399,6 +421,16 @@ class EnvOptions:
                 raise ConfigError(f"{key_path(where, name)}: must lie in [0, 1], got {getattr(self, name)}")
         if self.max_episode_steps < 1:
             raise ConfigError(f"{key_path(where, 'max_episode_steps')}: must be at least 1, got {self.max_episode_steps}")
+        for name, (value, allowed) in {"motion": (self.motion, MOTIONS),
+                                       "actuation_noise": (self.actuation_noise, ACTUATION_NOISE)}.items():
+            if value not in allowed:
+                raise ConfigError(f"{key_path(where, name)}: {value!r} is not one of {', '.join(map(repr, allowed))}")
+        k = self.noise_multiplier
+        if isinstance(k, bool) or not isinstance(k, (int, float)) or not (math.isfinite(k) and k >= 0):
+            raise ConfigError(f"{key_path(where, 'noise_multiplier')}: must be a finite number of at least 0, got {k!r}")
+        if self.motion == "lattice" and self.actuation_noise != "none":
+            raise ConfigError(f"{key_path(where, 'actuation_noise')}: {self.actuation_noise!r} needs motion 'continuous' "
+                              "(the lattice moves exactly)")
         return self
 
 
@@ -500,7 +532,8 @@ def load_task(task: str | int | Path | TaskConfig, **agent_overrides: Any) -> Ta
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: expected a mapping of task keys at the top level")
         auto = data.get("regions") == AUTO_REGIONS
-        fields = {k: ([] if auto and k == "regions" else v) for k, v in data.items() if k not in ("source", "auto_regions")}
+        fields: dict[str, Any] = {k: ([] if auto and k == "regions" else v) for k, v in data.items()
+                                  if k not in ("source", "auto_regions")}
         cfg = from_dict(TaskConfig, {**fields, "auto_regions": auto} if auto else fields, f"{path}: ")
         for key in ("source", "auto_regions"):
             if key in data:

@@ -48,6 +48,8 @@ from gymnasium import spaces
 from distnav.config import PAPER_ENV, EnvOptions, TaskConfig, load_task, stable_hash, to_dict
 from distnav.errors import ConfigError
 from distnav.world.grid import FORWARD, LEFT, RIGHT
+from distnav.world.motion import Motion, dead_reckon, nearest_pose, wrap
+from distnav.world.render import Renderer
 from distnav.world.world import World
 
 GOAL_REWARD = 10.0
@@ -104,10 +106,14 @@ class NavEnv(gym.Env):
         region_target: str = PAPER_ENV.region_target,
         goal: str = PAPER_ENV.goal,
         inside_share: float = PAPER_ENV.inside_share,
+        motion: str = PAPER_ENV.motion,
+        actuation_noise: str = PAPER_ENV.actuation_noise,
+        noise_multiplier: float = PAPER_ENV.noise_multiplier,
     ):
         self.options = EnvOptions(max_episode_steps=max_episode_steps, start=start, reward_shaping=reward_shaping,
                                   leave_region=leave_region, entry_starts=entry_starts, region_target=region_target,
-                                  goal=goal, inside_share=inside_share).validate()
+                                  goal=goal, inside_share=inside_share, motion=motion, actuation_noise=actuation_noise,
+                                  noise_multiplier=noise_multiplier).validate()
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode: {render_mode!r} is not supported (use 'rgb_array')")
         self.world = world if world is not None else load_world(task, resolution)
@@ -125,6 +131,13 @@ class NavEnv(gym.Env):
         res = self.task.agent.resolution
         lo, hi = self.grid.positions.min(axis=0), self.grid.positions.max(axis=0)
         reach = 1.5 * self.grid.step  # a diagonal step is √2 steps long
+        self.continuous = motion == "continuous"
+        turn_bound = 2 * np.pi if self.continuous else np.pi  # odometry's error may take a turn's reading past π
+        self._motion: Motion | None = None
+        if self.continuous:  # a noisy command may overshoot, slip backwards a little, or over-turn
+            reach = 2.0 * self.grid.step + 1.0
+            self._motion = Motion(self.grid, self.task.agent.step, self.task.agent.turn_deg, actuation_noise,
+                                  noise_multiplier)
         self.observation_space = spaces.Dict(
             {
                 "image": spaces.Box(0, 255, (res, res, 3), np.uint8),
@@ -132,7 +145,8 @@ class NavEnv(gym.Env):
                     np.array([lo[0], lo[1], 0.0], np.float32), np.array([hi[0], hi[1], 2 * np.pi], np.float32)
                 ),
                 "last_action": spaces.Box(
-                    np.array([0.0, -reach, -np.pi], np.float32), np.array([reach, reach, np.pi], np.float32)
+                    np.array([-reach if self.continuous else 0.0, -reach, -turn_bound], np.float32),
+                    np.array([reach, reach, turn_bound], np.float32),
                 ),
             }
         )
@@ -143,7 +157,7 @@ class NavEnv(gym.Env):
         past_exit = region_target == "past-exit"
         targets = np.zeros(self.world.num_poses, dtype=bool)
         targets[self.world.target_poses(region, past_exit)] = True
-        name = "goal" if region is None or self.world.next_region[self.region_id] < 0 else "exit"
+        name = "goal" if self.region_id is None or self.world.next_region[self.region_id] < 0 else "exit"
         self._task_target = Target(targets, self.world.distances(region, past_exit), self.world.goal_xyt.copy(), name)
         self._use_target(self._task_target)
         self._targets_kept: dict[Any, Target] = {}
@@ -153,20 +167,24 @@ class NavEnv(gym.Env):
             self._entry_poses = entries[self._dist[entries] > 0]
         else:  # starts are drawn for each episode's target (_starts_for); entries: through any door, or the start
             self._start_poses = self._entry_poses = np.zeros(0, dtype=np.int64)
-            entries = (self.world.door_entry_poses(self.region_id) if region is not None
+            entries = (self.world.door_entry_poses(self.region_id) if self.region_id is not None
                        else self.world.entry_poses(None))
         self._entry_candidates = entries
         turn = 2.0 * np.pi / self.grid.num_headings
         self._fwd_len = self.grid.step
         self._turn = turn
         self._cache = None
-        self._renderer = None
+        self._renderer: Renderer | None = None
         if cache:
             # Built here, in this process, when missing: `distnav scene build` builds it in parallel.
             self.world.ensure_cache(backend, progress=True, in_process=True)
             self._cache = self.world.open_cache(backend)
         self._zero = np.zeros(3, dtype=np.float32)
         self.pose = self.world.start_pose
+        self.xyt: tuple[float, float, float] = tuple(float(v) for v in self.world.poses_xyt[self.pose])  # type: ignore[assignment]
+        """The true pose (x, y, θ): continuous motion's state (on the lattice, the pose's cell and heading)."""
+        self.belief: tuple[float, float, float] = self.xyt
+        """The pose the robot believes it has: its start, dead-reckoned by odometry (on the lattice, exact)."""
         self.steps = 0
         self.collisions = 0
 
@@ -202,10 +220,16 @@ class NavEnv(gym.Env):
         return {"image": self._image(self.pose), "goal": self._goal.copy(), "last_action": last_action}
 
     def _info(self) -> dict[str, Any]:
-        x, y, theta = self.world.poses_xyt[self.pose]
+        if self.continuous:
+            x, y, theta = self.xyt
+            believed = self.belief
+        else:
+            x, y, theta = self.world.poses_xyt[self.pose]
+            believed = (float(x), float(y), float(theta))
         cell = self.pose // self.grid.num_headings
         return {
             "pose": (float(x), float(y), float(theta)),
+            "pose_estimate": believed,
             "pose_index": int(self.pose),
             "cell": int(cell),
             "region": self.world.region_names[self.world.cell_region[cell]],
@@ -235,12 +259,18 @@ class NavEnv(gym.Env):
             starts, entries = self._starts_for(target)
         if "pose" in options:
             self.pose = self._resolve_pose(options["pose"])
+            if self.continuous and np.ndim(options["pose"]) != 0:  # the exact pose asked for, on free floor
+                x, y, theta = (float(v) for v in options["pose"])
+                self.xyt = (x, y, wrap(theta))
         elif self.start_mode == "task":
             self.pose = self.world.start_pose
         elif len(entries) and self.entry_starts and self.np_random.random() < self.entry_starts:
             self.pose = int(self.np_random.choice(entries))
         else:
             self.pose = int(self.np_random.choice(starts))
+        if not (self.continuous and "pose" in options and np.ndim(options["pose"]) != 0):
+            self.xyt = tuple(float(v) for v in self.world.poses_xyt[self.pose])  # type: ignore[assignment]
+        self.belief = self.xyt  # the start is known; from here on the robot reckons
         self.steps = 0
         self.collisions = 0
         return self._obs(self._zero.copy()), self._info()
@@ -336,6 +366,13 @@ class NavEnv(gym.Env):
                 raise ConfigError(f"pose index {index} is out of range (0..{self.world.num_poses - 1})")
             return index
         x, y, theta = pose
+        if self.continuous:
+            if not bool(self.grid.point_is_free(np.array([x, y], dtype=np.float64))):
+                raise ConfigError(f"pose ({x}, {y}) is not on free floor (the robot's disc would touch an obstacle)")
+            index = nearest_pose(self.grid, (float(x), float(y), float(theta)))
+            if index < 0:
+                raise ConfigError(f"pose ({x}, {y}) sees no traversable cell within two steps")
+            return index
         cell, d = self.grid.nearest_cell((x, y))
         if d > self.grid.step / 2:
             raise ConfigError(f"pose ({x}, {y}) is not on a traversable cell")
@@ -345,9 +382,10 @@ class NavEnv(gym.Env):
         action = int(action)
         if not 0 <= action < 3:
             raise ValueError(f"invalid action {action}: use 0 (forward), 1 (left), 2 (right)")
-        nxt = int(self.grid.next_pose[self.pose, action])
         before = self.pose
-        if nxt < 0:
+        if self._motion is not None:
+            moved = self._continuous_step(action)
+        elif (nxt := int(self.grid.next_pose[self.pose, action])) < 0:
             self.collisions += 1
             moved = self._zero.copy()
         else:
@@ -373,6 +411,22 @@ class NavEnv(gym.Env):
         info = self._info()
         info["left_region"] = left_region
         return self._obs(moved), float(reward), terminated, truncated, info
+
+    def _continuous_step(self, action: int) -> np.ndarray:
+        """Carry out ``action`` under continuous motion → the odometry's reading (the ``last_action``
+        observation): the true pose moves (distnav.world.motion), the believed one by what the wheels measured,
+        and :attr:`pose` becomes the lattice pose the true one reads as (its view, region and distances)."""
+        assert self._motion is not None
+        step = self._motion.move(self.xyt, action, self.np_random)
+        self.xyt = step.pose
+        self.belief = dead_reckon(self.belief, step.odometry)
+        self.collisions += int(step.hit)
+        index = nearest_pose(self.grid, self.xyt)
+        if index < 0:  # no lattice cell in sight within two steps (a nook the lattice never reached): the nearest
+            cell, _ = self.grid.nearest_cell(self.xyt[:2])
+            index = cell * self.grid.num_headings + self.grid.nearest_heading(self.xyt[2])
+        self.pose = index
+        return np.asarray(step.odometry, dtype=np.float32)
 
     def _forward_scale(self) -> float:
         """1 for axis moves, √2 for diagonal ones (45° turns)."""

@@ -32,7 +32,7 @@ import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -88,6 +88,9 @@ class StackedHeads(nn.Module):
 class MLPScores(nn.Module):
     """The MLP selector: (B, E) embedding → (B, R) scores, its input normalisation inside."""
 
+    mean: torch.Tensor  # buffers (registered in __init__)
+    std: torch.Tensor
+
     def __init__(self, selector):
         super().__init__()
         self.net = selector.net
@@ -137,6 +140,7 @@ def _onnx(module: nn.Module, args: tuple, names: list[str], outputs: list[str], 
         program = torch.onnx.export(module.eval(), args, dynamo=True, input_names=names, output_names=outputs,
                                     dynamic_shapes=shapes, verbose=False)
     quiet.setLevel(level)
+    assert program is not None, "torch.onnx.export(dynamo=True) returns an ONNXProgram"
     try:
         program.save(str(path))
     except OSError as err:
@@ -154,7 +158,7 @@ def _commit() -> str | None:
     return done.stdout.strip() if done.returncode == 0 else None
 
 
-def goal_tables(world, graph) -> dict[str, np.ndarray]:
+def goal_tables(world, graph) -> dict[str, np.ndarray | np.float64]:
     """goals.npz's arrays: every free cell's position and region and the actions from each door of its region
     to it (−1: none), in the order of the region's doors."""
     resolver = GoalResolver(graph, world)
@@ -219,7 +223,7 @@ def write_bundle(out: str | Path, models, selector, world, *, graph=None, force:
         args = (torch.tensor(0), two(e), two(3), two(3), two(3), two(hd), two(hd))
         _onnx(StackedHeads([models.head(n) for n in heads]), args, ["head", *HEAD_INPUTS],
               ["logits", "value", "h_out", "c_out"], tmp / "heads.onnx", set(HEAD_INPUTS))
-        selector_entry = {"kind": None, "file": None, "regions": None}
+        selector_entry: dict[str, Any] = {"kind": None, "file": None, "regions": None}
         if selector is not None:
             selector_entry = {"kind": selector.kind, "regions": list(selector.region_names)}
             if selector.kind == "knn":
@@ -238,7 +242,8 @@ def write_bundle(out: str | Path, models, selector, world, *, graph=None, force:
         if any_goal:
             (tmp / "graph.json").write_text(json.dumps(graph.to_json(), indent=1) + "\n")
             echo(f"export: the region graph and the goal tables ({len(world.grid.positions)} cells)")
-            np.savez(tmp / "goals.npz", **goal_tables(world, graph))
+            # ignore: mypy matches **arrays against savez's allow_pickle: bool (no key is called that)
+            np.savez(tmp / "goals.npz", **goal_tables(world, graph))  # type: ignore[arg-type]
         task, agent = world.task, world.task.agent
         x, y, theta = world.poses_xyt[world.start_pose]
         files = {p.name: sha256_of(p) for p in sorted(tmp.iterdir())}

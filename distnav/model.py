@@ -26,7 +26,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -188,7 +188,8 @@ class RegionModels(nn.Module):
         """Compute :meth:`embed` and :meth:`act` in ``precision`` ('auto', 'fp32', 'bf16'; distnav.precision):
         weights stay fp32, outputs are fp32. → self."""
         self.precision = resolve_precision(precision)[0]
-        return self.to(memory_format=memory_format(self.precision))
+        # torch's stubs for Module.to omit its memory_format= form (documented, and what this calls)
+        return self.to(memory_format=memory_format(self.precision))  # type: ignore[call-overload]
 
     @property
     def region_names(self) -> list[str]:
@@ -205,7 +206,7 @@ class RegionModels(nn.Module):
     def head(self, name: str) -> RegionHead:
         if name not in self.heads:
             raise DistnavError(f"no region model named '{name}' (regions: {', '.join(self.region_names)})")
-        return self.heads[name]
+        return cast(RegionHead, self.heads[name])  # heads holds RegionHeads only (__init__)
 
     # ---------------------------------------------------------------------------------------- inference API
     def embed(self, images: Any) -> torch.Tensor:

@@ -558,27 +558,27 @@ def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None
     if not run_dir.is_dir():
         raise DistnavError(f"{run_dir}: no such run directory (train one with `distnav train --out {run_dir}`)")
     train_cfg, _, saved = read_run_config(run_dir)
-    checkpoint = load_checkpoint(RunDir(run_dir).policy if checkpoint is None else Path(checkpoint))
+    loaded = load_checkpoint(RunDir(run_dir).policy if checkpoint is None else Path(checkpoint))
     heads = saved.get("heads")
-    if heads is not None and list(heads) != checkpoint.models.region_names:
+    if heads is not None and list(heads) != loaded.models.region_names:
         raise DistnavError(
-            f"{checkpoint.path}: its region models {checkpoint.models.region_names} are not the ones "
+            f"{loaded.path}: its region models {loaded.models.region_names} are not the ones "
             f"{CONFIG_NAME} lists ({heads}); the files come from different runs"
         )
     if task is not None:
         wanted = load_task(task)
         # The run's own agent, regions and route length on the requested task's scene, start and goal.
-        run_task = dataclasses.replace(wanted, agent=checkpoint.task.agent, regions=checkpoint.task.regions,
-                                       route_regions=checkpoint.task.route_regions)
+        run_task = dataclasses.replace(wanted, agent=loaded.task.agent, regions=loaded.task.regions,
+                                       route_regions=loaded.task.route_regions)
     else:
-        run_task = checkpoint.task
+        run_task = loaded.task
     world = World.load(run_task)
-    if task_hash(world) != checkpoint.task_hash:
-        trained_on = checkpoint.task.source or checkpoint.task.name
+    if task_hash(world) != loaded.task_hash:
+        trained_on = loaded.task.source or loaded.task.name
         what = f"the task given ({run_task.source or run_task.name})" if task is not None else "that task file as it is now"
         raise DistnavError(
-            f"{checkpoint.path}: trained on the task in {trained_on}, which does not match {what}: "
+            f"{loaded.path}: trained on the task in {trained_on}, which does not match {what}: "
             "the scene, start or goal differ; evaluate with the task the run was trained on, or train again"
         )
-    checkpoint.models.use_precision(precision or train_cfg.precision)
-    return TrainedRun(run_dir, train_cfg, checkpoint, world)
+    loaded.models.use_precision(precision or train_cfg.precision)
+    return TrainedRun(run_dir, train_cfg, loaded, world)

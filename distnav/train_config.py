@@ -14,8 +14,9 @@ import re
 import typing
 from dataclasses import dataclass, field
 
-from distnav.config import (GOAL_FORMATS, GOAL_FRAMES, LEAVE_REGION, NO_REGIONS, PAPER_ENV, PRECISIONS, REGION_TARGET,
-                            START_MODES, ModelConfig, check_env_options, key_path)
+from distnav.config import (ACTUATION_NOISE, GOAL_FORMATS, GOAL_FRAMES, MOTIONS, NO_REGIONS, PAPER_ENV, ActuationNoise,
+                            LeaveRegion, ModelConfig, MotionKind, Precision, RegionTarget, StartMode, check_env_options,
+                            key_path)
 from distnav.errors import ConfigError
 
 A3C_HEAD = "all"
@@ -50,12 +51,16 @@ other fix kept — the setting in which to ask whether regions make a sparse-rew
 (shaped tells even plain A3C the way to the goal at every step)."""
 
 
-PROFILE_NAMES = tuple(PROFILES)
+ProfileName = typing.Literal["shaped", "sparse", "paper"]
+PROFILE_NAMES = typing.get_args(ProfileName)
+assert PROFILE_NAMES == tuple(PROFILES)
 """The named settings, in order; the first is the default."""
 DEFAULT_PROFILE = PROFILE_NAMES[0]
-SYNC_MODES = ("sum", "average")
+SyncMode = typing.Literal["sum", "average"]
+SYNC_MODES = typing.get_args(SyncMode)
 """How the ranks' parameter changes combine at a synchronisation (distnav.train.distributed.ParameterSync); the first is the default."""
-TRAIN_GOALS = ("task", "any")
+TrainGoals = typing.Literal["task", "any"]
+TRAIN_GOALS = typing.get_args(TrainGoals)
 """What a run trains for (:attr:`TrainConfig.goals`): the task's route, or any goal; the first is the default."""
 GOALS_DEFAULTS: dict[str, dict] = {"task": {}, "any": {"model.aux": False}}
 """Field values (as in PROFILES) a run's ``goals`` changes from the defaults, under the profile's and the user's.
@@ -63,7 +68,8 @@ An any-goal run trains without the auxiliary decoder: under any goal the decoder
 it costs — without it (at the default inside share), Tasks 2 and 3 crossed more of their fixed episodes at the
 same budget, every seed (experiments/results/anygoal/REPORT.md, the ``-noaux`` rows). ``--aux`` keeps it;
 ``--goals task`` runs keep the paper's decoder, bit for bit."""
-ALGOS = ("a3c", "ppo")
+Algo = typing.Literal["a3c", "ppo"]
+ALGOS = typing.get_args(Algo)
 """How a worker learns from its rollouts (:attr:`TrainConfig.algo`); the first, the paper's, is the default."""
 ALGO_DEFAULTS: dict[str, dict] = {"a3c": {}, "ppo": {"gae_lambda": 0.95}}
 """Field values (as in PROFILES) a run's ``algo`` changes from the defaults, under the profile's and the user's: PPO's
@@ -89,8 +95,8 @@ class TrainConfig:
     """Worker processes in all, instead of workers_per_region × the regions in play. Fewer than the regions: worker k serves regions k, k + W, k + 2W, …, one update each in turn (each region's episodes pause between its updates), so a building of many regions runs on as many processes as the machine has cores; more: the regions take them in turn. The A3C baseline runs this many too."""
     sync_interval: float = 10.0
     """Several machines (launched by torchrun): seconds between two synchronisations of the parameters over the ranks (distnav.train.distributed)."""
-    sync_mode: typing.Literal[SYNC_MODES] = SYNC_MODES[0]
-    """Several machines: how the ranks' changes since the last synchronisation combine — 'sum' (every rank's updates applied, Hogwild across machines) or 'average' (local SGD: their mean; learned worse, README)."""
+    sync_mode: SyncMode = SYNC_MODES[0]
+    """Several machines: how the ranks' changes since the last synchronisation combine — 'sum' (every rank's updates applied, Hogwild across machines) or 'average' (local SGD: their mean; learned worse, docs/distributed.md)."""
     rebalance: float | None = None
     """Move compute to the regions still learning: a worker whose region's rolling success (last 100 episodes) reaches this rate spends its updates on the regions below it, coming home one update in rebalance_home_every (none: each worker stays in its region, the paper's fixed split)."""
     rebalance_home_every: int = 4
@@ -98,7 +104,7 @@ class TrainConfig:
     envs_per_worker: int = 16
     """Environments each worker steps in lockstep (one batched forward per step; see the benchmark)."""
     # ---- A3C (and PPO)
-    algo: typing.Literal[ALGOS] = ALGOS[0]
+    algo: Algo = ALGOS[0]
     """How a worker learns from a rollout: 'a3c' (the paper: one gradient step of the actor-critic loss) or 'ppo' (the rollout replayed for ppo_epochs epochs of ppo_minibatches minibatches of its environments, each a step of PPO's clipped surrogate, inside the same Hogwild workers and shared encoder; GAE λ 0.95 unless given)."""
     ppo_epochs: int = 4
     """With algo ppo: passes over each rollout."""
@@ -129,27 +135,33 @@ class TrainConfig:
     seed: int = 1
     """Base seed; worker k uses seed + k."""
     # ---- reward and episodes
-    profile: typing.Literal[PROFILE_NAMES] = DEFAULT_PROFILE
+    profile: ProfileName = DEFAULT_PROFILE
     """Named setting the run starts from (PROFILES): 'shaped' (learns in minutes), 'sparse' (shaped without the progress reward: Eq. 1's reward) or 'paper' (the paper's Eq. 1 reward and setting); options given override it."""
     reward_shaping: float = 0.1
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
-    leave_region: typing.Literal[LEAVE_REGION] = "fail"
+    leave_region: LeaveRegion = "fail"
     """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic, the paper), 'fail' (ends it) or 'fail-timeout' (ends it, charged the step penalty of the steps left to the limit: never cheaper than timing out)."""
-    region_target: typing.Literal[REGION_TARGET] = "past-exit"
+    region_target: RegionTarget = "past-exit"
     """Where a region episode succeeds: 'exit' (the region's last cells before the next region, the paper) or 'past-exit' (the next region's first cells, so the step across the door is trained too)."""
     entry_starts: float = 0.25
     """Probability that an episode starts where the route enters its region (the task's start, or one step past the previous region's exit) instead of a random pose (0: the paper)."""
     max_episode_steps: int = PAPER_ENV.max_episode_steps
     """Step limit of one episode (the paper's 1000 actions), after which it is truncated."""
-    baseline_start: typing.Literal[START_MODES] = "random"
+    baseline_start: StartMode = "random"
     """Starts of the A3C baseline's whole-task episodes ('random', like the regions' random starts, or the task's start)."""
-    goals: typing.Literal[TRAIN_GOALS] = TRAIN_GOALS[0]
+    goals: TrainGoals = TRAIN_GOALS[0]
     """'task': every head learns the task's route, the paper's single route; 'any': each region episode draws one of its region's targets — each of its doors, or a cell inside it — so that one run navigates from any room to any room over the region graph (the A3C baseline: random goals anywhere)."""
     inside_share: float = PAPER_ENV.inside_share
     """With goals 'any': the share of region episodes that reach a cell inside the region (the rest cross one of its doors)."""
+    motion: MotionKind = MOTIONS[0]
+    """How the robot moves: 'lattice' (the paper: exact cells and 90° turns) or 'continuous' (distnav.world.motion: each command perturbed by actuation_noise, a move stops at contact, and the heads read the goal from the noisy odometry, never the true pose)."""
+    actuation_noise: ActuationNoise = ACTUATION_NOISE[0]
+    """With motion continuous: 'none', 'gaussian' (RoboTHOR's σ: 2 % of a step, 0.5° a turn) or 'robot' (habitat-sim's LoCoBot figures, with their systematic drift)."""
+    noise_multiplier: float = PAPER_ENV.noise_multiplier
+    """With motion continuous: scales the actuation and odometry noise (0: noiseless)."""
     backend: str = "auto"
     """OpenGL backend for the observation cache (auto, egl, osmesa)."""
-    precision: typing.Literal[PRECISIONS] = "auto"
+    precision: Precision = "auto"
     """Numeric precision of the workers' forward and backward: 'bf16' autocast (fp32 weights, optimizer and losses), 'fp32', or 'auto' (bf16 where the CPU has bf16 matrix engines; saved resolved)."""
     # ---- budgets: training stops at the first one reached; none given means `episodes: 1200`
     max_frames: int | None = None
@@ -252,7 +264,8 @@ class TrainConfig:
         return {"max_episode_steps": self.max_episode_steps, "start": self.baseline_start,
                 "reward_shaping": self.reward_shaping, "leave_region": self.leave_region,
                 "entry_starts": self.entry_starts, "region_target": self.region_target,
-                "goal": "task" if self.goals == "task" else "random", "inside_share": self.inside_share}
+                "goal": "task" if self.goals == "task" else "random", "inside_share": self.inside_share,
+                "motion": self.motion, "actuation_noise": self.actuation_noise, "noise_multiplier": self.noise_multiplier}
 
     def with_default_budget(self) -> "TrainConfig":
         """This config, with the paper's 1200 episodes per region when no budget was given."""

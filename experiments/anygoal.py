@@ -145,11 +145,15 @@ def main(argv: list[str] | None = None) -> int:
     def work() -> None:
         for task in args.tasks:
             for profile in args.profiles:
+
+                def build_dbs() -> None:
+                    for r in evaluated_runs(task, profile, args):
+                        if not RunDir(r).selector.is_file() and "regional" in r.name:
+                            distnav("build-db", "--run", str(r), "--selector", selector_of(profile))
+
                 steps = {
                     "train": lambda: [train(task, profile, m, args) for m in args.methods],
-                    "db": lambda: [distnav("build-db", "--run", str(r), "--selector", selector_of(profile))
-                                   for r in evaluated_runs(task, profile, args)
-                                   if not RunDir(r).selector.is_file() and "regional" in r.name],
+                    "db": build_dbs,
                     "evaluate": lambda: evaluate(task, profile, args),
                 }
                 run_stages(args.stages, steps)

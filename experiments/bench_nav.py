@@ -11,6 +11,7 @@ import os
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 TASK = os.environ.get("DISTNAV_BENCH_TASK", "1")
 RESOLUTION = int(os.environ.get("DISTNAV_BENCH_RES", "64"))
@@ -25,8 +26,8 @@ def _models(world):
     return RegionModels(ModelConfig(resolution=world.task.agent.resolution), world.region_names).eval()
 
 
-def build_db_throughput(world, models, extra: int = 256) -> dict[str, float]:
-    """Embeddings/s over the cached poses, and over live off-grid renders (render + embed)."""
+def build_db_throughput(world, models, extra: int = 256) -> dict[str, Any]:
+    """Embeddings/s over the cached poses, and over live off-grid renders (render + embed); the database built."""
     from distnav.nav.database import build_database, model_embed_fn
 
     embed = model_embed_fn(models)

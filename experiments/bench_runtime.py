@@ -17,6 +17,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -60,7 +61,7 @@ def _percentiles(samples: list[float]) -> dict[str, float]:
 def _timed(frames, encoder, selector, head, step) -> dict:
     """p50/p99 of each part (``encoder(batch) -> embedding``, ``selector(embedding, batch)``, ``head(embedding)``)
     and of the whole ``step(frame)``, over ``frames`` after the first WARMUP."""
-    parts = {"encoder": [], "selector": [], "head": [], "step": []}
+    parts: dict[str, list[float]] = {"encoder": [], "selector": [], "head": [], "step": []}
     for i, frame in enumerate(frames):
         batch = frame[None]
         t0 = time.perf_counter()
@@ -164,14 +165,15 @@ def main() -> None:
 
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
-    record = {"machine": this_machine()["cpu"], "steps": STEPS, "resolutions": [], "bundles": []}
+    record: dict[str, Any] = {"machine": this_machine()["cpu"], "steps": STEPS, "resolutions": [], "bundles": []}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for resolution in RESOLUTIONS:
             world, models, selector, bundle = _navigator_parts("1", resolution, folder)
             frames = rng.integers(0, 256, (STEPS + WARMUP, resolution, resolution, 3), dtype=np.uint8)
-            entry = {"resolution": resolution, "training stack": time_training_stack(world, models, selector, frames),
-                     "runtime": time_runtime(bundle, frames)}
+            entry: dict[str, Any] = {"resolution": resolution,
+                                     "training stack": time_training_stack(world, models, selector, frames),
+                                     "runtime": time_runtime(bundle, frames)}
             entry["speedup"] = round(entry["training stack"]["step"]["p50_ms"] / entry["runtime"]["step"]["p50_ms"], 2)
             record["resolutions"].append(entry)
             print(f"{resolution}²: training stack {entry['training stack']['step']}, runtime {entry['runtime']['step']}",

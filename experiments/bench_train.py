@@ -16,8 +16,11 @@ import dataclasses
 import multiprocessing as mp
 import os
 import time
+from typing import cast
 
 import torch
+
+from distnav.config import Precision
 
 TASK = os.environ.get("DISTNAV_BENCH_TASK", "1")
 SECONDS = float(os.environ.get("DISTNAV_BENCH_SECONDS", "3"))
@@ -45,7 +48,7 @@ def _setup(resolution: int, envs: int, aux: bool = True, precision: str = "fp32"
 
     task = load_task(task_name, resolution=resolution)
     load_world(task).ensure_cache(progress=False)
-    cfg = TrainConfig(task=task_name, envs_per_worker=envs, precision=precision)
+    cfg = TrainConfig(task=task_name, envs_per_worker=envs, precision=cast(Precision, precision))
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, resolution=resolution, aux=aux))
     return task, cfg
 
@@ -91,7 +94,8 @@ def _plain_loop_fps(resolution: int, envs: int, aux: bool = True, precision: str
     task, cfg = _setup(resolution, envs, aux, precision)
     region = task.region_names[0]
     spec = WorkerSpec(0, region, 0, region, task, cfg, time.time())
-    model = RegionModels(cfg.model, [region]).to(memory_format=memory_format(precision))
+    # torch's stubs for Module.to omit its memory_format= form
+    model = RegionModels(cfg.model, [region]).to(memory_format=memory_format(precision))  # type: ignore[call-overload]
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     batch = EnvBatch(make_envs(spec), spec.seed, model)
     sampler = torch.Generator().manual_seed(0)

@@ -66,7 +66,8 @@ def report(results: Path) -> Path:
     data = json.loads(results_json(results, TASK).read_text())
     known = read_facts(results, data["runs"])
     save_facts(results, known.read)
-    rows, by_variant = [], {}
+    rows: list[str] = []
+    by_variant: dict[str, list[dict]] = {}
     for name, e in data["runs"].items():
         group, method, seed = run_parts(e["run"])
         variant = group.split("-", 1)[1]
@@ -98,9 +99,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     specs = [(RunSpec(TASK, "shaped", "regional", seed, args.runs, variant=variant), *VARIANTS[variant])
              for variant in args.variants for seed in range(1, args.seeds + 1)]
+
+    def train_all() -> None:
+        for spec, ranks, mode in specs:
+            train(spec, ranks, mode, args.frames)
+
+    def build_all() -> None:
+        for spec, *_ in specs:
+            build_db(spec)
+
     status = exit_status("distributed", lambda: run_stages(args.stages, {
-        "train": lambda: [train(spec, ranks, mode, args.frames) for spec, ranks, mode in specs],
-        "db": lambda: [build_db(spec) for spec, *_ in specs],
+        "train": train_all,
+        "db": build_all,
         "evaluate": lambda: evaluate(TASK, args.runs, args.trials, args.results, ["task"])}))
     if status:
         return status

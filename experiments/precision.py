@@ -46,9 +46,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
     args = p.parse_args(argv)
     runs = [r for r in study(args.budget_64, args.budget_256) if args.only is None or str(r[2]) == args.only]
+
+    def train_all() -> None:
+        for spec, budget, resolution in runs:
+            reproduce.train(spec, budget, resolution)
+
+    def build_all() -> None:
+        for spec, _, _ in runs:
+            reproduce.build_db(spec)
+
     status = exit_status("precision", lambda: run_stages(args.stages, {
-        "train": lambda: [reproduce.train(spec, budget, resolution) for spec, budget, resolution in runs],
-        "db": lambda: [reproduce.build_db(spec) for spec, _, _ in runs],
+        "train": train_all,
+        "db": build_all,
         "evaluate": lambda: reproduce.evaluate("1", ROOT, args.trials, OUT, ["task"])}))
     if status:
         return status

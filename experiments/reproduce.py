@@ -387,10 +387,18 @@ def main(argv: list[str] | None = None) -> int:
     def every_task() -> None:
         for task in args.tasks:
             specs = matrix(args, task)
+
+            def train_all() -> None:
+                for spec in specs:
+                    train(spec, budget_of(args, task), args.resolution, args.checkpoint_every)
+
+            def build_all() -> None:
+                for spec in specs:
+                    build_db(spec)
+
             run_stages(args.stages, {
-                "train": lambda: [train(spec, budget_of(args, task), args.resolution, args.checkpoint_every)
-                                  for spec in specs],
-                "db": lambda: [build_db(spec) for spec in specs],
+                "train": train_all,
+                "db": build_all,
                 "evaluate": lambda: evaluate(task, args.runs, args.trials, args.results, args.starts, args.smooth_k),
                 "curve": lambda: curve(task, args.runs, args.curve_trials, args.results, args.smooth_k,
                                        args.curve_every)})

@@ -88,10 +88,18 @@ def main(argv: list[str] | None = None) -> int:
         for k in args.ks:
             specs = [spec(k, p, m, args.runs, args.variant, extra) for p in args.profiles for m in args.methods]
             root, results = args.runs / f"k{k}", args.results / f"k{k}"
+
+            def train_all() -> None:
+                for s in specs:
+                    train(s, budget(k, args.minutes_per_region), args.resolution, checkpoint_every=CHECKPOINT_EVERY)
+
+            def build_all() -> None:
+                for s in specs:
+                    build_db(s)
+
             run_stages(args.stages, {
-                "train": lambda: [train(s, budget(k, args.minutes_per_region), args.resolution,
-                                        checkpoint_every=CHECKPOINT_EVERY) for s in specs],
-                "db": lambda: [build_db(s) for s in specs],
+                "train": train_all,
+                "db": build_all,
                 "evaluate": lambda: evaluate(TASK, root, args.trials, results, ["task"], SMOOTH_K),
                 "curve": lambda: curve(TASK, root, args.curve_trials, results, SMOOTH_K)})
 
@@ -167,7 +175,7 @@ def claim_lines(rows: list[dict], fits: dict[tuple[str, str], tuple]) -> list[st
     claim holds at every k, some or none."""
     lines = []
     for profile in sorted({r["profile"] for r in rows}):
-        runs = {m: {} for m in ("regional", "a3c")}
+        runs: dict[str, dict[int, list[dict]]] = {m: {} for m in ("regional", "a3c")}
         for r in rows:
             if r["profile"] == profile and r["method"] in runs:
                 runs[r["method"]].setdefault(r["k"], []).append(r)

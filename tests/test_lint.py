@@ -3,6 +3,7 @@ type check of the library, the CLI and the runtime ([tool.mypy])."""
 
 from __future__ import annotations
 
+import importlib.util
 import shutil
 import subprocess
 import sys
@@ -25,4 +26,14 @@ def tool(name: str) -> str:
 
 def test_ruff_finds_nothing():
     done = subprocess.run([tool("ruff"), "check", "--no-cache", "."], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_mypy_finds_nothing(tmp_path):
+    """mypy over [tool.mypy]'s files, with its settings; a cache of its own (a cold run: ~40 s on 2 cores)."""
+    if importlib.util.find_spec("mypy") is None:
+        pytest.skip("mypy is not installed (it comes with the dev extra: pip install -e '.[dev]')")
+    done = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(ROOT / "pyproject.toml"),
+                           "--cache-dir", str(tmp_path / "mypy-cache")],
+                          cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr

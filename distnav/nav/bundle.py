@@ -60,9 +60,12 @@ class BundlePolicy:
 
     @property
     def plan_doors(self) -> np.ndarray | None:
-        if self.robots[0].planner is None:
-            return None
-        return np.array([r.planner.doors[0] for r in self.robots], dtype=np.int64)
+        doors = []
+        for robot in self.robots:  # one bundle: every robot has a planner (an any-goal bundle's) or none has
+            if robot.planner is None:
+                return None
+            doors.append(robot.planner.doors[0])
+        return np.array(doors, dtype=np.int64)
 
     def act_batch(self, images: np.ndarray, goals: np.ndarray, rows: np.ndarray,
                   last_actions: np.ndarray | None = None) -> np.ndarray:

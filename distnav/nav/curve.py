@@ -38,7 +38,7 @@ def checkpoint_files(run_dir: str | Path, every: int = 1) -> list[Path]:
     ``every`` N: only every N-th kept checkpoint (the N-th, the 2N-th, …), and always the last one."""
     if every < 1:
         raise DistnavError(f"every: expected a whole number of at least 1, got {every}")
-    run = RunDir(run_dir)
+    run = RunDir(Path(run_dir))
     kept = run.kept_checkpoints()
     final = run.checkpoint
     if final.is_file():

@@ -80,7 +80,7 @@ def sample_episodes(world, count: int, seed: int = 0, min_actions: int = MIN_ACT
     if farthest < min_actions:
         raise ConfigError(f"{world.task.name}: no two cells are {min_actions} actions apart (the farthest from the "
                           f"start: {farthest}); lower --min-actions")
-    episodes = []
+    episodes: list[dict] = []
     while len(episodes) < count:
         start_cell, heading, goal_cell = int(rng.integers(grid.num_cells)), int(rng.integers(h)), int(
             rng.integers(grid.num_cells))

@@ -158,11 +158,11 @@ def failed_at(row: EvaluationRow) -> dict[str, dict[str, int]] | None:
     is named with both its regions."""
     if row.world is None or all(t.doors is None for t in row.trials):
         return None
-    failed = [t for t in row.trials if not t.success and len(t.doors)]
+    failed = [(t, t.doors) for t in row.trials if not t.success and t.doors is not None and len(t.doors)]
     names, graph = list(row.world.region_names), row.world.graph
     jobs: dict[int, Counter] = {}
-    for t in failed:
-        region, door = int(row.world.pose_region[t.poses[-1]]), int(t.doors[-1])
+    for t, doors in failed:
+        region, door = int(row.world.pose_region[t.poses[-1]]), int(doors[-1])
         if door < 0:
             job = GOAL_JOB
         elif region in graph.doors[door].regions:
@@ -212,8 +212,10 @@ def evaluate(
     trained = [open_run(r, task_cfg, precision) for r in runs]
     episodes = None
     if settings.episodes is not None:  # every row plays the file's episodes; each run's world must be theirs
-        for world in [t.world for t in trained] or [World.load(task_cfg)]:
-            episodes = read_episodes(settings.episodes, world)
+        worlds = [t.world for t in trained] or [World.load(task_cfg)]
+        for world in worlds[:-1]:
+            read_episodes(settings.episodes, world)  # (checks that they are this world's episodes)
+        episodes = read_episodes(settings.episodes, worlds[-1])
         settings = settings.replace(trials=len(episodes))
         trials = settings.trials
     navigators = [Navigator.from_run(t, smooth_k=settings.smooth_k, switch_rule=settings.switch_rule, seed=seed,

@@ -91,13 +91,16 @@ def save_plot(report: EvaluationReport, path: Path, max_trials: int = PLOT_TRIAL
             # Trials share lattice points: a small offset per trial keeps their paths apart.
             xy = row.world.poses_xyt[trial.poses][:, :2] + rng.uniform(-0.25, 0.25, 2) * row.world.grid.step
             segments = np.stack([xy[:-1], xy[1:]], axis=1)
+            colours: str | list[str]
             if trial.selected is None:
                 colours = UNSELECTED_COLOUR
             else:
                 colours = [REGION_COLOURS[k % len(REGION_COLOURS)] for k in trial.selected]
-            ax.add_collection(LineCollection(segments, colors="white", linewidths=3.6, alpha=0.8, zorder=4,
-                                             capstyle="round"))
-            ax.add_collection(LineCollection(segments, colors=colours, linewidths=2.0, zorder=5, capstyle="round"))
+            # (ignored: matplotlib's stubs want a Sequence of segments; its docs, and it, take an (M, N, 2) array)
+            ax.add_collection(LineCollection(segments, colors="white", linewidths=3.6,  # type: ignore[arg-type]
+                                             alpha=0.8, zorder=4, capstyle="round"))
+            ax.add_collection(LineCollection(segments, colors=colours,  # type: ignore[arg-type]
+                                             linewidths=2.0, zorder=5, capstyle="round"))
             ax.scatter(xy[-1:, 0], xy[-1:, 1], s=18, marker="x" if not trial.success else "o",
                        color="black", zorder=6, linewidths=1.0)
         s = row.summary

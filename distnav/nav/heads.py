@@ -13,7 +13,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from distnav.env import NavEnv
+from distnav.env import NavEnv, Target
 
 
 @torch.no_grad()
@@ -31,7 +31,7 @@ def head_success(trained, episodes: int = 20, seed: int = 0, sample: bool = True
         env = NavEnv(world.task, region=name, world=world, backend=backend, **options)
         k = world.region_index(name)
         graph = world.graph
-        jobs: list[tuple[str, object]] = [
+        jobs: list[tuple[str, Target | None]] = [
             (f"door {d} → {world.region_names[graph.doors[d].other(k)]}", env.door_target(d))
             for d in graph.regions[k].doors]
         jobs.append(("inside", None))
@@ -39,6 +39,7 @@ def head_success(trained, episodes: int = 20, seed: int = 0, sample: bool = True
         for label, target in jobs:
             wins = 0
             for i in range(episodes):
+                goal: tuple[float, float] | Target
                 if target is None:
                     cell = int(rng.choice(np.flatnonzero(world.cell_region == k)))
                     x, y = world.grid.positions[cell]
@@ -50,7 +51,7 @@ def head_success(trained, episodes: int = 20, seed: int = 0, sample: bool = True
                 while True:
                     embedding = models.embed(obs["image"][None])
                     logits, _, hidden = models.act(name, embedding, obs["goal"][None], hidden, obs["last_action"][None],
-                                                   np.asarray(info["pose"], np.float32)[None])
+                                                   np.asarray(info["pose_estimate"], np.float32)[None])
                     if sample:
                         action = int(torch.multinomial(F.softmax(logits, -1), 1, generator=generator)[0, 0])
                     else:

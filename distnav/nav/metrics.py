@@ -118,11 +118,11 @@ def mean_over_successes(values: Sequence[float], success: Sequence[bool]) -> flo
 
 def selector_accuracy(trials: Sequence[TrialResult]) -> float | None:
     """Fraction of steps, over all trials, whose acting region was the true region of the pose."""
-    steps = [t for t in trials if t.selected is not None]
+    steps = [(t.selected, t.true_regions) for t in trials if t.selected is not None]
     if not steps:
         return None
-    hits = sum(int((t.selected == t.true_regions).sum()) for t in steps)
-    total = sum(len(t.selected) for t in steps)
+    hits = sum(int((selected == true).sum()) for selected, true in steps)
+    total = sum(len(selected) for selected, _ in steps)
     return hits / total if total else None
 
 

@@ -102,6 +102,9 @@ class Navigator:
         self.planner = planner
         self.reset()
 
+    run: TrainedRun
+    """The trained run :meth:`from_run` built this navigator from (set only on the navigators it builds)."""
+
     # ---------------------------------------------------------------------------------------- construction
     @classmethod
     def from_run(
@@ -226,9 +229,8 @@ class Navigator:
                                  "give the start pose to reset(start=...)")
             poses = torch.as_tensor(self.pose[rows], dtype=torch.float32)
         embedding = self.models.embed(np.ascontiguousarray(images))
-        goals = torch.as_tensor(np.asarray(goals, dtype=np.float32))
-        if last_actions is not None:
-            last_actions = torch.as_tensor(np.asarray(last_actions, dtype=np.float32))
+        goal_rows = torch.as_tensor(np.asarray(goals, dtype=np.float32))
+        last_rows = None if last_actions is None else torch.as_tensor(np.asarray(last_actions, dtype=np.float32))
         if self.selector is None:
             raw = np.zeros(len(rows), dtype=np.int64)
         else:
@@ -239,8 +241,8 @@ class Navigator:
         previous = self.current[rows]
         self.current[rows] = chosen
         if self.planner is not None:  # any goal: each head is told the plan's next door, or the goal
-            told = self.planner.head_goals(rows, goals.numpy(), [self.region_names[c] for c in chosen])
-            goals = torch.from_numpy(told)
+            told = self.planner.head_goals(rows, goal_rows.numpy(), [self.region_names[c] for c in chosen])
+            goal_rows = torch.from_numpy(told)
 
         logits = torch.zeros(len(rows), self.models.config.num_actions)
         values = torch.zeros(len(rows))
@@ -254,8 +256,8 @@ class Navigator:
                 h[entering] = 0.0
                 c[entering] = 0.0
             sel = torch.from_numpy(here)
-            last = None if last_actions is None else last_actions[sel]
-            out, value, (h_new, c_new) = self.models.act(name, embedding[sel], goals[sel], (h[idx], c[idx]), last,
+            last = None if last_rows is None else last_rows[sel]
+            out, value, (h_new, c_new) = self.models.act(name, embedding[sel], goal_rows[sel], (h[idx], c[idx]), last,
                                                          None if poses is None else poses[sel])
             h[idx], c[idx] = h_new, c_new
             logits[sel], values[sel] = out, value

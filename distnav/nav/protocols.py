@@ -59,7 +59,7 @@ class Policy(Protocol):
         (read only when ``has_selector``; None for a policy without regions)."""
         ...
 
-    def reset(self, batch: int, seed: int | None = None, start: np.ndarray | None = None) -> None:
+    def reset(self, batch: int, seed: int | None = None, *, start: np.ndarray | None = None) -> None:
         """Start ``batch`` new episodes; ``seed`` reseeds any sampling (the same seed, the same actions);
         ``start`` (batch, 3): the robots' start poses, x, y metres, θ degrees (for a policy that dead-reckons)."""
         ...

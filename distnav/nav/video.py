@@ -21,7 +21,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterator, Sequence, cast
 
 import numpy as np
 
@@ -61,7 +61,8 @@ EVEN = 2
 def _rgb(colour: str) -> tuple[int, int, int]:
     """'#4C72B0' → (76, 114, 176)."""
     colour = colour.lstrip("#")
-    return tuple(int(colour[i:i + 2], 16) for i in (0, 2, 4))
+    r, g, b = (int(colour[i:i + 2], 16) for i in (0, 2, 4))
+    return r, g, b
 
 
 def region_colour(region: int | None) -> str:
@@ -111,6 +112,7 @@ class EpisodeCanvas:
     def __init__(self, world, view_resolution: int | None = None):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure  # no pyplot: no global figure state, no GUI backend
+        from matplotlib.transforms import Transform
 
         self.world = world
         res = int(view_resolution or world.task.agent.resolution)
@@ -124,7 +126,7 @@ class EpisodeCanvas:
         width = int(round(height * float(np.clip(span[0] / max(span[1], 1e-6), *MAP_ASPECT))))
         dpi = 100
         fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
-        FigureCanvasAgg(fig)
+        agg = FigureCanvasAgg(fig)  # (fig.canvas from here on)
         ax = fig.add_axes((0.01, 0.01, 0.98, 0.98))
         draw_ground(world, ax)
         pos = grid.positions
@@ -139,9 +141,9 @@ class EpisodeCanvas:
         ax.set_ylim(y0, y0 + span[1])
         ax.set_aspect("equal")
         ax.set_axis_off()
-        fig.canvas.draw()
-        self.background = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
-        self._transform = ax.transData.frozen()
+        agg.draw()
+        self.background = np.asarray(agg.buffer_rgba())[:, :, :3].copy()
+        self._transform = cast(Transform, ax.transData.frozen())  # a Transform's frozen copy is one
         self.header = 4 * _line_height() + 8
         """Height of the text strip above the panels, pixels (four lines)."""
         body = max(self.view_size, self.background.shape[0])
@@ -190,8 +192,10 @@ def outcome_text(trial: TrialResult) -> str:
     return f"failure: {trial.actions} actions, {hits}, ended {trial.final_distance} actions from the goal"
 
 
-def episode_frames(trial: TrialResult, world, images: Any, *, title: str = "", goal: Sequence[float] | None = None,
-                   canvas: EpisodeCanvas | None = None, max_frames: int | None = None, fps: float = FPS) -> Iterator[Frame]:
+def episode_frames(trial: TrialResult, world, images: Any, *, title: str = "",
+                   goal: Sequence[float] | np.ndarray | None = None,
+                   canvas: EpisodeCanvas | None = None, max_frames: int | None = None,
+                   fps: float = FPS) -> Iterator[Frame]:
     """The frames of one episode, one per pose visited (0..N), drawn lazily (a long episode is never all in memory).
 
     images: the frames source, indexable by pose index → (H, W, 3) uint8 (the world's observation cache,
@@ -249,7 +253,7 @@ def episode_frames(trial: TrialResult, world, images: Any, *, title: str = "", g
         if goal_px is not None:
             _star(draw, goal_px, 9)
         door = int(doors[k]) if doors is not None and k < len(doors) else -1
-        if door >= 0:
+        if door >= 0 and graph is not None:  # (a door only with doors, and then the graph)
             dx, dy = canvas.to_pixels(np.asarray(graph.doors[door].centre, dtype=np.float64))[0]
             draw.polygon([(dx, dy - 8), (dx + 8, dy), (dx, dy + 8), (dx - 8, dy)], fill=_rgb(DOOR_COLOUR),
                          outline=(0, 0, 0))
@@ -262,7 +266,9 @@ def episode_frames(trial: TrialResult, world, images: Any, *, title: str = "", g
 
         frame = Image.new("RGB", (width, height), (255, 255, 255))
         view = Image.fromarray(np.ascontiguousarray(images[poses[k]]))
-        frame.paste(view.resize((canvas.view_size, canvas.view_size), Image.NEAREST), (0, view_top))
+        # Pillow sets Image.NEAREST at import, unseen by its types (Image.Resampling: Pillow ≥ 9.1 only)
+        frame.paste(view.resize((canvas.view_size, canvas.view_size), Image.NEAREST),  # type: ignore[attr-defined]
+                    (0, view_top))
         frame.paste(panel, (canvas.view_size, map_top))
         text = ImageDraw.Draw(frame)
         text.text((6, 4), title, fill=(0, 0, 0), font=font)
@@ -368,8 +374,8 @@ def write_frames(path: Path, frames: Iterator[Frame], size: tuple[int, int], fps
 
 
 def write_episode(path: str | Path, trial: TrialResult, world, images: Any = None, *, title: str = "",
-                  goal: Sequence[float] | None = None, canvas: EpisodeCanvas | None = None, fps: float = FPS,
-                  backend: str = "auto", kind: str | None = None) -> Path:
+                  goal: Sequence[float] | np.ndarray | None = None, canvas: EpisodeCanvas | None = None,
+                  fps: float = FPS, backend: str = "auto", kind: str | None = None) -> Path:
     """Write one episode as a video (see the module docstring) and return the path written: ``path``, or the
     same name ending in ``.gif`` without imageio-ffmpeg (:func:`video_path`).
 

@@ -30,6 +30,7 @@ import os
 import threading
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 import torch.distributed as dist
@@ -252,11 +253,11 @@ class RankSync:
         this rank's line of statistics; → (status, reason) when the run failed (another rank, or this exchange)."""
         if not self.connected:
             return None
-        ended = self._exchange(ended, final=True)
+        outcome = self._exchange(ended, final=True)
         if self.connected:
             echo(f"rank {self.info.rank}: {self.count} synchronisations, "
                  f"{1000 * self.seconds / max(self.count, 1):.0f} ms each; parameters after the last: {self.digest()}")
-        return ended if ended is not None and ended[0] == "failed" else None
+        return outcome if outcome is not None and outcome[0] == "failed" else None
 
     def _exchange(self, ended: tuple[str, str] | None, final: bool = False) -> tuple[str, str] | None:
         """:meth:`exchange`; a rank that does not answer ends the run as failed, naming it."""
@@ -267,9 +268,12 @@ class RankSync:
 
     def _beat(self) -> None:
         key = f"distnav/beat/{self.info.rank}"
+        store = self.store
+        if store is None:  # (the heartbeat is started only with a store)
+            return
         while not self._stopping.is_set():
             try:
-                self.store.add(key, 1)
+                store.add(key, 1)
             except RuntimeError:  # DistStoreError, DistNetworkError: the store is gone with its machine
                 return
             self._stopping.wait(HEARTBEAT_S)
@@ -308,9 +312,9 @@ class RankSync:
         self.known = [a + b for a, b in zip(now, others)]
         self.share.renew(self.known[0])  # the run's frames at this synchronisation (flat() starts with them)
         rows, self.log.pending = self.log.pending, []
-        gathered = [None] * self.info.world_size if self.info.is_main else None
+        gathered: list[Any] | None = [None] * self.info.world_size if self.info.is_main else None
         dist.gather_object(rows, gathered, dst=0)
-        if self.info.is_main:
+        if gathered is not None:  # the main rank's
             for share in gathered[1:]:
                 for row in share:
                     self.log.episode(row)

@@ -182,7 +182,7 @@ def _play(models: RegionModels, head: str, envs: list[NavEnv], plays: list[tuple
             options["goal"] = goal
         obs, info = env.reset(options=options)
         observations.append(obs)
-        poses.append(info["pose"])
+        poses.append(info["pose_estimate"])
         limit.append(handoff_steps(env.max_episode_steps, info["geodesic_distance"]))
     n = len(envs)
     hidden = models.initial_hidden(n)
@@ -199,7 +199,7 @@ def _play(models: RegionModels, head: str, envs: list[NavEnv], plays: list[tuple
         actions = torch.multinomial(F.softmax(logits, -1), 1, generator=generator)[:, 0].tolist()
         for i, action in zip(rows, actions):
             observations[i], _, terminated, truncated, info = envs[i].step(action)
-            poses[i] = info["pose"]
+            poses[i] = info["pose_estimate"]
             if terminated or truncated or steps + 1 >= limit[i]:
                 active[i] = False
                 success[i] = bool(info["is_success"])
@@ -260,7 +260,7 @@ class HandoffWatch:
         if kept.is_file():  # a resumed run: the best so far is the one to beat
             counters = load_checkpoint(kept).counters
             if "handoff_score" in counters:
-                self.best = tuple(counters["handoff_score"])  # type: ignore[assignment]
+                self.best = tuple(counters["handoff_score"])
                 self.best_frames = int(counters["frames"])
 
     def tick(self, frames: int, elapsed: float) -> bool:

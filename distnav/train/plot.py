@@ -24,7 +24,7 @@ def read_episodes(run_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
     """``RUN/episodes.csv`` → {region: {"episode", "length", "return", "success", "wall_time" (s): arrays sorted
     by episode}}. A missing or damaged file is a :class:`DistnavError` naming it (and the line)."""
     per_region: dict[str, list[dict]] = {}
-    for row in RunDir(run_dir).episode_rows():
+    for row in RunDir(Path(run_dir)).episode_rows():
         per_region.setdefault(row["region"], []).append(row)
     curves = {}
     for region, rows in per_region.items():
@@ -36,7 +36,7 @@ def read_episodes(run_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
 def _heads(run_dir: str | Path) -> list[str]:
     """The run's region models in the task's order, from its config.yaml; without one (a folder holding only
     episodes.csv) or with an unreadable one (said in a warning line), none: the curves keep the CSV's order."""
-    run = RunDir(run_dir)
+    run = RunDir(Path(run_dir))
     if not run.config.is_file():
         return []
     try:

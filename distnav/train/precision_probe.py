@@ -46,7 +46,9 @@ def bf16_speedup(cfg: TrainConfig, resolution: int) -> float:
     goal, last = torch.zeros(envs, 3), torch.zeros(envs, 3)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    models = {p: RegionModels(model_cfg, ["probe"]).to(memory_format=memory_format(p)) for p in ("fp32", "bf16")}
+    # torch's stubs for Module.to omit its memory_format= form
+    models = {p: RegionModels(model_cfg, ["probe"]).to(memory_format=memory_format(p))  # type: ignore[call-overload]
+              for p in ("fp32", "bf16")}
     seconds = dict.fromkeys(models, float("inf"))
     try:
         # The precisions take turns, update by update: a machine whose load changes during the probe slows
@@ -56,7 +58,7 @@ def bf16_speedup(cfg: TrainConfig, resolution: int) -> float:
                 head = model.head("probe")
                 start = time.perf_counter()
                 with autocast(precision):
-                    hidden, loss, embeddings = model.initial_hidden(envs), 0.0, []
+                    hidden, loss, embeddings = model.initial_hidden(envs), torch.zeros(()), []
                     for _ in range(steps):
                         embedding = model.encoder(images_to_tensor(images))
                         logits, value, hidden = head(embedding, goal, hidden, last, goal)  # a pose too, for heads that read one

@@ -69,6 +69,14 @@ class Rollout:
     inputs: "RolloutInputs | None" = None
     """What the model saw at each step, to play the rollout again with new weights (``keep_inputs``; PPO's epochs)."""
 
+    def decoder_batch(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None:
+        """(embeddings, last_actions, previous_frames, has_previous) for the auxiliary decoder, kept together;
+        None without it."""
+        if (self.embeddings is None or self.last_actions is None or self.previous_frames is None
+                or self.has_previous is None):
+            return None
+        return self.embeddings, self.last_actions, self.previous_frames, self.has_previous
+
 
 @dataclass
 class RolloutInputs:
@@ -123,8 +131,9 @@ def _act_on(model: RegionModels, head: RegionHead, observations: list[dict], hid
 
 
 def _pose(info: dict) -> np.ndarray:
-    """The robot's (x, y, θ) from a NavEnv info: on the lattice, what dead reckoning from the start gives."""
-    return np.asarray(info.get("pose", (0.0, 0.0, 0.0)), dtype=np.float32)
+    """The (x, y, θ) the robot believes it has, from a NavEnv info: dead reckoning from the start — under continuous
+    motion by its noisy odometry (``pose_estimate``), never the true pose; on the lattice the two are one."""
+    return np.asarray(info.get("pose_estimate", info.get("pose", (0.0, 0.0, 0.0))), dtype=np.float32)
 
 
 class EnvBatch:
@@ -193,9 +202,9 @@ class EnvBatch:
                     _, v, _ = _act_on(model, head, [self.obs[i] for i in idx], (hidden[0][idx], hidden[1][idx]),
                                       self.poses[idx.numpy()])
                 truncated_values[idx] = v.float()
-            for i in np.flatnonzero(ended):
-                self.obs[i], info = self.envs[i].reset()
-                self.poses[i] = _pose(info)
+            for j in np.flatnonzero(ended):
+                self.obs[j], info = self.envs[j].reset()
+                self.poses[j] = _pose(info)
             self.previous = images
             self.has_previous = torch.from_numpy(~ended)
             keep = self.has_previous.float().unsqueeze(1)  # a new episode starts from a zero LSTM state

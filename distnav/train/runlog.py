@@ -35,9 +35,9 @@ class RunLog:
         self.rank = rank
         self.rows = keep_rows or 0
         self.episodes = {h: 0 for h in heads}
-        self.recent = {h: collections.deque(maxlen=ROLLING) for h in heads}
+        self.recent: dict[str, collections.deque[int]] = {h: collections.deque(maxlen=ROLLING) for h in heads}
         self.pending: list[dict] = []
-        self.live = collections.deque(maxlen=HEALTH_UPDATES)  # the last updates' live_dims
+        self.live: collections.deque[float] = collections.deque(maxlen=HEALTH_UPDATES)  # the last updates' live_dims
         self.file = self.writer = self.tb = None
         self.tensorboard_note: str | None = None
         """Why no TensorBoard event files are written although asked for (None: they are, or were not asked for)."""

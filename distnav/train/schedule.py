@@ -93,11 +93,14 @@ def choose_head(home: int, rank: int, update: int, rolling: Sequence[float], rol
     evenly, worker ``rank`` takes the ``rank``-th of them, weakest first — except one update in
     ``home_every``, which it spends at home, so its head's success stays measured and a head that
     falls back below the threshold gets its worker back."""
+    if threshold is None:
+        return home
+
     def learnt(h: int) -> bool:
         validated = h >= len(handoff) or handoff[h] < 0 or handoff[h] >= threshold
         return (h < len(done) and done[h]) or (rolling_n[h] >= ROLLING and rolling[h] >= threshold and validated)
 
-    if threshold is None or not learnt(home) or update % home_every == 0:
+    if not learnt(home) or update % home_every == 0:
         return home
     learning = sorted((h for h in range(len(rolling)) if not learnt(h)),
                       key=lambda h: (rolling[h] if rolling_n[h] else 0.0, h))

@@ -32,12 +32,12 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable, Iterator, cast
 
 import torch
 import torch.distributed as dist
 
-from distnav.config import (AUTO_REGIONS, NO_REGIONS, ModelConfig, TaskConfig, load_regions_file,
+from distnav.config import (AUTO_REGIONS, NO_REGIONS, ModelConfig, Precision, TaskConfig, load_regions_file,
                             load_task, with_auto_regions)
 from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError, DistnavError, WriteFailed
@@ -121,7 +121,10 @@ class RunSetup:
     @property
     def local_specs(self) -> list[WorkerSpec]:
         """The workers this process spawns."""
-        return self.specs if self.shares is None else self.shares[self.rank.rank]
+        if self.shares is None:
+            return self.specs
+        assert self.rank is not None, "the workers are dealt to ranks only on several machines (rank set)"
+        return self.shares[self.rank.rank]
 
     @property
     def total_workers(self) -> int:
@@ -237,7 +240,7 @@ def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool =
     resolved = dataclasses.replace(
         cfg.with_default_budget(), out=str(run_dir), eps=cfg.optimizer_eps, model=model_for(cfg.model, task, cfg.goals))
     precision, why = training_precision(resolved)  # probed at the task's resolution
-    resolved = dataclasses.replace(resolved, precision=precision)
+    resolved = dataclasses.replace(resolved, precision=cast(Precision, precision))  # one of PRECISIONS
     resolved.validate("train")
     setup = _setup(resolved, task, run_dir)
     setup.precision_note = why
@@ -409,7 +412,8 @@ class _Session:
         self.start_time = time.time() - float(before.get("elapsed_s", 0.0))
         specs = [dataclasses.replace(s, start_time=self.start_time) for s in setup.local_specs]
         self.workers = Supervisor(ctx, specs, self.counters, self.signals, self.share)
-        self.status, self.reason, self.failure = "budget", "", None
+        self.status, self.reason = "budget", ""
+        self.failure: str | None = None
         self.refused: WriteFailed | None = None
         """A checkpoint (or the log) the disk refused: the run stopped, and this is its one error line."""
         self.checkpoints = Checkpointer(setup.run_dir, self.cfg.checkpoint_interval, self.cfg.keep_checkpoints,

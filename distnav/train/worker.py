@@ -99,9 +99,11 @@ def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig) -> Los
         rollout.rewards, rollout.values, next_values, rollout.terminated, rollout.ended, cfg.gamma, cfg.gae_lambda
     )
     aux = torch.zeros(())
-    if rollout.embeddings is not None:
-        predicted = model.decoder(rollout.embeddings, rollout.last_actions).float()
-        aux = reconstruction_loss(predicted, rollout.previous_frames, rollout.has_previous)
+    decoded = rollout.decoder_batch()
+    if decoded is not None:
+        embeddings, last_actions, previous_frames, has_previous = decoded
+        predicted = model.reconstruct(embeddings, last_actions).float()
+        aux = reconstruction_loss(predicted, previous_frames, has_previous)
     return a3c_loss(rollout.logits, rollout.actions, rollout.values, advantages, returns, aux,
                     cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
 
@@ -117,14 +119,16 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
                               cfg.gamma, cfg.gae_lambda)
     old_log_probs = F.log_softmax(rollout.logits, -1).gather(-1, rollout.actions.unsqueeze(-1)).squeeze(-1)
     T, B = rollout.actions.shape
+    decoded = rollout.decoder_batch()
     for _ in range(cfg.ppo_epochs):
         for envs in torch.randperm(B, generator=sampler).chunk(cfg.ppo_minibatches):
             logits, values, embeddings = replay(local, name, rollout, envs)
             aux = torch.zeros(())
-            if rollout.embeddings is not None:  # the decoder's inputs and targets, (T·B, ...) time-major
+            if decoded is not None:  # the decoder's inputs and targets, (T·B, ...) time-major
+                _, last_actions, previous_frames, has_previous = decoded
                 rows = (torch.arange(T).unsqueeze(1) * B + envs.unsqueeze(0)).reshape(-1)
-                predicted = local.decoder(embeddings, rollout.last_actions[rows]).float()
-                aux = reconstruction_loss(predicted, rollout.previous_frames[rows], rollout.has_previous[rows])
+                predicted = local.reconstruct(embeddings, last_actions[rows]).float()
+                aux = reconstruction_loss(predicted, previous_frames[rows], has_previous[rows])
             loss = ppo_loss(logits, rollout.actions[:, envs], old_log_probs[:, envs], values, advantages[:, envs],
                             returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
             local.zero_grad()
@@ -175,8 +179,8 @@ def train_worker(
     optimizer.check_parameters(shared.parameters())
     heads = shared.region_names
     scheduler = head_scheduler(spec, heads, signals or RebalanceSignals(None, len(heads), spec.rank + 1), counters)
-    local = RegionModels(shared.config, [heads[h] for h in scheduler.heads]).to(
-        memory_format=memory_format(cfg.precision))
+    local = RegionModels(shared.config, [heads[h] for h in scheduler.heads]).to(  # type: ignore[call-overload]
+        memory_format=memory_format(cfg.precision))  # torch's stubs for Module.to omit memory_format=
     aux = local.decoder is not None and cfg.aux_weight > 0
     episode_end = episode_reporter(spec, heads, counters, report)
     update = 0

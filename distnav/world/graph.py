@@ -61,8 +61,9 @@ def _components(cells: np.ndarray, adjacent: list[tuple[int, int]]) -> list[np.n
     return [np.array(g, dtype=np.int64) for g in sorted(groups.values(), key=lambda g: g[0])]
 
 
-def _layout_kinds(world: World) -> tuple[dict[str, str], dict[frozenset, list[str]]]:
-    """What a procedural layout says: each space's kind, and the kinds of the doors of each pair of spaces."""
+def _layout_kinds(world: World) -> tuple[dict[str | None, str], dict[frozenset, list[str]]]:
+    """What a procedural layout says: each space's kind (by name; None: a space without one), and the kinds of the
+    doors of each pair of spaces."""
     layout = world.task.scene.layout or {}
     spaces = {s.get("name"): s.get("kind", "room") for s in layout.get("spaces", []) if isinstance(s, dict)}
     doors: dict[frozenset, list[str]] = {}
@@ -105,8 +106,9 @@ def build_graph(world: World) -> RegionGraph:
             links += [(int(u), int(v)) for u, v in zip(src[along], dst[along])]
             for group in _components(boundary, links):
                 cells = (group[labels[group] == a], group[labels[group] == b])
-                centre = tuple(float(v) for v in positions[group].mean(axis=0))
-                targets = []
+                cx, cy = positions[group].mean(axis=0)
+                centre = (float(cx), float(cy))
+                targets: list[tuple[float, float, float]] = []
                 for side in (0, 1):
                     near, far = cells[side], cells[1 - side]
                     moves = np.isin(cross_src, near) & np.isin(cross_dst, far)
@@ -115,7 +117,7 @@ def build_graph(world: World) -> RegionGraph:
                     cell = far[np.argmin(np.linalg.norm(positions[far] - middle, axis=1))]
                     x, y = positions[cell]
                     targets.append((float(x), float(y), float(grid.heading_angle(heading))))
-                doors.append(Door(len(doors), (a, b), cells, centre, "passage", tuple(targets)))
+                doors.append(Door(len(doors), (a, b), cells, centre, "passage", (targets[0], targets[1])))
     # kinds from the layout, where the regions are its spaces: its doors of each pair, in the order found
     for pair, kinds in door_kinds.items():
         if not pair <= set(names):

@@ -17,6 +17,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -125,9 +126,9 @@ class Renderer:
         self.resolution = int(resolution)
         self.requested_backend = backend
         self.backend: str | None = None
-        self._renderer = None
-        self._scene = None
-        self._camera_node = None
+        self._renderer: Any = None  # pyrender's (untyped) renderer, scene and camera node, made by _open
+        self._scene: Any = None
+        self._camera_node: Any = None
 
     def _open(self) -> None:
         self.backend = select_backend(self.requested_backend)

@@ -36,6 +36,7 @@ exactly that assignment under the task's region rules (:mod:`distnav.world.regio
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -95,11 +96,11 @@ def segment_raster(free: np.ndarray) -> tuple[np.ndarray, float]:
     distance = ndimage.distance_transform_edt(free) * RASTER_RES
     min_px = MIN_CORE_AREA / RASTER_RES**2
     thresholds = np.arange(MIN_THRESHOLD, MAX_THRESHOLD + 1e-9, THRESHOLD_STEP)
-    counts = []
+    per_threshold = []
     for t in thresholds:
         cores, n = ndimage.label(distance > t)
-        counts.append(int(np.sum(np.bincount(cores.ravel())[1:] >= min_px)) if n else 0)
-    counts = np.array(counts)
+        per_threshold.append(int(np.sum(np.bincount(cores.ravel())[1:] >= min_px)) if n else 0)
+    counts = np.array(per_threshold)
     if counts.max() == 0:  # nothing wider than the smallest threshold: one region
         return ndimage.label(free)[0].astype(np.int32), float(MIN_THRESHOLD)
     best = counts == counts.max()
@@ -150,7 +151,7 @@ def _merge_small(labels: np.ndarray, src: np.ndarray, dst: np.ndarray, min_cells
         pieces = _components(labels, src, dst)
         sizes = np.bincount(pieces)
         # the largest piece of each label keeps it; every other piece, and any piece below min_cells, merges
-        largest = {}
+        largest: dict[int, int] = {}
         for piece in np.argsort(-sizes):
             lab = int(labels[np.flatnonzero(pieces == piece)[0]])
             largest.setdefault(lab, piece)
@@ -286,7 +287,7 @@ def _floor_outlines(world, labels: np.ndarray, raster: np.ndarray, coarse: int =
     owner = np.full(sub.shape, -1, dtype=np.int64)  # the pixels the closing below must not take from a neighbour
     owner[rows[close], cols[close]] = labels[nearest[close]]
     owner = np.pad(owner, 6, constant_values=-1)
-    outlines = []
+    outlines: list[tuple[float, float, float, float] | list[tuple[float, float]]] = []  # a box or a polygon
     for k in range(int(labels.max()) + 1):
         mask = np.pad(region_px == k, 6)
         mask = ndimage.binary_fill_holes(ndimage.binary_closing(mask, np.ones((5, 5), dtype=bool)))  # tall shelves
@@ -357,14 +358,16 @@ def auto_regions(world, min_cells: int = MIN_CELLS, max_cells: int = MAX_CELLS,
     # Order: regions along the shortest route from the start first, then the rest by position.
     count = int(labels.max()) + 1
     route_cells = world.shortest_route() // grid.num_headings
-    first_on_route = {}
+    first_on_route: dict[int, int] = {}
     for step, cell in enumerate(route_cells):
         first_on_route.setdefault(int(labels[cell]), step)
     centres = np.array([positions[labels == k].mean(axis=0) for k in range(count)])
     order = sorted(range(count), key=lambda k: (k not in first_on_route, first_on_route.get(k, 0),
                                                 round(centres[k][1], 1), round(centres[k][0], 1)))
     labels = np.argsort(order)[labels].astype(np.int32)  # renumber in that order
-    kinds, numbers, names = [], {}, []
+    kinds: list[str] = []
+    numbers: dict[str, int] = {}
+    names: list[str] = []
     for k in range(count):
         found, votes = np.unique(cell_kind[labels == k], return_counts=True)
         kind = str(found[np.argmax(votes)])
@@ -392,7 +395,7 @@ def compare_regions(hand: np.ndarray, auto: np.ndarray, hand_names: list[str], a
             ious.append(inter / union if union else 0.0)
         best = int(np.argmax(ious))
         per_hand[name] = {"iou": round(float(ious[best]), 4), "best": auto_names[best]}
-    within = {}
+    within: dict[str, dict[str, Any]] = {}
     for a, name in enumerate(auto_names):
         cells = auto == a
         counts = np.bincount(hand[cells], minlength=len(hand_names))

@@ -93,8 +93,8 @@ def save_graph_map(world, graph, path: Path) -> Path:
 
     grid = world.grid
     rows, cols = grid.floor.shape
-    extent = [grid.raster_origin[0], grid.raster_origin[0] + cols * RASTER_RES,
-              grid.raster_origin[1], grid.raster_origin[1] + rows * RASTER_RES]
+    extent = (grid.raster_origin[0], grid.raster_origin[0] + cols * RASTER_RES,
+              grid.raster_origin[1], grid.raster_origin[1] + rows * RASTER_RES)
     span = np.array([cols, rows]) * RASTER_RES
     width = 10.0
     fig, ax = plt.subplots(figsize=(width, max(3.0, width * span[1] / max(span[0], 1e-6)) + 1.0))

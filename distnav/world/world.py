@@ -16,8 +16,9 @@ import json
 import os
 import shutil
 import zipfile
-from functools import cached_property
+from functools import cached_property, partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -73,6 +74,7 @@ class World:
         agent = task.agent
         if task.scene.layout is not None:
             source = None  # generated into the world folder below
+            scene_key: dict[str, Any]  # (the other branch's holds numbers)
             scene_key = {"layout": task.scene.layout, "keep_free": [list(task.start[:2]), list(task.goal[:2])]}
         else:
             source = scene_source(task)  # hashes the user's mesh (and its .mtl files) once
@@ -103,7 +105,8 @@ class World:
                 # The generator puts the floor at z = 0; a user's mesh has its floor detected.
                 floor = 0.0 if task.scene.layout is not None else detect_floor_height(mesh)
             grid = build_grid(mesh, task.start[:2], agent.step, agent.radius, agent.height, agent.num_headings, floor)
-            atomic_write(grid_path, lambda tmp: np.savez(open(tmp, "wb"), **grid.to_arrays()))
+            # ignore: mypy matches **arrays against savez's allow_pickle: bool (no key is called that)
+            atomic_write(grid_path, lambda tmp: np.savez(open(tmp, "wb"), **grid.to_arrays()))  # type: ignore[arg-type]
         if task.auto_regions:  # regions: auto — segment the geometry, on a world with one region over everything
             from distnav.world.segment import auto_regions
 
@@ -245,8 +248,8 @@ class World:
         h = self.grid.num_headings
         poses = []
         for d in self.graph.regions[region].doors if door is None else [door]:
-            door = self.graph.doors[d]
-            outside = door.far_cells(region)
+            doorway = self.graph.doors[d]
+            outside = doorway.far_cells(region)
             ahead = self.grid.next_pose[(outside[:, None] * h + np.arange(h)[None]).ravel(), FORWARD]
             poses.extend(ahead[(ahead >= 0) & (self.pose_region[np.maximum(ahead, 0)] == region)].tolist())
         return np.unique(np.array(poses, dtype=np.int64))
@@ -300,7 +303,7 @@ class World:
     @property
     def route_regions(self) -> list[str]:
         """Region names along the shortest route, in order."""
-        names = []
+        names: list[str] = []
         for pose in self.shortest_route():
             name = self.region_names[self.pose_region[pose]]
             if not names or names[-1] != name:
@@ -388,7 +391,7 @@ class World:
             src = self.folder / name
             if src.is_file():
                 dst = out / name
-                atomic_write(dst, lambda tmp, src=src: shutil.copyfile(src, tmp))
+                atomic_write(dst, partial(shutil.copyfile, src))
                 written[name] = dst
         return written
 

@@ -61,7 +61,7 @@ def _task(results: Path, task: str, data: dict) -> tuple[list[str], list[str], d
     title = task_title(task)
     found = render.conclusions(title.capitalize() if task == "real" else title, data, parts, facts)
     curve_data = load.read_results(results, task, "curve")
-    curve = ([], {})
+    curve: tuple[list[str], dict] = ([], {})  # the section's lines, each run's points
     if curve_data is not None:
         points = {name: entry["points"] for name, entry in curve_data["runs"].items() if entry["points"]}
         curve = (render.curve_section(title, curve_data, results / f"task{task}_success_time.png"), points)
@@ -137,6 +137,9 @@ def write_precision_report(results: Path) -> Path:
     (`python -m experiments.precision`), after saving the facts of its runs found here."""
     folder = Path(results) / "precision"
     data = load.read_results(folder, "1")
+    if data is None:
+        raise FileNotFoundError(f"{results_json(folder, '1')}: no precision results to report "
+                                "(run `python -m experiments.precision` first)")
     known = read_facts(folder, data["runs"])
     save_facts(folder, known.read)
     lines = ["# distnav: bf16 against fp32", "",

@@ -115,7 +115,7 @@ def weakest_head(facts: dict | None) -> tuple[str, float] | None:
     final = (facts or {}).get("final_success") or {}
     if not final:
         return None
-    weakest = min(final, key=final.get)
+    weakest = min(final, key=lambda name: final[name])
     return weakest, final[weakest]
 
 

@@ -19,6 +19,7 @@ import shlex
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import torch
@@ -129,9 +130,9 @@ def run_facts(run: Path) -> dict:
     """Frames, time, episodes per region, seeds, budget, machines, selector and the rolling-success milestones
     of one run directory, read through distnav.runs. An unreadable episodes.csv is kept as ``episodes_error``
     (the file and what is wrong), never as 'not reached'."""
-    run = RunDir(run)
-    cfg, _, saved = run.read_config()
-    ckpt = run.read_checkpoint()
+    folder = RunDir(run)
+    cfg, _, saved = folder.read_config()
+    ckpt = folder.read_checkpoint()
     facts = {
         "frames": int(ckpt.counters["frames"]),
         "elapsed_s": float(ckpt.counters.get("elapsed_s", 0.0)),
@@ -151,11 +152,11 @@ def run_facts(run: Path) -> dict:
         "selector": None,
     }
     try:
-        facts.update(milestones(read_episodes(run.root)))
+        facts.update(milestones(read_episodes(folder.root)))
     except DistnavError as err:  # missing or damaged: it names the file (and line); never 'not reached'
         facts.update(to={}, minutes_to={}, final_success={}, window=ROLLING, episodes_error=str(err))
-    if run.selector.is_file():
-        report = load_selector(run.selector).report or {}
+    if folder.selector.is_file():
+        report = load_selector(folder.selector).report or {}
         best, scores = report.get("best"), report.get("scores", {})
         facts["selector"] = {"kind": best, "held_out": scores.get(best, {}).get("accuracy"),
                              "all": {k: v.get("accuracy") for k, v in scores.items()}}
@@ -180,7 +181,7 @@ class KnownFacts:
     """Run folder → the facts read from it this time: what :func:`save_facts` caches."""
 
 
-def read_facts(results: Path, runs: dict, order: list[str] = ()) -> KnownFacts:
+def read_facts(results: Path, runs: dict, order: Sequence[str] = ()) -> KnownFacts:
     """The facts of every run of ``runs`` (a results JSON's rows): read from its folder where it has a
     checkpoint, else the ones saved in RESULTS/FACTS_NAME, their regions in ``order`` (the task's) and their
     ``window`` said (:data:`WINDOW_BEFORE_RECORDED` where they predate it). Writes nothing."""

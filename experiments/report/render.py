@@ -188,9 +188,9 @@ def conclusions(title: str, data: dict, parts: dict, facts: dict[str, dict] | No
                         f"{method}: crosses in {_rates(mine)} of the trials ({_spls(mine)}) against {_rates(plain)} "
                         f"({_spls(plain)}) for the {base} profile itself: it "
                         f"{claims.verdict([e['success_rate'] for e in mine], [e['success_rate'] for e in plain], f'the {base} run')}.")
-        elif regional or noaux:
-            lines.append(f"- **{title}, {profile} profile**: regional {_rates(regional or noaux)} "
-                         f"({_spls(regional or noaux)}); no A3C run to compare.")
+        elif only := regional or noaux:
+            lines.append(f"- **{title}, {profile} profile**: regional {_rates(only)} "
+                         f"({_spls(only)}); no A3C run to compare.")
     return lines
 
 

@@ -56,7 +56,7 @@ class Resolver:
     def _resolve(self, goal) -> Goal:
         if isinstance(goal, str):
             k = self.graph.region_index(goal)
-            return Goal(k, tuple(self.graph.regions[k].centre), None, goal)
+            return Goal(k, self.graph.regions[k].centre, None, goal)
         values = np.asarray(goal, dtype=np.float64).ravel()
         if len(values) < 2 or not np.isfinite(values[:2]).all():
             raise ConfigError(f"goal: expected a region name or (x, y[, θ]), got {goal!r}")

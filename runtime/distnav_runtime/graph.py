@@ -155,7 +155,7 @@ class RegionGraph:
         names = [r["name"] for r in data["regions"]]
         doors = [Door(d["id"], (names.index(d["regions"][0]), names.index(d["regions"][1])),
                       (np.asarray(d["cells"][0], dtype=np.int64), np.asarray(d["cells"][1], dtype=np.int64)),
-                      tuple(d["centre"]), d["kind"], tuple(tuple(t) for t in d["targets"]))
+                      tuple(d["centre"]), d["kind"], (tuple(d["targets"][0]), tuple(d["targets"][1])))
                  for d in data["doors"]]
         regions = [RegionNode(r["name"], r["kind"], [tuple(c) for c in r["outline"]], r["cells"], list(r["doors"]),
                               tuple(r["centre"])) for r in data["regions"]]

@@ -51,7 +51,8 @@ class Navigator:
         self.robot_frame = manifest["model"]["goal_frame"] == "robot"
         self.hidden_dim = int(manifest["model"]["hidden_dim"])
         self.sample, self.seed = bool(sample), int(seed)
-        self.planner = GoalPlanner(bundle.graph, bundle.resolver) if bundle.resolver is not None else None
+        self.planner = (GoalPlanner(bundle.graph, bundle.resolver)
+                        if bundle.graph is not None and bundle.resolver is not None else None)  # any-goal bundles
         self.reset()
 
     @classmethod
@@ -80,10 +81,10 @@ class Navigator:
         self.pose = np.full(3, np.nan)
         """The robot's (x, y metres, θ radians), dead-reckoned from ``start`` (NaN: not given)."""
         if start is not None:
-            values = np.asarray(start, dtype=np.float64).ravel()
-            if len(values) not in (2, 3):
+            xyt = np.asarray(start, dtype=np.float64).ravel()
+            if len(xyt) not in (2, 3):
                 raise ConfigError(f"start: expected (x, y[, θ degrees]), got {start!r}")
-            self.pose = np.array([values[0], values[1], np.deg2rad(values[2]) if len(values) > 2 else 0.0])
+            self.pose = np.array([xyt[0], xyt[1], np.deg2rad(xyt[2]) if len(xyt) > 2 else 0.0])
         self.rng = np.random.default_rng(self.seed if seed is None else int(seed))
         zeros = np.zeros((1, self.hidden_dim), dtype=np.float32)
         self.hidden = {name: (zeros.copy(), zeros.copy()) for name in self.head_names}

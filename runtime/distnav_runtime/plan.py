@@ -86,9 +86,9 @@ def plan_route(graph: RegionGraph, region: int, goal_region: int, entry_door: in
         raise PlanError(f"{graph.task_name}: no way through the doors from region '{names[region]}' to region "
                         f"'{names[goal_region]}'")
     doors, state = [], found[1]
-    while previous[state] is not None:
+    while (before := previous[state]) is not None:
         doors.append(state[0])
-        state = previous[state]
+        state = before
     return Plan(region, goal_region, doors[::-1], found[0])
 
 
@@ -124,7 +124,7 @@ class Replanner:
         if self.plan is not None and region == self.region and self.plan.doors:
             return self.plan.doors[0]
         entry = None
-        if self._crossing(region):
+        if self.plan is not None and self._crossing(region):  # (_crossing: never without a plan)
             entry = self.plan.doors.pop(0)  # crossed as planned
             if self.plan.doors:
                 self.plan.region = region

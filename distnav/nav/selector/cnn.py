@@ -56,7 +56,8 @@ class CNNSelector(RegionSelector):
         if self.encoder_state is not None:
             encoder.load_state_dict(self.encoder_state)
         net = nn.Sequential(encoder, nn.Linear(self.model_config.embedding_dim, self.num_regions))
-        return net.to(memory_format=memory_format(self.precision))
+        # torch's stubs for Module.to omit its memory_format= form
+        return net.to(memory_format=memory_format(self.precision))  # type: ignore[call-overload]
 
     def fit(self, images, labels) -> "CNNSelector":
         images = np.asarray(images)
@@ -97,6 +98,8 @@ class CNNSelector(RegionSelector):
             return self.net(images_to_tensor(images)).float()
 
     def state(self) -> dict:
+        if self.net is None:
+            raise RuntimeError("CNNSelector.state called before fit")
         return {"model_config": to_dict(self.model_config), "steps": self.steps, "lr": self.lr,
                 "batch_size": self.batch_size, "seed": self.seed, "precision": self.precision,
                 "net": self.net.state_dict()}

@@ -45,7 +45,8 @@ def load_selector(path: Path, scene_hash: str | None = None, encoder_sha256: str
     if not isinstance(payload, dict) or payload.get("format") != SELECTOR_FORMAT:
         raise DistnavError(f"{path}: not a distnav selector file (format {SELECTOR_FORMAT} expected)")
     check_provenance(path, payload.get("database", {}), scene_hash, encoder_sha256)
-    cls = SELECTOR_CLASSES.get(payload.get("kind"))
+    kind = payload.get("kind")
+    cls = SELECTOR_CLASSES.get(kind) if isinstance(kind, str) else None
     if cls is None:
         raise DistnavError(f"{path}: unknown selector kind {payload.get('kind')!r}")
     selector = cls.from_state(payload["region_names"], payload["state"])

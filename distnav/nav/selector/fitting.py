@@ -41,7 +41,12 @@ def fit_selector(
 
     def new(kind: str, rows: np.ndarray) -> RegionSelector:
         selector = make_selector(kind, region_names, seed, models)
-        data = images[rows] if selector.uses_images else embeddings[rows]
+        if not selector.uses_images:
+            data = embeddings[rows]
+        elif images is not None:
+            data = images[rows]
+        else:  # (checked above for the cnn kind, the one that reads images)
+            raise DistnavError("the cnn selector is fit on the views themselves: give one image per database entry")
         return selector.fit(data, labels[rows])
 
     scores: dict[str, SelectorScore] = {}

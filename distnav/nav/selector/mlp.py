@@ -65,6 +65,8 @@ class MLPSelector(RegionSelector):
             return self.net((as_tensor(embeddings) - self.mean) / self.std)
 
     def state(self) -> dict:
+        if self.net is None:
+            raise RuntimeError("MLPSelector.state called before fit")
         return {
             "hidden": self.hidden, "epochs": self.epochs, "lr": self.lr, "weight_decay": self.weight_decay,
             "batch_size": self.batch_size, "seed": self.seed, "mean": self.mean, "std": self.std,

@@ -106,7 +106,7 @@ _DECOR = {
     "sign": ((0.3, 0.5), (0.12, 0.18), (1.6, 1.7)),
     "clock": ((0.3, 0.3), (0.3, 0.3), (1.85, 1.9)),
 }
-_DECOR_WEIGHTS = {
+_DECOR_WEIGHTS: dict[str, dict[str, float]] = {
     "room": {"whiteboard": 3, "poster": 3, "picture": 2, "noticeboard": 2, "clock": 0.5},
     "corridor": {"poster": 3, "picture": 2, "noticeboard": 2, "sign": 2},
     "hall": {"picture": 3, "poster": 2, "noticeboard": 1, "sign": 1, "clock": 0.5},

@@ -88,8 +88,9 @@ class MeshBuilder:
         """A vertical prism of ``segments`` sides approximating a cylinder; ``top`` colours its top cap."""
         a = phase + np.arange(segments + 1) * (2 * np.pi / segments)
         x, y = cx + radius * np.cos(a), cy + radius * np.sin(a)
-        p = lambda i, z: (x[i], y[i], z)  # noqa: E731
-        tris, groups, cols = [], [], []
+        p = lambda i, z: (float(x[i]), float(y[i]), z)  # noqa: E731
+        tris: list[tuple[float, float, float]] = []
+        groups, cols = [], []
         for i in range(segments):
             tris += [p(i, z0), p(i + 1, z0), p(i + 1, z1), p(i, z0), p(i + 1, z1), p(i, z1)]
             groups += [i, i]

@@ -250,15 +250,16 @@ class LayoutConfig:
                 if name not in names:
                     fail(f"doors[{k}].between[{n}]", f"unknown space '{name}'{did_you_mean(name, names)}")
         doors = resolve_doors(self, where)
-        for k, door in enumerate(doors):
+        for k, placed in enumerate(doors):
             for m in range(k):
-                other = doors[m]
-                if other.orient == door.orient and abs(other.c - door.c) < EPS:
-                    if door.lo < other.hi + self.wall_thickness and other.lo < door.hi + self.wall_thickness:
+                prior = doors[m]
+                if prior.orient == placed.orient and abs(prior.c - placed.c) < EPS:
+                    if placed.lo < prior.hi + self.wall_thickness and prior.lo < placed.hi + self.wall_thickness:
                         fail(
                             f"doors[{k}].at",
-                            f"the door overlaps doors[{m}] in the same wall (openings {door.lo:g}–{door.hi:g} and "
-                            f"{other.lo:g}–{other.hi:g}); move one or make them narrower",
+                            f"the door overlaps doors[{m}] in the same wall (openings "
+                            f"{placed.lo:g}–{placed.hi:g} and {prior.lo:g}–{prior.hi:g}); "
+                            "move one or make them narrower",
                         )
 
     @property

@@ -88,7 +88,7 @@ def build_walls(b: MeshBuilder, layout: LayoutConfig, doors: list[Door], styles:
             if q - p < EPS or not is_wall(line, 0.5 * (p + q)):
                 continue
             ends = [p, q]
-            caps: dict[int, np.ndarray] = {}
+            caps: dict[int, np.ndarray | None] = {}  # None: the wall's own colour there
             for k, (e, outward) in enumerate(((p, -1.0), (q, 1.0))):
                 perp = ("v" if orient == "h" else "h", key(e))
                 crossing = is_wall(perp, c - 1e-4) or is_wall(perp, c + 1e-4)
@@ -120,7 +120,8 @@ def build_walls(b: MeshBuilder, layout: LayoutConfig, doors: list[Door], styles:
                 if k not in caps:
                     skip.append(cap_names[k])
                 else:
-                    faces[cap_names[k]] = caps[k] if caps[k] is not None else colour_at(*cap_probe[k])
+                    cap = caps[k]
+                    faces[cap_names[k]] = cap if cap is not None else colour_at(*cap_probe[k])
             b.box(lo, hi, _EXTERIOR, skip=skip, faces=faces)
 
     for door in doors:
