@@ -152,3 +152,75 @@ def test_bad_motion_options_are_refused_in_one_line():
             check_motion(*args)
     check_motion("continuous", "robot", 0.5)
     assert set(NOISE_MODELS) == {"none", "gaussian", "robot"}
+
+
+# ---------------------------------------------------------------------------------------------------- the env
+@pytest.fixture(scope="module")
+def task_path(tmp_path_factory, cache_dir):
+    from scenes import write_task
+
+    return write_task(tmp_path_factory.mktemp("motion"), two_rooms(table=True))
+
+
+def test_without_noise_the_continuous_env_walks_the_lattices_episode(task_path):
+    from conftest import oracle_episode
+    from distnav.env import NavEnv
+
+    lattice, continuous = NavEnv(task_path, start="random"), NavEnv(task_path, start="random", motion="continuous")
+    for seed in range(3):
+        a, _ = lattice.reset(seed=seed)
+        b, _ = continuous.reset(seed=seed)
+        steps_a, steps_b = oracle_episode(lattice), oracle_episode(continuous)
+        assert [s[4]["pose_index"] for s in steps_a] == [s[4]["pose_index"] for s in steps_b]
+        assert [s[4]["pose"] for s in steps_a] == [s[4]["pose"] for s in steps_b]
+        assert [s[1] for s in steps_a] == [s[1] for s in steps_b] and steps_b[-1][4]["is_success"]
+        assert all(np.array_equal(x[0]["last_action"], y[0]["last_action"]) for x, y in zip(steps_a, steps_b))
+    lattice.close(), continuous.close()
+
+
+def test_under_noise_the_robot_believes_what_its_odometry_says_and_info_keeps_the_true_pose(task_path):
+    import gymnasium as gym
+
+    import distnav  # noqa: F401  (registers the envs)
+    from distnav.env import NavEnv
+
+    env = gym.make("distnav/Nav-v0", task=str(task_path), motion="continuous", actuation_noise="robot",
+                   noise_multiplier=1.0, max_episode_steps=200)
+    obs, info = env.reset(seed=4, options={"pose": (0.7, 1.3, 0.3)})
+    assert info["pose"] == pytest.approx((0.7, 1.3, 0.3)) and info["pose_estimate"] == info["pose"]
+    believed = np.array(info["pose"], np.float64)
+    rng, apart = np.random.default_rng(0), []
+    for _ in range(150):
+        obs, _, terminated, truncated, info = env.step(int(rng.choice(3, p=[0.6, 0.2, 0.2])))
+        believed = np.array(dead_reckon(tuple(believed), tuple(obs["last_action"].astype(np.float64))))
+        # The env's belief is the odometry (the last_action observation) integrated from the start.
+        assert np.allclose(info["pose_estimate"][:2], believed[:2], atol=1e-4)
+        apart.append(math.hypot(info["pose"][0] - info["pose_estimate"][0], info["pose"][1] - info["pose_estimate"][1]))
+        assert env.unwrapped.grid.point_is_free(np.array(info["pose"][:2]))
+        if terminated or truncated:
+            break
+    assert max(apart) > 0.0  # the odometry's own noise: the belief drifts from the truth
+    # The view and the bookkeeping are the lattice pose the true pose reads as.
+    assert info["pose_index"] == nearest_pose(env.unwrapped.grid, info["pose"])
+    env.close()
+    # On the lattice the belief is the pose.
+    lattice = NavEnv(task_path)
+    _, info = lattice.reset(seed=0)
+    assert info["pose_estimate"] == info["pose"]
+    lattice.close()
+
+
+def test_bad_motion_options_exit_2_in_one_line(task_path):
+    from conftest import assert_error
+
+    base = ["train", "--task", task_path, "--max-frames", "10", "--out", str(task_path.parent / "never")]
+    assert_error([*base, "--actuation-noise", "gaussian"], "actuation_noise", "needs motion 'continuous'")
+    assert_error([*base, "--motion", "continuous", "--noise-multiplier", "nan"], "noise_multiplier")
+    assert_error([*base, "--motion", "continuous", "--noise-multiplier", "-0.5"], "noise_multiplier")
+    assert not (task_path.parent / "never").exists()
+    from distnav.env import NavEnv
+
+    with pytest.raises(ConfigError, match="actuation_noise"):
+        NavEnv(task_path, actuation_noise="robot")
+    with pytest.raises(ConfigError, match="not on free floor"):
+        NavEnv(task_path, motion="continuous").reset(options={"pose": (0.05, 1.4, 0.0)})

@@ -41,11 +41,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from distnav.config import ACTUATION_NOISE, MOTIONS, EnvOptions
 from distnav.errors import ConfigError
 from distnav.world.grid import FORWARD, LEFT, RASTER_RES, RIGHT, Grid
 
-MOTIONS = ("lattice", "continuous")
-"""How a pose moves: the lattice's exact cells and headings (the paper; the default), or :class:`Motion`."""
 
 
 @dataclass(frozen=True)
@@ -102,7 +101,10 @@ NOISE_MODELS: dict[str, NoiseModel] = {
         turn_across=_var(-0.003, 0.003), odometry_distance=0.02, odometry_turn=math.radians(1.0),
         odometry_drive=math.radians(1.0)),
 }
-"""The actuation noise models by name (``--actuation-noise``); see the module docstring for their sources."""
+"""The actuation noise models by name (``--actuation-noise``; their names are distnav.config.ACTUATION_NOISE); see the
+module docstring for their sources."""
+assert tuple(NOISE_MODELS) == ACTUATION_NOISE
+__all__ = ["MOTIONS", "NOISE_MODELS", "Motion", "NoiseModel", "Step", "check_motion", "dead_reckon", "nearest_pose"]
 TRUNCATE = 3.0
 """Every draw is truncated at this many σ (habitat-sim's truncation)."""
 LEAST = 0.05
@@ -118,21 +120,14 @@ def noise_model(name: str, where: str = "actuation_noise") -> NoiseModel:
 
 def check_multiplier(value: float, where: str = "noise_multiplier") -> float:
     """``value`` if it is a finite number ≥ 0, else one ConfigError."""
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value >= 0):
-        raise ConfigError(f"{where}: must be a finite number of at least 0, got {value!r}")
+    EnvOptions(motion="continuous", noise_multiplier=value).validate(where.rpartition("noise_multiplier")[0])
     return float(value)
 
 
 def check_motion(motion: str, actuation_noise: str, multiplier: float, where: str = "") -> None:
-    """Refuse an unknown motion or noise model, a bad multiplier, or noise on the lattice: one ConfigError."""
-    prefix = f"{where}: " if where else ""
-    if motion not in MOTIONS:
-        raise ConfigError(f"{prefix}motion: {motion!r} is not one of {', '.join(map(repr, MOTIONS))}")
-    noise_model(actuation_noise, f"{prefix}actuation_noise")
-    check_multiplier(multiplier, f"{prefix}noise_multiplier")
-    if motion == "lattice" and actuation_noise != "none":
-        raise ConfigError(f"{prefix}actuation_noise: {actuation_noise!r} needs motion 'continuous' (the lattice moves "
-                          "exactly)")
+    """Refuse an unknown motion or noise model, a bad multiplier, or noise on the lattice: one ConfigError
+    (:meth:`distnav.config.EnvOptions.validate`, the one check)."""
+    EnvOptions(motion=motion, actuation_noise=actuation_noise, noise_multiplier=multiplier).validate(where)
 
 
 def wrap(theta: float) -> float:
@@ -228,10 +223,13 @@ class Motion:
             made = math.hypot(nx - x, ny - y) / max(math.hypot(along, across), 1e-12)
             dtheta *= made
         new_theta = wrap(theta + dtheta)
-        if self.noise.name == "none" and not hit:  # exact: no rounding walks a noiseless robot off the lattice
+        if (self.noise.name == "none" or self.multiplier == 0.0) and not hit:
+            # Exact: no rounding walks a noiseless robot off the lattice, and it moved as commanded.
             nx, ny, new_theta = self._snap(nx, ny, new_theta)
-        dx, dy = nx - x, ny - y
-        moved = (cos * dx + sin * dy, -sin * dx + cos * dy, _angle_between(theta, new_theta))
+            moved = (along, across, dtheta)
+        else:
+            dx, dy = nx - x, ny - y
+            moved = (cos * dx + sin * dy, -sin * dx + cos * dy, _angle_between(theta, new_theta))
         return Step((nx, ny, new_theta), hit, self.measure(moved, rng), moved)
 
     def measure(self, moved: tuple[float, float, float], rng: np.random.Generator) -> tuple[float, float, float]:
