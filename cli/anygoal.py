@@ -9,7 +9,7 @@ import click
 from distnav.nav import EPISODE_MIN_ACTIONS
 from distnav.nav.settings import DEFAULTS
 from .nav import run_dir_type
-from .options import backend_option, task_option
+from .options import backend_option, motion_options, task_option
 
 
 @click.command()
@@ -53,8 +53,10 @@ def episodes(task, count, seed, min_actions, out):
 @click.option("--video", "video_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the walk as a video: the camera frame beside the map, the path, the region voted, the plan's "
                    "next door, the action (MP4 with the 'video' extra, else GIF; a name ending in .gif: GIF).")
+@motion_options
 @backend_option
-def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_steps, seed, greedy, video_path, backend):
+def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_steps, seed, greedy, video_path, motion,
+             actuation_noise, noise_multiplier, backend):
     """Walk one episode with a run's navigator: print the plan over the region graph, each region entered, the
     result. A run trained with --goals any goes anywhere; a route-trained run takes --goal poses only."""
     import numpy as np
@@ -73,7 +75,8 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
         raise ConfigError("navigate: give at most one of --from REGION or --start X Y THETA_DEG")
     trained = open_run(run_dir)
     world = trained.world
-    env = NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps)
+    env = NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps, motion=motion,
+                 actuation_noise=actuation_noise, noise_multiplier=noise_multiplier)
     if from_region is not None:
         x, y, _ = world.graph.regions[world.graph.region_index(from_region)].centre
         start_pose = (x, y, 0.0)
@@ -100,6 +103,7 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
                f"{info['geodesic_distance']} actions at best")
     shortest, acting, steps = info["geodesic_distance"], None, 0
     poses, voted, taken, doors = [info["pose_index"]], [], [], []  # what the video draws
+    walked, where = 0.0, info["pose"][:2]  # metres the true pose moved (continuous motion: not the lattice path's)
     while True:
         action = nav.act(obs)
         steps += 1
@@ -114,13 +118,16 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
             acting = name
         obs, _, terminated, truncated, info = env.step(action)
         poses.append(info["pose_index"])
+        walked += float(np.hypot(info["pose"][0] - where[0], info["pose"][1] - where[1]))
+        where = info["pose"][:2]
         if terminated or truncated:
             break
     metres_to: dict[bytes, np.ndarray] = {}
     h = world.grid.num_headings
     trial = trial_result(world, info, poses, int(shortest), float(metres_to_goal(env, metres_to)[poses[0] // h]),
                          float(metres_to_goal(env, metres_to)[poses[-1] // h]), voted if nav.has_selector else None,
-                         world.pose_region, taken, None if nav.plan_doors is None else doors)
+                         world.pose_region, taken, None if nav.plan_doors is None else doors,
+                         walked if env.continuous else None)
     row = summarize([trial])
     click.echo(f"{'success' if trial.success else 'failure'}: {trial.actions} actions ({trial.shortest} at best, "
                f"SPL {row['spl']:.2f}; {trial.walked_metres:.1f} m walked, {trial.shortest_metres:.1f} m at best, "

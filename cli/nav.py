@@ -10,7 +10,7 @@ import click
 from distnav.config import PRECISIONS
 from distnav.nav import STARTS, SWITCH_RULES, VIDEOS
 from distnav.nav.settings import CURVE_DEFAULTS, DEFAULTS, EvaluationSettings
-from .options import backend_option, task_option
+from .options import backend_option, motion_options, task_option
 
 run_dir_type = click.Path(file_okay=False, path_type=Path)
 precision_option = click.option(
@@ -93,10 +93,12 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
 @click.option("--videos", "video_count", type=click.IntRange(min=1), default=None,
               help=f"Episodes of each run written to --video-dir, its first ones  [default: {VIDEOS}]")
 @click.option("--failures-first", is_flag=True, help="With --video-dir: the failed episodes first, then the others.")
+@motion_options
 @backend_option
 @precision_option
 def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, episodes, bundles, greedy,
-             no_references, json_path, plot_path, gif_path, video_dir, video_count, failures_first, backend, precision):
+             no_references, json_path, plot_path, gif_path, video_dir, video_count, failures_first, motion,
+             actuation_noise, noise_multiplier, backend, precision):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
     from distnav.errors import ConfigError
     from distnav.nav import evaluate as ev
@@ -107,7 +109,8 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
     settings = EvaluationSettings(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
                                   switch_rule=switch_rule, batch=batch, starts=starts, episodes=episodes,
-                                  sample=not greedy)
+                                  sample=not greedy, motion=motion, actuation_noise=actuation_noise,
+                                  noise_multiplier=noise_multiplier)
     report = ev.evaluate(task, list(runs) or None, settings, references=not no_references, backend=backend,
                          echo=echo, precision=precision, bundles=list(bundles))
     click.echo(report.to_markdown())

@@ -8,7 +8,7 @@ import typing
 import click
 from click.core import ParameterSource
 
-from distnav.config import BUILTIN_TASKS, AgentConfig, field_docs
+from distnav.config import ACTUATION_NOISE, BUILTIN_TASKS, MOTIONS, PAPER_ENV, AgentConfig, field_docs
 
 task_option = click.option(
     "--task", "task", default="1", show_default=True,
@@ -19,6 +19,20 @@ backend_option = click.option(
     help="OpenGL backend for headless rendering.",
 )
 AGENT_FIELDS = tuple(f.name for f in dataclasses.fields(AgentConfig))
+
+
+def motion_options(func):
+    """--motion, --actuation-noise and --noise-multiplier of an evaluation or a walk (distnav.world.motion): the
+    robot the trials move, whatever the run was trained with."""
+    func = click.option("--noise-multiplier", type=float, default=PAPER_ENV.noise_multiplier, show_default=True,
+                        help="With --motion continuous: scales the actuation and odometry noise (0: noiseless).")(func)
+    func = click.option("--actuation-noise", type=click.Choice(ACTUATION_NOISE), default=PAPER_ENV.actuation_noise,
+                        show_default=True,
+                        help="With --motion continuous: each command's noise — gaussian (RoboTHOR's σ: 2 % of a "
+                             "step, 0.5° a turn) or robot (habitat-sim's LoCoBot figures, with their drift).")(func)
+    return click.option("--motion", type=click.Choice(MOTIONS), default=PAPER_ENV.motion, show_default=True,
+                        help="How the robot moves: lattice (exact cells and turns) or continuous (noisy commands, "
+                             "stopped at contact, the goal read from odometry).")(func)
 
 
 def option_type(annotation):

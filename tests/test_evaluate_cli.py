@@ -343,3 +343,27 @@ def test_a_full_disk_in_build_db_keeps_the_database_and_selector(trained, tmp_pa
     assert "no space left on device" in line and "1.1 kB free there" in line and "kept" in line, line
     assert (run_dir / "selector.pt").read_bytes() == before["selector.pt"]
     assert not [p for p in run_dir.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+def test_evaluate_under_continuous_noisy_motion_records_it(trained, tmp_path):
+    """A lattice-trained run walked by a noisy robot (`--motion continuous --actuation-noise robot`): the JSON's
+    settings say which robot; a lattice evaluation's settings stay those the committed results have."""
+    _, task, regional, a3c = trained
+    out = tmp_path / "noisy.json"
+    code, output = run("evaluate", "--task", task, "--run", regional, "--run", a3c, "--trials", "4", "--max-steps", "40",
+                       "--motion", "continuous", "--actuation-noise", "robot", "--noise-multiplier", "2", "--json", out)
+    assert code == 0, output
+    data = json.loads(out.read_text())
+    assert data["settings"]["motion"] == "continuous" and data["settings"]["actuation_noise"] == "robot"
+    assert data["settings"]["noise_multiplier"] == 2.0
+    assert data["runs"]["regional"]["trials"] == 4 and data["references"]["shortest-path oracle"]["trials"] == 4
+    assert data["runs"]["a3c"]["spl_metres"] is not None  # metres the true pose walked, not the lattice path's
+    lattice = tmp_path / "lattice.json"
+    code, output = run("evaluate", "--task", task, "--run", regional, "--trials", "2", "--max-steps", "20",
+                       "--json", lattice)
+    assert code == 0, output
+    assert "motion" not in json.loads(lattice.read_text())["settings"]
+    assert_error(["evaluate", "--task", task, "--run", regional, "--actuation-noise", "gaussian"],
+                 "actuation_noise", "needs motion 'continuous'")
+    assert_error(["evaluate", "--task", task, "--run", regional, "--motion", "continuous", "--noise-multiplier",
+                  "inf"], "noise_multiplier")

@@ -90,7 +90,8 @@ def evaluate_checkpoints(
                                   seed=seed)
             selector, held_out = report.selector, report.scores[report.selector.kind].accuracy
         if envs is None:  # every checkpoint of a run navigates the same world
-            envs = make_trial_envs(trained.world, settings.lockstep, max_steps, backend, settings.starts)
+            envs = make_trial_envs(trained.world, settings.lockstep, max_steps, backend, settings.starts,
+                                   settings.motion_options())
         navigator = Navigator(models, selector, smooth_k=smooth_k, seed=seed)
         summary = summarize(run_trials(navigator, envs, trials, seed=seed, progress=False))
         counters = trained.checkpoint.counters

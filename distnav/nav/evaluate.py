@@ -228,7 +228,7 @@ def evaluate(
     for name, t, nav in zip(names, trained, navigators):
         echo(f"evaluating {name} ({t.run_dir}): {trials} trials")
         row = _evaluate_policy(nav, name, "run", t.world, size, trials, max_steps, seed, backend, progress,
-                               str(t.run_dir), starts=starts, episodes=episodes)
+                               str(t.run_dir), starts=starts, episodes=episodes, motion=settings.motion_options())
         row.budget, row.record = t.budget, t.record
         rows.append(row)
     for folder in bundles:  # the robot-side runtime on an exported bundle (its own vote and switch rule)
@@ -237,10 +237,10 @@ def evaluate(
         echo(f"evaluating the bundle {folder}: {trials} trials")
         rows.append(_evaluate_policy(BundlePolicy(bundle, sample=settings.sample, seed=seed), f"bundle {folder}",
                                      "run", world, size, trials, max_steps, seed, backend, progress, str(folder),
-                                     starts=starts, episodes=episodes))
+                                     starts=starts, episodes=episodes, motion=settings.motion_options()))
     if references:
         world = trained[0].world if trained else World.load(task_cfg)
-        envs = make_trial_envs(world, size, max_steps, backend, starts)
+        envs = make_trial_envs(world, size, max_steps, backend, starts, settings.motion_options())
         for policy in (OraclePolicy(envs), RandomPolicy()):
             rows.append(_evaluate_policy(policy, policy.name, "reference", world, size, trials, max_steps,
                                          seed, backend, progress, envs=envs, episodes=episodes))
@@ -258,8 +258,8 @@ def by_doors(results: list[TrialResult], episodes: list[dict]) -> dict[str, dict
 
 
 def _evaluate_policy(policy: Policy, name, kind, world, size, trials, max_steps, seed, backend, progress,
-                     run_dir=None, envs=None, starts="task", episodes=None) -> EvaluationRow:
-    envs = envs or make_trial_envs(world, size, max_steps, backend, starts)
+                     run_dir=None, envs=None, starts="task", episodes=None, motion=None) -> EvaluationRow:
+    envs = envs or make_trial_envs(world, size, max_steps, backend, starts, motion)
     start = time.perf_counter()
     results = run_trials(policy, envs, trials, seed=seed, progress=progress, desc=name, episodes=episodes)
     elapsed = time.perf_counter() - start

@@ -8,7 +8,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from distnav.config import PAPER_ENV
+from distnav.config import PAPER_ENV, EnvOptions
 from distnav.errors import DistnavError
 from distnav.nav import RESET, SMOOTH_K, STARTS, SWITCH_RULES
 
@@ -39,6 +39,12 @@ class EvaluationSettings:
     episodes: str | None = None
     """An episodes file (`distnav episodes`): each row plays its episodes, their starts and goals, one trial each
     (``trials`` is then their number and ``starts`` unused)."""
+    motion: str = PAPER_ENV.motion
+    """How the robot moves in the trials: 'lattice' (as trained, the paper) or 'continuous' (distnav.world.motion)."""
+    actuation_noise: str = PAPER_ENV.actuation_noise
+    """With motion continuous: the commands' noise model ('none', 'gaussian', 'robot')."""
+    noise_multiplier: float = PAPER_ENV.noise_multiplier
+    """With motion continuous: scales the actuation and odometry noise."""
 
     def __post_init__(self) -> None:
         if self.starts not in STARTS:
@@ -50,6 +56,12 @@ class EvaluationSettings:
                                f"(got {self.trials}, {self.max_steps}, {self.batch})")
         if self.smooth_k < 1:
             raise DistnavError(f"smooth-k must be at least 1 (got {self.smooth_k})")
+        EnvOptions(**self.motion_options()).validate()
+
+    def motion_options(self) -> dict:
+        """The NavEnv keywords of the trials' motion (distnav.config.EnvOptions)."""
+        return {"motion": self.motion, "actuation_noise": self.actuation_noise,
+                "noise_multiplier": self.noise_multiplier}
 
     def replace(self, **changes) -> EvaluationSettings:
         """These settings with ``changes`` (field names; an unknown one is a TypeError)."""
@@ -68,6 +80,8 @@ class EvaluationSettings:
                     "starts": self.starts}
         if self.episodes is not None:
             recorded["episodes"] = str(self.episodes)
+        if self.motion != PAPER_ENV.motion:  # a lattice evaluation records what the committed results record
+            recorded.update(self.motion_options())
         return recorded
 
     def curve_recorded(self) -> dict:

@@ -27,12 +27,14 @@ START_TEXT = {"task": "the task's start", "random": "random starts (the same for
 """How the report names each kind of start (:data:`distnav.nav.STARTS`)."""
 
 
-def make_trial_envs(world: World, count: int, max_steps: int, backend: str = "auto", starts: str = "task") -> list:
+def make_trial_envs(world: World, count: int, max_steps: int, backend: str = "auto", starts: str = "task",
+                    motion: dict | None = None) -> list:
     """``count`` envs of ``world`` starting at the task's start (``starts="random"``: at a pose drawn
-    uniformly from those that can reach the goal, from the trial's seed), truncated after ``max_steps``."""
+    uniformly from those that can reach the goal, from the trial's seed), truncated after ``max_steps``;
+    ``motion``: their motion keywords (:meth:`distnav.nav.settings.EvaluationSettings.motion_options`)."""
     world.ensure_cache(backend, progress=True)
-    return [NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps, start=starts)
-            for _ in range(count)]
+    return [NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps, start=starts,
+                   **(motion or {})) for _ in range(count)]
 
 
 def _region_map(policy: Policy, world: World) -> np.ndarray | None:
@@ -76,11 +78,14 @@ def run_trials(
             shortest_metres = np.zeros(n)
             taken: list[list[int]] = [[] for _ in range(n)]
             doors: list[list[int]] = [[] for _ in range(n)]
+            walked = np.zeros(n)  # metres the true pose moved (continuous motion: not the lattice path's)
+            where: list[tuple[float, float]] = [(0.0, 0.0)] * n
             for i in range(n):
                 options = None if episodes is None else episode_options(episodes[first + i])
                 o, info = envs[i].reset(seed=seed + first + i, options=options)
                 obs.append(o)
                 poses.append([info["pose_index"]])
+                where[i] = info["pose"][:2]
                 selected.append([])
                 shortest[i] = info["geodesic_distance"]
                 shortest_metres[i] = metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h]
@@ -107,12 +112,15 @@ def run_trials(
                         doors[i].append(int(told[k]))
                     obs[i], _, terminated, truncated, info = envs[i].step(int(actions[k]))
                     poses[i].append(info["pose_index"])
+                    walked[i] += float(np.hypot(info["pose"][0] - where[i][0], info["pose"][1] - where[i][1]))
+                    where[i] = info["pose"][:2]
                     if terminated or truncated:
                         active[i] = False
                         left = float(metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h])
                         result = trial_result(world, info, poses[i], int(shortest[i]), float(shortest_metres[i]),
                                                left, None if chosen is None else selected[i], pose_region,
-                                               taken[i], None if told is None else doors[i])
+                                               taken[i], None if told is None else doors[i],
+                                               walked[i] if envs[i].unwrapped.continuous else None)
                         batch_results[i] = result
                         bar.update(max_steps - result.actions)
                         finished += 1
@@ -136,8 +144,9 @@ def metres_to_goal(env: NavEnv, known: dict[bytes, np.ndarray]) -> np.ndarray:
 
 def trial_result(world: World, info: dict, poses: list[int], shortest: int, shortest_metres: float,
                   final_metres: float, selected: list[int] | None, pose_region: np.ndarray, taken: list[int],
-                  doors: list[int] | None) -> TrialResult:
-    """The record of a trial that just ended with the env's ``info``."""
+                  doors: list[int] | None, walked_metres: float | None = None) -> TrialResult:
+    """The record of a trial that just ended with the env's ``info``; ``walked_metres``: the metres its true pose
+    moved (continuous motion), else those of its lattice path."""
     visited = np.asarray(poses, dtype=np.int64)
     return TrialResult(
         success=bool(info["is_success"]),
@@ -151,6 +160,6 @@ def trial_result(world: World, info: dict, poses: list[int], shortest: int, shor
         taken=np.asarray(taken, dtype=np.int64),
         doors=None if doors is None else np.asarray(doors, dtype=np.int64),
         shortest_metres=shortest_metres,
-        walked_metres=path_metres(world, visited),
+        walked_metres=path_metres(world, visited) if walked_metres is None else walked_metres,
         final_metres=0.0 if info["is_success"] else final_metres,
     )
