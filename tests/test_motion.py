@@ -224,3 +224,18 @@ def test_bad_motion_options_exit_2_in_one_line(task_path):
         NavEnv(task_path, actuation_noise="robot")
     with pytest.raises(ConfigError, match="not on free floor"):
         NavEnv(task_path, motion="continuous").reset(options={"pose": (0.05, 1.4, 0.0)})
+
+
+def test_a_run_trains_under_noisy_continuous_motion_and_says_so(task_path, tmp_path):
+    from conftest import TINY_TRAIN, run
+    from distnav.runs import read_run_config
+    from distnav.train_config import train_options
+
+    out = tmp_path / "noisy"
+    code, output = run("train", "--task", task_path, "--out", out, "--motion", "continuous", "--actuation-noise",
+                       "gaussian", "--noise-multiplier", "0.5", *TINY_TRAIN)
+    assert code == 0, output
+    cfg, _, _ = read_run_config(out)
+    assert (cfg.motion, cfg.actuation_noise, cfg.noise_multiplier) == ("continuous", "gaussian", 0.5)
+    options = train_options(cfg)
+    assert "--motion continuous" in options and "--actuation-noise gaussian" in options
