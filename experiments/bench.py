@@ -8,7 +8,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-PARTS = ["experiments.bench_world", "experiments.bench_train", "experiments.bench_update", "experiments.bench_nav", "experiments.bench_anygoal", "experiments.bench_runtime",
+PARTS = ["experiments.bench_world", "experiments.bench_train", "experiments.bench_update", "experiments.bench_motion", "experiments.bench_nav", "experiments.bench_anygoal", "experiments.bench_runtime",
          "experiments.bench_large", "experiments.bench_dist"]
 
 

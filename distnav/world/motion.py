@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -197,19 +198,19 @@ class Motion:
         """Move the centre from ``xy`` by ``delta`` (metres, world frame) until contact → (where it stopped, hit).
         The segment is sampled every raster pixel; the move ends at the last free sample before the first that is
         not (the start is free: it is where the robot stands)."""
+        x, y = float(xy[0]), float(xy[1])
         length = math.hypot(*delta)
         if length == 0.0:
-            return (float(xy[0]), float(xy[1])), False
+            return (x, y), False
         n = max(1, int(math.ceil(length / RASTER_RES)))
-        t = np.arange(1, n + 1, dtype=np.float64) / n
-        points = np.asarray(xy, dtype=np.float64)[None] + t[:, None] * np.asarray(delta, dtype=np.float64)[None]
-        free = self.grid.point_is_free(points)
-        if free.all():
-            return (float(points[-1, 0]), float(points[-1, 1])), False
-        first = int(np.argmin(free))
-        if first == 0:
-            return (float(xy[0]), float(xy[1])), True
-        return (float(points[first - 1, 0]), float(points[first - 1, 1])), True
+        free = _free_test(self.grid)
+        last = (x, y)
+        for k in range(1, n + 1):
+            point = (x + delta[0] * k / n, y + delta[1] * k / n)
+            if not free(point[0], point[1]):
+                return last, True
+            last = point
+        return last, False
 
     # ---------------------------------------------------------------------------------------- one command
     def move(self, pose: tuple[float, float, float], action: int, rng: np.random.Generator) -> Step:
@@ -275,37 +276,47 @@ def dead_reckon(pose: tuple[float, float, float], odometry: tuple[float, float, 
 def nearest_pose(grid: Grid, pose: tuple[float, float, float]) -> int:
     """The lattice pose a continuous ``pose`` is read as (its view, its region, its distance to a target): the
     nearest lattice cell whose straight segment to the position is free — never one behind a wall — and the
-    nearest lattice heading. −1 when no lattice cell within two steps can be seen."""
-    x, y, theta = pose
+    nearest lattice heading. −1 when no lattice cell within two steps can be seen. Scalar Python: continuous
+    motion asks this of every env at every step, where NumPy's per-call cost would dominate."""
+    x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
     index = _cell_lookup(grid)
-    lo = index["lo"]
+    lo_i, lo_j = int(index["lo"][0]), int(index["lo"][1])
     table = index["table"]
-    ij = (np.array([x, y]) - grid.origin) / grid.step
-    base = np.floor(ij).astype(np.int64)
-    best, best_d = -1, math.inf
-    for ring in (1, 2):
-        for di in range(-ring + 1, ring + 1):
-            for dj in range(-ring + 1, ring + 1):
-                i, j = base[0] + di - lo[0], base[1] + dj - lo[1]
-                if not (0 <= i < table.shape[0] and 0 <= j < table.shape[1]) or table[i, j] < 0:
-                    continue
-                cell = int(table[i, j])
-                cx, cy = grid.positions[cell]
-                d = math.hypot(cx - x, cy - y)
-                if d < best_d and _segment_free(grid, (x, y), (cx, cy)):
-                    best, best_d = cell, d
-        if best >= 0:
-            break
-    if best < 0:
-        return -1
-    return best * grid.num_headings + grid.nearest_heading(theta)
+    n_i, n_j = table.shape
+    ox, oy, step = float(grid.origin[0]), float(grid.origin[1]), float(grid.step)
+    bi, bj = math.floor((x - ox) / step), math.floor((y - oy) / step)
+    free = _free_test(grid)
+    for ring in (1, 2):  # the four lattice points around, then the sixteen
+        candidates = []
+        for di in range(1 - ring, ring + 1):
+            for dj in range(1 - ring, ring + 1):
+                i, j = bi + di, bj + dj
+                if 0 <= i - lo_i < n_i and 0 <= j - lo_j < n_j:
+                    cell = int(table[i - lo_i, j - lo_j])
+                    if cell >= 0:
+                        cx, cy = ox + i * step, oy + j * step
+                        candidates.append((math.hypot(cx - x, cy - y), cell, cx, cy))
+        for d, cell, cx, cy in sorted(candidates):
+            n = max(1, int(math.ceil(d / RASTER_RES)))
+            if all(free(x + (cx - x) * k / n, y + (cy - y) * k / n) for k in range(1, n + 1)):
+                return cell * grid.num_headings + grid.nearest_heading(theta)
+    return -1
 
 
-def _segment_free(grid: Grid, a: tuple[float, float], b: tuple[float, float]) -> bool:
-    length = math.hypot(b[0] - a[0], b[1] - a[1])
-    n = max(2, int(math.ceil(length / RASTER_RES)) + 1)
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    return bool(grid.point_is_free(np.asarray(a)[None] + t * (np.asarray(b) - np.asarray(a))[None]).all())
+def _free_test(grid: Grid) -> Callable[[float, float], bool]:
+    """A scalar (x, y) → free test equal to :meth:`Grid.point_is_free`, kept on the grid."""
+    if "_free_test" not in grid.__dict__:
+        raster = grid.floor & (grid.clearance > grid.radius)
+        rows, cols = raster.shape
+        x0, y0 = float(grid.raster_origin[0]), float(grid.raster_origin[1])
+        flat = np.ascontiguousarray(raster, dtype=np.uint8).tobytes()  # one byte a pixel: fast scalar reads
+
+        def free(x: float, y: float) -> bool:
+            c, r = math.floor((x - x0) / RASTER_RES), math.floor((y - y0) / RASTER_RES)
+            return 0 <= c < cols and 0 <= r < rows and flat[r * cols + c] == 1
+
+        grid.__dict__["_free_test"] = free
+    return grid.__dict__["_free_test"]
 
 
 def _cell_lookup(grid: Grid) -> dict[str, np.ndarray]:
