@@ -113,21 +113,28 @@ def test_the_same_seed_walks_the_same_walk(grid):
 
 
 def test_dead_reckoning_from_odometry_stays_within_the_odometrys_noise(grid):
+    medians = {}
     for name in ("gaussian", "robot"):
         motion, rng = Motion(grid, STEP, 90.0, name), np.random.default_rng(11)
-        errors, exact = [], []
+        errors, exact, seen = [], [], []
         for _ in range(200):  # 200 walks of 20 commands
-            pose = believed = perfect = (0.6, 1.4, 0.0)
+            pose = believed = perfect = wheels = (0.6, 1.4, 0.0)
             for _ in range(20):
-                step = motion.move(pose, int(rng.choice(3, p=[0.6, 0.2, 0.2])), rng)
+                action = int(rng.choice(3, p=[0.6, 0.2, 0.2]))
+                step = motion.move(pose, action, rng)
                 believed, perfect = dead_reckon(believed, step.odometry), dead_reckon(perfect, step.moved)
+                # What the wheels can see, read exactly: a forward's distance and the heading change, no slip.
+                wheels = dead_reckon(wheels, (step.moved[0] if action == FORWARD else 0.0, 0.0, step.moved[2]))
                 pose = step.pose
             errors.append(math.hypot(believed[0] - pose[0], believed[1] - pose[1]))
             exact.append(math.hypot(perfect[0] - pose[0], perfect[1] - pose[1]))
+            seen.append(math.hypot(believed[0] - wheels[0], believed[1] - wheels[1]))
         assert max(exact) < 1e-9  # the true motion, integrated, is the walk
-        # 20 commands of at most ~0.6 m, each read with σ = odometry_distance of it in x and y, plus the heading's
-        # error swinging later moves: the median error stays well inside a step.
-        assert 0.0 < float(np.median(errors)) < STEP / 2, (name, np.median(errors))
+        # The odometry is what the wheels see, within its own noise (σ 1–2 % of ~5 m driven, and the heading's).
+        assert float(np.median(seen)) < 0.1, (name, np.median(seen))
+        medians[name] = float(np.median(errors))
+    # Dead reckoning drifts by the slip the wheels cannot see: a little under RoboTHOR's σ, a lot under LoCoBot's.
+    assert 0.0 < medians["gaussian"] < 0.05 < medians["robot"], medians
 
 
 def test_a_continuous_pose_reads_as_the_nearest_lattice_pose_it_can_see(grid):

@@ -15,8 +15,10 @@ own. :class:`Motion` is that robot, on the same free-space raster the lattice wa
   Predictivity*) found simulation predicts the real robot far better so. A turn never collides (the disc is round);
   its slip does, by the same rule.
 * **Odometry.** What the wheels report of the motion that happened, in the robot's frame before it
-  (x forward, y left, θ), with a Gaussian error of the model's ``odometry`` figures; a move that stopped at contact
-  reports the part it made.
+  (x forward, y left, θ): a forward's distance along the heading and every heading change, each with a Gaussian
+  error of the model's ``odometry`` figures; a move that stopped at contact reports the part it made. The wheels
+  cannot see the body slip sideways or a turn drift (a differential drive makes neither): those read as zero, and
+  dead reckoning drifts by them.
 * **Seeded.** Every draw comes from the generator given, so the same seed walks the same walk.
 
 With the ``none`` model a command lands exactly on the lattice's pose (forward to the next cell along a lattice
@@ -231,21 +233,24 @@ class Motion:
         else:
             dx, dy = nx - x, ny - y
             moved = (cos * dx + sin * dy, -sin * dx + cos * dy, _angle_between(theta, new_theta))
-        return Step((nx, ny, new_theta), hit, self.measure(moved, rng), moved)
+        return Step((nx, ny, new_theta), hit, self.measure(moved, int(action), rng), moved)
 
-    def measure(self, moved: tuple[float, float, float], rng: np.random.Generator) -> tuple[float, float, float]:
-        """The odometry's reading of a motion ``moved`` (robot frame): each part with its Gaussian error."""
+    def measure(self, moved: tuple[float, float, float], action: int,
+                rng: np.random.Generator) -> tuple[float, float, float]:
+        """The wheel odometry's reading of a motion ``moved`` (robot frame) that ``action`` made. The wheels see what
+        they drive: a forward's distance along the heading and every heading change, each with its Gaussian error;
+        they do not see the body slip sideways, nor a turn's drift (a differential drive cannot make either), so
+        those read as zero and only re-localisation can recover them."""
         n = self.noise
         k = self.multiplier
-        distance = math.hypot(moved[0], moved[1])
-        sigma_xy = n.odometry_distance * distance * k
-        turned = abs(moved[2])
-        sigma_theta = k * (n.odometry_turn * (turned / self.turn if self.turn else 0.0) + n.odometry_drive * distance)
-        if sigma_xy == 0.0 and sigma_theta == 0.0:
-            return moved
-        noise = rng.standard_normal(3)
-        return (moved[0] + sigma_xy * float(noise[0]), moved[1] + sigma_xy * float(noise[1]),
-                moved[2] + sigma_theta * float(noise[2]))
+        along = moved[0] if action == FORWARD else 0.0
+        sigma_along = n.odometry_distance * abs(along) * k
+        sigma_theta = k * (n.odometry_turn * (abs(moved[2]) / self.turn if self.turn else 0.0)
+                           + n.odometry_drive * abs(along))
+        if sigma_along == 0.0 and sigma_theta == 0.0:
+            return along, 0.0, moved[2]
+        noise = rng.standard_normal(2)
+        return along + sigma_along * float(noise[0]), 0.0, moved[2] + sigma_theta * float(noise[1])
 
     def _snap(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
         """A noiseless pose onto the lattice it lies on (within 1 µm and 1 µrad): floating point adds no drift."""
