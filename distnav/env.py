@@ -217,7 +217,13 @@ class NavEnv(gym.Env):
         return self.world.render_pose(self._renderer, x, y, theta)
 
     def _obs(self, last_action: np.ndarray) -> dict[str, np.ndarray]:
-        return {"image": self._image(self.pose), "goal": self._goal.copy(), "last_action": last_action}
+        if self.continuous and self._cache is None:  # rendered where the robot truly stands, not at its lattice pose
+            if self._renderer is None:
+                self._renderer = self.world.renderer(self.backend)
+            image = self.world.render_pose(self._renderer, *self.xyt)
+        else:
+            image = self._image(self.pose)
+        return {"image": image, "goal": self._goal.copy(), "last_action": last_action}
 
     def _info(self) -> dict[str, Any]:
         if self.continuous:

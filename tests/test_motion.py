@@ -246,3 +246,17 @@ def test_a_run_trains_under_noisy_continuous_motion_and_says_so(task_path, tmp_p
     assert (cfg.motion, cfg.actuation_noise, cfg.noise_multiplier) == ("continuous", "gaussian", 0.5)
     options = train_options(cfg)
     assert "--motion continuous" in options and "--actuation-noise gaussian" in options
+
+
+def test_without_the_cache_the_camera_renders_where_the_robot_truly_stands(task_path):
+    from distnav.env import NavEnv
+
+    live = NavEnv(task_path, motion="continuous", actuation_noise="gaussian", cache=False)
+    obs, info = live.reset(seed=0, options={"pose": (0.75, 1.3, 0.3)})
+    renderer = live._renderer  # one OpenGL context a process: the env's own
+    try:
+        assert np.array_equal(obs["image"], live.world.render_pose(renderer, 0.75, 1.3, 0.3))
+        lattice_view = live.world.render_pose(renderer, *live.world.poses_xyt[info["pose_index"]])
+        assert not np.array_equal(obs["image"], lattice_view)  # not the nearest lattice pose's view
+    finally:
+        live.close()

@@ -1,0 +1,99 @@
+"""Pose error over long noisy walks: dead reckoning alone beside re-localisation with the run's own database.
+
+A run's encoder and its embedding database (``distnav build-db``) on its task, under continuous motion
+(distnav.world.motion) with the chosen noise model: ``--walks`` walks of ``--steps`` commands each, from random
+starts, actions mostly forward (a robot that roams: 60 % forward, 20 % each turn), the camera rendered live where
+the robot truly stands. At every step the robot's belief is dead-reckoned by its odometry, once alone and once
+corrected by :class:`distnav_runtime.relocalise.Relocaliser` from the view it sees; the position and heading
+errors against the true pose are recorded. Writes a JSON (``--out``) of the settings, the medians at the last
+step and over the last fifth of the steps, and the machine.
+
+    python -m experiments.relocalisation --run runs/reproduce/task2/sparse/regional-s2 --noise robot \\
+        --out experiments/results/relocalisation/task2-robot.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from distnav.io import atomic_write
+
+
+def walk_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int, seed: int,
+                backend: str = "auto") -> dict:
+    """Per walk and step, the position (m) and heading (°) errors of dead reckoning and of re-localisation."""
+    from distnav.env import NavEnv
+    from distnav.nav.database import load_database
+    from distnav.runs import RunDir, open_run
+    from distnav.world.motion import dead_reckon
+    from distnav_runtime.relocalise import Relocaliser
+
+    trained = open_run(run)
+    database = load_database(RunDir(run).embeddings)
+    relocaliser = Relocaliser(database.embeddings, database.poses)
+    env = NavEnv(trained.world.task, world=trained.world, start="random", cache=False, backend=backend,
+                 motion="continuous", actuation_noise=noise, noise_multiplier=multiplier, max_episode_steps=10 * steps)
+    rng = np.random.default_rng(seed)
+    errors = {k: np.zeros((walks, steps)) for k in ("dr_m", "dr_deg", "rl_m", "rl_deg")}
+    accepted = 0
+    for w in range(walks):
+        obs, info = env.reset(seed=seed + w)
+        reckoned = corrected = tuple(info["pose"])
+        for t in range(steps):
+            obs, _, terminated, truncated, info = env.step(int(rng.choice(3, p=[0.6, 0.2, 0.2])))
+            dx, dy, dtheta = (float(v) for v in obs["last_action"])
+            odometry = (dx, dy, dtheta)
+            reckoned = dead_reckon(reckoned, odometry)
+            with torch.no_grad():
+                embedding = trained.models.embed(obs["image"][None]).numpy()[0]
+            fixed, moved = relocaliser.correct(embedding, np.asarray(dead_reckon(corrected, odometry)))
+            corrected, accepted = (float(fixed[0]), float(fixed[1]), float(fixed[2])), accepted + int(moved)
+            truth = info["pose"]
+            for name, pose in (("dr", reckoned), ("rl", corrected)):
+                errors[f"{name}_m"][w, t] = math.hypot(pose[0] - truth[0], pose[1] - truth[1])
+                errors[f"{name}_deg"][w, t] = abs(math.degrees(math.remainder(pose[2] - truth[2], 2 * math.pi)))
+    env.close()
+    tail = max(1, steps // 5)
+    summary = {f"{k}_median_last": float(np.median(v[:, -1])) for k, v in errors.items()}
+    summary |= {f"{k}_median_last_fifth": float(np.median(v[:, -tail:])) for k, v in errors.items()}
+    summary["accepted_share"] = accepted / (walks * steps)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m experiments.relocalisation", description=__doc__.split("\n\n")[0])
+    p.add_argument("--run", type=Path, required=True, help="a run directory with its embedding database")
+    p.add_argument("--noise", default="robot", help="actuation noise model (default robot)")
+    p.add_argument("--noise-multiplier", type=float, default=1.0)
+    p.add_argument("--walks", type=int, default=10)
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, required=True, help="the JSON to write")
+    args = p.parse_args(argv)
+    from distnav.runs import this_machine
+    from distnav_runtime.relocalise import RelocaliseSettings
+
+    start = time.perf_counter()
+    summary = walk_errors(args.run, args.noise, args.noise_multiplier, args.walks, args.steps, args.seed)
+    record = {"run": str(args.run), "noise": args.noise, "noise_multiplier": args.noise_multiplier,
+              "walks": args.walks, "steps": args.steps, "seed": args.seed,
+              "relocalise": dataclasses.asdict(RelocaliseSettings()), "errors": summary,
+              "seconds": round(time.perf_counter() - start, 1), "machine": this_machine()}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(args.out, lambda tmp: tmp.write_text(json.dumps(record, indent=1) + "\n"))
+    print(json.dumps(record["errors"], indent=1))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
