@@ -32,7 +32,7 @@ import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 import torch
@@ -48,7 +48,9 @@ from distnav.nav import RESET, SMOOTH_K
 from distnav.nav.goals import GoalResolver
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run, task_hash
-from distnav_runtime.bundle import BUNDLE_FORMAT, BUNDLE_VERSION, HEAD_INPUTS, MANIFEST, sha256_of
+from distnav_runtime.bundle import HEAD_INPUTS, sha256_of
+from distnav_runtime.manifest import (ENCODER_FILE, GOALS_FILE, GRAPH_FILE, HEADS_FILE, KNN_FILE, MANIFEST,
+                                      SELECTOR_ONNX_FILE, Camera, Manifest, ModelInfo, SelectorInfo, TaskInfo, Vote)
 
 MAX_BATCH = 4096
 """Largest batch the exported graphs are declared for (any size from 1 up)."""
@@ -217,58 +219,52 @@ def write_bundle(out: str | Path, models, selector, world, *, graph=None, force:
     try:
         echo(f"export: encoder ({r}×{r} uint8 frames in)")
         frames = torch.zeros(2, r, r, 3, dtype=torch.uint8)
-        _onnx(FramesEncoder(models.encoder), (frames,), ["frames"], ["embedding"], tmp / "encoder.onnx", {"frames"})
+        _onnx(FramesEncoder(models.encoder), (frames,), ["frames"], ["embedding"], tmp / ENCODER_FILE, {"frames"})
         echo(f"export: {len(heads)} region head{'s' if len(heads) > 1 else ''} ({', '.join(heads)})")
         two = lambda n: torch.zeros(2, n)  # noqa: E731
         args = (torch.tensor(0), two(e), two(3), two(3), two(3), two(hd), two(hd))
         _onnx(StackedHeads([models.head(n) for n in heads]), args, ["head", *HEAD_INPUTS],
-              ["logits", "value", "h_out", "c_out"], tmp / "heads.onnx", set(HEAD_INPUTS))
-        selector_entry: dict[str, Any] = {"kind": None, "file": None, "regions": None}
+              ["logits", "value", "h_out", "c_out"], tmp / HEADS_FILE, set(HEAD_INPUTS))
+        selector_entry = SelectorInfo()
         if selector is not None:
-            selector_entry = {"kind": selector.kind, "regions": list(selector.region_names)}
+            regions = list(selector.region_names)
             if selector.kind == "knn":
-                selector_entry.update(file="selector.npz", k=selector.k)
-                np.savez(tmp / "selector.npz", bank=selector.bank.numpy().astype(np.float32),
+                selector_entry = SelectorInfo("knn", KNN_FILE, regions, k=int(selector.k))
+                np.savez(tmp / KNN_FILE, bank=selector.bank.numpy().astype(np.float32),
                          labels=selector.labels.numpy().astype(np.int64), k=np.int64(selector.k))
             elif selector.kind == "mlp":
-                selector_entry.update(file="selector.onnx", input="embedding")
-                _onnx(MLPScores(selector), (torch.zeros(2, e),), ["embedding"], ["scores"], tmp / "selector.onnx",
+                selector_entry = SelectorInfo("mlp", SELECTOR_ONNX_FILE, regions, input="embedding")
+                _onnx(MLPScores(selector), (torch.zeros(2, e),), ["embedding"], ["scores"], tmp / SELECTOR_ONNX_FILE,
                       {"embedding"})
             else:
-                selector_entry.update(file="selector.onnx", input="frames")
-                _onnx(CNNScores(selector), (frames,), ["frames"], ["scores"], tmp / "selector.onnx", {"frames"})
+                selector_entry = SelectorInfo(selector.kind, SELECTOR_ONNX_FILE, regions, input="frames")
+                _onnx(CNNScores(selector), (frames,), ["frames"], ["scores"], tmp / SELECTOR_ONNX_FILE, {"frames"})
             echo(f"export: the {selector.kind} selector over {len(selector.region_names)} regions")
         any_goal = graph is not None
         if any_goal:
-            (tmp / "graph.json").write_text(json.dumps(graph.to_json(), indent=1) + "\n")
+            (tmp / GRAPH_FILE).write_text(json.dumps(graph.to_json(), indent=1) + "\n")
             echo(f"export: the region graph and the goal tables ({len(world.grid.positions)} cells)")
             # ignore: mypy matches **arrays against savez's allow_pickle: bool (no key is called that)
-            np.savez(tmp / "goals.npz", **goal_tables(world, graph))  # type: ignore[arg-type]
+            np.savez(tmp / GOALS_FILE, **goal_tables(world, graph))  # type: ignore[arg-type]
         task, agent = world.task, world.task.agent
         x, y, theta = world.poses_xyt[world.start_pose]
         files = {p.name: sha256_of(p) for p in sorted(tmp.iterdir())}
-        manifest = {
-            "format": BUNDLE_FORMAT, "version": BUNDLE_VERSION,
-            "written": datetime.datetime.now().isoformat(timespec="seconds"),
-            "distnav_version": distnav.__version__, "distnav_commit": _commit(), "torch_version": torch.__version__,
-            **(run or {}),
-            "task": {"name": task.name, "hash": task_hash(world),
-                     "goal": [float(v) for v in world.goal_xyt],  # as the heads observed it: θ in radians
-                     "start": [float(x), float(y), float(np.rad2deg(theta))],  # as reset(start=) takes it: θ°
-                     "angles": "goal: radians (the heads' input); start: degrees (Navigator.reset's start)"},
-            "training_task": to_dict(task),
-            "camera": {"resolution": r, "fov_deg": agent.fov_deg, "camera_height": agent.camera_height,
-                       "step": agent.step, "turn_deg": agent.turn_deg, "radius": agent.radius,
-                       "height": agent.height, "frame": "(H, W, 3) uint8 RGB, row 0 at the top"},
-            "actions": list(ACTION_NAMES),
-            "model": {"embedding_dim": e, "hidden_dim": hd, "head_last_action": cfg.head_last_action,
-                      "goal_frame": cfg.goal_frame, "goal_format": cfg.goal_format or "cartesian",
-                      "goal_scale": cfg.goal_scale},
-            "heads": heads, "selector": selector_entry,
-            "vote": {"smooth_k": int(smooth_k), "switch_rule": switch_rule},
-            "any_goal": any_goal, "files": files,
-        }
-        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
+        manifest = Manifest(
+            written=datetime.datetime.now().isoformat(timespec="seconds"), distnav_version=distnav.__version__,
+            distnav_commit=_commit(), torch_version=torch.__version__, run=dict(run or {}),
+            task=TaskInfo(name=task.name, hash=task_hash(world),
+                          goal=[float(v) for v in world.goal_xyt],  # as the heads observed it: θ in radians
+                          start=[float(x), float(y), float(np.rad2deg(theta))]),  # as reset(start=) takes it: θ°
+            training_task=to_dict(task),
+            camera=Camera(resolution=r, fov_deg=agent.fov_deg, camera_height=agent.camera_height, step=agent.step,
+                          turn_deg=agent.turn_deg, radius=agent.radius, height=agent.height),
+            actions=list(ACTION_NAMES),
+            model=ModelInfo(embedding_dim=e, hidden_dim=hd, head_last_action=cfg.head_last_action,
+                            goal_frame=cfg.goal_frame, goal_format=cfg.goal_format or "cartesian",
+                            goal_scale=cfg.goal_scale),
+            heads=heads, selector=selector_entry, vote=Vote(smooth_k=int(smooth_k), switch_rule=switch_rule),
+            any_goal=any_goal, files=files)
+        (tmp / MANIFEST).write_text(json.dumps(manifest.to_json(), indent=1) + "\n")
         sizes = {p.name: p.stat().st_size for p in sorted(tmp.iterdir())}
         if out.exists():  # --force: the old bundle goes only once the new one is complete
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))

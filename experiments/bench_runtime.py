@@ -99,9 +99,9 @@ def time_runtime(folder: Path, frames) -> dict:
     from distnav_runtime import Navigator
 
     robot = Navigator.load(folder, threads=1)
-    robot.reset(start=robot.bundle.manifest["task"]["start"])
+    robot.reset(start=robot.bundle.manifest.task.start)
     bundle = robot.bundle
-    hd = int(bundle.manifest["model"]["hidden_dim"])
+    hd = int(bundle.manifest.model.hidden_dim)
     inputs = {"goal": np.zeros((1, 3), np.float32), "last_action": np.zeros((1, 3), np.float32),
               "pose": np.zeros((1, 3), np.float32), "h": np.zeros((1, hd), np.float32), "c": np.zeros((1, hd), np.float32)}
     return _timed(frames, bundle.embed, bundle.select, lambda e: bundle.act(0, {**inputs, "embedding": e}),
@@ -116,7 +116,7 @@ import numpy as np
 nav = Navigator.load(sys.argv[1], threads=1)
 loaded = time.perf_counter() - t
 r = nav.bundle.resolution
-nav.reset(start=nav.bundle.manifest["task"]["start"])
+nav.reset(start=nav.bundle.manifest.task.start)
 for _ in range(50):
     nav.act(np.zeros((r, r, 3), np.uint8))
 # VmHWM, the peak resident size of this process's memory map (ru_maxrss would count the forking parent's peak)

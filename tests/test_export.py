@@ -189,6 +189,25 @@ def test_a_damaged_or_foreign_bundle_is_one_clear_error(task, bundle, tmp_path):
     assert_error(["evaluate", "--task", 1, "--bundle", bundle, "--trials", "1"], "manifest.json", "does not match")
 
 
+def test_the_manifest_is_typed_and_reads_back_as_written(bundle, tmp_path):
+    from distnav_runtime.manifest import Manifest
+
+    data = json.loads((bundle / MANIFEST).read_text())
+    typed = Manifest.from_json(data, str(bundle / MANIFEST))
+    assert typed.to_json() == data  # the layout of bundle version 1, entry for entry
+    assert typed.selector.kind == "knn" and typed.selector.file in typed.files and typed.region_names == typed.heads
+    assert typed.camera.resolution == data["camera"]["resolution"] and typed.task.goal == data["task"]["goal"]
+    for broken, needle in [({k: v for k, v in data.items() if k != "vote"}, "no 'vote' entry"),
+                           ({**data, "camera": []}, "'camera' entry is not a dict"),
+                           ({**data, "model": {"hidden_dim": 8}}, "'model' entry lacks a field"),
+                           ({**data, "files": {}}, "lists no files")]:
+        bad = tmp_path / f"bad-{len(needle)}"
+        shutil.copytree(bundle, bad)
+        (bad / MANIFEST).write_text(json.dumps(broken))
+        with pytest.raises(BundleError, match=needle):
+            Navigator.load(bad)
+
+
 def test_export_never_overwrites_a_bundle_unless_forced(anygoal_run, bundle):
     before = (bundle / MANIFEST).read_text()
     assert_error(["export", "--run", anygoal_run, "--out", bundle], str(bundle), "--force")

@@ -28,13 +28,13 @@ def bundle_world(bundle: Bundle, task: Any) -> World:
     """The world of ``task`` (its scene, start and goal) with the bundle's agent and regions; a bundle exported
     for another task is one DistnavError."""
     where = bundle.folder / MANIFEST
-    trained = from_dict(TaskConfig, bundle.manifest["training_task"], f"{where}: training_task")
+    trained = from_dict(TaskConfig, bundle.manifest.training_task, f"{where}: training_task")
     wanted = load_task(task)
     run_task = dataclasses.replace(wanted, agent=trained.agent, regions=trained.regions,
                                    route_regions=trained.route_regions)
     world = World.load(run_task)
-    if task_hash(world) != bundle.manifest["task"]["hash"]:
-        raise DistnavError(f"{where}: exported from a run trained on {bundle.manifest['task']['name']}, which does "
+    if task_hash(world) != bundle.manifest.task.hash:
+        raise DistnavError(f"{where}: exported from a run trained on {bundle.manifest.task.name}, which does "
                            f"not match the task given ({run_task.source or run_task.name}): the scene, start or goal differ")
     return world
 
@@ -46,9 +46,8 @@ class BundlePolicy:
         self.bundle = bundle if isinstance(bundle, Bundle) else Bundle.load(bundle)
         self.name = f"bundle {self.bundle.folder.name}"
         self.sample, self.seed = bool(sample), int(seed)
-        selector = self.bundle.manifest["selector"]
-        self.has_selector = selector["kind"] is not None
-        self.region_names = list(selector["regions"] or self.bundle.manifest["heads"])
+        self.has_selector = self.bundle.manifest.selector.kind is not None
+        self.region_names = self.bundle.manifest.region_names
         self.reset(1)
 
     def reset(self, batch: int, seed: int | None = None, start=None) -> None:

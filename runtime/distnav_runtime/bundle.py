@@ -29,11 +29,11 @@ import numpy as np
 from distnav_runtime.errors import BundleError
 from distnav_runtime.goals import TableResolver
 from distnav_runtime.graph import RegionGraph
+from distnav_runtime.manifest import (BUNDLE_FORMAT, BUNDLE_VERSION, ENCODER_FILE, GOALS_FILE, GRAPH_FILE, HEADS_FILE,
+                                      MANIFEST, Manifest)
 
-BUNDLE_FORMAT = "distnav-navigator-bundle"
-BUNDLE_VERSION = 1
-"""Version of the bundle layout; a runtime reads only its own."""
-MANIFEST = "manifest.json"
+__all__ = ["BUNDLE_FORMAT", "BUNDLE_VERSION", "MANIFEST", "HEAD_INPUTS", "Bundle", "Manifest", "knn_predict",
+           "read_manifest", "sha256_of"]
 HEAD_INPUTS = ("embedding", "goal", "last_action", "pose", "h", "c")
 """The heads graph's inputs after the head index, in order (a graph may drop those its heads do not read)."""
 
@@ -46,8 +46,9 @@ def sha256_of(path: Path) -> str:
     return digest.hexdigest()
 
 
-def read_manifest(folder: str | Path) -> dict:
-    """The bundle's manifest, its format and version checked, every listed file present with its sha256."""
+def read_manifest(folder: str | Path) -> Manifest:
+    """The bundle's manifest (distnav_runtime.manifest), its format, version and entries checked, every listed file
+    present with its sha256."""
     folder = Path(folder)
     path = folder / MANIFEST
     try:
@@ -56,15 +57,8 @@ def read_manifest(folder: str | Path) -> dict:
         raise BundleError(f"{folder}: not a navigator bundle (no {MANIFEST}; write one with `distnav export`)") from None
     except (OSError, json.JSONDecodeError) as err:
         raise BundleError(f"{path}: cannot read the manifest ({err})") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != BUNDLE_FORMAT:
-        raise BundleError(f"{path}: not a distnav navigator bundle manifest")
-    if manifest.get("version") != BUNDLE_VERSION:
-        raise BundleError(f"{path}: bundle version {manifest.get('version')}, this runtime reads version "
-                          f"{BUNDLE_VERSION}: export the run again with this distnav")
-    files = manifest.get("files")
-    if not isinstance(files, dict) or not files:
-        raise BundleError(f"{path}: the manifest lists no files")
-    for name, expected in files.items():
+    typed = Manifest.from_json(manifest, str(path))
+    for name, expected in typed.files.items():
         file = folder / name
         if Path(name).is_absolute() or ".." in Path(name).parts:
             raise BundleError(f"{path}: file {name!r} lies outside the bundle")
@@ -73,7 +67,7 @@ def read_manifest(folder: str | Path) -> dict:
         if sha256_of(file) != expected:
             raise BundleError(f"{file}: its sha256 differs from the manifest's: the file was changed or damaged; "
                               "export the run again")
-    return manifest
+    return typed
 
 
 @dataclass
@@ -81,7 +75,7 @@ class Bundle:
     """A loaded bundle: its manifest, the ONNX sessions, the selector's data and, any-goal, the planner's."""
 
     folder: Path
-    manifest: dict
+    manifest: Manifest
     encoder: Any
     """onnxruntime.InferenceSession of encoder.onnx."""
     heads: Any
@@ -100,9 +94,6 @@ class Bundle:
 
         folder = Path(folder)
         manifest = read_manifest(folder)
-        for key in ("camera", "actions", "heads", "selector", "vote", "model", "task"):
-            if key not in manifest:
-                raise BundleError(f"{folder / MANIFEST}: no {key!r} entry")
         options = ort.SessionOptions()
         options.intra_op_num_threads = int(threads)
         options.inter_op_num_threads = 1
@@ -110,28 +101,30 @@ class Bundle:
         def session(name: str):
             return ort.InferenceSession(str(folder / name), options, providers=["CPUExecutionProvider"])
 
-        heads = session("heads.onnx")
+        heads = session(HEADS_FILE)
         names = [i.name for i in heads.get_inputs()]
-        selector_info = manifest["selector"]
+        selector_info = manifest.selector
         selector = None
-        if selector_info["kind"] == "knn":
-            with np.load(folder / selector_info["file"]) as data:
+        if selector_info.kind is not None and selector_info.file is None:
+            raise BundleError(f"{folder / MANIFEST}: its {selector_info.kind} selector names no file")
+        if selector_info.kind == "knn":
+            with np.load(folder / str(selector_info.file)) as data:
                 selector = {"bank": data["bank"].astype(np.float32), "labels": data["labels"].astype(np.int64),
                             "k": int(data["k"])}
-        elif selector_info["kind"] is not None:
-            selector = session(selector_info["file"])
+        elif selector_info.kind is not None:
+            selector = session(str(selector_info.file))
         graph = resolver = None
-        if manifest.get("any_goal"):
-            graph = RegionGraph.read(folder / "graph.json")
-            with np.load(folder / "goals.npz") as data:
+        if manifest.any_goal:
+            graph = RegionGraph.read(folder / GRAPH_FILE)
+            with np.load(folder / GOALS_FILE) as data:
                 resolver = TableResolver(graph, data["positions"], data["cell_region"], data["door_costs"],
                                          float(data["step"]))
-        return cls(folder, manifest, session("encoder.onnx"), heads, tuple(n for n in HEAD_INPUTS if n in names),
+        return cls(folder, manifest, session(ENCODER_FILE), heads, tuple(n for n in HEAD_INPUTS if n in names),
                    selector, graph, resolver)
 
     @property
     def resolution(self) -> int:
-        return int(self.manifest["camera"]["resolution"])
+        return int(self.manifest.camera.resolution)
 
     def embed(self, frames: np.ndarray) -> np.ndarray:
         """(B, H, W, 3) uint8 → (B, E) float32."""
@@ -139,11 +132,11 @@ class Bundle:
 
     def select(self, embedding: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """(B,) index into the selector's regions (zeros for a one-head bundle)."""
-        kind = self.manifest["selector"]["kind"]
+        kind = self.manifest.selector.kind
         if kind is None:
             return np.zeros(len(embedding), dtype=np.int64)
         if kind == "knn":
-            return knn_predict(self.selector, embedding, len(self.manifest["selector"]["regions"]))
+            return knn_predict(self.selector, embedding, len(self.manifest.region_names))
         feed = {self.selector.get_inputs()[0].name: frames if kind == "cnn" else embedding}
         return np.argmax(self.selector.run(None, feed)[0], axis=1)
 

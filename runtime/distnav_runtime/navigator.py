@@ -42,14 +42,14 @@ class Navigator:
         one. Several navigators may share one bundle (its sessions), each its own robot."""
         self.bundle = bundle
         manifest = bundle.manifest
-        self.actions = list(manifest["actions"])
-        self.head_names = list(manifest["heads"])
-        self.region_names = list(manifest["selector"]["regions"] or self.head_names)
+        self.actions = list(manifest.actions)
+        self.head_names = list(manifest.heads)
+        self.region_names = manifest.region_names
         self._head_of = [self.head_names.index(n) for n in self.region_names]
-        self.smooth_k = int(manifest["vote"]["smooth_k"])
-        self.switch_rule = manifest["vote"]["switch_rule"]
-        self.robot_frame = manifest["model"]["goal_frame"] == "robot"
-        self.hidden_dim = int(manifest["model"]["hidden_dim"])
+        self.smooth_k = int(manifest.vote.smooth_k)
+        self.switch_rule = manifest.vote.switch_rule
+        self.robot_frame = manifest.model.goal_frame == "robot"
+        self.hidden_dim = int(manifest.model.hidden_dim)
         self.sample, self.seed = bool(sample), int(seed)
         self.planner = (GoalPlanner(bundle.graph, bundle.resolver)
                         if bundle.graph is not None and bundle.resolver is not None else None)  # any-goal bundles
@@ -65,7 +65,7 @@ class Navigator:
         """A new episode. ``goal``: a pose (x, y metres, θ degrees, as the task YAML writes it), a region name
         (any-goal bundles), or None: the task's goal. ``start``: the robot's pose (x, y, θ°) in the same frame,
         from which its pose is dead-reckoned (needed by bundles whose heads read the goal relative to the robot)."""
-        task_goal = self.bundle.manifest["task"]["goal"]
+        task_goal = self.bundle.manifest.task.goal
         if isinstance(goal, str) and self.planner is None:
             raise ConfigError(f"a room goal ({goal!r}) needs a bundle exported from a run trained with --goals any")
         if goal is None:  # the goal the heads were trained on, as the env observes it (radians)
