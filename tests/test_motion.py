@@ -233,19 +233,32 @@ def test_bad_motion_options_exit_2_in_one_line(task_path):
         NavEnv(task_path, motion="continuous").reset(options={"pose": (0.05, 1.4, 0.0)})
 
 
-def test_a_run_trains_under_noisy_continuous_motion_and_says_so(task_path, tmp_path):
-    from conftest import TINY_TRAIN, run
-    from distnav.runs import read_run_config
-    from distnav.train_config import train_options
+def test_a_run_under_noisy_continuous_motion_gives_its_workers_that_robot_and_says_so(task_path):
+    """What `distnav train --motion continuous --actuation-noise gaussian --noise-multiplier 0.5` configures: its
+    workers' envs move so (distnav.train.worker.make_envs), and its train_options (each evaluation row's record)
+    name it. (A run end to end under noise: the CLI's bad-input test and test_evaluate_cli's noisy evaluation.)"""
+    import time
 
-    out = tmp_path / "noisy"
-    code, output = run("train", "--task", task_path, "--out", out, "--motion", "continuous", "--actuation-noise",
-                       "gaussian", "--noise-multiplier", "0.5", *TINY_TRAIN)
-    assert code == 0, output
-    cfg, _, _ = read_run_config(out)
-    assert (cfg.motion, cfg.actuation_noise, cfg.noise_multiplier) == ("continuous", "gaussian", 0.5)
+    from distnav.config import load_task
+    from distnav.train.worker import WorkerSpec, make_envs
+    from distnav.train_config import profile_config, train_options
+
+    cfg = profile_config("shaped", task=str(task_path), motion="continuous", actuation_noise="gaussian",
+                         noise_multiplier=0.5, envs_per_worker=2)
+    cfg.validate()
+    task = load_task(str(task_path))
+    envs = make_envs(WorkerSpec(0, "room_a", 0, "room_a", task, cfg, time.time()))
+    try:
+        assert all(env.continuous and env._motion is not None for env in envs)
+        assert envs[0]._motion.noise.name == "gaussian" and envs[0]._motion.multiplier == 0.5
+        _, info = envs[0].reset(seed=0)
+        _, _, _, _, info = envs[0].step(0)
+        assert "pose_estimate" in info  # what the worker's heads read (distnav.train.rollout._pose)
+    finally:
+        for env in envs:
+            env.close()
     options = train_options(cfg)
-    assert "--motion continuous" in options and "--actuation-noise gaussian" in options
+    assert {"--motion continuous", "--actuation-noise gaussian", "--noise-multiplier 0.5"} <= set(options)
 
 
 def test_without_the_cache_the_camera_renders_where_the_robot_truly_stands(task_path):
@@ -260,3 +273,15 @@ def test_without_the_cache_the_camera_renders_where_the_robot_truly_stands(task_
         assert not np.array_equal(obs["image"], lattice_view)  # not the nearest lattice pose's view
     finally:
         live.close()
+
+
+def test_a_run_trains_under_noisy_continuous_motion(task_path, tmp_path):
+    from conftest import TINY_TRAIN, run
+    from distnav.runs import read_run_config
+
+    out = tmp_path / "noisy"
+    code, output = run("train", "--task", task_path, "--out", out, "--motion", "continuous", "--actuation-noise",
+                       "robot", "--handoff-episodes", "0", *TINY_TRAIN)
+    assert code == 0, output
+    cfg, _, _ = read_run_config(out)
+    assert (cfg.motion, cfg.actuation_noise) == ("continuous", "robot")
