@@ -154,16 +154,23 @@ class HandoffValidator:
 
     @torch.no_grad()
     def run(self, models: RegionModels) -> dict[str, tuple[int, int]]:
-        """{handoff key: (successes, episodes)} of ``models`` (every handoff, in :attr:`jobs` order)."""
+        """{handoff key: (successes, episodes)} of ``models`` (every handoff, in :attr:`jobs` order), on one thread:
+        the trainer validates while its workers train, and two threads on the two cores they use took 4× as
+        long (Task 2's start → goal, 16 episodes: 24 s against 6 s, measured side by side) and slowed them."""
         generator = torch.Generator().manual_seed(self.seed)
         out: dict[str, tuple[int, int]] = {}
-        for head, envs in self.envs.items():
-            jobs = [j for j in self.jobs if j.head == head]
-            plays = [(j.key, int(s), g) for j in jobs for s, g in zip(j.starts, j.goals)]
-            wins = _play(models, head, envs[: len(plays)], plays, generator)
-            for job in jobs:
-                won = [w for (key, _, _), w in zip(plays, wins) if key == job.key]
-                out[job.key] = (int(sum(won)), len(won))
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            for head, envs in self.envs.items():
+                jobs = [j for j in self.jobs if j.head == head]
+                plays = [(j.key, int(s), g) for j in jobs for s, g in zip(j.starts, j.goals)]
+                wins = _play(models, head, envs[: len(plays)], plays, generator)
+                for job in jobs:
+                    won = [w for (key, _, _), w in zip(plays, wins) if key == job.key]
+                    out[job.key] = (int(sum(won)), len(won))
+        finally:
+            torch.set_num_threads(threads)
         return out
 
     def close(self) -> None:
