@@ -50,6 +50,8 @@ ROWS: tuple[Row, ...] = (
     Row("1", "A3C, sparse, seed 1", "table2", "task1.json", "runs/reproduce/task1/sparse/a3c-s1"),
     Row("1", "regional, sparse, seed 2", "table2", "task1.json", "runs/reproduce/task1/sparse/regional-s2"),
     Row("1", "A3C, sparse, seed 2", "table2", "task1.json", "runs/reproduce/task1/sparse/a3c-s2"),
+    Row("1", "regional, sparse, seed 3", "table2", "task1.json", "runs/reproduce/task1/sparse/regional-s3"),
+    Row("1", "A3C, sparse, seed 3", "table2", "task1.json", "runs/reproduce/task1/sparse/a3c-s3"),
     Row("2", "regional, sparse, seed 1", "table2", "task2.json", "runs/reproduce/task2/sparse/regional-s1"),
     Row("2", "A3C, sparse, seed 1", "table2", "task2.json", "runs/reproduce/task2/sparse/a3c-s1"),
     Row("2", "regional, sparse, seed 2", "table2", "task2.json", "runs/reproduce/task2/sparse/regional-s2"),
