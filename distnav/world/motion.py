@@ -44,7 +44,7 @@ from typing import Callable
 
 import numpy as np
 
-from distnav.config import ACTUATION_NOISE, MOTIONS, EnvOptions
+from distnav.config import ACTUATION_NOISE, EnvOptions
 from distnav.errors import ConfigError
 from distnav.world.grid import FORWARD, LEFT, RASTER_RES, RIGHT, Grid
 
@@ -107,7 +107,6 @@ NOISE_MODELS: dict[str, NoiseModel] = {
 """The actuation noise models by name (``--actuation-noise``; their names are distnav.config.ACTUATION_NOISE); see the
 module docstring for their sources."""
 assert tuple(NOISE_MODELS) == ACTUATION_NOISE
-__all__ = ["MOTIONS", "NOISE_MODELS", "Motion", "NoiseModel", "Step", "check_motion", "dead_reckon", "nearest_pose"]
 TRUNCATE = 3.0
 """Every draw is truncated at this many σ (habitat-sim's truncation)."""
 LEAST = 0.05
@@ -119,12 +118,6 @@ def noise_model(name: str, where: str = "actuation_noise") -> NoiseModel:
     if name not in NOISE_MODELS:
         raise ConfigError(f"{where}: {name!r} is not one of {', '.join(map(repr, NOISE_MODELS))}")
     return NOISE_MODELS[name]
-
-
-def check_multiplier(value: float, where: str = "noise_multiplier") -> float:
-    """``value`` if it is a finite number ≥ 0, else one ConfigError."""
-    EnvOptions(motion="continuous", noise_multiplier=value).validate(where.rpartition("noise_multiplier")[0])
-    return float(value)
 
 
 def check_motion(motion: str, actuation_noise: str, multiplier: float, where: str = "") -> None:
@@ -158,8 +151,9 @@ class Motion:
         self.grid = grid
         self.step_length = float(step)
         self.turn = math.radians(turn_deg)
-        self.noise = noise if isinstance(noise, NoiseModel) else noise_model(noise)
-        self.multiplier = check_multiplier(multiplier)
+        check_motion("continuous", "none" if isinstance(noise, NoiseModel) else noise, multiplier)
+        self.noise = noise if isinstance(noise, NoiseModel) else NOISE_MODELS[noise]
+        self.multiplier = float(multiplier)
 
     # ---------------------------------------------------------------------------------------- noise
     def _draw(self, g: Gaussian, scale: float, rng: np.random.Generator, least: float | None = None) -> float:
