@@ -1,0 +1,146 @@
+"""experiments/results/robustness/REPORT.md, generated from the robustness study's evaluation JSON files
+(experiments.robustness: one ``task<N>-<model>-<x>.json`` a condition) and, for the multiplier-0 check, the lattice
+evaluation of the same runs (experiments/results/task<N>.json). Load, decide, render, as the main report does; no
+number is typed by hand."""
+
+from __future__ import annotations
+
+import datetime
+from dataclasses import dataclass
+from pathlib import Path
+
+from experiments.matrix import RESULTS, run_parts
+from experiments.report.load import commit, machine, read_json, read_results
+from experiments.robustness import BASELINE_CONDITIONS, CONDITIONS, NOISE_VARIANT, SEEDS, TARGET, Condition
+
+TARGET_SUCCESS = 0.95
+"""Issue 43's route target: trained with noise, at the gaussian model's multiplier 1, over 200 trials."""
+
+
+@dataclass(frozen=True)
+class Row:
+    """One run under every condition it was evaluated in."""
+
+    run: str
+    method: str
+    trained: str
+    """'lattice' or the noise it was trained under."""
+    seed: str
+    entry: dict
+    """Its evaluation row of any condition (frames, minutes, machine: the same in all)."""
+    cells: dict[str, dict]
+    """Condition name → its evaluation row."""
+
+
+def load(results: Path, task: str) -> list[Row]:
+    """The task's runs, one Row each, in the order the study lists them; [] without results."""
+    by_run: dict[str, dict[str, dict]] = {}
+    for condition in CONDITIONS:
+        data = read_json(Path(results) / f"task{task}-{condition.name}.json")
+        for entry in (data or {}).get("runs", {}).values():
+            by_run.setdefault(entry["run"], {})[condition.name] = entry
+    rows = []
+    for run, cells in by_run.items():
+        profile, method, seed = run_parts(run)
+        trained = "gaussian × 1" if profile.endswith("-" + NOISE_VARIANT) else "lattice"
+        rows.append(Row(run, method, trained, seed, next(iter(cells.values())), cells))
+    return sorted(rows, key=lambda r: (r.trained != "lattice", r.method != "regional", r.seed))
+
+
+def percent(entry: dict | None) -> str:
+    if entry is None:
+        return "–"
+    return f"{100 * entry['successes'] / entry['trials']:.1f} %"
+
+
+def cell(entry: dict | None) -> str:
+    """'success · SPL (m) · hits a trial' of one evaluation row."""
+    if entry is None:
+        return "–"
+    spl = entry.get("spl_metres", entry["spl"])
+    hits = entry.get("avg_collisions")
+    return f"{entry['successes']}/{entry['trials']} · {spl:.2f} · {'–' if hits is None else f'{hits:.1f}'}"
+
+
+def target_lines(task: str, rows: list[Row]) -> list[str]:
+    """Issue 43's route target, per noise-trained seed, and the lattice-trained runs under the same noise."""
+    out = []
+    trained = [r for r in rows if r.trained != "lattice" and TARGET.name in r.cells]
+    for row in trained:
+        entry = row.cells[TARGET.name]
+        rate = entry["successes"] / entry["trials"]
+        verdict = "meets" if rate >= TARGET_SUCCESS else "misses"
+        out.append(f"- Trained under gaussian noise (seed {row.seed}, {frames(row.entry)} frames), evaluated at "
+                   f"{TARGET.name}: {entry['successes']}/{entry['trials']} = {percent(entry)}, SPL (m) "
+                   f"{entry['spl_metres']:.2f}: {verdict} the target of ≥ {100 * TARGET_SUCCESS:.0f} %.")
+    for row in (r for r in rows if r.trained == "lattice" and TARGET.name in r.cells):
+        entry = row.cells[TARGET.name]
+        out.append(f"- {row.method} trained on the lattice (seed {row.seed}) at {TARGET.name}: "
+                   f"{entry['successes']}/{entry['trials']} = {percent(entry)}.")
+    return out
+
+
+def zero_noise_lines(results: Path, task: str, rows: list[Row]) -> list[str]:
+    """Multiplier 0 beside the lattice: continuous motion without noise visits the lattice's poses, so a run's rate
+    there should be its lattice evaluation's (experiments/results/task<N>.json, from the task's start) up to the
+    trials drawn."""
+    lattice = read_results(Path(results).parent, task)
+    if lattice is None:
+        return []
+    by_run = {e["run"]: e for e in lattice["runs"].values() if isinstance(e, dict) and "run" in e}
+    zero = Condition("gaussian", 0.0).name
+    pairs = [f"{row.method} seed {row.seed} {percent(row.cells[zero])} against {percent(by_run[row.run])}"
+             for row in rows if zero in row.cells and row.run in by_run]
+    return [f"- Multiplier 0 against the lattice evaluation (REPORT.md's Table II): {'; '.join(pairs)}."] if pairs else []
+
+
+def frames(entry: dict) -> str:
+    value = entry.get("frames")
+    return "–" if value is None else f"{int(value):,}"
+
+
+def minutes(entry: dict) -> str:
+    value = entry.get("train_minutes")
+    return "–" if value is None else f"{value:.1f}"
+
+
+def task_lines(results: Path, task: str, rows: list[Row]) -> list[str]:
+    names = [c.name for c in CONDITIONS]
+    lines = [f"## Task {task}", "",
+             "Each cell: successes/trials · SPL (m) · hits a trial (blocked or shortened moves), from the task's start.",
+             "", "| method | trained | seed | frames | minutes | " + " | ".join(names) + " |",
+             "|---|---|---|---|---|" + "---|" * len(names)]
+    for row in rows:
+        lines.append(f"| {row.method} | {row.trained} | {row.seed} | {frames(row.entry)} | {minutes(row.entry)} | "
+                     + " | ".join(cell(row.cells.get(name)) for name in names) + " |")
+    machines = sorted({r.entry["machine"]["cpu"] for r in rows if isinstance(r.entry.get("machine"), dict)})
+    lines += ["", f"Trained on: {', '.join(machines) or 'not recorded'}.", "",
+              *target_lines(task, rows), *zero_noise_lines(results, task, rows), ""]
+    return lines
+
+
+def write_robustness_report(results: Path = RESULTS / "robustness") -> Path:
+    from experiments.report import write_lines
+
+    results = Path(results)
+    sections = []
+    for task in SEEDS:
+        rows = load(results, task)
+        if rows:
+            sections += task_lines(results, task, rows)
+    if not sections:
+        raise FileNotFoundError(f"{results}: no robustness results to report (run `python -m experiments.robustness`)")
+    baseline = ", ".join(c.name for c in BASELINE_CONDITIONS)
+    lines = ["# distnav: route policies under actuation and odometry noise", "",
+             f"Generated by `python -m experiments.robustness` on {datetime.date.today().isoformat()}, commit "
+             f"{commit()}.", "", f"Generated on: {machine()}.", "",
+             "Every evaluation moves the robot continuously (`--motion continuous`, distnav/world/motion.py): a "
+             "forward and a turn are perturbed by the noise model at the multiplier the column names (`gaussian`: "
+             "RoboTHOR's σ as fractions of the step and turn; `robot`: the LoCoBot figures habitat-sim ships, with "
+             "their systematic drift; docs/environment.md), a move that meets an obstacle stops at contact and "
+             "counts a hit, and the image is the cached view nearest the true pose. Multiplier 0 is continuous "
+             "motion without noise. The route policies read the goal in the building's frame and no pose, so the "
+             "noise reaches them through what they see and where they stand; runs trained under noise were "
+             f"trained at gaussian × 1 on the frames of their lattice twin. A3C baselines: {baseline} only.", "",
+             *sections]
+    return write_lines(results / "REPORT.md", lines)

@@ -1,0 +1,72 @@
+"""The robustness study (experiments/robustness.py): its conditions reach `distnav evaluate` as its motion options,
+an evaluated run is kept, and its report is generated from the condition files and says where the target is met."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from experiments import robustness
+from experiments.report.robustness import write_robustness_report
+
+
+def row(run: str, successes: int, trials: int = 200, **extra) -> dict:
+    return {"run": run, "successes": successes, "trials": trials, "success_rate": successes / trials, "spl": 0.8,
+            "spl_metres": 0.9, "avg_collisions": 1.25, "frames": 1_700_800, "train_minutes": 24.4,
+            "machine": {"cpu": "AMD EPYC", "cores": 2}, **extra}
+
+
+def write(path: Path, settings: dict, *rows: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"settings": settings, "runs": {r["run"]: r for r in rows}}))
+
+
+LATTICE = "runs/reproduce/task2/sparse/regional-s2"
+NOISY = "runs/reproduce/task2/sparse-gaussian/regional-s2"
+A3C = "runs/reproduce/task2/sparse/a3c-s2"
+
+
+def test_a_condition_is_evaluated_under_its_motion_and_recorded_as_such():
+    condition = robustness.Condition("robot", 0.5)
+    assert condition.name == "robot-0.5"
+    assert condition.options() == ["--motion", "continuous", "--actuation-noise", "robot", "--noise-multiplier", "0.5"]
+    recorded = condition.settings(200).recorded()
+    assert recorded["motion"] == "continuous" and recorded["actuation_noise"] == "robot"
+    assert recorded["noise_multiplier"] == 0.5 and recorded["trials"] == 200
+    specs = robustness.study("2")
+    noisy = [spec for spec, _ in specs if spec.variant == robustness.NOISE_VARIANT]
+    assert {str(spec.path) for spec in noisy} == {NOISY, NOISY.replace("-s2", "-s3")}
+    assert all(spec.extra == robustness.NOISE_TRAINING for spec in noisy)
+    assert all(conditions == robustness.BASELINE_CONDITIONS for spec, conditions in specs if spec.method == "a3c")
+
+
+def test_evaluate_skips_what_is_evaluated_and_passes_the_motion(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(robustness.reproduce.RunDir, "is_trained", lambda self: "s2" in str(self.root))
+    monkeypatch.setattr(robustness.reproduce, "fingerprint", lambda run: "same")
+    monkeypatch.setattr(robustness.reproduce, "distnav_merged", lambda out, *args, finish: calls.append((out, args)))
+    done = robustness.CONDITIONS[0]  # evaluated already with these settings and this checkpoint: kept
+    write(robustness.condition_json(tmp_path, "2", done), done.settings(200).recorded(),
+          *(row(run, 200, fingerprint="same") for run in (LATTICE, NOISY)))
+    robustness.evaluate("2", 200, tmp_path)
+    assert [out.name for out, _ in calls] == [f"task2-{c.name}.json" for c in robustness.CONDITIONS[1:]]
+    out, args = calls[1]  # gaussian × 1: the A3C baseline too
+    assert args[args.index("--noise-multiplier") + 1] == "1" and args[args.index("--actuation-noise") + 1] == "gaussian"
+    assert [args[i + 1] for i, a in enumerate(args) if a == "--run"] == [LATTICE, A3C, NOISY]
+    assert "s3" not in " ".join(str(a) for _, args in calls for a in args)  # untrained: not evaluated
+
+
+def test_the_report_says_which_noise_trained_seed_meets_the_target(tmp_path):
+    folder = tmp_path / "robustness"
+    for condition in robustness.CONDITIONS:
+        rows = [row(LATTICE, 180), row(NOISY, 196 if condition == robustness.TARGET else 150)]
+        if condition in robustness.BASELINE_CONDITIONS:
+            rows.append(row(A3C, 0, avg_collisions=None))
+        write(robustness.condition_json(folder, "2", condition), condition.settings(200).recorded(), *rows)
+    write(tmp_path / "task2.json", {}, row(LATTICE, 100, trials=100))
+    text = write_robustness_report(folder).read_text()
+    assert "| regional | lattice | 2 | 1,700,800 | 24.4 | 180/200 · 0.90 · 1.2 |" in text
+    assert "| a3c | lattice | 2 | 1,700,800 | 24.4 | – | – | 0/200 · 0.90 · – |" in text
+    assert "gaussian-1: 196/200 = 98.0 %, SPL (m) 0.90: meets the target of ≥ 95 %" in text
+    assert "regional seed 2 90.0 % against 100.0 %" in text  # multiplier 0 beside the lattice's Table II
+    assert "Task 1" not in text  # no results: no section
