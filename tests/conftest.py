@@ -17,6 +17,18 @@ TINY_TRAIN = ["--max-frames", "120", "--envs-per-worker", "2", "--n-steps", "10"
               "--max-episode-steps", "60", "--checkpoint-interval", "600"]
 """`distnav train` options of a run that takes a few seconds on a tiny task."""
 
+SMALL_DECODER = {"model.decoder_resolution": 8}
+"""TrainConfig values of the learning tests' runs: their 32² images reconstructed at 8² instead of 32² — at 32² the
+decoder's last two transposed convolutions are most of a tiny run's compute (a tiny room learnt in half the time
+and, on its one deterministic worker, in fewer frames)."""
+
+
+def pytest_collection_modifyitems(items):
+    """The tests marked slow (each a training on a frame budget, mypy, two ranks) run first: `make test` hands
+    the xdist workers one test at a time (--maxschedchunk 1), so the long ones start at once and the short ones
+    fill in around them, instead of one worker ending the suite alone on a long test drawn last."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # stable: the rest keep their order
+
 
 @pytest.fixture(autouse=True)
 def _isolated_cache(tmp_path_factory, monkeypatch):

@@ -270,6 +270,7 @@ def test_an_any_goal_run_drops_the_decoder_unless_told_and_a_route_run_keeps_it(
     assert trained[0].method == ("regional" if aux else "regional-noaux")  # the default folder says which
 
 
+@pytest.mark.slow
 def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tmp_path):
     """Door episodes only (inside_share 0): the west room's head must learn to cross east, the east room's to
     cross west — the two directions of one door, told apart by the goal input, on a frame budget."""

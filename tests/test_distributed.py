@@ -118,6 +118,7 @@ def test_the_ranks_changes_are_summed_or_averaged():
         assert head0 == [10.0] * 2 and head1 == [20.0] * 2, (mode, rank)  # a head trained on one rank reaches both
 
 
+@pytest.mark.slow
 def test_two_ranks_train_one_run_that_evaluates_and_resumes_on_one(task, tmp_path):
     out = tmp_path / "run"
     proc = torchrun("--task", task, "--out", out, "--max-frames", 1500, *OPTIONS)
@@ -139,6 +140,7 @@ def test_two_ranks_train_one_run_that_evaluates_and_resumes_on_one(task, tmp_pat
     assert code == 0 and "frame budget" in output, output
 
 
+@pytest.mark.slow
 def test_two_ranks_keep_the_frame_budget_within_one_update_per_worker(task, tmp_path):
     """Each rank learns the others' frames only at a synchronisation (every 2 s here): between two it trains its
     share of the frames left, so the run ends within one update per worker of its budget, not one interval."""
@@ -165,6 +167,7 @@ def _rank_process(rank: int, parent: int) -> int | None:
     return None
 
 
+@pytest.mark.slow
 def test_a_killed_rank_stops_the_other_which_saves_and_names_it(task, tmp_path):
     out = tmp_path / "run"
     proc = torchrun("--task", task, "--out", out, "--max-frames", 10**8, *OPTIONS, launch=True)

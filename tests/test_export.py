@@ -137,6 +137,7 @@ def test_task1_parity_on_a_recorded_walk(tmp_path):
     assert_parity(compare_navigators(nav, Navigator.load(tmp_path / "b"), trajectory, task_goal=world.goal_xyt), 1)
 
 
+@pytest.mark.slow
 def test_task3_any_goal_parity_on_a_recorded_walk(tmp_path):
     """Task 3 (12 regions, any goal, goals relative to the robot), an MLP selector: the same choices."""
     world = load_world(3, 64)

@@ -15,6 +15,7 @@ from distnav.train.progress import progress_line
 from distnav.train.runlog import ROLLING, RunLog
 from distnav.train.schedule import choose_head
 from distnav.train.trainer import train
+from conftest import SMALL_DECODER
 from scenes import tiny_two_rooms_task
 
 
@@ -133,10 +134,11 @@ def test_the_progress_line_shows_each_heads_weakest_handoff(task_path, tmp_path)
     assert "west 0 ep - door 50%" in line and "east 0 ep -" in line and "east 0 ep - door" not in line
 
 
+@pytest.mark.slow
 def test_a_tiny_two_room_run_learns_its_door_and_keeps_the_best_validated_weights(task_path, tmp_path):
     out = tmp_path / "run"
     # One worker serving both rooms in turn: one process, so the same seed learns the same way every time.
-    result = train(config(task_path, out, max_frames=40_000, stop_handoffs=0.9, stop_window=2, workers=1))
+    result = train(config(task_path, out, max_frames=40_000, stop_handoffs=0.9, stop_window=2, workers=1, **SMALL_DECODER))
     rows = read_handoffs(out)
     by_frames: dict[int, list[float]] = {}
     for row in rows:

@@ -29,6 +29,7 @@ def test_ruff_finds_nothing():
     assert done.returncode == 0, done.stdout + done.stderr
 
 
+@pytest.mark.slow
 def test_mypy_finds_nothing(tmp_path):
     """mypy over [tool.mypy]'s files, with its settings; a cache of its own (a cold run: ~40 s on 2 cores)."""
     if importlib.util.find_spec("mypy") is None:

@@ -11,7 +11,7 @@ import time
 import pytest
 import torch
 
-from conftest import run
+from conftest import SMALL_DECODER, run
 from distnav.config import load_task
 from distnav.env import load_world
 from distnav.errors import ConfigError
@@ -131,12 +131,13 @@ def test_ppo_options_out_of_range_are_one_line_and_unknown_algos_are_refused(tas
     assert train_options(profile_config("shaped", algo="ppo", gae_lambda=1.0)) == ["--algo ppo", "--gae-lambda 1.0"]
 
 
+@pytest.mark.slow
 def test_a_tiny_room_is_learned_with_ppo_within_a_frame_budget(task, tmp_path):
     _, path = task
     cfg = profile_config("paper", task=str(path), out=str(tmp_path / "run"), envs_per_worker=4, n_steps=10,
                          max_episode_steps=15, progress_interval=60.0, tensorboard=False, precision="fp32",
                          algo="ppo", ppo_epochs=2, ppo_minibatches=1, max_frames=12_000, validate_every=1_000,
-                         handoff_episodes=8, stop_handoffs=0.85, stop_window=2)
+                         handoff_episodes=8, stop_handoffs=0.85, stop_window=2, **SMALL_DECODER)
     result = train(cfg)
     # Learnt (7 of the 8 validation episodes, twice in a row) before the budget: the run stopped on it.
     assert result.status == "budget" and "every handoff ≥ 85%" in result.reason, result.summary()

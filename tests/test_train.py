@@ -27,6 +27,7 @@ from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.supervisor import handle_messages
 from distnav.train.trainer import train
 from distnav.train.worker import WorkerSpec, run_worker
+from conftest import SMALL_DECODER
 from scenes import tiny_task, two_rooms, write_task
 
 
@@ -48,9 +49,10 @@ def read_rows(run_dir) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_a_tiny_region_is_learned_within_a_frame_budget(task_path, tmp_path):
-    result = train(small(task_path, tmp_path / "run", max_frames=30_000))
-    assert result.status == "budget" and result.frames >= 30_000
+    result = train(small(task_path, tmp_path / "run", max_frames=20_000, **SMALL_DECODER))
+    assert result.status == "budget" and result.frames >= 20_000
     rows = read_rows(tmp_path / "run")
     first = [int(r["success"]) for r in rows[:100]]
     last = [int(r["success"]) for r in rows[-100:]]

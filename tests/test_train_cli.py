@@ -45,6 +45,7 @@ def rows_of(run_dir) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path, tmp_path):
     regional, a3c = tmp_path / "regional", tmp_path / "a3c"
     # An episode budget (per region): every region trains, whichever worker starts first.
