@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from experiments import robustness
+from experiments import conditions, robustness
 from experiments.report.robustness import write_robustness_report
 
 
@@ -27,17 +27,17 @@ A3C = "runs/reproduce/task2/sparse/a3c-s2"
 
 
 def test_a_condition_is_evaluated_under_its_motion_and_recorded_as_such():
-    condition = robustness.Condition("robot", 0.5)
+    condition = conditions.Condition("robot", 0.5)
     assert condition.name == "robot-0.5"
     assert condition.options() == ["--motion", "continuous", "--actuation-noise", "robot", "--noise-multiplier", "0.5"]
     recorded = condition.settings(200).recorded()
     assert recorded["motion"] == "continuous" and recorded["actuation_noise"] == "robot"
     assert recorded["noise_multiplier"] == 0.5 and recorded["trials"] == 200
-    specs = robustness.study("2")
-    noisy = [spec for spec, _ in specs if spec.variant == robustness.NOISE_VARIANT]
+    specs = conditions.study("2")
+    noisy = [spec for spec, _ in specs if spec.variant == conditions.NOISE_VARIANT]
     assert {str(spec.path) for spec in noisy} == {NOISY, NOISY.replace("-s2", "-s3")}
-    assert all(spec.extra == robustness.NOISE_TRAINING for spec in noisy)
-    assert all(conditions == robustness.BASELINE_CONDITIONS for spec, conditions in specs if spec.method == "a3c")
+    assert all(spec.extra == conditions.NOISE_TRAINING for spec in noisy)
+    assert all(kept == conditions.BASELINE_CONDITIONS for spec, kept in specs if spec.method == "a3c")
 
 
 def test_evaluate_skips_what_is_evaluated_and_passes_the_motion(tmp_path, monkeypatch):
@@ -45,11 +45,11 @@ def test_evaluate_skips_what_is_evaluated_and_passes_the_motion(tmp_path, monkey
     monkeypatch.setattr(robustness.reproduce.RunDir, "is_trained", lambda self: "s2" in str(self.root))
     monkeypatch.setattr(robustness.reproduce, "fingerprint", lambda run: "same")
     monkeypatch.setattr(robustness.reproduce, "distnav_merged", lambda out, *args, finish: calls.append((out, args)))
-    done = robustness.CONDITIONS[0]  # evaluated already with these settings and this checkpoint: kept
-    write(robustness.condition_json(tmp_path, "2", done), done.settings(200).recorded(),
+    done = conditions.CONDITIONS[0]  # evaluated already with these settings and this checkpoint: kept
+    write(conditions.condition_json(tmp_path, "2", done), done.settings(200).recorded(),
           *(row(run, 200, fingerprint="same") for run in (LATTICE, NOISY)))
     robustness.evaluate("2", 200, tmp_path)
-    assert [out.name for out, _ in calls] == [f"task2-{c.name}.json" for c in robustness.CONDITIONS[1:]]
+    assert [out.name for out, _ in calls] == [f"task2-{c.name}.json" for c in conditions.CONDITIONS[1:]]
     out, args = calls[1]  # gaussian × 1: the A3C baseline too
     assert args[args.index("--noise-multiplier") + 1] == "1" and args[args.index("--actuation-noise") + 1] == "gaussian"
     assert [args[i + 1] for i, a in enumerate(args) if a == "--run"] == [LATTICE, A3C, NOISY]
@@ -58,11 +58,11 @@ def test_evaluate_skips_what_is_evaluated_and_passes_the_motion(tmp_path, monkey
 
 def test_the_report_says_which_noise_trained_seed_meets_the_target(tmp_path):
     folder = tmp_path / "robustness"
-    for condition in robustness.CONDITIONS:
-        rows = [row(LATTICE, 180), row(NOISY, 196 if condition == robustness.TARGET else 150)]
-        if condition in robustness.BASELINE_CONDITIONS:
+    for condition in conditions.CONDITIONS:
+        rows = [row(LATTICE, 180), row(NOISY, 196 if condition == conditions.TARGET else 150)]
+        if condition in conditions.BASELINE_CONDITIONS:
             rows.append(row(A3C, 0, avg_collisions=None))
-        write(robustness.condition_json(folder, "2", condition), condition.settings(200).recorded(), *rows)
+        write(conditions.condition_json(folder, "2", condition), condition.settings(200).recorded(), *rows)
     write(tmp_path / "task2.json", {}, row(LATTICE, 100, trials=100))
     text = write_robustness_report(folder).read_text()
     assert "| regional | lattice | 2 | 1,700,800 | 24.4 | 180/200 · 0.90 · 1.2 |" in text

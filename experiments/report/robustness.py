@@ -11,7 +11,7 @@ from pathlib import Path
 
 from experiments.matrix import RESULTS, run_parts
 from experiments.report.load import commit, machine, read_json, read_results
-from experiments.robustness import BASELINE_CONDITIONS, CONDITIONS, NOISE_VARIANT, SEEDS, TARGET, Condition
+from experiments.conditions import BASELINE_CONDITIONS, CONDITIONS, NOISE_VARIANT, SEEDS, TARGET, Condition
 
 TARGET_SUCCESS = 0.95
 """Issue 43's route target: trained with noise, at the gaussian model's multiplier 1, over 200 trials."""

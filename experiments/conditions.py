@@ -1,0 +1,63 @@
+"""The robustness study's spec (experiments/robustness.py runs it, experiments/report/robustness.py reports it):
+the conditions it evaluates under, the runs it evaluates, and where each condition's results go."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from distnav.nav import SMOOTH_K
+from distnav.nav.settings import EvaluationSettings
+from experiments.matrix import RunSpec
+
+ROOT = Path("runs/reproduce")
+NOISE_VARIANT = "gaussian"
+"""The reproduce variant of the runs trained under noise: the gaussian model at multiplier 1."""
+NOISE_TRAINING = ("--motion", "continuous", "--actuation-noise", "gaussian")
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One evaluation condition: a noise model at a multiplier, under continuous motion."""
+
+    model: str
+    multiplier: float
+
+    @property
+    def name(self) -> str:
+        return f"{self.model}-{self.multiplier:g}"
+
+    def settings(self, trials: int, smooth_k: int = SMOOTH_K) -> EvaluationSettings:
+        return EvaluationSettings(trials=trials, smooth_k=smooth_k, starts="task", motion="continuous",
+                                  actuation_noise=self.model, noise_multiplier=self.multiplier)
+
+    def options(self) -> list[str]:
+        return ["--motion", "continuous", "--actuation-noise", self.model, "--noise-multiplier", f"{self.multiplier:g}"]
+
+
+CONDITIONS = (Condition("gaussian", 0.0), Condition("gaussian", 0.5), Condition("gaussian", 1.0),
+              Condition("gaussian", 2.0), Condition("robot", 0.5), Condition("robot", 1.0))
+"""Every condition the regional runs are evaluated under: multiplier 0 is continuous motion without noise (the
+lattice's poses: its rows must equal the lattice evaluation's), 1 the model's own figures."""
+BASELINE_CONDITIONS = (Condition("gaussian", 1.0), Condition("robot", 1.0))
+"""The A3C baselines' conditions (a trial that fails takes all of its 1,000 steps: the costly rows)."""
+TARGET = Condition("gaussian", 1.0)
+"""Where issue 43's target is read: trained with noise, evaluated at the gaussian model's multiplier 1."""
+SEEDS = {"1": (3,), "2": (2, 3)}
+"""The seeds of each task's sparse rows trained on this machine (their lattice twins are REPORT.md's)."""
+BUDGETS = {"1": "1600000", "2": "1700000"}
+"""Each task's frame budget: the lattice rows' own, so a noise run gets the frames its lattice twin had."""
+
+
+def study(task: str) -> list[tuple[RunSpec, tuple[Condition, ...]]]:
+    """(run, its conditions) of a task: the lattice regional and A3C runs and the regional runs trained under noise."""
+    runs: list[tuple[RunSpec, tuple[Condition, ...]]] = []
+    for seed in SEEDS[task]:
+        runs.append((RunSpec(task, "sparse", "regional", seed, ROOT), CONDITIONS))
+        runs.append((RunSpec(task, "sparse", "a3c", seed, ROOT), BASELINE_CONDITIONS))
+        runs.append((RunSpec(task, "sparse", "regional", seed, ROOT, NOISE_VARIANT, NOISE_TRAINING), CONDITIONS))
+    return runs
+
+
+def condition_json(results: Path, task: str, condition: Condition) -> Path:
+    return Path(results) / f"task{task}-{condition.name}.json"
