@@ -29,18 +29,26 @@ from pathlib import Path
 from experiments import reproduce
 from experiments.common import exit_status, run_stages
 from experiments.conditions import BUDGETS, CONDITIONS, NOISE_VARIANT, SEEDS, condition_json, study
-from experiments.matrix import RESULTS
+from experiments.matrix import RESULTS, RunSpec
 from experiments.report.robustness import write_robustness_report
 
 OUT = RESULTS / "robustness"
 STAGES = ("train", "evaluate", "report")
 
 
+def finished(spec: RunSpec, task: str) -> bool:
+    """Whether ``spec`` has trained its task's budget (a run still training is not evaluated)."""
+    done = reproduce.trained_frames(spec.path)
+    return done is not None and done >= int(BUDGETS[task])
+
+
 def evaluate(task: str, trials: int, results: Path) -> None:
-    """Each condition's evaluation of the task's trained runs that have not been evaluated under it with this
+    """Each condition's evaluation of the task's runs that have trained their budget and have not been evaluated under it with this
     checkpoint and selector (the reproduce engine's rule), merged into its JSON."""
     results.mkdir(parents=True, exist_ok=True)
-    trained = [(spec, conditions) for spec, conditions in study(task) if reproduce.RunDir(spec.path).is_trained()]
+    trained = [(spec, conditions) for spec, conditions in study(task) if finished(spec, task)]
+    for spec, _ in trained:
+        reproduce.build_db(spec)  # its selector, unless one newer than its checkpoint is there
     for condition in CONDITIONS:
         runs = [spec.path for spec, conditions in trained if condition in conditions]
         out = condition_json(results, task, condition)

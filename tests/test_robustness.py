@@ -42,18 +42,22 @@ def test_a_condition_is_evaluated_under_its_motion_and_recorded_as_such():
 
 def test_evaluate_skips_what_is_evaluated_and_passes_the_motion(tmp_path, monkeypatch):
     calls = []
-    monkeypatch.setattr(robustness.reproduce.RunDir, "is_trained", lambda self: "s2" in str(self.root))
+    frames = {LATTICE: 1_700_800, A3C: 1_700_800, NOISY: 1_700_800, NOISY.replace("-s2", "-s3"): 900_000}
+    monkeypatch.setattr(robustness.reproduce, "trained_frames", lambda run: frames.get(str(run)))
+    monkeypatch.setattr(robustness.reproduce, "build_db", lambda spec: calls.append(("db", str(spec.path))))
     monkeypatch.setattr(robustness.reproduce, "fingerprint", lambda run: "same")
     monkeypatch.setattr(robustness.reproduce, "distnav_merged", lambda out, *args, finish: calls.append((out, args)))
     done = conditions.CONDITIONS[0]  # evaluated already with these settings and this checkpoint: kept
     write(conditions.condition_json(tmp_path, "2", done), done.settings(200).recorded(),
           *(row(run, 200, fingerprint="same") for run in (LATTICE, NOISY)))
     robustness.evaluate("2", 200, tmp_path)
+    assert [path for db, path in calls[:3]] == [LATTICE, A3C, NOISY]  # still training (s3): not evaluated
+    calls[:3] = []
     assert [out.name for out, _ in calls] == [f"task2-{c.name}.json" for c in conditions.CONDITIONS[1:]]
     out, args = calls[1]  # gaussian × 1: the A3C baseline too
     assert args[args.index("--noise-multiplier") + 1] == "1" and args[args.index("--actuation-noise") + 1] == "gaussian"
     assert [args[i + 1] for i, a in enumerate(args) if a == "--run"] == [LATTICE, A3C, NOISY]
-    assert "s3" not in " ".join(str(a) for _, args in calls for a in args)  # untrained: not evaluated
+    assert "s3" not in " ".join(str(a) for _, args in calls for a in args)
 
 
 def test_the_report_says_which_noise_trained_seed_meets_the_target(tmp_path):
