@@ -50,12 +50,14 @@ BUDGETS = {"1": "1600000", "2": "1700000"}
 
 
 def study(task: str) -> list[tuple[RunSpec, tuple[Condition, ...]]]:
-    """(run, its conditions) of a task: the lattice regional and A3C runs and the regional runs trained under noise."""
+    """(run, its conditions) of a task: regional and A3C, trained on the lattice and trained under noise (a run not
+    trained yet is skipped by the evaluation; the train stage trains the noise runs)."""
     runs: list[tuple[RunSpec, tuple[Condition, ...]]] = []
     for seed in SEEDS[task]:
         runs.append((RunSpec(task, "sparse", "regional", seed, ROOT), CONDITIONS))
         runs.append((RunSpec(task, "sparse", "a3c", seed, ROOT), BASELINE_CONDITIONS))
         runs.append((RunSpec(task, "sparse", "regional", seed, ROOT, NOISE_VARIANT, NOISE_TRAINING), CONDITIONS))
+        runs.append((RunSpec(task, "sparse", "a3c", seed, ROOT, NOISE_VARIANT, NOISE_TRAINING), BASELINE_CONDITIONS))
     return runs
 
 

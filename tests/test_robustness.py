@@ -34,7 +34,7 @@ def test_a_condition_is_evaluated_under_its_motion_and_recorded_as_such():
     assert recorded["motion"] == "continuous" and recorded["actuation_noise"] == "robot"
     assert recorded["noise_multiplier"] == 0.5 and recorded["trials"] == 200
     specs = conditions.study("2")
-    noisy = [spec for spec, _ in specs if spec.variant == conditions.NOISE_VARIANT]
+    noisy = [spec for spec, _ in specs if spec.variant == conditions.NOISE_VARIANT and spec.method == "regional"]
     assert {str(spec.path) for spec in noisy} == {NOISY, NOISY.replace("-s2", "-s3")}
     assert all(spec.extra == conditions.NOISE_TRAINING for spec in noisy)
     assert all(kept == conditions.BASELINE_CONDITIONS for spec, kept in specs if spec.method == "a3c")
@@ -71,6 +71,6 @@ def test_the_report_says_which_noise_trained_seed_meets_the_target(tmp_path):
     text = write_robustness_report(folder).read_text()
     assert "| regional | lattice | 2 | 1,700,800 | 24.4 | 180/200 · 0.90 · 1.2 |" in text
     assert "| a3c | lattice | 2 | 1,700,800 | 24.4 | – | – | 0/200 · 0.90 · – |" in text
-    assert "gaussian-1: 196/200 = 98.0 %, SPL (m) 0.90: meets the target of ≥ 95 %" in text
+    assert "regional trained under gaussian noise (seed 2, 1,700,800 frames), at gaussian-1: 196/200 = 98.0 %, SPL (m) 0.90: meets the target of ≥ 95 %" in text
     assert "regional seed 2 90.0 % against 100.0 %" in text  # multiplier 0 beside the lattice's Table II
     assert "Task 1" not in text  # no results: no section

@@ -70,7 +70,7 @@ def target_lines(task: str, rows: list[Row]) -> list[str]:
         entry = row.cells[TARGET.name]
         rate = entry["successes"] / entry["trials"]
         verdict = "meets" if rate >= TARGET_SUCCESS else "misses"
-        out.append(f"- Trained under gaussian noise (seed {row.seed}, {frames(row.entry)} frames), evaluated at "
+        out.append(f"- {row.method} trained under gaussian noise (seed {row.seed}, {frames(row.entry)} frames), at "
                    f"{TARGET.name}: {entry['successes']}/{entry['trials']} = {percent(entry)}, SPL (m) "
                    f"{entry['spl_metres']:.2f}: {verdict} the target of ≥ {100 * TARGET_SUCCESS:.0f} %.")
     for row in (r for r in rows if r.trained == "lattice" and TARGET.name in r.cells):
