@@ -56,7 +56,7 @@ def episodes(task, count, seed, min_actions, out):
 @motion_options
 @backend_option
 def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_steps, seed, greedy, video_path, motion,
-             actuation_noise, noise_multiplier, backend):
+             actuation_noise, noise_multiplier, relocalise, backend):
     """Walk one episode with a run's navigator: print the plan over the region graph, each region entered, the
     result. A run trained with --goals any goes anywhere; a route-trained run takes --goal poses only."""
     import numpy as np
@@ -66,9 +66,11 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
     from distnav.nav.metrics import summarize
     from distnav.nav.navigator import Navigator
     from distnav.nav.plan import plan_route
+    from distnav.nav.settings import check_relocalise
     from distnav.nav.trials import metres_to_goal, trial_result
     from distnav.runs import open_run
 
+    check_relocalise(motion, relocalise)
     if (to_region is None) == (goal is None):
         raise ConfigError("navigate: give exactly one of --to REGION or --goal X Y")
     if from_region is not None and start is not None:
@@ -91,7 +93,7 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
         target = tuple(goal) if heading is None else (goal[0], goal[1], heading)
         nav_goal = list(goal) + ([] if goal_heading is None else [goal_heading])
     obs, info = env.reset(options={"pose": start_pose, "goal": target})
-    nav = Navigator.from_run(trained, sample=not greedy, seed=seed)
+    nav = Navigator.from_run(trained, sample=not greedy, seed=seed, relocalise=relocalise)
     x, y, theta = info["pose"]
     nav.reset(goal=nav_goal, start=(x, y, float(np.rad2deg(theta))))
     graph = world.graph
@@ -133,6 +135,11 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
                f"SPL {row['spl']:.2f}; {trial.walked_metres:.1f} m walked, {trial.shortest_metres:.1f} m at best, "
                f"SPL (m) {row['spl_metres']:.2f}), {trial.collisions} hits, ended in {info['region']} "
                f"{trial.final_distance} actions from the goal")
+    if env.continuous:  # what the navigator believed at the end, against where the robot was
+        believed, true = nav.pose[0], np.asarray(info["pose"])
+        click.echo(f"pose at the end: believed ({believed[0]:.2f}, {believed[1]:.2f}), true ({true[0]:.2f}, "
+                   f"{true[1]:.2f}): {float(np.hypot(*(believed[:2] - true[:2]))):.2f} m apart"
+                   f"{' (re-localised)' if relocalise else ' (dead reckoning)'}")
     if video_path is not None:
         from distnav.nav import video
 

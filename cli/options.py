@@ -22,8 +22,11 @@ AGENT_FIELDS = tuple(f.name for f in dataclasses.fields(AgentConfig))
 
 
 def motion_options(func):
-    """--motion, --actuation-noise and --noise-multiplier of an evaluation or a walk (distnav.world.motion): the
-    robot the trials move, whatever the run was trained with."""
+    """--motion, --actuation-noise, --noise-multiplier and --relocalise of an evaluation or a walk
+    (distnav.world.motion): the robot the trials move, whatever the run was trained with."""
+    func = click.option("--relocalise", is_flag=True,
+                        help="With --motion continuous: correct the dead-reckoned pose every step from the run's "
+                             "embedding database (what heads that read the goal relative to the robot use).")(func)
     func = click.option("--noise-multiplier", type=float, default=PAPER_ENV.noise_multiplier, show_default=True,
                         help="With --motion continuous: scales the actuation and odometry noise (0: noiseless).")(func)
     func = click.option("--actuation-noise", type=click.Choice(ACTUATION_NOISE), default=PAPER_ENV.actuation_noise,

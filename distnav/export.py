@@ -11,7 +11,9 @@ The bundle's layout is :mod:`distnav_runtime.bundle`'s. The graphs come from tor
 * the selector: the kNN's unit database embeddings and labels as ``.npz``, the MLP (its input
   normalisation inside) or the CNN (raw frames in) as ONNX;
 * any-goal runs add the region graph and, for every free cell, its region and the actions from each door
-  of its region to it (what the planner needs to plan to a pose goal; distnav.nav.goals.GoalResolver).
+  of its region to it (what the planner needs to plan to a pose goal; distnav.nav.goals.GoalResolver);
+* a run with an embedding database (``distnav build-db``) adds its embeddings and poses, which the runtime
+  re-localises with (distnav_runtime.relocalise).
 
 The decoder stays out (navigation never reads it). The bundle is written to a temporary folder beside
 ``out`` and renamed into place: an interrupted export leaves no half bundle, and an existing one stays
@@ -45,11 +47,12 @@ from distnav.errors import DistnavError
 from distnav.io import write_failure
 from distnav.model import RegionHead, images_to_tensor
 from distnav.nav import RESET, SMOOTH_K
+from distnav.nav.database import load_database
 from distnav.nav.goals import GoalResolver
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run, task_hash
 from distnav_runtime.bundle import HEAD_INPUTS, sha256_of
-from distnav_runtime.manifest import (ENCODER_FILE, GOALS_FILE, GRAPH_FILE, HEADS_FILE, KNN_FILE, MANIFEST,
+from distnav_runtime.manifest import (DATABASE_FILE, ENCODER_FILE, GOALS_FILE, GRAPH_FILE, HEADS_FILE, KNN_FILE, MANIFEST,
                                       SELECTOR_ONNX_FILE, Camera, Manifest, ModelInfo, SelectorInfo, TaskInfo, Vote)
 
 MAX_BATCH = 4096
@@ -195,17 +198,24 @@ def export_bundle(run: str | Path | TrainedRun, out: str | Path, *, force: bool 
     graph = None
     if trained.any_goal and selector is not None:
         graph = trained.folder.read_graph() if trained.folder.graph.is_file() else trained.world.graph
+    database = None
+    if trained.folder.embeddings.is_file():  # re-localisation's views (checked as the selector is)
+        db = load_database(trained.folder.embeddings, scene_hash=trained.checkpoint.task_hash,
+                           encoder_sha256=encoder_digest(models.encoder))
+        database = (db.embeddings, db.poses)
     return write_bundle(out, models, selector, trained.world, graph=graph, force=force, smooth_k=smooth_k,
                         switch_rule=switch_rule, run={"run": str(trained.run_dir), "method": trained.method},
-                        echo=echo)
+                        echo=echo, database=database)
 
 
 def write_bundle(out: str | Path, models, selector, world, *, graph=None, force: bool = False,
                  smooth_k: int = SMOOTH_K, switch_rule: str = RESET, run: dict | None = None,
-                 echo: Callable[[str], None] | None = None) -> ExportResult:
+                 echo: Callable[[str], None] | None = None,
+                 database: tuple[np.ndarray, np.ndarray] | None = None) -> ExportResult:
     """The bundle of a navigator made of ``models`` (a RegionModels), ``selector`` (None: one head) acting in
     ``world``; ``graph`` (a RegionGraph) makes it an any-goal bundle that plans over it. ``run``: where the
-    models came from, for the manifest."""
+    models came from, for the manifest. ``database``: the embedding database's (N, E) embeddings and (N, 3)
+    poses, which the runtime re-localises with (None: the bundle has none)."""
     echo = echo or (lambda _: None)
     out = Path(out)
     if out.exists() and not force:
@@ -246,6 +256,11 @@ def write_bundle(out: str | Path, models, selector, world, *, graph=None, force:
             echo(f"export: the region graph and the goal tables ({len(world.grid.positions)} cells)")
             # ignore: mypy matches **arrays against savez's allow_pickle: bool (no key is called that)
             np.savez(tmp / GOALS_FILE, **goal_tables(world, graph))  # type: ignore[arg-type]
+        if database is not None:
+            embeddings, poses = database
+            echo(f"export: the embedding database ({len(poses)} views), for re-localisation")
+            np.savez(tmp / DATABASE_FILE, embeddings=np.asarray(embeddings, np.float32),
+                     poses=np.asarray(poses, np.float32))
         task, agent = world.task, world.task.agent
         x, y, theta = world.poses_xyt[world.start_pose]
         files = {p.name: sha256_of(p) for p in sorted(tmp.iterdir())}

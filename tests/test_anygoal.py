@@ -206,8 +206,11 @@ def test_navigate_prints_the_plan_and_refuses_bad_goals_in_one_line(rooms_run):
     assert re.search(r"\d+ actions \(\d+ at best, SPL [\d.]+; [\d.]+ m walked, [\d.]+ m at best, SPL \(m\) [\d.]+\)",
                      result), result
     code, out = run("navigate", "--run", rooms_run, "--from", "room_a", "--to", "room_b", "--max-steps", "30",
-                    "--motion", "continuous", "--actuation-noise", "gaussian")
+                    "--motion", "continuous", "--actuation-noise", "robot", "--relocalise")
     assert code == 0 and re.search(r"(success|failure): \d+ actions", out), out
+    assert re.search(r"pose at the end: believed \([-\d.]+, [-\d.]+\), true \([-\d.]+, [-\d.]+\): [\d.]+ m apart "
+                     r"\(re-localised\)", out), out
+    assert_error(["navigate", "--run", rooms_run, "--to", "room_b", "--relocalise"], "needs --motion continuous")
     assert_error(["navigate", "--run", rooms_run, "--to", "attic"], "no region named 'attic'")
     assert_error(["navigate", "--run", rooms_run, "--goal", "3.0", "0.4"], "inside an obstacle or off the floor")
     assert_error(["navigate", "--run", rooms_run, "--to", "room_b", "--goal", "1", "1"], "exactly one of")

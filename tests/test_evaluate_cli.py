@@ -363,6 +363,13 @@ def test_evaluate_under_continuous_noisy_motion_records_it(trained, tmp_path):
                        "--json", lattice)
     assert code == 0, output
     assert "motion" not in json.loads(lattice.read_text())["settings"]
+    relocalised = tmp_path / "relocalised.json"  # the run's own database corrects each robot's pose
+    code, output = run("evaluate", "--task", task, "--run", regional, "--trials", "2", "--max-steps", "20",
+                       "--motion", "continuous", "--actuation-noise", "robot", "--relocalise", "--json", relocalised)
+    assert code == 0, output
+    assert json.loads(relocalised.read_text())["settings"]["relocalise"] is True
+    assert_error(["evaluate", "--task", task, "--run", regional, "--relocalise"], "--relocalise",
+                 "needs --motion continuous")
     assert_error(["evaluate", "--task", task, "--run", regional, "--actuation-noise", "gaussian"],
                  "actuation_noise", "needs motion 'continuous'")
     assert_error(["evaluate", "--task", task, "--run", regional, "--motion", "continuous", "--noise-multiplier",

@@ -24,12 +24,14 @@ from distnav.errors import DistnavError
 from distnav.export import write_bundle
 from distnav.model import RegionModels
 from distnav.nav.bundle import compare_navigators, record_trajectory
+from distnav.nav.database import build_database, model_embed_fn
 from distnav.nav.goals import GoalPlanner, GoalResolver
 from distnav.nav.navigator import Navigator as TorchNavigator
 from distnav.nav.selector import CNNSelector, MLPSelector
 from distnav.runs import open_run
 from distnav_runtime import BundleError, Navigator
 from distnav_runtime.bundle import MANIFEST
+from distnav_runtime.relocalise import Relocaliser
 
 STEPS = 200
 
@@ -57,7 +59,8 @@ def bundle(anygoal_run, tmp_path_factory):
 def test_the_bundle_holds_the_graphs_the_selector_the_plan_and_a_manifest_of_hashes(task, bundle):
     manifest = json.loads((bundle / MANIFEST).read_text())
     assert sorted(p.name for p in bundle.iterdir()) == sorted([MANIFEST, *manifest["files"]])
-    assert set(manifest["files"]) == {"encoder.onnx", "heads.onnx", "selector.npz", "graph.json", "goals.npz"}
+    assert set(manifest["files"]) == {"encoder.onnx", "heads.onnx", "selector.npz", "graph.json", "goals.npz",
+                                      "database.npz"}  # the run has its database (build-db): re-localisation
     assert manifest["any_goal"] and manifest["selector"]["kind"] == "knn"
     assert manifest["actions"] == ["forward", "left", "right"]
     agent = load_task(task).agent
@@ -135,6 +138,31 @@ def test_task1_parity_on_a_recorded_walk(tmp_path):
     write_bundle(tmp_path / "b", models, selector, world)
     nav = TorchNavigator(models, selector, sample=False)
     assert_parity(compare_navigators(nav, Navigator.load(tmp_path / "b"), trajectory, task_goal=world.goal_xyt), 1)
+
+
+def test_relocalising_navigators_agree_on_a_noisy_walk(tmp_path):
+    """Task 1 under the robot model's noise, goals relative to the robot: both navigators dead-reckon the noisy
+    odometry and re-localise from one database (the bundle's database.npz): the same poses and choices."""
+    world = load_world(1, 64)
+    noisy = {"motion": "continuous", "actuation_noise": "robot"}
+    trajectory = record_trajectory(world, STEPS, seed=4, motion=noisy)
+    models = random_models(world, "robot")
+    db = build_database(world, model_embed_fn(models), tmp_path / "db.h5", progress=False)
+    selector = MLPSelector(list(world.region_names), epochs=30).fit(torch.as_tensor(db.embeddings), db.regions)
+    write_bundle(tmp_path / "b", models, selector, world, database=(db.embeddings, db.poses))
+    relocaliser = Relocaliser(db.embeddings, db.poses)
+    nav = TorchNavigator(models, selector, sample=False, relocaliser=relocaliser)
+    robot = Navigator.load(tmp_path / "b", relocalise=True)
+    parity = compare_navigators(nav, robot, trajectory, task_goal=world.goal_xyt)
+    assert_parity(parity, 1)
+    assert parity.max_pose_diff <= 1e-3, parity
+    relocalised = robot.pose.copy()  # the correction did act: dead reckoning alone ends elsewhere
+    plain = TorchNavigator(models, selector, sample=False)
+    compare_navigators(plain, Navigator.load(tmp_path / "b"), trajectory, task_goal=world.goal_xyt)
+    assert float(np.hypot(*(relocalised[:2] - plain.pose[0, :2]))) > 0.05
+    with pytest.raises(BundleError, match="no embedding database to re-localise with"):
+        write_bundle(tmp_path / "c", models, selector, world)
+        Navigator.load(tmp_path / "c", relocalise=True)
 
 
 @pytest.mark.slow

@@ -42,8 +42,9 @@ def bundle_world(bundle: Bundle, task: Any) -> World:
 class BundlePolicy:
     """The runtime's navigators, one per trial (see the module docstring)."""
 
-    def __init__(self, bundle: Bundle | str | Path, *, sample: bool = True, seed: int = 0):
+    def __init__(self, bundle: Bundle | str | Path, *, sample: bool = True, seed: int = 0, relocalise: bool = False):
         self.bundle = bundle if isinstance(bundle, Bundle) else Bundle.load(bundle)
+        self.relocalise = bool(relocalise)
         self.name = f"bundle {self.bundle.folder.name}"
         self.sample, self.seed = bool(sample), int(seed)
         self.has_selector = self.bundle.manifest.selector.kind is not None
@@ -52,7 +53,8 @@ class BundlePolicy:
 
     def reset(self, batch: int, seed: int | None = None, start=None) -> None:
         seed = self.seed if seed is None else int(seed)
-        self.robots = [Navigator(self.bundle, sample=self.sample, seed=seed + i) for i in range(batch)]
+        self.robots = [Navigator(self.bundle, sample=self.sample, seed=seed + i, relocalise=self.relocalise)
+                       for i in range(batch)]
         self.starts = None if start is None else np.asarray(start, dtype=np.float64).reshape(batch, -1)
         self.goals: list = [None] * batch
         self.selected = np.full(batch, -1, dtype=np.int64)
@@ -97,16 +99,18 @@ class Trajectory:
     """(T,) the world's region index of each frame's pose."""
 
 
-def record_trajectory(world, steps: int, seed: int = 0, explore: float = 0.2, cache: bool = True) -> Trajectory:
+def record_trajectory(world, steps: int, seed: int = 0, explore: float = 0.2, cache: bool = True,
+                      motion: dict | None = None) -> Trajectory:
     """``steps`` frames of a walk through ``world``: the shortest-path oracle to a region drawn at random, then
     to another, ..., a share ``explore`` of its actions random (so that it hits walls and dithers in doorways,
     where navigators disagree if they ever do). The frames come from the world's observation cache (built
     first if need be), or with ``cache=False`` from the same renderer, pose by pose (a large scene's walk
-    without rendering every pose of it)."""
+    without rendering every pose of it). ``motion``: NavEnv's motion keywords (continuous, its noise): the
+    odometry recorded is then the noisy wheels' reading."""
     from distnav.env import NavEnv
 
     rng = np.random.default_rng(seed)
-    env = NavEnv(world.task, world=world, max_episode_steps=10 * steps, cache=cache)
+    env = NavEnv(world.task, world=world, max_episode_steps=10 * steps, cache=cache, **(motion or {}))
     obs, info = env.reset(seed=seed, options={"goal": world.region_names[-1]})
     x, y, theta = info["pose"]
     frames, moved, regions = [obs["image"]], [obs["last_action"]], [world.cell_region[info["cell"]]]
@@ -118,7 +122,8 @@ def record_trajectory(world, steps: int, seed: int = 0, explore: float = 0.2, ca
         regions.append(world.cell_region[info["cell"]])
         if terminated or truncated:  # on to another region, from where it stands
             others = [n for n in world.region_names if n != info["region"]]
-            obs, info = env.reset(options={"pose": info["pose_index"], "goal": others[rng.integers(len(others))]})
+            here = tuple(info["pose"]) if env.continuous else info["pose_index"]
+            obs, info = env.reset(options={"pose": here, "goal": others[rng.integers(len(others))]})
     env.close()
     return Trajectory(np.stack(frames), np.stack(moved).astype(np.float32), (x, y, float(np.rad2deg(theta))),
                       np.asarray(regions, dtype=np.int64))
@@ -141,10 +146,12 @@ class Parity:
     """Largest difference of any head's LSTM state (h, c) after the whole trajectory."""
     regions_acted: int
     """Distinct regions the navigators acted in (a walk that never switches proves little)."""
+    max_pose_diff: float = 0.0
+    """Largest distance between the two navigators' believed positions (dead-reckoned, re-localised), metres."""
 
-    def passed(self, state_tol: float = 1e-4) -> bool:
+    def passed(self, state_tol: float = 1e-4, pose_tol: float = 1e-3) -> bool:
         return (self.region_mismatches == 0 and self.action_mismatches == 0 and self.logits_close
-                and self.max_state_diff <= state_tol)
+                and self.max_state_diff <= state_tol and self.max_pose_diff <= pose_tol)
 
 
 def compare_navigators(nav, robot: Navigator, trajectory: Trajectory, goal=None, task_goal=None) -> Parity:
@@ -154,11 +161,11 @@ def compare_navigators(nav, robot: Navigator, trajectory: Trajectory, goal=None,
     nav.reset(goal=goal, start=trajectory.start)
     robot.reset(goal=goal, start=trajectory.start)
     regions = actions = 0
-    close, logit_diff, value_diff = True, 0.0, 0.0
+    close, logit_diff, value_diff, pose_diff = True, 0.0, 0.0, 0.0
     seen = set()
     for frame, moved in zip(trajectory.frames, trajectory.moved):
         a = nav.act(frame, None if goal is not None else task_goal, moved)
-        b, info = robot.act(frame, moved, info=True)
+        b, info = robot.act(frame, odometry=moved, info=True)
         mine, theirs = nav.region_names[int(nav.selected[0])], info["region"]
         regions += int(mine != theirs)
         actions += int(a != b)
@@ -167,7 +174,9 @@ def compare_navigators(nav, robot: Navigator, trajectory: Trajectory, goal=None,
         close &= bool(np.allclose(got, want, rtol=1e-3, atol=1e-5)
                       and np.isclose(info["value"], nav.values[0], rtol=1e-3, atol=1e-5))
         logit_diff = max(logit_diff, float(np.abs(got - want).max()))
+        if np.isfinite(robot.pose).all():
+            pose_diff = max(pose_diff, float(np.hypot(*(robot.pose[:2] - nav.pose[0, :2]))))
         value_diff = max(value_diff, abs(info["value"] - float(nav.values[0])))
     state = max(float(np.abs(robot.hidden[name][k] - nav.hidden[name][k].numpy()).max())
                 for name in nav.head_names for k in (0, 1))
-    return Parity(len(trajectory.frames), regions, actions, close, logit_diff, value_diff, state, len(seen))
+    return Parity(len(trajectory.frames), regions, actions, close, logit_diff, value_diff, state, len(seen), pose_diff)

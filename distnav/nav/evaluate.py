@@ -219,7 +219,7 @@ def evaluate(
         settings = settings.replace(trials=len(episodes))
         trials = settings.trials
     navigators = [Navigator.from_run(t, smooth_k=settings.smooth_k, switch_rule=settings.switch_rule, seed=seed,
-                                     sample=settings.sample) for t in trained]
+                                     sample=settings.sample, relocalise=settings.relocalise) for t in trained]
     names = [t.method for t in trained]
     if len(set(names)) < len(names):
         names = [str(t.run_dir) for t in trained]
@@ -235,7 +235,8 @@ def evaluate(
         bundle = Bundle.load(folder)
         world = bundle_world(bundle, task_cfg)
         echo(f"evaluating the bundle {folder}: {trials} trials")
-        rows.append(_evaluate_policy(BundlePolicy(bundle, sample=settings.sample, seed=seed), f"bundle {folder}",
+        rows.append(_evaluate_policy(BundlePolicy(bundle, sample=settings.sample, seed=seed,
+                                                  relocalise=settings.relocalise), f"bundle {folder}",
                                      "run", world, size, trials, max_steps, seed, backend, progress, str(folder),
                                      starts=starts, episodes=episodes, motion=settings.motion_options()))
     if references:

@@ -55,6 +55,8 @@ from distnav.nav.goals import GoalPlanner, GoalResolver
 from distnav.nav.protocols import Selector
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run
+from distnav.nav.database import load_database
+from distnav_runtime.relocalise import Relocaliser, relocalise_rows
 from distnav_runtime.rules import dead_reckon, majority_recent  # noqa: F401 (majority_recent re-exported)
 
 
@@ -71,10 +73,13 @@ class Navigator:
         sample: bool = True,
         seed: int = 0,
         planner: GoalPlanner | None = None,
+        relocaliser: Relocaliser | None = None,
     ):
         """models: a RegionModels; selector: a RegionSelector over region names the models have heads for
         (None: the models must have exactly one head). sample: draw actions from the policy (True) or
-        take the most likely one. planner: any-goal navigation's plans (None: every head is told the goal)."""
+        take the most likely one. planner: any-goal navigation's plans (None: every head is told the goal).
+        relocaliser: corrects each robot's dead-reckoned pose every step from the view it sees
+        (distnav_runtime.relocalise; None: dead reckoning alone)."""
         if switch_rule not in SWITCH_RULES:
             raise DistnavError(f"switch rule {switch_rule!r} is not one of {', '.join(SWITCH_RULES)}")
         if smooth_k < 1:
@@ -100,6 +105,7 @@ class Navigator:
         self.seed = int(seed)
         self._head_of = [self.head_names.index(n) for n in self.region_names]
         self.planner = planner
+        self.relocaliser = relocaliser
         self.reset()
 
     run: TrainedRun
@@ -116,11 +122,13 @@ class Navigator:
         switch_rule: str = RESET,
         sample: bool = True,
         seed: int = 0,
+        relocalise: bool = False,
     ) -> "Navigator":
         """The navigator of a trained run: its checkpoint, and (several regions) its ``selector.pt``,
         checked to be fit on this checkpoint's encoder and scene. It acts on the majority of the
         selector's last :data:`SMOOTH_K` answers unless ``smooth_k`` says otherwise (1: the paper's
-        per-frame choice)."""
+        per-frame choice). ``relocalise``: correct the dead-reckoned pose from the run's embedding database
+        (``embeddings.h5``, checked the same way) with the default :class:`RelocaliseSettings`."""
         trained = run if isinstance(run, TrainedRun) else open_run(run, task)
         models = trained.models
         selector = None
@@ -134,8 +142,13 @@ class Navigator:
         if trained.any_goal and selector is not None:
             graph = trained.folder.read_graph() if trained.folder.graph.is_file() else trained.world.graph
             planner = GoalPlanner(graph, GoalResolver(graph, trained.world))
+        relocaliser = None
+        if relocalise:
+            database = load_database(trained.folder.embeddings, scene_hash=trained.checkpoint.task_hash,
+                                     encoder_sha256=encoder_digest(models.encoder))
+            relocaliser = Relocaliser(database.embeddings, database.poses)
         nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed,
-                  planner=planner)
+                  planner=planner, relocaliser=relocaliser)
         nav.run = trained
         return nav
 
@@ -220,15 +233,17 @@ class Navigator:
         """Next actions of the episodes ``rows`` (default: all) from (n, H, W, 3) uint8 images, (n, 3) goals
         and, for heads that read it, (n, 3) last actions (see :meth:`act`)."""
         rows = np.arange(self.batch) if rows is None else np.asarray(rows, dtype=np.int64)
+        embedding = self.models.embed(np.ascontiguousarray(images))
         if last_actions is not None:
             self.pose[rows] = dead_reckon(self.pose[rows], np.asarray(last_actions, dtype=np.float64))
+        if self.relocaliser is not None:
+            self.pose[rows] = relocalise_rows(self.relocaliser, embedding.float().numpy(), self.pose[rows])
         poses = None
         if self.models.config.goal_frame == "robot":
             if np.isnan(self.pose[rows]).any():
                 raise ValueError("this run's heads read their goal relative to the robot: "
                                  "give the start pose to reset(start=...)")
             poses = torch.as_tensor(self.pose[rows], dtype=torch.float32)
-        embedding = self.models.embed(np.ascontiguousarray(images))
         goal_rows = torch.as_tensor(np.asarray(goals, dtype=np.float32))
         last_rows = None if last_actions is None else torch.as_tensor(np.asarray(last_actions, dtype=np.float32))
         if self.selector is None:

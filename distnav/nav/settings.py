@@ -9,7 +9,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from distnav.config import PAPER_ENV, EnvOptions
-from distnav.errors import DistnavError
+from distnav.errors import ConfigError, DistnavError
 from distnav.nav import RESET, SMOOTH_K, STARTS, SWITCH_RULES
 
 CURVE_TRIALS = 20
@@ -45,6 +45,9 @@ class EvaluationSettings:
     """With motion continuous: the commands' noise model ('none', 'gaussian', 'robot')."""
     noise_multiplier: float = PAPER_ENV.noise_multiplier
     """With motion continuous: scales the actuation and odometry noise."""
+    relocalise: bool = False
+    """With motion continuous: each navigator corrects its dead-reckoned pose from the run's embedding database
+    (distnav_runtime.relocalise); the heads that read their goal relative to the robot read that pose."""
 
     def __post_init__(self) -> None:
         if self.starts not in STARTS:
@@ -57,6 +60,7 @@ class EvaluationSettings:
         if self.smooth_k < 1:
             raise DistnavError(f"smooth-k must be at least 1 (got {self.smooth_k})")
         EnvOptions(**self.motion_options()).validate()
+        check_relocalise(self.motion, self.relocalise)
 
     def motion_options(self) -> dict:
         """The NavEnv keywords of the trials' motion (distnav.config.EnvOptions)."""
@@ -82,6 +86,8 @@ class EvaluationSettings:
             recorded["episodes"] = str(self.episodes)
         if self.motion != PAPER_ENV.motion:  # a lattice evaluation records what the committed results record
             recorded.update(self.motion_options())
+        if self.relocalise:
+            recorded["relocalise"] = True
         return recorded
 
     def curve_recorded(self) -> dict:
@@ -89,6 +95,13 @@ class EvaluationSettings:
         default switch rule and batch, which it does not record)."""
         return {"trials": self.trials, "max_steps": self.max_steps, "seed": self.seed, "smooth_k": self.smooth_k,
                 "starts": "task"}
+
+
+def check_relocalise(motion: str, relocalise: bool) -> None:
+    """Re-localisation corrects a pose that the odometry drifts: refuse it on the lattice, where odometry is exact."""
+    if relocalise and motion != "continuous":
+        raise ConfigError("--relocalise corrects a pose that odometry drifts: it needs --motion continuous "
+                          "(on the lattice the odometry is exact)")
 
 
 DEFAULTS = EvaluationSettings()

@@ -7,7 +7,7 @@ and steps it on camera frames::
     from distnav_runtime import Navigator
     nav = Navigator.load("navigator/", threads=1)
     nav.reset(goal=(41.6, 18.0, 90), start=(2.0, 3.2, 0))   # x, y metres, θ degrees (or a region name)
-    action = nav.act(frame, moved=odometry)                  # frame (H, W, 3) uint8; 0 forward, 1 left, 2 right
+    action = nav.act(frame, odometry=odometry)                  # frame (H, W, 3) uint8; 0 forward, 1 left, 2 right
 
 Importing it imports neither torch nor anything of the training stack.
 """

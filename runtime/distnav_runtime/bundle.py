@@ -11,6 +11,7 @@ Written by ``distnav export`` (distnav.export), read here with numpy and onnxrun
     selector.onnx   MLP: embedding → scores; CNN: frames → scores
     graph.json      any-goal bundles: the region graph (distnav_runtime.graph)
     goals.npz       any-goal bundles: each free cell's position, region and actions from its region's doors
+    database.npz    the embedding database: each view's embedding and pose, for re-localisation (if built)
 
 Nothing outside the folder is read; a file whose hash differs from the manifest's, another format version,
 or a manifest that misses a key is one :class:`~distnav_runtime.errors.BundleError`.
@@ -29,8 +30,8 @@ import numpy as np
 from distnav_runtime.errors import BundleError
 from distnav_runtime.goals import TableResolver
 from distnav_runtime.graph import RegionGraph
-from distnav_runtime.manifest import (BUNDLE_FORMAT, BUNDLE_VERSION, ENCODER_FILE, GOALS_FILE, GRAPH_FILE, HEADS_FILE,
-                                      MANIFEST, Manifest)
+from distnav_runtime.manifest import (BUNDLE_FORMAT, BUNDLE_VERSION, DATABASE_FILE, ENCODER_FILE, GOALS_FILE,
+                                      GRAPH_FILE, HEADS_FILE, MANIFEST, Manifest)
 
 __all__ = ["BUNDLE_FORMAT", "BUNDLE_VERSION", "MANIFEST", "HEAD_INPUTS", "Bundle", "Manifest", "knn_predict",
            "read_manifest", "sha256_of"]
@@ -86,6 +87,8 @@ class Bundle:
     """None (one head), a dict of the kNN's arrays, or the MLP's / CNN's InferenceSession."""
     graph: RegionGraph | None = None
     resolver: TableResolver | None = None
+    database: tuple[np.ndarray, np.ndarray] | None = None
+    """The embedding database's (N, E) float32 embeddings and (N, 3) poses (None: the bundle has none)."""
 
     @classmethod
     def load(cls, folder: str | Path, threads: int = 1) -> "Bundle":
@@ -119,8 +122,12 @@ class Bundle:
             with np.load(folder / GOALS_FILE) as data:
                 resolver = TableResolver(graph, data["positions"], data["cell_region"], data["door_costs"],
                                          float(data["step"]))
+        database = None
+        if DATABASE_FILE in manifest.files:
+            with np.load(folder / DATABASE_FILE) as data:
+                database = (data["embeddings"].astype(np.float32), data["poses"].astype(np.float64))
         return cls(folder, manifest, session(ENCODER_FILE), heads, tuple(n for n in HEAD_INPUTS if n in names),
-                   selector, graph, resolver)
+                   selector, graph, resolver, database)
 
     @property
     def resolution(self) -> int:

@@ -29,6 +29,9 @@ GRAPH_FILE = "graph.json"
 """Any-goal bundles: the region graph."""
 GOALS_FILE = "goals.npz"
 """Any-goal bundles: each free cell's position, region and actions from its region's doors."""
+DATABASE_FILE = "database.npz"
+"""The embedding database (``distnav build-db``): each view's embedding and pose (x, y metres, θ radians), for
+re-localisation (distnav_runtime.relocalise); a bundle of a run without one has none."""
 
 
 @dataclass(frozen=True)

@@ -6,14 +6,15 @@ region acted in is the most frequent of its last ``smooth_k`` answers (:func:`~d
 a head switched into starts from a zero LSTM state (``switch_rule`` 'reset'); an any-goal bundle tells the head
 the next door of the plan to the goal's region (:mod:`distnav_runtime.goals`); the robot's pose is dead-reckoned
 from the start pose and the odometry (:func:`~distnav_runtime.rules.dead_reckon`) for heads that read their goal
-relative to the robot::
+relative to the robot, and with ``relocalise`` corrected each step from the bundle's embedding database
+(:mod:`distnav_runtime.relocalise`)::
 
-    nav = Navigator.load("navigator/")
+    nav = Navigator.load("navigator/", relocalise=True)
     nav.reset(goal="office_n2", start=(2.0, 3.2, 90))    # any-goal bundle; or a pose (x, y, θ°); None: the task's
-    moved = None                                          # (x_r, y_r, θ_r) the last action moved: odometry
+    odometry = None                                       # (dx forward, dy left, dθ) the wheels measured last move
     while True:
-        action, info = nav.act(camera_frame(), moved, info=True)   # 0 forward, 1 turn left, 2 turn right
-        moved = drive(action)
+        action, info = nav.act(camera_frame(), odometry=odometry, info=True)   # 0 forward, 1 left, 2 right
+        odometry = drive(action)
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import numpy as np
 from distnav_runtime.bundle import Bundle
 from distnav_runtime.errors import BundleError, ConfigError
 from distnav_runtime.goals import GoalPlanner
+from distnav_runtime.relocalise import Relocaliser, RelocaliseSettings, relocalise_rows
 from distnav_runtime.rules import RESET, dead_reckon, majority_recent
 
 
@@ -37,9 +39,12 @@ def _softmax(logits: np.ndarray) -> np.ndarray:
 class Navigator:
     """One robot's navigator over a loaded :class:`~distnav_runtime.bundle.Bundle` (see the module docstring)."""
 
-    def __init__(self, bundle: Bundle, *, sample: bool = False, seed: int = 0):
+    def __init__(self, bundle: Bundle, *, sample: bool = False, seed: int = 0,
+                 relocalise: bool | RelocaliseSettings = False):
         """``sample``: draw each action from the policy (as `distnav evaluate` does) instead of the most likely
-        one. Several navigators may share one bundle (its sessions), each its own robot."""
+        one. ``relocalise``: correct the dead-reckoned pose each step from the bundle's embedding database (True:
+        the default :class:`RelocaliseSettings`). Several navigators may share one bundle (its sessions), each its
+        own robot."""
         self.bundle = bundle
         manifest = bundle.manifest
         self.actions = list(manifest.actions)
@@ -53,12 +58,19 @@ class Navigator:
         self.sample, self.seed = bool(sample), int(seed)
         self.planner = (GoalPlanner(bundle.graph, bundle.resolver)
                         if bundle.graph is not None and bundle.resolver is not None else None)  # any-goal bundles
+        self.relocaliser = None
+        if relocalise is not False:
+            if bundle.database is None:
+                raise BundleError(f"{bundle.folder}: no embedding database to re-localise with: build it "
+                                  "(`distnav build-db`) and export the run again")
+            self.relocaliser = Relocaliser(*bundle.database, None if relocalise is True else relocalise)
         self.reset()
 
     @classmethod
-    def load(cls, path: str | Path, threads: int = 1, *, sample: bool = False, seed: int = 0) -> "Navigator":
+    def load(cls, path: str | Path, threads: int = 1, *, sample: bool = False, seed: int = 0,
+             relocalise: bool | RelocaliseSettings = False) -> "Navigator":
         """The bundle at ``path`` (checked: format version, every file's sha256), its graphs on ``threads`` threads."""
-        return cls(Bundle.load(path, threads), sample=sample, seed=seed)
+        return cls(Bundle.load(path, threads), sample=sample, seed=seed, relocalise=relocalise)
 
     # ---------------------------------------------------------------------------------------- episodes
     def reset(self, goal: Any = None, start: Any = None, seed: int | None = None) -> None:
@@ -107,22 +119,24 @@ class Navigator:
                 "next_door": None if self.planner is None else int(self.planner.doors[0])}
 
     # ---------------------------------------------------------------------------------------- one step
-    def act(self, frame: np.ndarray, moved: Any = None, info: bool = False):
+    def act(self, frame: np.ndarray, odometry: Any = None, info: bool = False):
         """The next action (0 forward, 1 turn left, 2 turn right) from the (H, W, 3) uint8 camera ``frame``
-        and ``moved``, the displacement (x_r forward, y_r left, θ_r) the previous action actually made
-        (odometry; zeros after a blocked move; None: zeros). With ``info``: (action, dict) — the region voted,
-        the selector's answer, the plan, the logits and value."""
+        and ``odometry``, the displacement (dx forward, dy left metres, dθ radians) the wheels measured for the
+        previous action (zeros after a blocked move; None: zeros). With ``info``: (action, dict) — the region
+        voted, the selector's answer, the believed pose, the plan, the logits and value."""
         frame = np.asarray(frame)
         r = self.bundle.resolution
         if frame.shape != (r, r, 3) or frame.dtype != np.uint8:
             raise BundleError(f"frame: expected ({r}, {r}, 3) uint8, as the policy was trained for "
                               f"(manifest camera), got {frame.shape} {frame.dtype}")
-        moved = np.zeros(3) if moved is None else np.asarray(moved, dtype=np.float64).ravel()
-        self.pose = dead_reckon(self.pose[None], moved[None])[0]
-        if self.robot_frame and np.isnan(self.pose).any():
-            raise ConfigError("this bundle's heads read their goal relative to the robot: give reset(start=...)")
+        moved = np.zeros(3) if odometry is None else np.asarray(odometry, dtype=np.float64).ravel()
         frames = frame[None]
         embedding = self.bundle.embed(frames)
+        self.pose = dead_reckon(self.pose[None], moved[None])[0]
+        if self.relocaliser is not None:
+            self.pose = relocalise_rows(self.relocaliser, embedding, self.pose[None])[0]
+        if self.robot_frame and np.isnan(self.pose).any():
+            raise ConfigError("this bundle's heads read their goal relative to the robot: give reset(start=...)")
         self.raw = int(self.bundle.select(embedding, frames)[0])
         previous = self.current
         self.current = int(self._vote(self.raw))

@@ -83,6 +83,15 @@ class Relocaliser:
         return out, True
 
 
+def relocalise_rows(relocaliser: Relocaliser, embeddings: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """(n, 3) believed poses, each corrected by the (n, D) embedding of the view its robot sees now; a row whose
+    pose is not known (NaN: no start given) stays as it is. The step both navigators take after dead reckoning."""
+    out = np.array(poses, dtype=np.float64)
+    for i in np.flatnonzero(np.isfinite(out).all(axis=1)):
+        out[i] = relocaliser.correct(embeddings[i], out[i])[0]
+    return out
+
+
 def _wrap(angle: np.ndarray | float) -> np.ndarray:
     """Angles → (−π, π]."""
     return np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2 * np.pi)
