@@ -105,9 +105,11 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
                f"{info['geodesic_distance']} actions at best")
     shortest, acting, steps = info["geodesic_distance"], None, 0
     poses, voted, taken, doors = [info["pose_index"]], [], [], []  # what the video draws
+    path, belief = [np.asarray(info["pose"])], [np.asarray(info["pose"])]  # continuous motion: true and believed
     walked, where = 0.0, info["pose"][:2]  # metres the true pose moved (continuous motion: not the lattice path's)
     while True:
         action = nav.act(obs)
+        belief[-1] = nav.pose[0].copy() if np.isfinite(nav.pose[0]).all() else belief[-1]
         steps += 1
         name = nav.region_names[int(nav.selected[0])]
         if nav.has_selector:
@@ -120,6 +122,8 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
             acting = name
         obs, _, terminated, truncated, info = env.step(action)
         poses.append(info["pose_index"])
+        path.append(np.asarray(info["pose"]))
+        belief.append(np.asarray(info["pose_estimate"]))
         walked += float(np.hypot(info["pose"][0] - where[0], info["pose"][1] - where[1]))
         where = info["pose"][:2]
         if terminated or truncated:
@@ -129,7 +133,8 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
     trial = trial_result(world, info, poses, int(shortest), float(metres_to_goal(env, metres_to)[poses[0] // h]),
                          float(metres_to_goal(env, metres_to)[poses[-1] // h]), voted if nav.has_selector else None,
                          world.pose_region, taken, None if nav.plan_doors is None else doors,
-                         walked if env.continuous else None)
+                         walked if env.continuous else None, path if env.continuous else None,
+                         belief if env.continuous else None)
     row = summarize([trial])
     click.echo(f"{'success' if trial.success else 'failure'}: {trial.actions} actions ({trial.shortest} at best, "
                f"SPL {row['spl']:.2f}; {trial.walked_metres:.1f} m walked, {trial.shortest_metres:.1f} m at best, "

@@ -228,3 +228,24 @@ def test_navigate_writes_its_walk(anygoal_run, tmp_path):
     steps = int(output.split("success: " if "success: " in output else "failure: ")[1].split(" actions")[0])
     _, frames = read_mp4(tmp_path / "walk.mp4")
     assert len(frames) == steps + int(round(video.HOLD_SECONDS * video.FPS))
+
+
+def test_under_noise_a_frame_shows_the_believed_pose_beside_the_true_one(task):
+    """Continuous motion with the robot model: the trial records the true and the believed poses, the path is drawn
+    from the true one, and the believed pose adds its hollow circle (the frame differs where it is drawn)."""
+    import dataclasses
+
+    world = World.load(load_task(task))
+    envs = make_trial_envs(world, 1, 60, motion={"motion": "continuous", "actuation_noise": "robot",
+                                                 "noise_multiplier": 2.0})
+    trial = run_trials(OraclePolicy(envs), envs, 1, progress=False)[0]
+    assert trial.path_xyt.shape == trial.believed_xyt.shape == (trial.actions + 1, 3)
+    assert np.array_equal(trial.path_xyt[0], trial.believed_xyt[0])  # the start is known
+    apart = np.hypot(*(trial.path_xyt[:, :2] - trial.believed_xyt[:, :2]).T)
+    assert apart[-1] > 0.01, apart  # the odometry drifted
+    canvas = video.EpisodeCanvas(world)
+    images = world.open_cache().images
+    shown = list(video.episode_frames(trial, world, images, canvas=canvas))[-1].image
+    plain = list(video.episode_frames(dataclasses.replace(trial, believed_xyt=None), world, images,
+                                      canvas=canvas))[-1].image
+    assert (shown != plain).any()

@@ -60,6 +60,11 @@ class BundlePolicy:
         self.selected = np.full(batch, -1, dtype=np.int64)
 
     @property
+    def pose(self) -> np.ndarray:
+        """(B, 3) each robot's believed pose (NaN: no start given)."""
+        return np.stack([robot.pose for robot in self.robots])
+
+    @property
     def plan_doors(self) -> np.ndarray | None:
         doors = []
         for robot in self.robots:  # one bundle: every robot has a planner (an any-goal bundle's) or none has

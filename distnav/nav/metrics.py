@@ -68,6 +68,12 @@ class TrialResult:
     doors: np.ndarray | None = None
     """(actions,) the door of the region graph the plan led to at each step (−1: none, the goal itself);
     None for a policy without a plan (route-trained runs, the references)."""
+    path_xyt: np.ndarray | None = None
+    """(actions + 1, 3) the true pose (x, y metres, θ radians) after each action, the start first, under continuous
+    motion (None on the lattice: ``poses`` is the path)."""
+    believed_xyt: np.ndarray | None = None
+    """(actions + 1, 3) the pose the robot believed at each of them: its navigator's (dead-reckoned, re-localised
+    where asked), else the env's dead reckoning of the odometry (None on the lattice, where the two are one)."""
 
 
 def spl(success: Sequence[bool], shortest: Sequence[float], taken: Sequence[float]) -> float:

@@ -80,6 +80,9 @@ def run_trials(
             doors: list[list[int]] = [[] for _ in range(n)]
             walked = np.zeros(n)  # metres the true pose moved (continuous motion: not the lattice path's)
             where: list[tuple[float, float]] = [(0.0, 0.0)] * n
+            continuous = envs[0].unwrapped.continuous
+            path: list[list] = [[] for _ in range(n)]  # continuous motion: the true and the believed poses
+            belief: list[list] = [[] for _ in range(n)]
             for i in range(n):
                 options = None if episodes is None else episode_options(episodes[first + i])
                 o, info = envs[i].reset(seed=seed + first + i, options=options)
@@ -90,6 +93,9 @@ def run_trials(
                 shortest[i] = info["geodesic_distance"]
                 shortest_metres[i] = metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h]
                 starts[i] = info["pose"]
+                if continuous:
+                    path[i].append(np.asarray(info["pose"], dtype=np.float64))
+                    belief[i].append(np.asarray(info["pose"], dtype=np.float64))
             starts[:, 2] = np.rad2deg(starts[:, 2])
             policy.reset(n, seed + first, start=starts)
             batch_results: list[TrialResult | None] = [None] * n
@@ -114,13 +120,21 @@ def run_trials(
                     poses[i].append(info["pose_index"])
                     walked[i] += float(np.hypot(info["pose"][0] - where[i][0], info["pose"][1] - where[i][1]))
                     where[i] = info["pose"][:2]
+                    if continuous:
+                        mine = getattr(policy, "pose", None)  # the navigator's belief of the pose it acted from
+                        if mine is not None and np.isfinite(mine[i]).all():
+                            belief[i][-1] = np.asarray(mine[i], dtype=np.float64)
+                        path[i].append(np.asarray(info["pose"], dtype=np.float64))
+                        # the new pose's belief: the env's dead reckoning until the navigator reads it next step
+                        belief[i].append(np.asarray(info["pose_estimate"], dtype=np.float64))
                     if terminated or truncated:
                         active[i] = False
                         left = float(metres_to_goal(envs[i].unwrapped, metres_to)[info["pose_index"] // h])
                         result = trial_result(world, info, poses[i], int(shortest[i]), float(shortest_metres[i]),
                                                left, None if chosen is None else selected[i], pose_region,
                                                taken[i], None if told is None else doors[i],
-                                               walked[i] if envs[i].unwrapped.continuous else None)
+                                               walked[i] if continuous else None,
+                                               path[i] if continuous else None, belief[i] if continuous else None)
                         batch_results[i] = result
                         bar.update(max_steps - result.actions)
                         finished += 1
@@ -144,9 +158,11 @@ def metres_to_goal(env: NavEnv, known: dict[bytes, np.ndarray]) -> np.ndarray:
 
 def trial_result(world: World, info: dict, poses: list[int], shortest: int, shortest_metres: float,
                   final_metres: float, selected: list[int] | None, pose_region: np.ndarray, taken: list[int],
-                  doors: list[int] | None, walked_metres: float | None = None) -> TrialResult:
+                  doors: list[int] | None, walked_metres: float | None = None,
+                  path_xyt: list | None = None, believed_xyt: list | None = None) -> TrialResult:
     """The record of a trial that just ended with the env's ``info``; ``walked_metres``: the metres its true pose
-    moved (continuous motion), else those of its lattice path."""
+    moved (continuous motion), else those of its lattice path; ``path_xyt``, ``believed_xyt``: its true and
+    believed poses, start first (continuous motion)."""
     visited = np.asarray(poses, dtype=np.int64)
     return TrialResult(
         success=bool(info["is_success"]),
@@ -162,4 +178,7 @@ def trial_result(world: World, info: dict, poses: list[int], shortest: int, shor
         shortest_metres=shortest_metres,
         walked_metres=path_metres(world, visited) if walked_metres is None else walked_metres,
         final_metres=0.0 if info["is_success"] else final_metres,
+        path_xyt=None if path_xyt is None else np.asarray(path_xyt, dtype=np.float64),
+        believed_xyt=None if believed_xyt is None else np.asarray(believed_xyt, dtype=np.float64),
     )
+

@@ -4,6 +4,9 @@ Every frame shows, left, the camera image the policy saw (upscaled, nearest neig
 the regions as faint filled areas in their colours (:data:`~distnav.world.topdown.REGION_COLOURS`), the path
 so far drawn bold (each step in the colour of the region whose head acted), the robot with its heading, and,
 for any-goal runs, the plan's next door (a marker at the door's centre from the region graph, with its id).
+Under continuous motion the path is the true pose's, and a hollow circle, tied to the robot by a thin line,
+is where the robot believed it was (its navigator's pose: dead-reckoned, re-localised where asked), with
+the distance between the two in the strip.
 A strip above names the episode, the step (k/N), the action taken, the region voted (its colour and name),
 the plan's next door, and on the last frames the outcome.
 
@@ -209,8 +212,11 @@ def episode_frames(trial: TrialResult, world, images: Any, *, title: str = "",
     steps = len(poses) - 1
     if steps < 0:
         raise DistnavError("the trial has no poses to draw (a TrialResult from run_trials records them)")
-    xy = canvas.to_pixels(world.poses_xyt[poses][:, :2])
-    heading = world.poses_xyt[poses][:, 2]
+    true_xyt = world.poses_xyt[poses] if trial.path_xyt is None else np.asarray(trial.path_xyt)  # continuous: true
+    xy = canvas.to_pixels(true_xyt[:, :2])
+    heading = true_xyt[:, 2]
+    believed = None if trial.believed_xyt is None else np.asarray(trial.believed_xyt)
+    believed_px = None if believed is None else canvas.to_pixels(believed[:, :2])
     selected = None if trial.selected is None else np.asarray(trial.selected, dtype=np.int64)
     taken = np.asarray(trial.taken, dtype=np.int64)
     doors = None if trial.doors is None else np.asarray(trial.doors, dtype=np.int64)
@@ -261,6 +267,12 @@ def episode_frames(trial: TrialResult, world, images: Any, *, title: str = "",
         region = voted(k)
         colour = _rgb(region_colour(region))
         px, py = xy[k]
+        if believed is not None and believed_px is not None:  # the believed pose: a hollow circle, tied to the true
+            bx, by = believed_px[k]
+            draw.line([px, py, bx, by], fill=(90, 90, 90), width=1)
+            draw.line([bx, by, bx + 12 * np.cos(believed[k, 2]), by - 12 * np.sin(believed[k, 2])], fill=(90, 90, 90),
+                      width=2)
+            draw.ellipse([bx - 6, by - 6, bx + 6, by + 6], outline=(20, 20, 20), width=2)
         draw.line([px, py, px + 16 * np.cos(heading[k]), py - 16 * np.sin(heading[k])], fill=(0, 0, 0), width=3)
         draw.ellipse([px - 7, py - 7, px + 7, py + 7], fill=colour, outline=(0, 0, 0), width=2)
 
@@ -274,7 +286,9 @@ def episode_frames(trial: TrialResult, world, images: Any, *, title: str = "",
         text.text((6, 4), title, fill=(0, 0, 0), font=font)
         last = k == steps
         action = "none (the episode is over)" if last or k >= len(taken) else ACTION_NAMES[int(taken[k])]
-        text.text((6, 4 + line), f"step {k}/{steps}    action: {action}", fill=(0, 0, 0), font=font)
+        off = ("" if believed is None else
+               f"    believed pose {float(np.hypot(*(believed[k, :2] - true_xyt[k, :2]))):.2f} m off (hollow circle)")
+        text.text((6, 4 + line), f"step {k}/{steps}    action: {action}{off}", fill=(0, 0, 0), font=font)
         y3 = 4 + 2 * line
         if region is None:
             text.text((6, y3), "region voted: none (one model, no selector)", fill=(0, 0, 0), font=font)
