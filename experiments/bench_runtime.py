@@ -1,5 +1,6 @@
 """The deployed navigator's speed: per-step latency (encoder, selector, head) of the training stack's navigator
-and of the robot-side runtime on its exported bundle, at 64² and 256², one core, batch 1; the bundle's load
+and of the robot-side runtime on its exported bundle (with and without re-localisation against Task 1's database of
+one view a pose), at 64² and 256², one core, batch 1; the bundle's load
 time, the runtime process's peak memory, and the bundles' sizes for Task 1 and Task 3.
 
 Random weights of the paper's sizes (speed does not depend on them) and a kNN selector over as many embeddings
@@ -27,6 +28,8 @@ TABLE = RESULTS / "runtime_bench.md"
 STEPS = int(os.environ.get("DISTNAV_BENCH_STEPS", "400"))
 WARMUP = 30
 RESOLUTIONS = (64, 256)
+RELOCALISING = "runtime, re-localising"
+"""The runtime correcting its dead-reckoned pose every step from the bundle's database (distnav_runtime.relocalise)."""
 
 
 def _navigator_parts(task: str, resolution: int, folder: Path, any_goal: bool = False):
@@ -46,10 +49,11 @@ def _navigator_parts(task: str, resolution: int, folder: Path, any_goal: bool = 
                                      goal_format="polar" if any_goal else "cartesian"),
                           list(world.region_names)).eval()
     rng = np.random.default_rng(0)
-    selector = KNNSelector(list(world.region_names)).fit(rng.random((world.num_poses, 256), dtype=np.float32),
-                                                         rng.integers(len(world.region_names), size=world.num_poses))
+    bank = rng.random((world.num_poses, 256), dtype=np.float32)
+    selector = KNNSelector(list(world.region_names)).fit(bank, rng.integers(len(world.region_names), size=world.num_poses))
     out = folder / f"task{task}-{resolution}{'-any' if any_goal else ''}"
-    write_bundle(out, models, selector, world, graph=world.graph if any_goal else None, force=True)
+    write_bundle(out, models, selector, world, graph=world.graph if any_goal else None, force=True,
+                 database=(bank, world.poses_xyt))  # re-localisation's database: one view a pose
     return world, models, selector, out
 
 
@@ -94,11 +98,12 @@ def time_training_stack(world, models, selector, frames) -> dict:
                       lambda frame: nav.act(frame, goal, (0.0, 0.0, 0.0)))
 
 
-def time_runtime(folder: Path, frames) -> dict:
-    """The runtime's Navigator on the bundle: each part, then the whole step."""
+def time_runtime(folder: Path, frames, relocalise: bool = False) -> dict:
+    """The runtime's Navigator on the bundle: each part, then the whole step (``relocalise``: correcting its pose
+    from the bundle's database every step, the robot standing at the task's start among its views)."""
     from distnav_runtime import Navigator
 
-    robot = Navigator.load(folder, threads=1)
+    robot = Navigator.load(folder, threads=1, relocalise=relocalise)
     robot.reset(start=robot.bundle.manifest.task.start)
     bundle = robot.bundle
     hd = int(bundle.manifest.model.hidden_dim)
@@ -145,7 +150,9 @@ def render(record: dict) -> str:
              "| resolution | navigator | encoder | selector | head | whole step | steps/s (p50) |",
              "|---|---|---|---|---|---|---|"]
     for res in record["resolutions"]:
-        for stack in ("training stack", "runtime"):
+        for stack in ("training stack", "runtime", RELOCALISING):
+            if stack not in res:  # a record from before the re-localising row
+                continue
             t = res[stack]
             cells = [f"{t[p]['p50_ms']:.2f} / {t[p]['p99_ms']:.2f}" for p in ("encoder", "selector", "head", "step")]
             lines.append(f"| {res['resolution']}² | {stack} | {' | '.join(cells)} | {1e3 / t['step']['p50_ms']:.0f} |")
@@ -173,7 +180,8 @@ def main() -> None:
             frames = rng.integers(0, 256, (STEPS + WARMUP, resolution, resolution, 3), dtype=np.uint8)
             entry: dict[str, Any] = {"resolution": resolution,
                                      "training stack": time_training_stack(world, models, selector, frames),
-                                     "runtime": time_runtime(bundle, frames)}
+                                     "runtime": time_runtime(bundle, frames),
+                                     RELOCALISING: time_runtime(bundle, frames, relocalise=True)}
             entry["speedup"] = round(entry["training stack"]["step"]["p50_ms"] / entry["runtime"]["step"]["p50_ms"], 2)
             record["resolutions"].append(entry)
             print(f"{resolution}²: training stack {entry['training stack']['step']}, runtime {entry['runtime']['step']}",
