@@ -18,21 +18,25 @@ NOISE_TRAINING = ("--motion", "continuous", "--actuation-noise", "gaussian")
 
 @dataclass(frozen=True)
 class Condition:
-    """One evaluation condition: a noise model at a multiplier, under continuous motion."""
+    """One evaluation condition: a noise model at a multiplier, under continuous motion (``relocalise``: the
+    navigators correct their dead-reckoned pose from the run's database)."""
 
     model: str
     multiplier: float
+    relocalise: bool = False
 
     @property
     def name(self) -> str:
-        return f"{self.model}-{self.multiplier:g}"
+        return f"{self.model}-{self.multiplier:g}" + ("-relocalised" if self.relocalise else "")
 
-    def settings(self, trials: int, smooth_k: int = SMOOTH_K) -> EvaluationSettings:
+    def settings(self, trials: int, smooth_k: int = SMOOTH_K, episodes: str | None = None) -> EvaluationSettings:
         return EvaluationSettings(trials=trials, smooth_k=smooth_k, starts="task", motion="continuous",
-                                  actuation_noise=self.model, noise_multiplier=self.multiplier)
+                                  actuation_noise=self.model, noise_multiplier=self.multiplier,
+                                  relocalise=self.relocalise, episodes=episodes)
 
     def options(self) -> list[str]:
-        return ["--motion", "continuous", "--actuation-noise", self.model, "--noise-multiplier", f"{self.multiplier:g}"]
+        return (["--motion", "continuous", "--actuation-noise", self.model, "--noise-multiplier", f"{self.multiplier:g}"]
+                + (["--relocalise"] if self.relocalise else []))
 
 
 CONDITIONS = (Condition("gaussian", 0.0), Condition("gaussian", 0.5), Condition("gaussian", 1.0),
@@ -63,3 +67,27 @@ def study(task: str) -> list[tuple[RunSpec, tuple[Condition, ...]]]:
 
 def condition_json(results: Path, task: str, condition: Condition) -> Path:
     return Path(results) / f"task{task}-{condition.name}.json"
+
+
+ANYGOAL_TASK = "1"
+"""The any-goal part's task: Task 1's three regions, from any cell to any cell (the any-goal demo's run)."""
+ANYGOAL_BUDGET = "1000000"
+"""Its runs' frame budget: the any-goal demo's."""
+ANYGOAL_EPISODES = 200
+"""Its fixed evaluation episodes (`distnav episodes --count 200 --seed 0`), the same for every run and condition."""
+ANYGOAL_CONDITIONS = (Condition("gaussian", 1.0), Condition("gaussian", 1.0, True), Condition("robot", 1.0),
+                      Condition("robot", 1.0, True))
+"""Each with dead reckoning alone and re-localised: the heads read the goal relative to the pose they believe."""
+
+
+def anygoal_study() -> list[RunSpec]:
+    """The any-goal runs: the regional method at distnav train's defaults with ``--goals any`` (no decoder), trained
+    on the lattice and under gaussian noise."""
+    return [RunSpec(ANYGOAL_TASK, "shaped", "regional-noaux", 1, ROOT, "any", ("--goals", "any")),
+            RunSpec(ANYGOAL_TASK, "shaped", "regional-noaux", 1, ROOT, f"any-{NOISE_VARIANT}",
+                    ("--goals", "any", *NOISE_TRAINING))]
+
+
+def anygoal_json(results: Path, condition: Condition) -> Path:
+    return Path(results) / f"task{ANYGOAL_TASK}-any-{condition.name}.json"
+

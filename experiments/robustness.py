@@ -1,5 +1,6 @@
 """The robustness study (issue 43): route policies trained on the lattice and trained under noise, evaluated under
-continuous motion with actuation and odometry noise (distnav.world.motion), regional against A3C.
+continuous motion with actuation and odometry noise (distnav.world.motion), regional against A3C; and an any-goal
+run of Task 1 (goals relative to the robot, read from its dead-reckoned pose) with and without re-localisation.
 
 The study is a spec and the reproduce engine: the runs are the reproduce matrix's (``runs/reproduce``: the lattice
 rows of REPORT.md, and the ``<profile>-gaussian`` variant trained with ``--motion continuous --actuation-noise
@@ -27,8 +28,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from experiments import reproduce
+from experiments.commands import distnav
 from experiments.common import exit_status, run_stages
-from experiments.conditions import BUDGETS, CONDITIONS, NOISE_VARIANT, SEEDS, condition_json, study
+from experiments.conditions import (ANYGOAL_BUDGET, ANYGOAL_CONDITIONS, ANYGOAL_EPISODES, ANYGOAL_TASK, BUDGETS,
+                                   CONDITIONS, NOISE_VARIANT, ROOT, SEEDS, anygoal_json, anygoal_study, condition_json,
+                                   study)
 from experiments.matrix import RESULTS, RunSpec
 from experiments.report.robustness import write_robustness_report
 
@@ -36,17 +40,17 @@ OUT = RESULTS / "robustness"
 STAGES = ("train", "evaluate", "report")
 
 
-def finished(spec: RunSpec, task: str) -> bool:
-    """Whether ``spec`` has trained its task's budget (a run still training is not evaluated)."""
+def finished(spec: RunSpec, budget: str) -> bool:
+    """Whether ``spec`` has trained its frame ``budget`` (a run still training is not evaluated)."""
     done = reproduce.trained_frames(spec.path)
-    return done is not None and done >= int(BUDGETS[task])
+    return done is not None and done >= int(budget)
 
 
 def evaluate(task: str, trials: int, results: Path) -> None:
     """Each condition's evaluation of the task's runs that have trained their budget and have not been evaluated under it with this
     checkpoint and selector (the reproduce engine's rule), merged into its JSON."""
     results.mkdir(parents=True, exist_ok=True)
-    trained = [(spec, conditions) for spec, conditions in study(task) if finished(spec, task)]
+    trained = [(spec, conditions) for spec, conditions in study(task) if finished(spec, BUDGETS[task])]
     for spec, _ in trained:
         reproduce.build_db(spec)  # its selector, unless one newer than its checkpoint is there
     for condition in CONDITIONS:
@@ -62,6 +66,45 @@ def evaluate(task: str, trials: int, results: Path) -> None:
         reproduce.distnav_merged(out, *args, finish=reproduce.fingerprint_stamp(todo))
 
 
+def episodes_file() -> Path:
+    """The any-goal part's fixed episodes (drawn once, `distnav episodes`; derived, so under runs/)."""
+    path = ROOT / f"task{ANYGOAL_TASK}" / f"episodes-{ANYGOAL_EPISODES}-s0.json.gz"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        distnav("episodes", "--task", ANYGOAL_TASK, "--count", str(ANYGOAL_EPISODES), "--seed", "0",
+                          "--out", str(path))
+    return path
+
+
+def evaluate_anygoal(results: Path) -> None:
+    """The any-goal runs over the fixed episodes under each of :data:`ANYGOAL_CONDITIONS`, kept like the routes'."""
+    runs = [spec for spec in anygoal_study() if finished(spec, ANYGOAL_BUDGET)]
+    if not runs:
+        print(f"task {ANYGOAL_TASK} any goal: no run has trained its budget yet", flush=True)
+        return
+    results.mkdir(parents=True, exist_ok=True)
+    for spec in runs:
+        reproduce.build_db(spec)
+    episodes = episodes_file()
+    for condition in ANYGOAL_CONDITIONS:
+        out = anygoal_json(results, condition)
+        settings = condition.settings(ANYGOAL_EPISODES, episodes=str(episodes)).recorded()
+        todo = reproduce.runs_to_evaluate(out, [spec.path for spec in runs], settings)
+        if not todo:
+            print(f"task {ANYGOAL_TASK} any goal, {condition.name}: every trained run is evaluated, kept", flush=True)
+            continue
+        args = ["evaluate", "--task", ANYGOAL_TASK, "--episodes", str(episodes), *condition.options()]
+        for run in todo:
+            args += ["--run", str(run)]
+        reproduce.distnav_merged(out, *args, finish=reproduce.fingerprint_stamp(todo))
+
+
+def train_anygoal() -> None:
+    for spec in anygoal_study():
+        reproduce.train(spec, ANYGOAL_BUDGET, reproduce.RESOLUTION)
+        reproduce.build_db(spec)
+
+
 def train(task: str) -> None:
     for spec, _ in study(task):
         if spec.variant == NOISE_VARIANT:
@@ -74,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tasks", nargs="+", default=list(SEEDS), choices=list(SEEDS))
     p.add_argument("--trials", type=int, default=200, help="trials per run and condition (default 200)")
     p.add_argument("--results", type=Path, default=OUT)
+    p.add_argument("--no-anygoal", dest="anygoal", action="store_false",
+                   help=f"leave out the any-goal part (Task {ANYGOAL_TASK}, with and without re-localisation)")
     p.add_argument("--stages", nargs="+", default=["evaluate", "report"], choices=STAGES,
                    help="what to do (default: evaluate report; train trains the noise runs)")
     args = p.parse_args(argv)
@@ -83,8 +128,17 @@ def main(argv: list[str] | None = None) -> int:
                 stage(task)
         return every_task
 
-    status = exit_status("robustness", lambda: run_stages(args.stages, {
-        "train": each(train), "evaluate": each(lambda task: evaluate(task, args.trials, args.results))}))
+    def train_all() -> None:
+        each(train)()
+        if args.anygoal:
+            train_anygoal()
+
+    def evaluate_all() -> None:
+        each(lambda task: evaluate(task, args.trials, args.results))()
+        if args.anygoal:
+            evaluate_anygoal(args.results)
+
+    status = exit_status("robustness", lambda: run_stages(args.stages, {"train": train_all, "evaluate": evaluate_all}))
     if status:
         return status
     if "report" in args.stages:

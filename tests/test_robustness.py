@@ -74,3 +74,31 @@ def test_the_report_says_which_noise_trained_seed_meets_the_target(tmp_path):
     assert "regional trained under gaussian noise (seed 2, 1,700,800 frames), at gaussian-1: 196/200 = 98.0 %, SPL (m) 0.90: meets the target of ≥ 95 %" in text
     assert "regional seed 2 90.0 % against 100.0 %" in text  # multiplier 0 beside the lattice's Table II
     assert "Task 1" not in text  # no results: no section
+
+
+ANY = "runs/reproduce/task1/shaped-any/regional-noaux-s1"
+ANY_NOISY = "runs/reproduce/task1/shaped-any-gaussian/regional-noaux-s1"
+
+
+def test_the_any_goal_part_runs_its_episodes_with_and_without_relocalisation(tmp_path, monkeypatch):
+    calls = []
+    episodes = tmp_path / "episodes.json.gz"
+    monkeypatch.setattr(robustness, "episodes_file", lambda: episodes)
+    monkeypatch.setattr(robustness.reproduce, "trained_frames", lambda run: {ANY: 1_000_320}.get(str(run)))
+    monkeypatch.setattr(robustness.reproduce, "build_db", lambda spec: None)
+    monkeypatch.setattr(robustness.reproduce, "fingerprint", lambda run: "same")
+    monkeypatch.setattr(robustness.reproduce, "distnav_merged", lambda out, *args, finish: calls.append((out, args)))
+    robustness.evaluate_anygoal(tmp_path)
+    assert [out.name for out, _ in calls] == ["task1-any-gaussian-1.json", "task1-any-gaussian-1-relocalised.json",
+                                              "task1-any-robot-1.json", "task1-any-robot-1-relocalised.json"]
+    for out, args in calls:
+        assert args[args.index("--episodes") + 1] == str(episodes) and ANY_NOISY not in args  # not trained yet
+        assert ("--relocalise" in args) == out.name.endswith("relocalised.json")
+    folder = tmp_path / "robustness"
+    for condition in conditions.ANYGOAL_CONDITIONS:
+        write(conditions.anygoal_json(folder, condition), {}, row(ANY, 150 + 30 * condition.relocalise),
+              row(ANY_NOISY, 160))
+    text = write_robustness_report(folder).read_text()
+    assert "## Task 1, any goal: dead reckoning and re-localisation" in text
+    assert "| regional-noaux | lattice | 1,700,800 | 24.4 | 150/200 · 0.90 · 1.2 | 180/200 · 0.90 · 1.2 |" in text
+    assert f"{ANY} at robot-1: 75.0 % by dead reckoning, 90.0 % re-localised" in text

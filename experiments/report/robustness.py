@@ -11,7 +11,8 @@ from pathlib import Path
 
 from experiments.matrix import RESULTS, run_parts
 from experiments.report.load import commit, machine, read_json, read_results
-from experiments.conditions import BASELINE_CONDITIONS, CONDITIONS, NOISE_VARIANT, SEEDS, TARGET, Condition
+from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_TASK, BASELINE_CONDITIONS, CONDITIONS, NOISE_VARIANT,
+                                   SEEDS, TARGET, Condition, anygoal_json)
 
 TARGET_SUCCESS = 0.95
 """Issue 43's route target: trained with noise, at the gaussian model's multiplier 1, over 200 trials."""
@@ -119,6 +120,38 @@ def task_lines(results: Path, task: str, rows: list[Row]) -> list[str]:
     return lines
 
 
+def anygoal_lines(results: Path) -> list[str]:
+    """The any-goal part: each run over the fixed episodes under each condition, dead reckoning alone and
+    re-localised side by side; [] without results."""
+    by_run: dict[str, dict[str, dict]] = {}
+    for condition in ANYGOAL_CONDITIONS:
+        data = read_json(anygoal_json(results, condition))
+        for entry in (data or {}).get("runs", {}).values():
+            by_run.setdefault(entry["run"], {})[condition.name] = entry
+    if not by_run:
+        return []
+    names = [c.name for c in ANYGOAL_CONDITIONS]
+    lines = [f"## Task {ANYGOAL_TASK}, any goal: dead reckoning and re-localisation", "",
+             "The regional method at `distnav train --goals any`'s defaults (no decoder, goals in distance and bearing "
+             "from the pose the robot believes), over the task's fixed episodes (start and goal anywhere). *relocalised*: "
+             "the same navigator, its dead-reckoned pose corrected every step from the run's embedding database "
+             "(`--relocalise`). Each cell: successes/trials · SPL (m) · hits a trial.", "",
+             "| run | trained | frames | minutes | " + " | ".join(names) + " |", "|---|---|---|---|" + "---|" * len(names)]
+    for run, cells in sorted(by_run.items(), key=lambda item: NOISE_VARIANT in item[0]):
+        entry = next(iter(cells.values()))
+        trained = "gaussian × 1" if run_parts(run)[0].endswith("-" + NOISE_VARIANT) else "lattice"
+        lines.append(f"| {run_parts(run)[1]} | {trained} | {frames(entry)} | {minutes(entry)} | "
+                     + " | ".join(cell(cells.get(name)) for name in names) + " |")
+    pairs = []
+    for run, cells in by_run.items():
+        for plain in (c for c in ANYGOAL_CONDITIONS if not c.relocalise):
+            fixed = Condition(plain.model, plain.multiplier, True)
+            if plain.name in cells and fixed.name in cells:
+                pairs.append(f"{run} at {plain.name}: {percent(cells[plain.name])} by dead reckoning, "
+                             f"{percent(cells[fixed.name])} re-localised")
+    return lines + ([""] + [f"- {p}." for p in pairs] if pairs else []) + [""]
+
+
 def write_robustness_report(results: Path = RESULTS / "robustness") -> Path:
     from experiments.report import write_lines
 
@@ -128,6 +161,7 @@ def write_robustness_report(results: Path = RESULTS / "robustness") -> Path:
         rows = load(results, task)
         if rows:
             sections += task_lines(results, task, rows)
+    sections += anygoal_lines(results)
     if not sections:
         raise FileNotFoundError(f"{results}: no robustness results to report (run `python -m experiments.robustness`)")
     baseline = ", ".join(c.name for c in BASELINE_CONDITIONS)
