@@ -47,7 +47,7 @@ from distnav.errors import DistnavError
 from distnav.io import write_failure
 from distnav.model import RegionHead, images_to_tensor
 from distnav.nav import RESET, SMOOTH_K
-from distnav.nav.database import load_database
+from distnav.nav.database import load_run_database
 from distnav.nav.goals import GoalResolver
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run, task_hash
@@ -200,8 +200,7 @@ def export_bundle(run: str | Path | TrainedRun, out: str | Path, *, force: bool 
         graph = trained.folder.read_graph() if trained.folder.graph.is_file() else trained.world.graph
     database = None
     if trained.folder.embeddings.is_file():  # re-localisation's views (checked as the selector is)
-        db = load_database(trained.folder.embeddings, scene_hash=trained.checkpoint.task_hash,
-                           encoder_sha256=encoder_digest(models.encoder))
+        db = load_run_database(trained)
         database = (db.embeddings, db.poses)
     return write_bundle(out, models, selector, trained.world, graph=graph, force=force, smooth_k=smooth_k,
                         switch_rule=switch_rule, run={"run": str(trained.run_dir), "method": trained.method},

@@ -228,6 +228,12 @@ def load_database(
     )
 
 
+def load_run_database(trained: TrainedRun) -> EmbeddingDatabase:
+    """A trained run's ``embeddings.h5``, refused unless it was built for this checkpoint's scene and encoder."""
+    return load_database(trained.folder.embeddings, scene_hash=trained.checkpoint.task_hash,
+                         encoder_sha256=encoder_digest(trained.models.encoder))
+
+
 def build_run_database(
     run, *, extra: int = 0, seed: int = 0, backend: str | None = None, batch_size: int = 256, progress: bool = True,
     precision: str | None = None,

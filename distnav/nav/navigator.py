@@ -51,11 +51,11 @@ import torch.nn.functional as F
 from distnav.errors import DistnavError
 from distnav.model import RegionModels
 from distnav.nav import RESET, SMOOTH_K, SWITCH_RULES
+from distnav.nav.database import load_run_database
 from distnav.nav.goals import GoalPlanner, GoalResolver
 from distnav.nav.protocols import Selector
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run
-from distnav.nav.database import load_database
 from distnav_runtime.relocalise import Relocaliser, relocalise_rows
 from distnav_runtime.rules import dead_reckon, majority_recent  # noqa: F401 (majority_recent re-exported)
 
@@ -144,8 +144,7 @@ class Navigator:
             planner = GoalPlanner(graph, GoalResolver(graph, trained.world))
         relocaliser = None
         if relocalise:
-            database = load_database(trained.folder.embeddings, scene_hash=trained.checkpoint.task_hash,
-                                     encoder_sha256=encoder_digest(models.encoder))
+            database = load_run_database(trained)
             relocaliser = Relocaliser(database.embeddings, database.poses)
         nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed,
                   planner=planner, relocaliser=relocaliser)
