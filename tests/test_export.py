@@ -140,6 +140,7 @@ def test_task1_parity_on_a_recorded_walk(tmp_path):
     assert_parity(compare_navigators(nav, Navigator.load(tmp_path / "b"), trajectory, task_goal=world.goal_xyt), 1)
 
 
+@pytest.mark.slow
 def test_relocalising_navigators_agree_on_a_noisy_walk(tmp_path):
     """Task 1 under the robot model's noise, goals relative to the robot: both navigators dead-reckon the noisy
     odometry and re-localise from one database (the bundle's database.npz): the same poses and choices."""
