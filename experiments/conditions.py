@@ -43,8 +43,9 @@ CONDITIONS = (Condition("gaussian", 0.0), Condition("gaussian", 0.5), Condition(
               Condition("gaussian", 2.0), Condition("robot", 0.5), Condition("robot", 1.0))
 """Every condition the regional runs are evaluated under: multiplier 0 is continuous motion without noise (the
 lattice's poses: its rows must equal the lattice evaluation's), 1 the model's own figures."""
-BASELINE_CONDITIONS = (Condition("gaussian", 1.0), Condition("robot", 1.0))
-"""The A3C baselines' conditions (a trial that fails takes all of its 1,000 steps: the costly rows)."""
+BASELINE_CONDITIONS = (Condition("gaussian", 1.0),)
+"""The A3C baselines' condition: the target's (a trial that fails takes all of its 1,000 steps: 200 of them were
+11 minutes of a Task 2 evaluation here, so one condition only)."""
 TARGET = Condition("gaussian", 1.0)
 """Where issue 43's target is read: trained with noise, evaluated at the gaussian model's multiplier 1."""
 SEEDS = {"1": (3,), "2": (2, 3)}
