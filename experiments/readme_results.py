@@ -5,8 +5,9 @@ not record a value (frames, minutes or the machine of runs from before distnav r
 The rows are the project's headline claims: both ``make demo`` parts (experiments/results/demo.json,
 demo_anygoal.json), Table II of the route-trained runs under the shaped profile (the quick start's) and the
 sparse one (where the paper's claim is tested) for the regional method and A3C on every task
-(experiments/results/task<N>.json with run_facts.json beside it), and the any-goal study's runs of each task
-(experiments/results/anygoal/task<N>-episodes.json).
+(experiments/results/task<N>.json with run_facts.json beside it), the any-goal study's runs of each task
+(experiments/results/anygoal/task<N>-episodes.json), and the robustness study's route runs under the gaussian
+noise model at multiplier 1, trained on the lattice and under that noise (experiments/results/robustness/).
 
 ``python -m experiments.readme_results`` prints the table; ``--write`` puts it between README.md's
 ``<!-- results:begin -->`` and ``<!-- results:end -->`` markers (tests/test_docs.py keeps them equal).
@@ -31,7 +32,8 @@ COLUMNS = ("task", "method", "success", "SPL", "frames", "minutes", "machine", "
 class Row:
     """One row: ``kind`` says how to read ``file`` ('demo': a row of demo.json's table; 'anygoal-demo':
     demo_anygoal.json; 'table2': a run of a task's evaluation JSON, its training facts from run_facts.json;
-    'anygoal': a run of the any-goal study's episodes JSON)."""
+    'anygoal': a run of the any-goal study's episodes JSON; 'noise': a run of one of the robustness study's
+    condition files, experiments/results/robustness/task<N>-<model>-<multiplier>.json)."""
 
     task: str
     method: str
@@ -58,6 +60,14 @@ ROWS: tuple[Row, ...] = (
     Row("2", "A3C, sparse, seed 2", "table2", "task2.json", "runs/reproduce/task2/sparse/a3c-s2"),
     Row("2", "regional, sparse, seed 3", "table2", "task2.json", "runs/reproduce/task2/sparse/regional-s3"),
     Row("2", "A3C, sparse, seed 3", "table2", "task2.json", "runs/reproduce/task2/sparse/a3c-s3"),
+    Row("2, gaussian noise ×1", "regional trained on the lattice, sparse, seed 2", "noise",
+        "robustness/task2-gaussian-1.json", "runs/reproduce/task2/sparse/regional-s2"),
+    Row("2, gaussian noise ×1", "regional trained under that noise, sparse, seed 2", "noise",
+        "robustness/task2-gaussian-1.json", "runs/reproduce/task2/sparse-gaussian/regional-s2"),
+    Row("2, gaussian noise ×1", "regional trained on the lattice, sparse, seed 3", "noise",
+        "robustness/task2-gaussian-1.json", "runs/reproduce/task2/sparse/regional-s3"),
+    Row("2, gaussian noise ×1", "regional trained under that noise, sparse, seed 3", "noise",
+        "robustness/task2-gaussian-1.json", "runs/reproduce/task2/sparse-gaussian/regional-s3"),
     Row("3", "regional, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/regional-s1"),
     Row("3", "A3C, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s1"),
     Row("1, any goal", "regional, no decoder, seed 3", "anygoal", "anygoal/task1-episodes.json",
@@ -138,7 +148,7 @@ def cells(row: Row, results: Path = RESULTS, cache: dict[str, dict] | None = Non
         facts = _load(results, "run_facts.json", cache).get(row.key, {})
         frames, seconds, machine = _own_record(result, facts.get("frames"), facts.get("elapsed_s"),
                                                _machines(facts.get("machines")))
-    elif row.kind == "anygoal":
+    elif row.kind in ("anygoal", "noise"):
         result = record["runs"][row.key]
         budget = result.get("budget") or {}
         frames, seconds, machine = _own_record(result, budget.get("trained_frames"), budget.get("trained_s"), MISSING)
