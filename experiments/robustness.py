@@ -57,13 +57,19 @@ def evaluate(task: str, trials: int, results: Path) -> None:
         runs = [spec.path for spec, conditions in trained if condition in conditions]
         out = condition_json(results, task, condition)
         todo = reproduce.runs_to_evaluate(out, runs, condition.settings(trials).recorded())
-        if not todo:
-            print(f"task {task}, {condition.name}: every trained run is evaluated, kept", flush=True)
-            continue
-        args = ["evaluate", "--task", task, "--trials", str(trials), "--starts", "task", *condition.options()]
-        for run in todo:
-            args += ["--run", str(run)]
-        reproduce.distnav_merged(out, *args, finish=reproduce.fingerprint_stamp(todo))
+        evaluate_into(out, todo, f"task {task}, {condition.name}",
+                      ["evaluate", "--task", task, "--trials", str(trials), "--starts", "task", *condition.options()])
+
+
+def evaluate_into(out: Path, todo: list[Path], what: str, args: list[str]) -> None:
+    """`distnav ARGS --run R...` over the runs ``todo`` still needs, merged into ``out`` with their fingerprints
+    (nothing to do: say that ``what`` is kept)."""
+    if not todo:
+        print(f"{what}: every trained run is evaluated, kept", flush=True)
+        return
+    for run in todo:
+        args = [*args, "--run", str(run)]
+    reproduce.distnav_merged(out, *args, finish=reproduce.fingerprint_stamp(todo))
 
 
 def episodes_file() -> Path:
@@ -72,7 +78,7 @@ def episodes_file() -> Path:
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
         distnav("episodes", "--task", ANYGOAL_TASK, "--count", str(ANYGOAL_EPISODES), "--seed", "0",
-                          "--out", str(path))
+                "--out", str(path))
     return path
 
 
@@ -90,13 +96,8 @@ def evaluate_anygoal(results: Path) -> None:
         out = anygoal_json(results, condition)
         settings = condition.settings(ANYGOAL_EPISODES, episodes=str(episodes)).recorded()
         todo = reproduce.runs_to_evaluate(out, [spec.path for spec in runs], settings)
-        if not todo:
-            print(f"task {ANYGOAL_TASK} any goal, {condition.name}: every trained run is evaluated, kept", flush=True)
-            continue
-        args = ["evaluate", "--task", ANYGOAL_TASK, "--episodes", str(episodes), *condition.options()]
-        for run in todo:
-            args += ["--run", str(run)]
-        reproduce.distnav_merged(out, *args, finish=reproduce.fingerprint_stamp(todo))
+        evaluate_into(out, todo, f"task {ANYGOAL_TASK} any goal, {condition.name}",
+                      ["evaluate", "--task", ANYGOAL_TASK, "--episodes", str(episodes), *condition.options()])
 
 
 def train_anygoal() -> None:
