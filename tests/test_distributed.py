@@ -119,11 +119,18 @@ def test_the_ranks_changes_are_summed_or_averaged():
 
 
 @pytest.mark.slow
-def test_two_ranks_train_one_run_that_evaluates_and_resumes_on_one(task, tmp_path):
-    out = tmp_path / "run"
-    proc = torchrun("--task", task, "--out", out, "--max-frames", 1500, *OPTIONS)
-    text = proc.communicate(timeout=120)[0]
+def test_two_ranks_train_one_run_that_keeps_its_budget_evaluates_and_resumes_on_one(task, tmp_path):
+    """One run on two ranks. Each rank learns the others' frames only at a synchronisation (every 2 s here):
+    between two it trains its share of the frames left, so the run ends within one update per worker of its
+    budget, not one interval."""
+    out, budget = tmp_path / "run", 4000
+    proc = torchrun("--task", task, "--out", out, "--max-frames", budget, *OPTIONS)
+    text = proc.communicate(timeout=180)[0]
     assert proc.returncode == 0, text
+    workers, per_update = 2, 2 * 10  # one per region; --envs-per-worker 2 × --n-steps 10
+    frames = load_checkpoint(out).counters["frames"]
+    assert budget <= frames <= budget + workers * per_update, text
+    assert f"the frame budget is reached ({frames:,} ≥ {budget:,} frames)" in text, text
     assert "rank 0: west; rank 1: east" in text  # the split, printed ...
     workers = yaml.safe_load((out / "config.yaml").read_text())["workers"]
     assert [(w["region"], w["on_rank"]) for w in workers] == [("west", 0), ("east", 1)]  # ... and saved
@@ -136,22 +143,8 @@ def test_two_ranks_train_one_run_that_evaluates_and_resumes_on_one(task, tmp_pat
     assert code == 0, output
     code, output = run("evaluate", "--task", task, "--run", out, "--trials", "4", "--max-steps", "30")
     assert code == 0 and "4 trials" in output, output
-    code, output = run("train", "--resume", out, "--max-frames", 2500)  # on one rank, without torchrun
+    code, output = run("train", "--resume", out, "--max-frames", 5000)  # on one rank, without torchrun
     assert code == 0 and "frame budget" in output, output
-
-
-@pytest.mark.slow
-def test_two_ranks_keep_the_frame_budget_within_one_update_per_worker(task, tmp_path):
-    """Each rank learns the others' frames only at a synchronisation (every 2 s here): between two it trains its
-    share of the frames left, so the run ends within one update per worker of its budget, not one interval."""
-    out, budget = tmp_path / "run", 4000
-    proc = torchrun("--task", task, "--out", out, "--max-frames", budget, *OPTIONS)
-    text = proc.communicate(timeout=180)[0]
-    assert proc.returncode == 0, text
-    workers, per_update = 2, 2 * 10  # one per region; --envs-per-worker 2 × --n-steps 10
-    frames = load_checkpoint(out).counters["frames"]
-    assert budget <= frames <= budget + workers * per_update, text
-    assert f"the frame budget is reached ({frames:,} ≥ {budget:,} frames)" in text, text
 
 
 def _rank_process(rank: int, parent: int) -> int | None:

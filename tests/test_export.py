@@ -5,6 +5,7 @@ result, and that a damaged or foreign bundle is one clear error."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -30,7 +31,7 @@ from distnav.nav.navigator import Navigator as TorchNavigator
 from distnav.nav.selector import CNNSelector, MLPSelector
 from distnav.runs import open_run
 from distnav_runtime import BundleError, Navigator
-from distnav_runtime.bundle import MANIFEST
+from distnav_runtime.bundle import MANIFEST, Bundle
 from distnav_runtime.relocalise import Relocaliser
 
 STEPS = 200
@@ -137,7 +138,9 @@ def test_task1_parity_on_a_recorded_walk(tmp_path):
     selector.fit(trajectory.frames, trajectory.regions)
     write_bundle(tmp_path / "b", models, selector, world)
     nav = TorchNavigator(models, selector, sample=False)
-    assert_parity(compare_navigators(nav, Navigator.load(tmp_path / "b"), trajectory, task_goal=world.goal_xyt), 1)
+    robot = Navigator.load(tmp_path / "b")
+    assert robot.bundle.database is None  # exported without one
+    assert_parity(compare_navigators(nav, robot, trajectory, task_goal=world.goal_xyt), 1)
 
 
 @pytest.mark.slow
@@ -161,9 +164,9 @@ def test_relocalising_navigators_agree_on_a_noisy_walk(tmp_path):
     plain = TorchNavigator(models, selector, sample=False)
     compare_navigators(plain, Navigator.load(tmp_path / "b"), trajectory, task_goal=world.goal_xyt)
     assert float(np.hypot(*(relocalised[:2] - plain.pose[0, :2]))) > 0.05
+    without = dataclasses.replace(Bundle.load(tmp_path / "b"), database=None)  # as a bundle exported before build-db
     with pytest.raises(BundleError, match="no embedding database to re-localise with"):
-        write_bundle(tmp_path / "c", models, selector, world)
-        Navigator.load(tmp_path / "c", relocalise=True)
+        Navigator(without, relocalise=True)
 
 
 @pytest.mark.slow
