@@ -61,6 +61,10 @@ def train_config_options(func):
 @click.option("--goal-format", type=click.Choice(GOAL_FORMATS), default=None,
               help="How the goal's position enters the heads: 'cartesian' (x, y: the paper) or 'polar' (distance "
                    "and bearing; robot frame only)  [default: polar in the robot's frame, else cartesian]")
+@click.option("--decoder-resolution", type=int, default=None,
+              help="Side of the previous frame the auxiliary decoder reconstructs, pixels (a power of two ≥ 4; the "
+                   "frame is area-downsampled to it: a smaller target costs fewer FLOPs a frame)  [default: 32, or "
+                   "the image side if smaller]")
 @click.option("--no-tensorboard", is_flag=True, help="Do not write TensorBoard event files.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run directory  [default: runs/<task>/<profile>/<method>, method = regional, regional-noaux, a3c]")
@@ -69,7 +73,7 @@ def train_config_options(func):
               help="Continue the run in this directory from its last checkpoint (only the budgets may change).")
 @agent_options
 @click.pass_context
-def train(ctx, task, aux, head_last_action, goal_frame, goal_format, no_tensorboard, out, force, resume_dir, **kwargs):
+def train(ctx, task, aux, head_last_action, goal_frame, goal_format, decoder_resolution, no_tensorboard, out, force, resume_dir, **kwargs):
     """Train one model per region, all sharing one encoder, with Hogwild A3C (or the A3C baseline: --regions none).
 
     The shaped profile (the default) learns the built-in tasks in minutes; --profile paper is the
@@ -103,6 +107,8 @@ def train(ctx, task, aux, head_last_action, goal_frame, goal_format, no_tensorbo
             fields["model.goal_frame"] = goal_frame
         if goal_format is not None:
             fields["model.goal_format"] = goal_format
+        if decoder_resolution is not None:
+            fields["model.decoder_resolution"] = decoder_resolution
         cfg = profile_config(kwargs["profile"], task=str(task), out=str(out) if out else "",
                              tensorboard=not no_tensorboard, **{k: v for k, v in fields.items() if k != "profile"})
         if ranked:

@@ -310,7 +310,7 @@ def train_options(cfg: TrainConfig) -> list[str]:
             continue
         if isinstance(value, bool) and name in ("aux", "head_last_action"):
             out.append(f"--{'' if value else 'no-'}{name.replace('_', '-')}")
-        elif name in ("goal_frame", "goal_format"):
+        elif name in ("goal_frame", "goal_format", "decoder_resolution"):
             out.append(f"--{name.replace('_', '-')} {value}")
         else:
             out.append(f"model.{name}={value}")

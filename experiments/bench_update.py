@@ -18,10 +18,11 @@ UPDATES = int(os.environ.get("DISTNAV_BENCH_UPDATES", "12"))
 WARMUP = 3
 
 
-def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatches: int = 2,
-                **changes: object) -> dict[str, float]:
+def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatches: int = 2, resolution: int = 64,
+                decoder_resolution: int | None = None, **changes: object) -> dict[str, float]:
     """Milliseconds an update spends in each part (a3c: collect, loss, backward, step; ppo: collect, epochs) and
-    the worker's frames/s, on the first region of ``task_name`` at 64²; ``changes``: more TrainConfig fields (e.g.
+    the worker's frames/s, on the first region of ``task_name`` at ``resolution``² (the decoder's target at
+    ``decoder_resolution``², None: the model's default); ``changes``: more TrainConfig fields (e.g.
     ``motion="continuous"``)."""
     from distnav.model import RegionModels
     from distnav.train.rollout import EnvBatch
@@ -30,7 +31,9 @@ def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatch
     from experiments.bench_train import _setup
 
     torch.set_num_threads(1)
-    task, cfg = _setup(64, 16, aux, "fp32", task_name)
+    task, cfg = _setup(resolution, 16, aux, "fp32", task_name)
+    if decoder_resolution is not None:
+        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, decoder_resolution=decoder_resolution))
     cfg = dataclasses.replace(cfg, algo=algo, ppo_epochs=epochs, ppo_minibatches=minibatches, **changes)
     region = task.region_names[0]
     spec = WorkerSpec(0, region, 0, region, task, cfg, time.time())

@@ -77,7 +77,7 @@ class DemoSettings:
     seed: int = 1
     """Base seed of both runs (DEMO_SEED)."""
     resolution: int = RESOLUTION
-    """Image side, pixels."""
+    """Image side, pixels (DEMO_RESOLUTION)."""
 
 
 def from_env(environ: dict[str, str] | os._Environ = os.environ) -> DemoSettings:
@@ -93,6 +93,7 @@ def from_env(environ: dict[str, str] | os._Environ = os.environ) -> DemoSettings
         seed=int(environ.get("DEMO_SEED", base.seed)),
         algo=environ.get("DEMO_ALGO", base.algo),
         trials=int(environ.get("DEMO_TRIALS", base.trials)),
+        resolution=int(environ.get("DEMO_RESOLUTION", base.resolution)),
     )
 
 

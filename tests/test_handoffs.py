@@ -211,3 +211,4 @@ def test_train_options_are_what_a_run_set_beyond_the_defaults_of_its_profile_and
     assert train_options(profile_config("shaped", **{"model.goal_frame": "robot"})) == ["--goal-frame robot",
                                                                                        "--goal-format polar"]
     assert train_options(profile_config("shaped", **{"model.embedding_dim": 64})) == ["model.embedding_dim=64"]
+    assert train_options(profile_config("sparse", **{"model.decoder_resolution": 8})) == ["--decoder-resolution 8"]

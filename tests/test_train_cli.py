@@ -49,7 +49,8 @@ def rows_of(run_dir) -> list[dict]:
 def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path, tmp_path):
     regional, a3c = tmp_path / "regional", tmp_path / "a3c"
     # An episode budget (per region): every region trains, whichever worker starts first.
-    common = ["--task", task_path, *FAST, "--episodes", 25, "--checkpoint-interval", 0.3, "--progress-interval", 0.5]
+    common = ["--task", task_path, *FAST, "--episodes", 25, "--checkpoint-interval", 0.3, "--progress-interval", 0.5,
+              "--decoder-resolution", 8]
     done = distnav("train", *common, "--out", regional)
     assert done.returncode == 0, done.stderr
     assert "frames/s" in done.stdout and "checkpoint:" in done.stdout
@@ -62,6 +63,7 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
         assert config["train"]["episodes"] == 25 and config["train"]["max_frames"] is None and config["train"]["seed"] == 1
         assert [w["seed"] for w in config["workers"]] == [1, 2]  # same number of workers for both methods
         assert config["distnav_version"] and config["task"]["agent"]["resolution"] == 32
+        assert config["train"]["model"]["decoder_resolution"] == 8  # --decoder-resolution
         models = load_models(run_dir / "checkpoint.pt", task_hash=config["task_hash"])
         assert models.region_names == heads
         assert all(load_checkpoint(p).models.region_names == heads for p in (run_dir / "checkpoints").glob("frames-*.pt"))
@@ -132,6 +134,7 @@ def test_bad_input_is_one_line_and_status_2(task_path, tmp_path):
     ("--validate-every", "0", "validate_every: must be at least 1, got 0"),
     ("--stop-window", "0", "stop_window: must be at least 1, got 0"),
     ("--handoff-episodes", "-1", "handoff_episodes: must be at least 0, got -1"),
+    ("--decoder-resolution", "6", "decoder_resolution: must be a power of two ≥ 4, got 6"),
 ])
 def test_a_number_out_of_range_is_an_input_error_before_anything_starts(task_path, tmp_path, option, value, message):
     code, out = run("train", "--task", task_path, option, value, "--out", tmp_path / "run")
