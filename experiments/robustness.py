@@ -12,6 +12,7 @@ checkpoint, the selector and the settings are the same (:func:`experiments.repro
     python -m experiments.robustness                          # evaluate what is trained, then the report
     python -m experiments.robustness --stages report
     python -m experiments.robustness --stages train           # train the noise runs first (1.6-1.7M frames each)
+    python -m experiments.robustness --tasks 1 --conditions gaussian-1 --no-anygoal   # one column of one task
 
 A run trained under noise is a reproduce variant; the train stage runs (and resumes) them:
 
@@ -46,14 +47,17 @@ def finished(spec: RunSpec, budget: str) -> bool:
     return done is not None and done >= int(budget)
 
 
-def evaluate(task: str, trials: int, results: Path) -> None:
-    """Each condition's evaluation of the task's runs that have trained their budget and have not been evaluated under it with this
-    checkpoint and selector (the reproduce engine's rule), merged into its JSON."""
+def evaluate(task: str, trials: int, results: Path, only: tuple[str, ...] | None = None) -> None:
+    """Each condition's evaluation (``only``: the conditions of these names) of the task's runs that have trained
+    their budget and have not been evaluated under it with this checkpoint and selector (the reproduce engine's
+    rule), merged into its JSON."""
     results.mkdir(parents=True, exist_ok=True)
     trained = [(spec, conditions) for spec, conditions in study(task) if finished(spec, BUDGETS[task])]
     for spec, _ in trained:
         reproduce.build_db(spec)  # its selector, unless one newer than its checkpoint is there
     for condition in CONDITIONS:
+        if only is not None and condition.name not in only:
+            continue
         runs = [spec.path for spec, conditions in trained if condition in conditions]
         out = condition_json(results, task, condition)
         todo = reproduce.runs_to_evaluate(out, runs, condition.settings(trials).recorded())
@@ -118,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tasks", nargs="+", default=list(SEEDS), choices=list(SEEDS))
     p.add_argument("--trials", type=int, default=200, help="trials per run and condition (default 200)")
     p.add_argument("--results", type=Path, default=OUT)
+    p.add_argument("--conditions", nargs="+", choices=[c.name for c in CONDITIONS], default=None,
+                   help="evaluate the routes under these conditions only (default: every one; a failing trial under "
+                        "the robot model takes all 1,000 steps, so one such condition can take most of an hour)")
     p.add_argument("--no-anygoal", dest="anygoal", action="store_false",
                    help=f"leave out the any-goal part (Task {ANYGOAL_TASK}, with and without re-localisation)")
     p.add_argument("--stages", nargs="+", default=["evaluate", "report"], choices=STAGES,
@@ -135,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             train_anygoal()
 
     def evaluate_all() -> None:
-        each(lambda task: evaluate(task, args.trials, args.results))()
+        each(lambda task: evaluate(task, args.trials, args.results, args.conditions and tuple(args.conditions)))()
         if args.anygoal:
             evaluate_anygoal(args.results)
 

@@ -58,6 +58,9 @@ def test_evaluate_skips_what_is_evaluated_and_passes_the_motion(tmp_path, monkey
     assert args[args.index("--noise-multiplier") + 1] == "1" and args[args.index("--actuation-noise") + 1] == "gaussian"
     assert [args[i + 1] for i, a in enumerate(args) if a == "--run"] == [LATTICE, A3C, NOISY]
     assert "s3" not in " ".join(str(a) for _, args in calls for a in args)
+    calls.clear()
+    robustness.evaluate("2", 200, tmp_path, only=("robot-1",))  # --conditions robot-1: that column alone
+    assert [out.name for out, _ in calls[3:]] == ["task2-robot-1.json"]
 
 
 def test_the_report_says_which_noise_trained_seed_meets_the_target(tmp_path):
