@@ -392,7 +392,7 @@ def test_saved_facts_get_their_regions_back_in_the_tasks_order():
 
 
 def test_the_scaling_report_says_at_which_k_the_claim_holds():
-    from experiments import scaling
+    from experiments.report import scaling
 
     def row(k, profile, method, success, to_80=None):
         return {"k": k, "profile": profile, "method": method, "success": success, "to_80": to_80,
@@ -415,7 +415,7 @@ def test_the_scaling_report_says_at_which_k_the_claim_holds():
 
 
 def test_a_scaling_fit_lists_each_k_once_and_needs_two_k():
-    from experiments import scaling
+    from experiments.report import scaling
 
     def row(k, seed, to_80):
         return {"k": k, "seed": seed, "profile": "sparse", "method": "regional", "success": 1.0,
