@@ -6,7 +6,8 @@ random goals at the same budget), builds the regional run's selector, draws the 
 (`distnav episodes`, seeded: the same file every time, so it is not committed), and evaluates every run —
 these two, and the route-trained runs of `make reproduce` where their folders exist — over those episodes
 (success, SPL, Soft-SPL, distance left, hits, by doors on the shortest path) and on the task's own route
-from its start. The report, experiments/results/anygoal/REPORT.md, is written from those JSON files only.
+from its start. The report, experiments/results/anygoal/REPORT.md, is written from those JSON files only
+(experiments/report/anygoal.py).
 
     python -m experiments.anygoal --tasks 3                       # Task 3: 90 min a run, 500 episodes
     python -m experiments.anygoal --tasks 1 2 --methods regional  # the regional runs only, 8 min each
@@ -26,8 +27,6 @@ command trains the same run again.
 from __future__ import annotations
 
 import argparse
-import json
-import re
 import shlex
 import sys
 from pathlib import Path
@@ -37,6 +36,7 @@ from distnav.nav.settings import EvaluationSettings
 from distnav.runs import RunDir
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
+from experiments.report.anygoal import KINDS, results_json, write_report
 from experiments.reproduce import budget_options, distnav_merged, fingerprint_stamp, runs_to_evaluate, train_to_budget
 
 STAGES = ("train", "db", "evaluate", "report")
@@ -48,7 +48,6 @@ EPISODES = {"1": 200, "2": 200, "3": 500, "real": 200}
 """Episodes each task is evaluated over."""
 EPISODE_SEED = 0
 RUNS = Path("runs/anygoal")
-RESULTS = Path("experiments/results/anygoal")
 ROUTE_RUNS = Path("runs/reproduce")
 """Where `make reproduce` keeps its route-trained runs (runs/reproduce/task<T>/<profile>/<method>-s1)."""
 
@@ -101,19 +100,6 @@ def run_dir(task: str, profile: str, method: str, seed: int, goal_frame: str = G
 
 def episodes_file(task: str) -> Path:
     return RUNS / "episodes" / f"task{task}-{EPISODES[task]}-s{EPISODE_SEED}.json.gz"
-
-
-KINDS = ("episodes", "route")
-"""What a task's runs are evaluated on: its fixed episodes, and its own route from its start."""
-ACTIONS = {False: "", True: "-greedy"}
-"""Greedy actions? → the results file's suffix (sampled actions: none)."""
-RESULT_NAME = re.compile(rf"task(?P<task>[^-]+)-(?P<kind>{'|'.join(KINDS)})(?P<actions>-greedy)?")
-
-
-def results_json(task: str, kind: str, greedy: bool = False) -> Path:
-    """kind: 'episodes' (over the fixed episodes) or 'route' (from the task's start); greedy: of the runs
-    evaluated with each step's most likely action."""
-    return RESULTS / f"task{task}-{kind}{ACTIONS[greedy]}.json"
 
 
 def train(task: str, profile: str, method: str, args) -> Path:
@@ -190,123 +176,6 @@ def evaluate(task: str, profile: str, args) -> None:
             distnav_merged(out, "evaluate", "--task", task, *[a for r in todo for a in ("--run", str(r))],
                            *extra[kind], *(["--greedy", "--no-references"] if args.greedy else []),  # references: above
                            finish=fingerprint_stamp(todo))
-
-
-# -------------------------------------------------------------------------------------------- the report
-def load_results(folder: Path = RESULTS) -> dict[str, dict[str, dict]]:
-    """{task: {'episodes': JSON, 'route': JSON, 'episodes-greedy': ..., 'route-greedy': ...}} of every task with
-    results in ``folder``."""
-    found: dict[str, dict[str, dict]] = {}
-    for path in sorted(folder.glob("task*-*.json")):
-        name = RESULT_NAME.fullmatch(path.stem)
-        if name is None:
-            print(f"{path}: not a results file of experiments.anygoal (task<T>-<kind>[-greedy].json)", file=sys.stderr)
-            raise SystemExit(2)
-        found.setdefault(name["task"], {})[name["kind"] + (name["actions"] or "")] = json.loads(path.read_text())
-    return found
-
-
-def _pct(value) -> str:
-    return "N/A" if value is None else f"{100 * value:.0f} %"
-
-
-def _num(value, spec: str) -> str:
-    return "N/A" if value is None else format(value, spec)
-
-
-def _budget(entry: dict) -> str:
-    """The budget column: '8m: 384,640 frames in 8 min' (a duration) or '1,000,000 frames in 20 min' (a frame count)."""
-    budget = entry.get("budget") or {}
-    if not budget:
-        return "not recorded"
-    minutes = budget.get("trained_s")
-    frames = budget.get("trained_frames")
-    if not (frames and minutes):
-        return str(budget.get("time_budget") or budget.get("max_frames"))
-    if budget.get("time_budget"):
-        return f"{budget['time_budget']}: {frames:,} frames in {minutes / 60:.0f} min"
-    return f"{frames:,} frames in {minutes / 60:.0f} min"
-
-
-def render(results: dict[str, dict[str, dict]]) -> str:
-    """The report's Markdown (formatting only: every number is the evaluation JSON's)."""
-    lines = ["# Any-goal navigation: one training per building, any room to any room", "",
-             "Generated by `python -m experiments.anygoal` from the evaluation JSON beside this file. Each run is "
-             "evaluated over the task's fixed episodes (`distnav episodes`, start and goal drawn uniformly over the "
-             "traversable cells, at least the minimum distance apart) and on the task's own route from its start. "
-             "*-any* runs were trained with `--goals any`; the others are route-trained runs of `make reproduce` "
-             "(their heads know one goal), evaluated on the same episodes.", ""]
-    for task, kinds in sorted(results.items()):
-        lines += [f"## Task {task}", ""]
-        for suffix in ACTIONS.values():
-            if f"episodes{suffix}" in kinds:
-                lines += episodes_table(kinds[f"episodes{suffix}"], kinds.get(f"route{suffix}", {}).get("runs", {}))
-    return "\n".join(lines) + "\n"
-
-
-def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
-    """The table of one evaluation over a task's episodes (its settings said above it), each run's success on
-    the task's route (``route``, the runs of that evaluation with the same actions) in the last column."""
-    settings = episodes["settings"]
-    buckets = ["0", "1", "2", "3+"]
-    actions = (f"actions sampled (seed {settings['seed']})" if settings.get("sample", True)
-               else "each step's most likely action (`--greedy`)")
-    lines = [f"{settings['trials']} episodes ({settings.get('episodes')}), at most {settings['max_steps']} actions, "
-             f"{actions}, the majority of the selector's last {settings['smooth_k']} answers. SPL counts actions "
-             "(every turn and blocked move); SPL (m) counts the metres walked, as habitat-lab does (–: evaluated before "
-             "it was recorded).", "",
-             "| run | budget | success | SPL | SPL (m) | Soft-SPL | distance left | hits (successes) | "
-             + " | ".join(f"{b} doors" for b in buckets) + " | route from the start |",
-             "|---|---|---|---|---|---|---|---|" + "---|" * len(buckets) + "---|"]
-    for name, row in {**episodes["runs"], **episodes.get("references", {})}.items():
-        groups = row.get("by_doors", {})
-        cells = [f"{_pct(groups[b]['success_rate'])} ({groups[b]['trials']})" if b in groups else "–"
-                 for b in buckets]
-        own = route.get(name) or next((r for r in route.values() if r.get("run") == row.get("run")), None)
-        label = name if row.get("run") else f"*{name}*"
-        lines.append(f"| {label} | {_budget(row) if row.get('run') else '–'} | {_pct(row['success_rate'])} | "
-                     f"{_num(row['spl'], '.3f')} | {_num(row['spl_metres'], '.3f') if 'spl_metres' in row else '–'} | {_num(row.get('soft_spl'), '.3f')} | "
-                     f"{_num(row['final_distance'], '.1f')} | {_num(row['avg_collisions'], '.2f')} | "
-                     + " | ".join(cells) + f" | {_pct(own['success_rate']) if own else '–'} |")
-    return lines + [""] + failures_table(episodes["runs"])
-
-
-STOPPED_IN = 5
-"""How many regions a run's line in the failures table names (those where most failed episodes stopped)."""
-
-
-def failures_table(runs: dict[str, dict]) -> list[str]:
-    """Where each run's failed episodes stopped: the regions of their last poses, most first, and (any-goal
-    runs, ``failed_at``) the job the plan had the acting head do there: a door to cross or the goal."""
-    rows = []
-    for name, row in runs.items():
-        failed = row["trials"] - row["successes"]
-        counts, where = row.get("failed_in") or {}, row.get("failed_at")
-        if not failed or not counts:
-            continue
-        shown = sorted(counts, key=lambda region: -counts[region])[:STOPPED_IN]
-        parts = [f"{region} {counts[region]}" for region in shown]
-        if where is not None:
-            parts = [f"{part} ({', '.join(f'{job}: {n}' for job, n in where.get(region, {}).items())})"
-                     for part, region in zip(parts, shown)]
-        rest = sum(counts.values()) - sum(counts[region] for region in shown)
-        rows.append(f"| {name} | {failed} | " + "; ".join(parts) + (f"; elsewhere {rest}" if rest else "") + " |")
-    if not rows:
-        return []
-    return ["Where the failed episodes stopped: the region of the last pose (the regions with most failures), and for "
-            "runs evaluated since `failed_at` was recorded, what the plan had the acting head do there (a door to "
-            "cross, or the goal).", "",
-            "| run | failed | stopped in (episodes) |", "|---|---|---|", *rows, ""]
-
-
-def write_report() -> Path:
-    from distnav.io import atomic_write
-
-    text = render(load_results())
-    path = RESULTS / "REPORT.md"
-    atomic_write(path, lambda tmp: tmp.write_text(text))
-    print(f"wrote {path}")
-    return path
 
 
 if __name__ == "__main__":

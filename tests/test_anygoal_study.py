@@ -11,6 +11,7 @@ import pytest
 
 from distnav.nav.settings import EvaluationSettings
 from experiments import anygoal, reproduce
+from experiments.report import anygoal as anygoal_report
 
 
 def _row(run: str, success: float) -> dict:
@@ -24,7 +25,7 @@ def _row(run: str, success: float) -> dict:
 def study(tmp_path, monkeypatch):
     """experiments.anygoal on a folder of its own, `distnav` faked: → (runs, the calls made, the results folder)."""
     monkeypatch.setattr(anygoal, "RUNS", tmp_path / "runs")
-    monkeypatch.setattr(anygoal, "RESULTS", tmp_path / "results")
+    monkeypatch.setattr(anygoal_report, "RESULTS", tmp_path / "results")
     (tmp_path / "results").mkdir()
     runs = [tmp_path / "runs" / "task3" / "shaped" / name for name in ("regional-any-polar-s1", "a3c-any-polar-s1")]
     for run in runs:
@@ -85,12 +86,12 @@ def test_the_report_has_a_table_for_each_kind_of_actions(study):
     runs, _, results = study
     anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=False, again=False))
     anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=True, again=False))
-    text = anygoal.render(anygoal.load_results(results))
+    text = anygoal_report.render(anygoal_report.load_results(results))
     assert text.count("## Task 3") == 1 and text.count("| run | budget |") == 2
     sampled, greedy = text.split("most likely action")
     assert "actions sampled (seed 0)" in sampled and "`--greedy`" in greedy
-    assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | 10 % |" in sampled  # the first evaluation's rows
-    assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | 30 % |" in greedy
+    assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | not recorded | 10 % |" in sampled  # the first evaluation's rows
+    assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | not recorded | 30 % |" in greedy
     assert greedy.splitlines()[4].endswith("| 40 % |")  # each table's route column from its own actions
 
 
@@ -99,20 +100,20 @@ def test_the_failures_table_names_regions_most_first_and_the_plans_job_where_rec
                     "failed_at": {"hall": {"the goal": 1}, "lobby": {"door 3 → hall": 4, "the goal": 1}}},
             "route": {"trials": 10, "successes": 9, "failed_in": {"lobby": 1}},
             "perfect": {"trials": 10, "successes": 10, "failed_in": {}, "failed_at": {}}}
-    lines = anygoal.failures_table(runs)
+    lines = anygoal_report.failures_table(runs)
     assert lines[-4:] == ["|---|---|---|",
                           "| any | 6 | lobby 5 (door 3 → hall: 4, the goal: 1); hall 1 (the goal: 1) |",
                           "| route | 1 | lobby 1 |", ""]
-    regions = {f"r{i}": i + 1 for i in range(anygoal.STOPPED_IN)} | {"r_": 1}
+    regions = {f"r{i}": i + 1 for i in range(anygoal_report.STOPPED_IN)} | {"r_": 1}
     many = {"run": {"trials": 20, "successes": 4, "failed_in": regions}}
-    assert anygoal.failures_table(many)[-2].endswith("; elsewhere 1 |")
-    assert anygoal.failures_table({"perfect": runs["perfect"]}) == []
+    assert anygoal_report.failures_table(many)[-2].endswith("; elsewhere 1 |")
+    assert anygoal_report.failures_table({"perfect": runs["perfect"]}) == []
 
 
 def test_a_stray_file_among_the_results_is_named(tmp_path, capsys):
     (tmp_path / "task3-episodes-old.json").write_text("{}")
     with pytest.raises(SystemExit) as stopped:
-        anygoal.load_results(tmp_path)
+        anygoal_report.load_results(tmp_path)
     assert stopped.value.code == 2
     assert capsys.readouterr().err == (f"{tmp_path / 'task3-episodes-old.json'}: not a results file of "
                                        "experiments.anygoal (task<T>-<kind>[-greedy].json)\n")
@@ -147,8 +148,8 @@ def test_a_frame_budget_trains_to_that_many_frames_and_its_column_says_so(tmp_pa
             argv = list(asked[-1])
             assert argv[argv.index("--max-frames") + 1] == "1000000" and "--time-budget" not in argv
     budget = {"time_budget": None, "max_frames": 1_000_000, "trained_frames": 1_000_000, "trained_s": 1150}
-    assert anygoal._budget({"budget": budget}) == "1,000,000 frames in 19 min"
-    assert anygoal._budget({"budget": {**budget, "time_budget": "8m", "trained_s": 481}}) == \
+    assert anygoal_report._budget({"budget": budget}) == "1,000,000 frames in 19 min"
+    assert anygoal_report._budget({"budget": {**budget, "time_budget": "8m", "trained_s": 481}}) == \
         "8m: 1,000,000 frames in 8 min"
 
 
@@ -162,3 +163,12 @@ def test_the_study_names_the_decoder_so_its_rows_keep_their_meaning(tmp_path, mo
         anygoal.train("3", "shaped", "regional", anygoal.parse_args(["--tasks", "3", *extra]))
         argv = asked[-1]
         assert decoder in argv and ({"--aux", "--no-aux"} - {decoder}).isdisjoint(argv)
+
+
+def test_each_run_says_what_it_trained_on_where_its_record_has_it():
+    machine = {"cpu": "AMD EPYC", "cores": 2, "memory_gib": 24, "bf16_engines": False}
+    said = anygoal_report._trained_on
+    assert said({"machine": machine, "precision": "fp32", "train_options": []}) == "AMD EPYC, fp32; the defaults"
+    assert said({"machine": machine, "precision": "fp32", "train_options": ["--inside-share 0.7"]}) == \
+        "AMD EPYC, fp32; --inside-share 0.7"
+    assert said({"run": "r", "successes": 1}) == "not recorded"  # evaluated before runs recorded their machine
