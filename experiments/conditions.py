@@ -48,10 +48,11 @@ BASELINE_CONDITIONS = (Condition("gaussian", 1.0),)
 11 minutes of a Task 2 evaluation here, so one condition only)."""
 TARGET = Condition("gaussian", 1.0)
 """Where issue 43's target is read: trained with noise, evaluated at the gaussian model's multiplier 1."""
-SEEDS = {"1": (2, 3), "2": (2, 3)}
+SEEDS = {"1": (2, 3), "2": (2, 3), "real": (2,)}
 """The seeds of each task's sparse rows trained on this machine (their lattice twins are REPORT.md's)."""
-BUDGETS = {"1": "1600000", "2": "1700000"}
-"""Each task's frame budget: the lattice rows' own, so a noise run gets the frames its lattice twin had."""
+BUDGETS = {"1": "1600000", "2": "1700000", "real": "300000"}
+"""Each task's frame budget: the lattice rows' own, so a noise run gets the frames its lattice twin had (``real``:
+its lattice rows trained 2 minutes, unrecorded in frames; 300,000 frames is about 2 minutes here)."""
 
 
 def study(task: str) -> list[tuple[RunSpec, tuple[Condition, ...]]]:

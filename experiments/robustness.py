@@ -1,6 +1,7 @@
 """The robustness study (issue 43): route policies trained on the lattice and trained under noise, evaluated under
-continuous motion with actuation and odometry noise (distnav.world.motion), regional against A3C; and an any-goal
-run of Task 1 (goals relative to the robot, read from its dead-reckoned pose) with and without re-localisation.
+continuous motion with actuation and odometry noise (distnav.world.motion), regional against A3C, on Tasks 1 and 2
+and the real environment (beside the paper's real robot, Table III); and an any-goal run of Task 1 (goals relative
+to the robot, read from its dead-reckoned pose) with and without re-localisation.
 
 The study is a spec and the reproduce engine: the runs are the reproduce matrix's (``runs/reproduce``: the lattice
 rows of REPORT.md, and the ``<profile>-gaussian`` variant trained with ``--motion continuous --actuation-noise

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from experiments.matrix import RESULTS, run_parts
+from experiments.report.claims import PAPER_TABLE_III
 from experiments.report.load import commit, machine, read_json, read_results
 from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_TASK, BASELINE_CONDITIONS, CONDITIONS, NOISE_VARIANT,
                                    SEEDS, TARGET, Condition, anygoal_json)
@@ -105,9 +106,35 @@ def minutes(entry: dict) -> str:
     return "–" if value is None else f"{value:.1f}"
 
 
+def table_iii_lines(task: str, rows: list[Row]) -> list[str]:
+    """The real environment only: the paper's real robot (Table III) beside each run under the robot model at × 1,
+    hits and actions counted over the successful trials, as Table III counts them."""
+    robot = Condition("robot", 1.0).name
+    if task != "real":
+        return []
+    paper = PAPER_TABLE_III
+    said = [f"{r.method} ({r.trained}, seed {r.seed}) {e['successes']}/{e['trials']}, {number(e, 'avg_collisions')} "
+            f"hits and {number(e, 'avg_length')} actions a success" for r in rows if (e := r.cells.get(robot)) is not None]
+    if not said:
+        return []
+    return [f"- The paper's real robot (Table III, a P3-DX on 1 m steps and 90° turns): {paper['successes']}/"
+            f"{paper['trials']}, {paper['avg_collisions']:.2f} hits and {paper['avg_length']:.2f} actions a success; "
+            f"simulated here under the robot model at × 1: {'; '.join(said)}."]
+
+
+def number(entry: dict, key: str) -> str:
+    """``entry[key]`` to two decimals ('–': none, as where no trial succeeded)."""
+    value = entry.get(key)
+    return "–" if value is None else f"{value:.2f}"
+
+
+def title(task: str) -> str:
+    return "The real environment (the paper's Table III)" if task == "real" else f"Task {task}"
+
+
 def task_lines(results: Path, task: str, rows: list[Row]) -> list[str]:
     names = [c.name for c in CONDITIONS]
-    lines = [f"## Task {task}", "",
+    lines = [f"## {title(task)}", "",
              "Each cell: successes/trials · SPL (m) · hits a trial (blocked or shortened moves), from the task's start.",
              "", "| method | trained | seed | frames | minutes | " + " | ".join(names) + " |",
              "|---|---|---|---|---|" + "---|" * len(names)]
@@ -116,7 +143,7 @@ def task_lines(results: Path, task: str, rows: list[Row]) -> list[str]:
                      + " | ".join(cell(row.cells.get(name)) for name in names) + " |")
     machines = sorted({r.entry["machine"]["cpu"] for r in rows if isinstance(r.entry.get("machine"), dict)})
     lines += ["", f"Trained on: {', '.join(machines) or 'not recorded'}.", "",
-              *target_lines(task, rows), *zero_noise_lines(results, task, rows), ""]
+              *target_lines(task, rows), *zero_noise_lines(results, task, rows), *table_iii_lines(task, rows), ""]
     return lines
 
 
