@@ -15,14 +15,14 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
-from distnav.runs import RunDir
 from experiments import common
 from experiments.common import RESOLUTION, exit_status, run_stages
 from experiments.matrix import RESULTS, RunSpec
 from experiments.report.distributed import TASK, write_distributed_report
-from experiments.reproduce import build_db, distnav, evaluate
+from experiments.reproduce import build_db, distnav, evaluate, train_to_budget
 
 VARIANTS = {"1rank": (1, "–"), "2ranks-sum": (2, "sum"), "2ranks": (2, "average")}
 """Run folder suffix → (ranks, sync mode). The averaging runs keep the folder name they were first made with."""
@@ -43,19 +43,26 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def train(spec: RunSpec, ranks: int, mode: str, frames: int) -> None:
-    run = RunDir(spec.path)
-    if run.is_trained() and run.read_checkpoint().counters["frames"] >= frames:
-        print(f"{spec.path}: trained, kept", flush=True)
-        return
-    args = spec.train_args("2h", RESOLUTION) + ["--max-frames", str(frames), "--force"]
+def launcher(ranks: int) -> Callable[..., None]:
+    """How the study runs `distnav ARGS` for a run on ``ranks`` ranks: as a user types it (one), or under
+    `torchrun --standalone --nproc-per-node RANKS` on this machine."""
     if ranks == 1:
-        distnav(*args)
-        return
-    command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(ranks),
-               "-m", "distnav_cli", *args, "--sync-mode", mode]
-    print("\n$ " + " ".join(command), flush=True)
-    subprocess.run(command, check=True)
+        return distnav
+
+    def under_torchrun(*args: str) -> None:
+        command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(ranks),
+                   "-m", "distnav_cli", *args]
+        print("\n$ " + " ".join(command), flush=True)
+        subprocess.run(command, check=True)
+
+    return under_torchrun
+
+
+def train(spec: RunSpec, ranks: int, mode: str, frames: int) -> None:
+    """Bring one run to its ``frames`` with the engine's rule (keep, resume or train: reproduce.train_to_budget),
+    on ``ranks`` ranks combining their changes by ``mode``."""
+    args = spec.train_args(str(frames), RESOLUTION) + ([] if ranks == 1 else ["--sync-mode", mode])
+    train_to_budget(spec.path, str(frames), args, launch=launcher(ranks))
 
 
 def main(argv: list[str] | None = None) -> int:

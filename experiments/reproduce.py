@@ -171,20 +171,23 @@ def train(spec: RunSpec, budget: str, resolution: int, checkpoint_every: float |
     train_to_budget(spec.path, budget, spec.train_args(budget, resolution, checkpoint_every), retrain=bool(changes))
 
 
-def train_to_budget(run: Path, budget: str, train_args: Sequence[str], retrain: bool = False) -> None:
+def train_to_budget(run: Path, budget: str, train_args: Sequence[str], retrain: bool = False,
+                    launch: Callable[..., None] | None = None) -> None:
     """Bring ``run`` to its ``budget`` (a duration, or a frame count: :func:`budget_options`): keep it if it has
     trained that long, resume it if it stopped short, else (new, stopped before its first checkpoint, or
     ``retrain``) `distnav TRAIN_ARGS --force`. (`distnav train --resume` of a finished run exits 2: a study must
-    not call it.)"""
+    not call it.) ``launch(*args)`` runs `distnav ARGS` (one machine: :func:`experiments.commands.distnav`;
+    several ranks: under torchrun, experiments.distributed; None: the former)."""
+    launch = launch or distnav
     frames = budget.isdigit()
     done = trained_frames(run) if frames else trained_seconds(run)
     if done is None or retrain:
-        distnav(*train_args, "--force")
+        launch(*train_args, "--force")
         return
     trained = f"{done:,} frames" if frames else f"{done:.0f} s"
     if done < (int(budget) if frames else parse_duration(budget) - 1.0):
         print(f"\n{run}: trained {trained} of {budget}; resuming", flush=True)
-        distnav("train", "--resume", str(run), *budget_options(budget))
+        launch("train", "--resume", str(run), *budget_options(budget))
     else:
         print(f"{run}: trained ({trained}), kept", flush=True)
 

@@ -473,3 +473,30 @@ def test_a_run_whose_checkpoint_cannot_be_read_is_refused_not_trained_over(tmp_p
         reproduce.trained_frames(run)
     assert reproduce.trained_frames(tmp_path / "nothing") is None  # no checkpoint at all: untrained
     assert (run / "checkpoint.pt").read_bytes() == b"\x00not a checkpoint"
+
+
+def test_the_distributed_study_keeps_resumes_or_trains_with_the_engines_rule_under_torchrun(monkeypatch, tmp_path):
+    from experiments import distributed
+    from experiments.matrix import RunSpec
+
+    commands, plain = [], []
+    monkeypatch.setattr(distributed.subprocess, "run", lambda command, check: commands.append(command))
+    monkeypatch.setattr(distributed, "distnav", lambda *args: plain.append(args))
+    done: dict[str, int | None] = {"frames": None}
+    monkeypatch.setattr(reproduce, "trained_frames", lambda run: done["frames"])
+    spec = RunSpec("1", "shaped", "regional", 1, tmp_path, variant="2ranks-sum")
+    distributed.train(spec, 2, "sum", 800_000)  # new: trained on two ranks, its sync mode given
+    torchrun = commands[-1][:commands[-1].index("distnav_cli") + 1]
+    assert torchrun[1:] == ["-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2", "-m", "distnav_cli"]
+    args = commands[-1][len(torchrun):]
+    assert args[0] == "train" and args[args.index("--max-frames") + 1] == "800000" and "--force" in args
+    assert args[args.index("--sync-mode") + 1] == "sum" and "--time-budget" not in args
+    done["frames"] = 400_000  # stopped short: resumed on its ranks, only the budget given
+    distributed.train(spec, 2, "sum", 800_000)
+    assert commands[-1][len(torchrun):] == ["train", "--resume", str(spec.path), "--max-frames", "800000"]
+    done["frames"] = 800_640  # trained: kept
+    distributed.train(spec, 2, "sum", 800_000)
+    assert len(commands) == 2 and not plain
+    done["frames"] = None
+    distributed.train(RunSpec("1", "shaped", "regional", 1, tmp_path, variant="1rank"), 1, "–", 800_000)
+    assert len(commands) == 2 and plain[-1][0] == "train" and "--sync-mode" not in plain[-1]
