@@ -74,7 +74,8 @@ def test_the_report_says_which_noise_trained_seed_meets_the_target(tmp_path):
     text = write_robustness_report(folder).read_text()
     assert "| regional | lattice | 2 | 1,700,800 | 24.4 | 180/200 · 0.90 · 1.2 |" in text
     assert "| a3c | lattice | 2 | 1,700,800 | 24.4 | – | – | 0/200 · 0.90 · – |" in text
-    assert "regional trained under gaussian noise (seed 2, 1,700,800 frames), at gaussian-1: 196/200 = 98.0 %, SPL (m) 0.90: meets the target of ≥ 95 %" in text
+    assert ("regional trained under gaussian noise (seed 2, 1,700,800 frames, 1.0× the lattice rows' budget), at gaussian-1: "
+            "196/200 = 98.0 %, SPL (m) 0.90: meets the target of ≥ 95 %") in text
     assert "regional seed 2 90.0 % against 100.0 %" in text  # multiplier 0 beside the lattice's Table II
     assert "Task 1" not in text  # no results: no section
 

@@ -12,8 +12,8 @@ from pathlib import Path
 from experiments.matrix import RESULTS, run_parts
 from experiments.report.claims import PAPER_TABLE_III
 from experiments.report.load import commit, machine, read_json, read_results
-from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_TASK, BASELINE_CONDITIONS, CONDITIONS, NOISE_VARIANT,
-                                   SEEDS, TARGET, Condition, anygoal_json)
+from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_TASK, BASELINE_CONDITIONS, BUDGETS, CONDITIONS,
+                                   NOISE_VARIANT, SEEDS, TARGET, Condition, anygoal_json)
 
 TARGET_SUCCESS = 0.95
 """Issue 43's route target: trained with noise, at the gaussian model's multiplier 1, over 200 trials."""
@@ -72,7 +72,9 @@ def target_lines(task: str, rows: list[Row]) -> list[str]:
         entry = row.cells[TARGET.name]
         rate = entry["successes"] / entry["trials"]
         verdict = "meets" if rate >= TARGET_SUCCESS else "misses"
-        out.append(f"- {row.method} trained under gaussian noise (seed {row.seed}, {frames(row.entry)} frames), at "
+        ratio = (f", {int(row.entry['frames']) / int(BUDGETS[task]):.1f}× the lattice rows' budget"
+                 if row.entry.get("frames") and task in BUDGETS else "")
+        out.append(f"- {row.method} trained under gaussian noise (seed {row.seed}, {frames(row.entry)} frames{ratio}), at "
                    f"{TARGET.name}: {entry['successes']}/{entry['trials']} = {percent(entry)}, SPL (m) "
                    f"{entry['spl_metres']:.2f}: {verdict} the target of ≥ {100 * TARGET_SUCCESS:.0f} %.")
     for row in (r for r in rows if r.trained == "lattice" and TARGET.name in r.cells):
