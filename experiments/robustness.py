@@ -63,12 +63,14 @@ def evaluate(task: str, trials: int, results: Path, only: tuple[str, ...] | None
         out = condition_json(results, task, condition)
         todo = reproduce.runs_to_evaluate(out, runs, condition.settings(trials).recorded())
         evaluate_into(out, todo, f"task {task}, {condition.name}",
-                      ["evaluate", "--task", task, "--trials", str(trials), "--starts", "task", *condition.options()])
+                      ["evaluate", "--task", task, "--trials", str(trials), "--starts", "task", "--no-references",
+                       *condition.options()])
 
 
 def evaluate_into(out: Path, todo: list[Path], what: str, args: list[str]) -> None:
     """`distnav ARGS --run R...` over the runs ``todo`` still needs, merged into ``out`` with their fingerprints
-    (nothing to do: say that ``what`` is kept)."""
+    (nothing to do: say that ``what`` is kept). The study's evaluations pass ``--no-references``: the report shows
+    no oracle or random row, and a random walk's trials take all of their 1,000 steps."""
     if not todo:
         print(f"{what}: every trained run is evaluated, kept", flush=True)
         return
@@ -102,7 +104,8 @@ def evaluate_anygoal(results: Path) -> None:
         settings = condition.settings(ANYGOAL_EPISODES, episodes=str(episodes)).recorded()
         todo = reproduce.runs_to_evaluate(out, [spec.path for spec in runs], settings)
         evaluate_into(out, todo, f"task {ANYGOAL_TASK} any goal, {condition.name}",
-                      ["evaluate", "--task", ANYGOAL_TASK, "--episodes", str(episodes), *condition.options()])
+                      ["evaluate", "--task", ANYGOAL_TASK, "--episodes", str(episodes), "--no-references",
+                       *condition.options()])
 
 
 def train_anygoal() -> None:

@@ -56,6 +56,7 @@ def test_evaluate_skips_what_is_evaluated_and_passes_the_motion(tmp_path, monkey
     assert [out.name for out, _ in calls] == [f"task2-{c.name}.json" for c in conditions.CONDITIONS[1:]]
     out, args = calls[1]  # gaussian × 1: the A3C baseline too
     assert args[args.index("--noise-multiplier") + 1] == "1" and args[args.index("--actuation-noise") + 1] == "gaussian"
+    assert "--no-references" in args  # the report has no oracle or random rows: not evaluated
     assert [args[i + 1] for i, a in enumerate(args) if a == "--run"] == [LATTICE, A3C, NOISY]
     assert "s3" not in " ".join(str(a) for _, args in calls for a in args)
     calls.clear()
