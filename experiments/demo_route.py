@@ -21,7 +21,7 @@ experiments/results/notes.md.
 Writes experiments/results/demo.json (DEMO_RESULTS): the settings, the table, the frames and
 minutes of each step, and the machine; README's demo paragraph quotes it (tests/test_demo.py keeps
 them equal). Environment knobs: DEMO_FRAMES (frames per method), DEMO_TRIALS, DEMO_OUT (run
-folders, default runs/demo), DEMO_PROFILE, DEMO_TASK, DEMO_RESULTS.
+folders, default runs/demo), DEMO_PROFILE, DEMO_TASK, DEMO_RESULTS, DEMO_RESOLUTION (image side).
 """
 
 from __future__ import annotations
