@@ -87,7 +87,7 @@ def test_the_real_environment_is_set_beside_the_papers_real_robot(tmp_path):
     write(conditions.condition_json(folder, "real", robot), robot.settings(200).recorded(),
           row("runs/reproduce/taskreal/sparse/regional-s2", 150, avg_length=31.5))
     text = write_robustness_report(folder).read_text()
-    assert "## The real environment (the paper's Table III)" in text
+    assert "## The real environment (the paper's Table III)" in text and "target" not in text  # set for Tasks 1, 2
     assert ("The paper's real robot (Table III, a P3-DX on 1 m steps and 90° turns): 76/100, 299.03 hits and 567.53 "
             "actions a success; simulated here under the robot model at × 1: regional (lattice, seed 2) 150/200, "
             "1.25 hits and 31.50 actions a success.") in text

@@ -17,6 +17,8 @@ from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_TASK, BASELINE_C
 
 TARGET_SUCCESS = 0.95
 """Issue 43's route target: trained with noise, at the gaussian model's multiplier 1, over 200 trials."""
+TARGET_TASKS = ("1", "2")
+"""The tasks the route target is set for (the real environment's runs are set beside Table III instead)."""
 
 
 @dataclass(frozen=True)
@@ -71,12 +73,13 @@ def target_lines(task: str, rows: list[Row]) -> list[str]:
     for row in trained:
         entry = row.cells[TARGET.name]
         rate = entry["successes"] / entry["trials"]
-        verdict = "meets" if rate >= TARGET_SUCCESS else "misses"
+        verdict = (f": {'meets' if rate >= TARGET_SUCCESS else 'misses'} the target of ≥ {100 * TARGET_SUCCESS:.0f} %"
+                   if task in TARGET_TASKS else "")
         ratio = (f", {int(row.entry['frames']) / int(BUDGETS[task]):.1f}× the lattice rows' budget"
                  if row.entry.get("frames") and task in BUDGETS else "")
         out.append(f"- {row.method} trained under gaussian noise (seed {row.seed}, {frames(row.entry)} frames{ratio}), at "
                    f"{TARGET.name}: {entry['successes']}/{entry['trials']} = {percent(entry)}, SPL (m) "
-                   f"{entry['spl_metres']:.2f}: {verdict} the target of ≥ {100 * TARGET_SUCCESS:.0f} %.")
+                   f"{entry['spl_metres']:.2f}{verdict}.")
     for row in (r for r in rows if r.trained == "lattice" and TARGET.name in r.cells):
         entry = row.cells[TARGET.name]
         out.append(f"- {row.method} trained on the lattice (seed {row.seed}) at {TARGET.name}: "
@@ -111,9 +114,9 @@ def minutes(entry: dict) -> str:
 def table_iii_lines(task: str, rows: list[Row]) -> list[str]:
     """The real environment only: the paper's real robot (Table III) beside each run under the robot model at × 1,
     hits and actions counted over the successful trials, as Table III counts them."""
-    robot = Condition("robot", 1.0).name
     if task != "real":
         return []
+    robot = Condition("robot", 1.0).name
     paper = PAPER_TABLE_III
     said = [f"{r.method} ({r.trained}, seed {r.seed}) {e['successes']}/{e['trials']}, {number(e, 'avg_collisions')} "
             f"hits and {number(e, 'avg_length')} actions a success" for r in rows if (e := r.cells.get(robot)) is not None]
