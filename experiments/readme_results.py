@@ -42,6 +42,18 @@ class Row:
     key: str | None = None
 
 
+NOISE_NAMES = {"gaussian-1": "gaussian noise ×1", "robot-1": "robot noise ×1"}
+"""A robustness condition's name (experiments.conditions) → how the table's task column says it."""
+
+
+def noise_row(task: str, condition: str, trained: str, seed: int) -> Row:
+    """The robustness study's regional run of ``task`` and ``seed`` under ``condition``, trained ``trained`` ('on the
+    lattice', or under noise: its ``sparse-gaussian`` variant)."""
+    profile = "sparse" if trained == "on the lattice" else "sparse-gaussian"
+    return Row(f"{task}, {NOISE_NAMES[condition]}", f"regional trained {trained}, sparse, seed {seed}", "noise",
+               f"robustness/task{task}-{condition}.json", f"runs/reproduce/task{task}/{profile}/regional-s{seed}")
+
+
 ROWS: tuple[Row, ...] = (
     Row("2", "regional, sparse (`make demo`)", "demo", "demo.json", "regional"),
     Row("2", "one model (the A3C baseline's), sparse (`make demo`)", "demo", "demo.json", "a3c"),
@@ -62,22 +74,14 @@ ROWS: tuple[Row, ...] = (
     Row("2", "A3C, sparse, seed 2", "table2", "task2.json", "runs/reproduce/task2/sparse/a3c-s2"),
     Row("2", "regional, sparse, seed 3", "table2", "task2.json", "runs/reproduce/task2/sparse/regional-s3"),
     Row("2", "A3C, sparse, seed 3", "table2", "task2.json", "runs/reproduce/task2/sparse/a3c-s3"),
-    Row("1, gaussian noise ×1", "regional trained under that noise, sparse, seed 2", "noise",
-        "robustness/task1-gaussian-1.json", "runs/reproduce/task1/sparse-gaussian/regional-s2"),
-    Row("1, gaussian noise ×1", "regional trained under that noise, sparse, seed 3", "noise",
-        "robustness/task1-gaussian-1.json", "runs/reproduce/task1/sparse-gaussian/regional-s3"),
-    Row("2, gaussian noise ×1", "regional trained on the lattice, sparse, seed 2", "noise",
-        "robustness/task2-gaussian-1.json", "runs/reproduce/task2/sparse/regional-s2"),
-    Row("2, gaussian noise ×1", "regional trained under that noise, sparse, seed 2", "noise",
-        "robustness/task2-gaussian-1.json", "runs/reproduce/task2/sparse-gaussian/regional-s2"),
-    Row("2, gaussian noise ×1", "regional trained on the lattice, sparse, seed 3", "noise",
-        "robustness/task2-gaussian-1.json", "runs/reproduce/task2/sparse/regional-s3"),
-    Row("2, gaussian noise ×1", "regional trained under that noise, sparse, seed 3", "noise",
-        "robustness/task2-gaussian-1.json", "runs/reproduce/task2/sparse-gaussian/regional-s3"),
-    Row("real, robot noise ×1", "regional trained on the lattice, sparse, seed 2", "noise",
-        "robustness/taskreal-robot-1.json", "runs/reproduce/taskreal/sparse/regional-s2"),
-    Row("real, robot noise ×1", "regional trained under gaussian noise, sparse, seed 2", "noise",
-        "robustness/taskreal-robot-1.json", "runs/reproduce/taskreal/sparse-gaussian/regional-s2"),
+    noise_row("1", "gaussian-1", "under that noise", 2),
+    noise_row("1", "gaussian-1", "under that noise", 3),
+    noise_row("2", "gaussian-1", "on the lattice", 2),
+    noise_row("2", "gaussian-1", "under that noise", 2),
+    noise_row("2", "gaussian-1", "on the lattice", 3),
+    noise_row("2", "gaussian-1", "under that noise", 3),
+    noise_row("real", "robot-1", "on the lattice", 2),
+    noise_row("real", "robot-1", "under gaussian noise", 2),
     Row("3", "regional, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/regional-s1"),
     Row("3", "A3C, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s1"),
     Row("1, any goal", "regional, no decoder, seed 3", "anygoal", "anygoal/task1-episodes.json",
