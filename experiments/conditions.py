@@ -52,7 +52,8 @@ SEEDS = {"1": (2, 3), "2": (2, 3), "real": (2,)}
 """The seeds of each task's sparse rows trained on this machine (their lattice twins are REPORT.md's)."""
 BUDGETS = {"1": "1600000", "2": "1700000", "real": "300000"}
 """Each task's frame budget: the lattice rows' own, so a noise run gets the frames its lattice twin had (``real``:
-its lattice rows trained 2 minutes, unrecorded in frames; 300,000 frames is about 2 minutes here)."""
+its lattice rows trained 2 minutes, unrecorded in frames: its budget is this study's own, and the report gives each
+run's minutes)."""
 
 
 def study(task: str) -> list[tuple[RunSpec, tuple[Condition, ...]]]:
