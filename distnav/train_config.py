@@ -112,6 +112,8 @@ class TrainConfig:
     """With algo ppo: minibatches each pass splits the rollout's environments into (whole sequences, for the LSTM); at most envs_per_worker."""
     ppo_clip: float = 0.2
     """With algo ppo: the clip range ε of the probability ratio, in (0, 1)."""
+    ppo_advantages: typing.Literal["minibatch", "none"] = "minibatch"
+    """With algo ppo: how the surrogate's advantages are scaled — 'minibatch' (mean 0, std 1 over each minibatch, as CleanRL and Stable-Baselines3 do) or 'none' (as GAE gives them, as A3C's loss takes them: a rollout without a reward is then not blown up to unit variance)."""
     n_steps: int = 20
     """Rollout length: steps per environment between two updates (one update = envs_per_worker × n_steps frames)."""
     gamma: float = 0.99

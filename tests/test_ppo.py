@@ -60,6 +60,27 @@ def test_a_ratio_inside_the_clip_range_is_the_policy_gradient_with_normalised_ad
     assert terms.policy.item() == pytest.approx(0.0, abs=1e-6)
 
 
+def test_without_normalisation_the_surrogate_takes_the_advantages_as_given():
+    # The hand-computed case above, advantages 3 and 1 taken as they are: step 0 min(2·3, 1.2·3) = 3.6, step 1
+    # min(1·1, 1·1) = 1 → policy = −(3.6 + 1)/2 = −2.3. Normalised, the same rollout gives −0.1.
+    logits = torch.zeros(2, 1, 2)
+    actions = torch.tensor([[0], [1]])
+    old = torch.log(torch.tensor([[0.25], [0.5]]))
+    advantages = torch.tensor([[3.0], [1.0]])
+    args = (logits, actions, old, torch.zeros(2, 1), advantages, torch.zeros(2, 1), torch.zeros(()), 0.2, 0.0, 0.0, 0.0)
+    assert ppo_loss(*args, normalise=False).policy.item() == pytest.approx(-2.3)
+    assert ppo_loss(*args).policy.item() == pytest.approx(-0.1)
+    # A rollout without a reward (all-equal returns, small critic errors) stays small; normalised it is ±1.
+    # Its gradient: ∂policy/∂logit of the chosen action = −Â·(1 − p)/T = −Â/4 at p = ½.
+    flat = torch.tensor([[1e-3], [-1e-3]])
+    same = torch.log(torch.tensor([[0.5], [0.5]]))
+    for normalise, step in [(False, 1e-3 / 4), (True, 1.0 / 4)]:
+        leaf = torch.zeros(2, 1, 2, requires_grad=True)
+        ppo_loss(leaf, actions, same, torch.zeros(2, 1), flat, torch.zeros(2, 1), torch.zeros(()), 0.2, 0.0, 0.0, 0.0,
+                 normalise=normalise).policy.backward()
+        assert leaf.grad[0, 0, 0].item() == pytest.approx(-step, rel=1e-4)
+
+
 @pytest.fixture(scope="module")
 def task(tmp_path_factory):
     path = tiny_task(tmp_path_factory.mktemp("ppo"))

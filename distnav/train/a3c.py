@@ -107,17 +107,19 @@ def ppo_loss(
     value_coef: float,
     entropy_coef: float,
     aux_weight: float,
+    normalise: bool = True,
 ) -> LossTerms:
     """PPO's clipped surrogate (Schulman et al. 2017) over a (T, b) minibatch of a rollout, means over its steps.
 
     ratio = π(a|s) / π_old(a|s); policy = −E[min(ratio·Â, clip(ratio, 1 − clip, 1 + clip)·Â)], Â the advantages
-    normalised over the minibatch (mean 0, std 1); value and entropy as :func:`a3c_loss`. ``old_log_probs`` (T, b):
+    normalised over the minibatch (mean 0, std 1) — or, with ``normalise`` False, as given; value and entropy as :func:`a3c_loss`. ``old_log_probs`` (T, b):
     log π_old(a|s) of the actions taken, from the rollout's own forward pass.
     """
     log_probs = F.log_softmax(logits, dim=-1)
     chosen = log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
     advantages = advantages.detach()
-    normalised = (advantages - advantages.mean()) / (advantages.std(unbiased=False) + 1e-8)
+    normalised = ((advantages - advantages.mean()) / (advantages.std(unbiased=False) + 1e-8) if normalise
+                  else advantages)
     ratio = (chosen - old_log_probs.detach()).exp()
     policy = -torch.min(ratio * normalised, ratio.clamp(1.0 - clip, 1.0 + clip) * normalised).mean()
     value = 0.5 * (returns.detach() - values).pow(2).mean()

@@ -130,7 +130,8 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
                 predicted = local.reconstruct(embeddings, last_actions[rows]).float()
                 aux = reconstruction_loss(predicted, previous_frames[rows], has_previous[rows])
             loss = ppo_loss(logits, rollout.actions[:, envs], old_log_probs[:, envs], values, advantages[:, envs],
-                            returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
+                            returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_coef, cfg.aux_weight,
+                            normalise=cfg.ppo_advantages == "minibatch")
             local.zero_grad()
             loss.total.backward()
             grad_norm = torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm)
