@@ -25,7 +25,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from experiments.common import RESOLUTION
 from experiments.demo_route import DemoProgress, fmt, machine_line, run_facts, write_record
 
 RESULTS = "experiments/results/demo_anygoal.json"
@@ -38,16 +37,17 @@ class AnyGoalDemoSettings:
 
     task: str = "1"
     """Task 1: start room → corridor → goal room, a chain of three regions."""
-    max_frames: int = 1_000_000
-    """Frame budget of the run (DEMO_ANYGOAL_FRAMES)."""
+    max_frames: int = 600_000
+    """Frame budget of the run (DEMO_ANYGOAL_FRAMES): at 32² it fits the demo's minutes (the any-goal study's
+    1,000,000 frames at 64² is the report's budget)."""
     episodes: int = 200
     """Evaluation episodes (DEMO_ANYGOAL_EPISODES), drawn with episode_seed: the issue's 200."""
     episode_seed: int = 0
     walk_from: str = "goal_room"
     """The walk `distnav navigate` shows: a room → room route the paper's training never saw."""
     walk_to: str = "start_room"
-    resolution: int = RESOLUTION
-    """Image side, pixels."""
+    resolution: int = 32
+    """Image side, pixels: 32², as the route part (a frame costs about half what it costs at 64²)."""
 
 
 def from_env(environ: dict[str, str] | os._Environ = os.environ) -> AnyGoalDemoSettings:

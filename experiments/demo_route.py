@@ -39,7 +39,6 @@ from distnav.io import atomic_write
 from distnav.runs import RunDir, load_checkpoint, read_run_config, this_machine
 from distnav.train_config import format_duration
 from experiments.commands import distnav
-from experiments.common import RESOLUTION
 
 
 @dataclass(frozen=True)
@@ -63,10 +62,17 @@ class DemoSettings:
     """How both runs' workers learn (``--algo``; DEMO_ALGO): the same learner for the regions and the one model.
     PPO: with A3C, seed 1 of this demo had not learnt every handoff at the 1.2M-frame cap (twice); with PPO it had
     at 550,000 frames (experiments/results/notes.md, session 27)."""
-    ppo_epochs: int = 2
-    """With algo ppo: ``--ppo-epochs`` of both runs."""
+    ppo_epochs: int = 1
+    """With algo ppo: ``--ppo-epochs`` of both runs. One pass of two minibatches: at 32² seed 1 learnt every
+    handoff on about the frames two passes took (704,320; two passes: 452,800 and 702,720 in two runs) at 1.6×
+    the frames/s (docs/design-notes.md, 2026-12-23, the demo at 32²)."""
     ppo_minibatches: int = 2
     """With algo ppo: ``--ppo-minibatches`` of both runs."""
+    ppo_advantages: str = "none"
+    """With algo ppo: ``--ppo-advantages`` of both runs. Normalised over each minibatch, a rollout with no
+    reward in it (all the sparse reward's rollouts until a first success) is blown up to unit variance: at 32²
+    seed 1's corridor head collapsed to turning on the spot (0 % at 640,000 frames); taken as GAE gives them, it
+    learnt every handoff by 400,000 (docs/design-notes.md, 2026-12-23, the demo at 32²)."""
     rebalance: float | None = 0.9
     """The regional run's ``--rebalance`` (the A3C baseline trains one model: nothing to move)."""
     leave_region: str | None = "fail-timeout"
@@ -76,8 +82,11 @@ class DemoSettings:
     """Whole-route trials per method (DEMO_TRIALS)."""
     seed: int = 1
     """Base seed of both runs (DEMO_SEED)."""
-    resolution: int = RESOLUTION
-    """Image side, pixels (DEMO_RESOLUTION)."""
+    resolution: int = 32
+    """Image side, pixels (DEMO_RESOLUTION): 32², where a frame costs a PPO worker about half what it costs at
+    64² (experiments/bench_update.py), so the demo fits its minutes; the reports train at 64²."""
+    decoder_resolution: int = 8
+    """Side of the previous frame the auxiliary decoder reconstructs (``--decoder-resolution``)."""
 
 
 def from_env(environ: dict[str, str] | os._Environ = os.environ) -> DemoSettings:
@@ -103,7 +112,9 @@ def train_args(settings: DemoSettings, method: str, run: Path, frames: int | Non
             "--profile", settings.profile, "--max-frames", str(frames or settings.max_frames), "--seed", str(settings.seed),
             "--validate-every", str(settings.validate_every), "--algo", settings.algo, "--out", str(run), "--force"]
     if settings.algo == "ppo":
-        args += ["--ppo-epochs", str(settings.ppo_epochs), "--ppo-minibatches", str(settings.ppo_minibatches)]
+        args += ["--ppo-epochs", str(settings.ppo_epochs), "--ppo-minibatches", str(settings.ppo_minibatches),
+                 "--ppo-advantages", settings.ppo_advantages]
+    args += ["--decoder-resolution", str(settings.decoder_resolution)]
     if method != "none" and settings.stop_handoffs is not None:
         args += ["--stop-handoffs", str(settings.stop_handoffs), "--stop-window", str(settings.stop_window)]
     if method != "none" and settings.rebalance is not None:
@@ -125,7 +136,8 @@ class DemoProgress:
     estimate of the time left (each step's estimate: a training's frames at the last training's frames/s —
     :data:`FIRST_GUESS_FPS` before one —, the other steps' :data:`STEP_GUESS_S`)."""
 
-    FIRST_GUESS_FPS = 1_500.0
+    FIRST_GUESS_FPS = 3_000.0
+    """About what the demo's 32² runs train a second on 2 cores (its record's frames over its training seconds)."""
     STEP_GUESS_S = 30.0
 
     def __init__(self, steps: list[tuple[str, int | None]], clock=time.perf_counter):

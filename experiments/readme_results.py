@@ -54,10 +54,21 @@ def noise_row(task: str, condition: str, trained: str, seed: int) -> Row:
                f"robustness/task{task}-{condition}.json", f"runs/reproduce/task{task}/{profile}/regional-s{seed}")
 
 
+DEMO_SEEDS = (2, 3)
+"""The fresh `make demo` runs beside the committed one (seed 1): ``DEMO_SEED=N make demo`` on a fresh cache, their
+records copied to experiments/results/demo_seeds/sN/."""
+
+
 ROWS: tuple[Row, ...] = (
     Row("2", "regional, sparse (`make demo`)", "demo", "demo.json", "regional"),
     Row("2", "one model (the A3C baseline's), sparse (`make demo`)", "demo", "demo.json", "a3c"),
     Row("1, any goal", "regional (`make demo-anygoal`)", "anygoal-demo", "demo_anygoal.json"),
+    *(row for seed in DEMO_SEEDS for row in (
+        Row("2", f"regional, sparse (`make demo`, DEMO_SEED={seed})", "demo", f"demo_seeds/s{seed}/demo.json", "regional"),
+        Row("2", f"one model (the A3C baseline's), sparse (`make demo`, DEMO_SEED={seed})", "demo",
+            f"demo_seeds/s{seed}/demo.json", "a3c"),
+        Row("1, any goal", f"regional (`make demo-anygoal`, the run beside DEMO_SEED={seed})", "anygoal-demo",
+            f"demo_seeds/s{seed}/demo_anygoal.json"))),
     Row("1", "regional, shaped, seed 1", "table2", "task1.json", "runs/reproduce/task1/shaped/regional-s1"),
     Row("1", "A3C, shaped, seed 1", "table2", "task1.json", "runs/reproduce/task1/shaped/a3c-s1"),
     Row("1", "regional, sparse, seed 1", "table2", "task1.json", "runs/reproduce/task1/sparse/regional-s1"),
@@ -172,7 +183,7 @@ def cells(row: Row, results: Path = RESULTS, cache: dict[str, dict] | None = Non
     method = row.method
     algo = record.get("settings", {}).get("algo") if row.kind == "demo" else None
     if algo is not None:  # the learner both demo runs trained with
-        method = method.replace(" (`make demo`)", f", `--algo {algo}` (`make demo`)")
+        method = method.replace(" (`make demo`", f", `--algo {algo}` (`make demo`")
     return [row.task, method, _success(result), _spl(result), _frames(frames), _minutes(seconds), machine, files]
 
 

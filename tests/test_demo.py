@@ -62,7 +62,10 @@ def quotes(record: dict) -> list[str]:
               "experiments/results/demo.json", f"same {regional['workers']} worker processes",
               f"`--algo {settings['algo']}`"]
     if settings["algo"] == "ppo":
-        pieces.append(f"`--ppo-epochs {settings['ppo_epochs']} --ppo-minibatches {settings['ppo_minibatches']}`")
+        pieces.append(f"`--ppo-epochs {settings['ppo_epochs']} --ppo-minibatches {settings['ppo_minibatches']} "
+                      f"--ppo-advantages {settings['ppo_advantages']}`")
+    pieces.append(f"{settings['resolution']}² images")
+    pieces.append(f"`--decoder-resolution {settings['decoder_resolution']}`")
     for method in ("regional", "a3c"):
         pieces.append(f"{row(record, method)['train_s'] / 60:.1f} min of training")
     if settings["rebalance"] is not None:
@@ -84,7 +87,7 @@ def test_readme_quotes_the_demo_record(record):
 
 def test_readme_demo_numbers_all_come_from_the_record(record):
     # Every number in the paragraph is one of the record's: a stale number left behind fails.
-    stray = stray_numbers(demo_paragraph(), quotes(record), str(record["settings"]["resolution"]))
+    stray = stray_numbers(demo_paragraph(), quotes(record))
     assert not stray, f"README.md's `make demo` paragraph has numbers {stray} that experiments/results/demo.json lacks"
 
 
@@ -147,9 +150,9 @@ def test_the_demo_prints_one_line_a_step_with_the_time_so_far_and_an_estimate_of
     progress.run("train", "--max-frames", "150000")  # 1,500 frames/s, measured
     progress.run("train", frames=75_000)  # known better now than at the start: the first run's frames
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("=== demo")]
-    # Before a training is measured: 30 s a step, 1,500 frames/s; then the measured rate.
-    assert lines == ["=== demo step 1/3 · 0s in · ~3m17s left: build",
-                     "=== demo step 2/3 · 10s in · ~2m47s left: train a",
+    # Before a training is measured: 30 s a step, 3,000 frames/s; then the measured rate.
+    assert lines == ["=== demo step 1/3 · 0s in · ~1m53s left: build",
+                     "=== demo step 2/3 · 10s in · ~1m23s left: train a",
                      "=== demo step 3/3 · 1m50s in · ~50s left: train b"]
 
 
@@ -164,7 +167,8 @@ def anygoal_quotes(record: dict) -> list[str]:
               f"seed {settings['episode_seed']}", f"{result['successes']}/{result['trials']}",
               f"SPL {result['spl']:.2f}", f"{record['minutes']:.1f} minutes", machine["cpu"],
               f"{machine['cores']} cores", record["precision"], "experiments/results/demo_anygoal.json",
-              f"--from {settings['walk_from']} --to {settings['walk_to']}", f"SPL (m) {result['spl_metres']:.2f}"]
+              f"--from {settings['walk_from']} --to {settings['walk_to']}", f"SPL (m) {result['spl_metres']:.2f}",
+              f"{settings['resolution']}² images"]
     for doors, group in result["by_doors"].items():
         pieces.append(f"{doors} door{'' if doors == '1' else 's'}: {group['successes']}/{group['trials']}")
     return pieces
