@@ -102,6 +102,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--runs", type=Path, default=Path("runs/reproduce"), help="where the runs go (not committed)")
     p.add_argument("--results", type=Path, default=RESULTS, help="where REPORT.md, the JSON and figures go")
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES, help="what to do (default: all)")
+    p.add_argument("--selected-only", action="store_true",
+                   help="evaluate (and curve) only the runs of --profiles and --variant, not every trained run of "
+                        "the task (its noise-trained and any-goal folders, say)")
     args = p.parse_args(argv)
     if args.first_seed < 1:
         p.error(f"--first-seed: expected a whole number of at least 1, got {args.first_seed}")
@@ -203,15 +206,25 @@ def build_db(spec: RunSpec) -> None:
     distnav("build-db", "--run", str(run.root), "--selector", selector_of(spec.profile))
 
 
-def trained_runs(root: Path, task: str) -> list[Path]:
+def trained_runs(root: Path, task: str, groups: list[str] | None = None) -> list[Path]:
     """Every run of ``task`` under ``root`` that has a checkpoint, whichever command trained it, ordered
-    by profile, seed and method: the evaluation and the report merge whatever exists."""
+    by profile, seed and method: the evaluation and the report merge whatever exists. ``groups``: only the
+    runs in these profile folders (``sparse``, ``sparse-gaussian``: :func:`selected_groups`)."""
     def key(run: Path):
         profile, method, seed = run_parts(run)
         order = METHODS.index(method) if method in METHODS else len(METHODS)
         return profile, int(seed) if seed.isdigit() else 0, order, run.name
 
-    return sorted((run for run in (root / f"task{task}").glob("*/*") if RunDir(run).is_trained()), key=key)
+    return sorted((run for run in (root / f"task{task}").glob("*/*")
+                   if RunDir(run).is_trained() and (groups is None or run.parent.name in groups)), key=key)
+
+
+def selected_groups(args: argparse.Namespace) -> list[str] | None:
+    """With ``--selected-only``, the profile folders the invocation names (``--profiles``, each with its
+    ``--variant``): the evaluate and curve stages then leave the task's other runs alone; else None (all)."""
+    if not args.selected_only:
+        return None
+    return [f"{profile}-{args.variant}" if args.variant else profile for profile in args.profiles]
 
 
 def merge_results(path: Path, new: dict, finish: Callable[[dict], object] | None = None) -> dict:
@@ -294,11 +307,12 @@ def fingerprint_stamp(runs: Sequence[Path]) -> Callable[[dict], None]:
     return stamp
 
 
-def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K) -> None:
-    """Table II of every trained run of ``task`` (from its start and from random starts) that is not
-    evaluated yet (:func:`runs_to_evaluate`), merged into the results JSON (:func:`merge_results`), and
-    those runs' trajectories from the start (:func:`keep_trajectories`)."""
-    trained = trained_runs(root, task)
+def evaluate(task: str, root: Path, trials: int, results: Path, starts: list[str], smooth_k: int = SMOOTH_K,
+             groups: list[str] | None = None) -> None:
+    """Table II of every trained run of ``task`` (from its start and from random starts; ``groups``: of those
+    profile folders only) that is not evaluated yet (:func:`runs_to_evaluate`), merged into the results JSON
+    (:func:`merge_results`), and those runs' trajectories from the start (:func:`keep_trajectories`)."""
+    trained = trained_runs(root, task, groups)
     if not trained:
         print(f"task {task}: no trained runs to evaluate", flush=True)
         return
@@ -348,17 +362,18 @@ def drop_unnamed_trajectories(results: Path, task: str, merged: dict) -> None:
             stale.unlink()
 
 
-def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMOOTH_K, every: int = 1) -> None:
+def curve(task: str, root: Path, trials: int, results: Path, smooth_k: int = SMOOTH_K, every: int = 1,
+          groups: list[str] | None = None) -> None:
     """Whole-route success of every (``every`` N: every N-th, and the last) kept checkpoint of every trained run
-    (`distnav curve`), merged into RESULTS/task<N>-curve.json; a run whose checkpoints are all there already is
-    skipped."""
+    (``groups``: of those profile folders only; `distnav curve`), merged into RESULTS/task<N>-curve.json; a run
+    whose checkpoints are all there already is skipped."""
     from distnav.nav.curve import checkpoint_files
 
     out = results_json(results, task, "curve")
     settings = EvaluationSettings(trials=trials, smooth_k=smooth_k).curve_recorded()
     done = json.loads(out.read_text()) if out.is_file() else {}
     done = done.get("runs", {}) if done.get("settings") == settings else {}
-    for run in trained_runs(root, task):
+    for run in trained_runs(root, task, groups):
         names = [p.name for p in checkpoint_files(run, every)]
         if [p["checkpoint"] for p in done.get(str(run), {}).get("points", [])] == names:
             print(f"{run}: curve up to date, kept", flush=True)
@@ -402,9 +417,10 @@ def main(argv: list[str] | None = None) -> int:
             run_stages(args.stages, {
                 "train": train_all,
                 "db": build_all,
-                "evaluate": lambda: evaluate(task, args.runs, args.trials, args.results, args.starts, args.smooth_k),
+                "evaluate": lambda: evaluate(task, args.runs, args.trials, args.results, args.starts, args.smooth_k,
+                                             selected_groups(args)),
                 "curve": lambda: curve(task, args.runs, args.curve_trials, args.results, args.smooth_k,
-                                       args.curve_every)})
+                                       args.curve_every, selected_groups(args))})
 
     status = exit_status("reproduce", every_task)
     if status:

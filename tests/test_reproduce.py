@@ -446,7 +446,7 @@ def test_the_evaluate_stage_keeps_runs_evaluated_with_this_checkpoint_and_select
             Path(args[args.index("--plot") + 1]).write_bytes(b"png")
 
     monkeypatch.setattr(reproduce, "distnav", fake_distnav)
-    monkeypatch.setattr(reproduce, "trained_runs", lambda root_, task: runs)
+    monkeypatch.setattr(reproduce, "trained_runs", lambda root_, task, groups=None: runs)
     evaluate = lambda: reproduce.evaluate("3", root, 100, results, ["task", "random"], 5)  # noqa: E731
     evaluate()
     assert asked == [("task", [str(r) for r in runs]), ("random", [str(r) for r in runs])]
@@ -500,3 +500,19 @@ def test_the_distributed_study_keeps_resumes_or_trains_with_the_engines_rule_und
     done["frames"] = None
     distributed.train(RunSpec("1", "shaped", "regional", 1, tmp_path, variant="1rank"), 1, "–", 800_000)
     assert len(commands) == 2 and plain[-1][0] == "train" and "--sync-mode" not in plain[-1]
+
+
+def test_selected_only_evaluates_the_runs_of_the_profiles_and_variant_it_names(tmp_path):
+    root = tmp_path / "runs"
+    for group, name in [("sparse", "regional-s1"), ("sparse-gaussian", "regional-s1"), ("shaped-any", "regional-s1"),
+                        ("sparse", "a3c-s2")]:
+        (root / "task1" / group / name).mkdir(parents=True)
+        (root / "task1" / group / name / "checkpoint.pt").write_bytes(b"weights")
+    groups = lambda argv: reproduce.selected_groups(reproduce.parse_args(argv))  # noqa: E731
+    assert groups(["--profiles", "sparse"]) is None  # without the flag: every trained run, as before
+    assert len(reproduce.trained_runs(root, "1")) == 4
+    chosen = reproduce.trained_runs(root, "1", groups(["--profiles", "sparse", "--selected-only"]))
+    assert [(r.parent.name, r.name) for r in chosen] == [("sparse", "regional-s1"), ("sparse", "a3c-s2")]
+    chosen = reproduce.trained_runs(root, "1", groups(["--profiles", "sparse", "--variant", "gaussian",
+                                                       "--selected-only"]))
+    assert [(r.parent.name, r.name) for r in chosen] == [("sparse-gaussian", "regional-s1")]
