@@ -124,6 +124,8 @@ class TrainConfig:
     """Weight of the critic's loss ½(R − V)² (low: the +10 goal reward makes value errors large)."""
     entropy_coef: float = 0.01
     """Weight of the entropy bonus."""
+    entropy_final: float | None = None
+    """With a frame budget (max_frames): the entropy bonus's weight falls linearly from entropy_coef at the first frame to this at the budget, so the policy sharpens as the run ends (none: constant, the paper's)."""
     aux_weight: float = 1.0
     """Weight of the auxiliary previous-frame reconstruction loss (per-pixel mean squared error)."""
     max_grad_norm: float = 40.0
@@ -217,6 +219,11 @@ class TrainConfig:
         for name in ("value_coef", "entropy_coef", "aux_weight"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 refuse(name, "finite and not negative")
+        if self.entropy_final is not None:
+            if not (math.isfinite(self.entropy_final) and self.entropy_final >= 0):
+                refuse("entropy_final", "finite and not negative")
+            if self.max_frames is None:
+                raise ConfigError(f"{key_path(where, 'entropy_final')}: falls over a frame budget; give --max-frames")
         for name in ("lr", "max_grad_norm", "eps", "checkpoint_interval", "progress_interval", "sync_interval"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -268,6 +275,14 @@ class TrainConfig:
                 "entry_starts": self.entry_starts, "region_target": self.region_target,
                 "goal": "task" if self.goals == "task" else "random", "inside_share": self.inside_share,
                 "motion": self.motion, "actuation_noise": self.actuation_noise, "noise_multiplier": self.noise_multiplier}
+
+    def entropy_weight(self, frames: int) -> float:
+        """The entropy bonus's weight after ``frames`` frames of the run: entropy_coef, or with entropy_final the
+        straight line from entropy_coef (frame 0) to entropy_final (max_frames, and after)."""
+        if self.entropy_final is None or not self.max_frames:
+            return self.entropy_coef
+        done = min(max(frames / self.max_frames, 0.0), 1.0)
+        return self.entropy_coef + (self.entropy_final - self.entropy_coef) * done
 
     def with_default_budget(self) -> "TrainConfig":
         """This config, with the paper's 1200 episodes per region when no budget was given."""

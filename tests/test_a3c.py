@@ -9,7 +9,7 @@ import torch
 from distnav.errors import ConfigError
 from distnav.train.a3c import a3c_loss, gae, next_state_values, reconstruction_loss
 from distnav.config import field_docs
-from distnav.train_config import TrainConfig, format_duration, parse_duration
+from distnav.train_config import TrainConfig, format_duration, parse_duration, train_options
 
 
 def reference_gae(rewards, values, last_value, terminated, truncated, truncated_values, gamma, lam):
@@ -137,3 +137,13 @@ def test_train_config_validates_and_documents_every_field():
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, aux=False))
     assert cfg.method == "regional-noaux"
     assert TrainConfig(optimizer="rmsprop").optimizer_eps == 0.1
+
+
+def test_the_entropy_weight_falls_on_a_straight_line_to_entropy_final_at_the_budget():
+    from distnav.train_config import profile_config
+
+    constant = profile_config("shaped", max_frames=1000)
+    assert [constant.entropy_weight(f) for f in (0, 500, 5000)] == [0.01, 0.01, 0.01]  # the paper's: constant
+    falling = profile_config("shaped", max_frames=1000, entropy_coef=0.02, entropy_final=0.0)
+    assert [falling.entropy_weight(f) for f in (0, 250, 1000, 2000)] == pytest.approx([0.02, 0.015, 0.0, 0.0])
+    assert "--entropy-final 0.0" in train_options(falling)

@@ -123,6 +123,8 @@ def test_bad_input_is_one_line_and_status_2(task_path, tmp_path):
     ("--lr", "nan", "lr: must be finite and positive, got nan"),
     ("--lr", "-1", "lr: must be finite and positive, got -1.0"),
     ("--entropy-coef", "inf", "entropy_coef: must be finite and not negative, got inf"),
+    ("--entropy-final", "-1", "entropy_final: must be finite and not negative, got -1.0"),
+    ("--entropy-final", "0", "entropy_final: falls over a frame budget; give --max-frames"),
     ("--gamma", "1.5", "gamma: must be in [0, 1], got 1.5"),
     ("--max-grad-norm", "nan", "max_grad_norm: must be finite and positive"),
     ("--sync-interval", "inf", "sync_interval: must be finite and positive"),

@@ -92,8 +92,9 @@ def make_envs(spec: WorkerSpec) -> list[NavEnv]:
     ]
 
 
-def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig) -> LossTerms:
-    """GAE returns, the A3C loss, and the auxiliary task: each step's embedding and last action → the frame before."""
+def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig, frames: int = 0) -> LossTerms:
+    """GAE returns, the A3C loss, and the auxiliary task: each step's embedding and last action → the frame before;
+    ``frames``: the run's frames so far (the entropy bonus's weight, :meth:`TrainConfig.entropy_weight`)."""
     next_values = next_state_values(rollout.values.detach(), rollout.last_value, rollout.truncated_values, rollout.ended)
     advantages, returns = gae(
         rollout.rewards, rollout.values, next_values, rollout.terminated, rollout.ended, cfg.gamma, cfg.gae_lambda
@@ -105,11 +106,12 @@ def rollout_loss(model: RegionModels, rollout: Rollout, cfg: TrainConfig) -> Los
         predicted = model.reconstruct(embeddings, last_actions).float()
         aux = reconstruction_loss(predicted, previous_frames, has_previous)
     return a3c_loss(rollout.logits, rollout.actions, rollout.values, advantages, returns, aux,
-                    cfg.value_coef, cfg.entropy_coef, cfg.aux_weight)
+                    cfg.value_coef, cfg.entropy_weight(frames), cfg.aux_weight)
 
 
 def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optimizer: SharedOptimizer,
-               rollout: Rollout, name: str, cfg: TrainConfig, sampler: torch.Generator) -> tuple[LossTerms, float]:
+               rollout: Rollout, name: str, cfg: TrainConfig, sampler: torch.Generator,
+               frames: int = 0) -> tuple[LossTerms, float]:
     """PPO's update of one rollout (collected with ``keep_inputs``, no gradients): GAE on its values, then
     ``ppo_epochs`` epochs, each over ``ppo_minibatches`` random minibatches of its environments (whole sequences,
     for the LSTM) — replay, clipped-surrogate loss (:func:`~distnav.train.a3c.ppo_loss`) plus the auxiliary loss,
@@ -130,7 +132,7 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
                 predicted = local.reconstruct(embeddings, last_actions[rows]).float()
                 aux = reconstruction_loss(predicted, previous_frames[rows], has_previous[rows])
             loss = ppo_loss(logits, rollout.actions[:, envs], old_log_probs[:, envs], values, advantages[:, envs],
-                            returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_coef, cfg.aux_weight,
+                            returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_weight(frames), cfg.aux_weight,
                             normalise=cfg.ppo_advantages == "minibatch")
             local.zero_grad()
             loss.total.backward()
@@ -197,12 +199,13 @@ def train_worker(
                 with torch.no_grad():
                     rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head),
                                                                   aux, keep_inputs=True)
-                loss, grad_norm = ppo_update(local, local_parts, shared_parts, optimizer, rollout, name, cfg, sampler)
+                loss, grad_norm = ppo_update(local, local_parts, shared_parts, optimizer, rollout, name, cfg, sampler,
+                                             int(counters.frames.value))
         else:
             with autocast(cfg.precision):
                 rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head), aux)
                 # 3. Returns, loss (in fp32: the rollout's tensors are), local gradients.
-                loss = rollout_loss(local, rollout, cfg)
+                loss = rollout_loss(local, rollout, cfg, int(counters.frames.value))
             local.zero_grad()
             loss.total.backward()
             grad_norm = float(torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm))
