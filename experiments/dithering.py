@@ -1,0 +1,128 @@
+"""Where a success's extra actions go: turns, reversals and bumps of runs over a task's fixed episodes.
+
+Each run is evaluated with `distnav evaluate`'s own evaluator (distnav.nav.evaluate, actions sampled, the
+settings' defaults) over one episodes file (`distnav episodes`), beside the shortest-path oracle, and each
+successful trial's actions are counted: turns (in the first ten actions, the last ten and between), turn
+reversals (a left right after a right, or the other way: one undoes the other), same-way double turns, left
+against right, and hits. Writes a JSON (``--out``) with the settings, a row per run (its evaluation summary,
+these counts a success, its training options and frames) and the machine, and prints the table.
+
+    python -m experiments.dithering --task 1 --episodes runs/episodes/task1-200-s0.json.gz \\
+        --run runs/reproduce/task1/shaped-any/regional-noaux-s1 --run runs/probe/t1-any-ent0 \\
+        --out experiments/results/dithering/task1-64.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from distnav.io import atomic_write
+from distnav.world.grid import LEFT, RIGHT
+
+KEYS = ("trials", "successes", "spl", "spl_metres", "avg_length", "avg_turns", "avg_collisions")
+"""What a row keeps of the evaluation's summary."""
+
+
+def turn_counts(taken: list[int] | np.ndarray) -> dict[str, int]:
+    """One trial's actions → its turns (all; in the first ten, the last ten), left and right turns, reversals
+    (a turn undone by the next action) and same-way double turns."""
+    actions = [int(a) for a in taken]
+    turns = [i for i, a in enumerate(actions) if a in (LEFT, RIGHT)]
+    pairs = list(zip(actions, actions[1:]))
+    return {"turns": len(turns), "turns_first10": sum(i < 10 for i in turns),
+            "turns_last10": sum(i >= len(actions) - 10 for i in turns),
+            "left": actions.count(LEFT), "right": actions.count(RIGHT),
+            "reversals": sum(pair in ((LEFT, RIGHT), (RIGHT, LEFT)) for pair in pairs),
+            "double_turns": sum(pair in ((LEFT, LEFT), (RIGHT, RIGHT)) for pair in pairs)}
+
+
+def per_success(trials) -> dict[str, float | None]:
+    """The mean of :func:`turn_counts` over the successful trials (None without one)."""
+    counts = [turn_counts(t.taken) for t in trials if t.success]
+    if not counts:
+        return dict.fromkeys(turn_counts([]), None)
+    return {key: float(np.mean([c[key] for c in counts])) for key in counts[0]}
+
+
+def study(task: str, runs: list[str], episodes: str) -> dict:
+    """Evaluate ``runs`` and the references over ``episodes`` → the JSON's rows."""
+    from distnav.nav.evaluate import evaluate
+    from distnav.nav.settings import DEFAULTS
+
+    report = evaluate(task, runs, DEFAULTS.replace(episodes=episodes), progress=False)
+    rows = []
+    for row in report.rows:
+        if row.name == "uniform random":
+            continue
+        record = row.record or {}
+        resolution = row.world.task.agent.resolution if row.world is not None and row.kind == "run" else None
+        rows.append({"run": row.run_dir or row.name, "resolution": resolution, **{k: row.summary.get(k) for k in KEYS},
+                     "per_success": per_success(row.trials), "train_options": record.get("train_options"),
+                     "frames": record.get("frames")})
+    return {"task": task, "settings": report.settings, "rows": rows}
+
+
+def render(result: dict) -> str:
+    """The rows as a markdown table (formatting only)."""
+    head = ("| run | image | options | frames | success | SPL | SPL (m) | actions | turns | first 10 | last 10 | "
+            "reversals | double turns | left / right | hits |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for row in result["rows"]:
+        s = row["per_success"]
+
+        def f(value, spec=".1f"):
+            return "–" if value is None else format(value, spec)
+
+        options = " ".join(row["train_options"]) if row["train_options"] else ("–" if row["frames"] is None
+                                                                                  else "defaults")
+        image = "–" if row["resolution"] is None else f"{row['resolution']}²"
+        lines.append(f"| {row['run']} | {image} | {options} | {f(row['frames'], ',')} | {row['successes']}/{row['trials']} | "
+                     f"{f(row['spl'], '.3f')} | {f(row['spl_metres'], '.3f')} | {f(row['avg_length'])} | "
+                     f"{f(s['turns'])} | {f(s['turns_first10'])} | {f(s['turns_last10'])} | {f(s['reversals'])} | "
+                     f"{f(s['double_turns'])} | {f(s['left'])} / {f(s['right'])} | {f(row['avg_collisions'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m experiments.dithering", description=__doc__.split("\n\n")[0])
+    p.add_argument("--task", required=True)
+    p.add_argument("--episodes", required=True, help="a `distnav episodes` file of the task")
+    p.add_argument("--run", action="append", required=True, dest="runs", help="a run folder (repeat)")
+    p.add_argument("--out", type=Path, required=True, help="the JSON to write")
+    args = p.parse_args(argv)
+    from distnav.errors import DistnavError
+    from distnav.runs import this_machine
+
+    try:
+        result = study(args.task, args.runs, args.episodes)
+    except DistnavError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    result["machine"] = this_machine()
+    text = json.dumps(result, indent=2) + "\n"
+    atomic_write(args.out, lambda tmp: tmp.write_text(text))
+    table = write_table(args.out, result)
+    print(table.read_text() + f"\nwrote {args.out} and {table}")
+    return 0
+
+
+def write_table(out: Path, result: dict) -> Path:
+    """The markdown beside the JSON (same name, .md): what it counts, the table, the machine."""
+    machine = result.get("machine") or {}
+    text = (f"# Task {result['task']}: where a success's actions go\n\nGenerated by `python -m experiments.dithering` "
+            f"from {out.name}: {result['settings']['trials']} episodes ({result['settings'].get('episodes')}), "
+            "actions sampled. Per success: actions, turns (in the first ten actions, in the last ten), reversals "
+            "(a turn undone by the next), same-way double turns, left / right turns, hits.\n\n"
+            + render(result) + f"\n{machine.get('cpu', '–')}, {machine.get('cores', '–')} cores.\n")
+    path = out.with_suffix(".md")
+    atomic_write(path, lambda tmp: tmp.write_text(text))
+    return path
+
+
+if __name__ == "__main__":
+    sys.exit(main())
