@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from distnav.io import atomic_write
+from distnav.nav.metrics import TURNS
 from distnav.world.grid import LEFT, RIGHT
 
 KEYS = ("trials", "successes", "spl", "spl_metres", "avg_length", "avg_turns", "avg_collisions")
@@ -32,7 +33,7 @@ def turn_counts(taken: list[int] | np.ndarray) -> dict[str, int]:
     """One trial's actions → its turns (all; in the first ten, the last ten), left and right turns, reversals
     (a turn undone by the next action) and same-way double turns."""
     actions = [int(a) for a in taken]
-    turns = [i for i, a in enumerate(actions) if a in (LEFT, RIGHT)]
+    turns = [i for i, a in enumerate(actions) if a in TURNS]
     pairs = list(zip(actions, actions[1:]))
     return {"turns": len(turns), "turns_first10": sum(i < 10 for i in turns),
             "turns_last10": sum(i >= len(actions) - 10 for i in turns),
@@ -67,17 +68,17 @@ def study(task: str, runs: list[str], episodes: str) -> dict:
     return {"task": task, "settings": report.settings, "rows": rows}
 
 
+def _cell(value, spec: str = ".1f") -> str:
+    return "–" if value is None else format(value, spec)
+
+
 def render(result: dict) -> str:
     """The rows as a markdown table (formatting only)."""
     head = ("| run | image | options | frames | success | SPL | SPL (m) | actions | turns | first 10 | last 10 | "
             "reversals | double turns | left / right | hits |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for row in result["rows"]:
-        s = row["per_success"]
-
-        def f(value, spec=".1f"):
-            return "–" if value is None else format(value, spec)
-
+        s, f = row["per_success"], _cell
         options = " ".join(row["train_options"]) if row["train_options"] else ("–" if row["frames"] is None
                                                                                   else "defaults")
         image = "–" if row["resolution"] is None else f"{row['resolution']}²"
