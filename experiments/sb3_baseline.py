@@ -177,13 +177,22 @@ class SB3Policy:
         return self.model.predict(obs, deterministic=self.greedy)[0]
 
 
+def evaluation_settings(task: str, kind: str, greedy: bool):
+    """The settings experiments.anygoal evaluates its runs by (kind 'episodes': the task's fixed episodes;
+    'route': from the task's start), so the rows share a table."""
+    from distnav.nav.settings import EvaluationSettings
+
+    if kind == "episodes":
+        return EvaluationSettings(trials=EPISODES[task], episodes=str(episodes_file(task)), sample=not greedy)
+    return EvaluationSettings(sample=not greedy)
+
+
 def evaluate(task: str, args) -> None:
     import torch
     from stable_baselines3 import PPO
 
     from distnav.nav.episodes import read_episodes
     from distnav.nav.evaluate import EvaluationReport, _evaluate_policy
-    from distnav.nav.settings import EvaluationSettings
     from experiments.reproduce import merge_results
 
     out = run_dir(task, args.seed)
@@ -199,8 +208,7 @@ def evaluate(task: str, args) -> None:
                 "--out", str(episodes_path))
     policy = SB3Policy(PPO.load(out / "model.zip", device="cpu"), greedy=args.greedy)
     for kind in KINDS:
-        settings = (EvaluationSettings(trials=EPISODES[task], episodes=str(episodes_path), sample=not args.greedy)
-                    if kind == "episodes" else EvaluationSettings(sample=not args.greedy))
+        settings = evaluation_settings(task, kind, args.greedy)
         episodes = read_episodes(episodes_path, world) if kind == "episodes" else None
         envs = [make_env(world, max_episode_steps=settings.max_steps, start=settings.starts)
                 for _ in range(min(settings.batch, settings.trials))]

@@ -47,6 +47,12 @@ def test_a_run_trains_to_its_budget_resumes_and_is_evaluated_into_the_studys_jso
     monkeypatch.setattr(sb3, "episodes_file", lambda t: tmp_path / "runs" / "episodes.json.gz")
     monkeypatch.setattr(sb3, "EPISODES", {str(task): 6})
     monkeypatch.setattr(sb3, "SAVE_EVERY", 256)
+    from distnav.nav.settings import EvaluationSettings
+
+    study = sb3.evaluation_settings
+    monkeypatch.setattr(sb3, "evaluation_settings",  # the route's 100 trials of 1000 actions: 4 of 50 here
+                        lambda t, kind, greedy: study(t, kind, greedy) if kind == "episodes"
+                        else EvaluationSettings(trials=4, max_steps=50))
     monkeypatch.setattr(report, "RESULTS", tmp_path / "results")
     (tmp_path / "results").mkdir()
     common = ["--tasks", str(task), "--envs", "2", "--threads", "1"]
@@ -63,3 +69,5 @@ def test_a_run_trains_to_its_budget_resumes_and_is_evaluated_into_the_studys_jso
     row = episodes["runs"][str(out)]
     assert row["trials"] == 6 and row["frames"] == 1024 and row["budget"]["trained_frames"] == 1024
     assert "Stable-Baselines3" in row["train_options"][0]
+    route = json.loads((tmp_path / "results" / f"task{task}-route.json").read_text())
+    assert route["runs"][str(out)]["trials"] == 4
