@@ -150,6 +150,9 @@ def train(task: str, args) -> Path:
 
     try:
         model.learn(budget - model.num_timesteps, callback=Progress(), reset_num_timesteps=False)
+    except KeyboardInterrupt:  # saved below, before this line is printed
+        raise DistnavError(f"{out}: interrupted at {model.num_timesteps:,} frames and saved; the same command "
+                           "resumes it") from None
     finally:  # a finished, failed or interrupted run keeps what it learnt
         _save(model, out, before + time.monotonic() - start)
         bar.close()
@@ -258,7 +261,11 @@ def main(argv: list[str] | None = None) -> int:
         if "report" in args.stages:
             write_report()
 
-    return exit_status("experiments.sb3_baseline", work)
+    try:
+        return exit_status("experiments.sb3_baseline", work)
+    except DistnavError as err:  # one line naming the run folder or file, as the CLI's errors do
+        print(f"experiments.sb3_baseline: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

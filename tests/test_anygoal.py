@@ -293,3 +293,10 @@ def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tm
     success = head_success(trained, episodes=20, sample=False)
     frames = trained.checkpoint.counters["head_frames"]
     assert success["west"]["door 0 → east"] >= 0.8 and success["east"]["door 0 → west"] >= 0.8, (success, frames)
+
+
+def test_the_committed_report_is_its_jsons_rendered():
+    from experiments.report.anygoal import RESULTS, load_results, render
+
+    folder = Path(__file__).resolve().parents[1] / RESULTS
+    assert render(load_results(folder)) == (folder / "REPORT.md").read_text()

@@ -82,7 +82,9 @@ def render(results: dict[str, dict[str, dict]]) -> str:
              "evaluated over the task's fixed episodes (`distnav episodes`, start and goal drawn uniformly over the "
              "traversable cells, at least the minimum distance apart) and on the task's own route from its start. "
              "*-any* runs were trained with `--goals any`; the others are route-trained runs of `make reproduce` "
-             "(their heads know one goal), evaluated on the same episodes.", ""]
+             "(their heads know one goal), evaluated on the same episodes. *sb3-ppo* rows are Stable-Baselines3's PPO "
+             "with its image defaults on `gym.make(\"distnav/Nav-v0\", goal=\"random\")`, at the same frames and cores "
+             "(`python -m experiments.sb3_baseline`; the settings are in its docstring).", ""]
     for task, kinds in sorted(results.items()):
         lines += [f"## Task {task}", ""]
         for suffix in ACTIONS.values():
