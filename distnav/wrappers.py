@@ -42,11 +42,14 @@ class RobotFrameGoal(gym.Wrapper):
     def __init__(self, env: gym.Env, goal_scale: float = ModelConfig.goal_scale):
         super().__init__(env)
         self.goal_scale = float(goal_scale)
-        box = env.observation_space["goal"]  # the goal's global bounds: ρ is at most their diagonal
+        observed = env.observation_space
+        assert isinstance(observed, spaces.Dict), "RobotFrameGoal wraps a NavEnv (a Dict observation)"
+        box = observed["goal"]  # the goal's global bounds: ρ is at most their diagonal
+        assert isinstance(box, spaces.Box)
         reach = float(np.hypot(*(box.high[:2] - box.low[:2]))) / self.goal_scale
         low = np.array([0.0, -1, -1, -1, -1], np.float32)
         high = np.array([reach, 1, 1, 1, 1], np.float32)
-        self.observation_space = spaces.Dict({**env.observation_space.spaces,
+        self.observation_space = spaces.Dict({**observed.spaces,
                                               "goal": spaces.Box(low, high, dtype=np.float32)})
 
     def _seen(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:

@@ -89,7 +89,7 @@ def test_the_navigator_dead_reckons_the_envs_pose_from_the_start_and_the_odometr
         if terminated or truncated:
             break
     assert step > 100 and blocked > 0  # a long walk, and one that hit walls (odometry zeros)
-    with pytest.raises(ValueError, match="start pose"):
+    with pytest.raises(ConfigError, match="start pose"):
         nav.reset()
         nav.act(obs)
 

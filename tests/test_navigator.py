@@ -80,11 +80,11 @@ def test_keep_rule_resumes_a_heads_state_on_returning(models):
     saved = []
     for step in range(4):
         nav.act(image(step), GOAL)
-        saved.append(nav.hidden["room_a"][0].clone())
+        saved.append(torch.from_numpy(nav.hidden["room_a"][0].copy()))
     assert [name for name, *_ in calls] == ["room_a", "room_a", "room_b", "room_a"]
     assert torch.equal(calls[3][1], saved[1]) and saved[1].abs().sum() > 0  # room_a resumes where it left off
     nav.reset()
-    assert all(h.abs().sum() == 0 for h, _ in nav.hidden.values())
+    assert all(not h.any() for h, _ in nav.hidden.values())
 
 
 def test_smoothing_acts_with_the_majority_of_the_last_k_answers(models):
@@ -167,10 +167,10 @@ def test_a_batch_steps_like_separate_robots(models):
     # Stepping a subset of rows leaves the others' state alone.
     batch.reset(batch=3)
     batch.act_batch(np.stack(frames[0]), np.stack([GOAL] * 3))
-    before = {k: (h.clone(), c.clone()) for k, (h, c) in batch.hidden.items()}
+    before = {k: (h.copy(), c.copy()) for k, (h, c) in batch.hidden.items()}
     batch.act_batch(np.stack(frames[1][:1]), GOAL[None], rows=np.array([1]))
     for k, (h, _) in batch.hidden.items():
-        assert torch.equal(h[[0, 2]], before[k][0][[0, 2]])
+        assert np.array_equal(h[[0, 2]], before[k][0][[0, 2]])
 
 
 def test_sampling_is_seeded(models):

@@ -182,6 +182,6 @@ def compare_navigators(nav, robot: Navigator, trajectory: Trajectory, goal=None,
         if np.isfinite(robot.pose).all():
             pose_diff = max(pose_diff, float(np.hypot(*(robot.pose[:2] - nav.pose[0, :2]))))
         value_diff = max(value_diff, abs(info["value"] - float(nav.values[0])))
-    state = max(float(np.abs(robot.hidden[name][k] - nav.hidden[name][k].numpy()).max())
+    state = max(float(np.abs(robot.hidden[name][k] - nav.hidden[name][k]).max())
                 for name in nav.head_names for k in (0, 1))
     return Parity(len(trajectory.frames), regions, actions, close, logit_diff, value_diff, state, len(seen), pose_diff)

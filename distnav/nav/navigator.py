@@ -37,6 +37,9 @@ is told the next door of the plan to the goal's region, re-planned when the robo
 A baseline run (``distnav train --regions none``) has a single head and no selector: the same API
 acts with that head every step. :meth:`act_batch` steps ``B`` independent episodes at once (one
 batched forward per step), which is how evaluation runs its trials.
+
+The step rule itself is the robot side's (:class:`distnav_runtime.core.NavigatorCore`), over the torch models
+here (:class:`TorchBackend`) and over an ONNX bundle there: one rule, two backends.
 """
 
 from __future__ import annotations
@@ -50,14 +53,15 @@ import torch.nn.functional as F
 
 from distnav.errors import DistnavError
 from distnav.model import RegionModels
-from distnav.nav import RESET, SMOOTH_K, SWITCH_RULES
+from distnav.nav import RESET, SMOOTH_K
 from distnav.nav.database import load_run_database
 from distnav.nav.goals import GoalPlanner, GoalResolver
 from distnav.nav.protocols import Selector
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run
-from distnav_runtime.relocalise import Relocaliser, relocalise_rows
-from distnav_runtime.rules import dead_reckon, majority_recent  # noqa: F401 (majority_recent re-exported)
+from distnav_runtime.core import NavigatorCore
+from distnav_runtime.relocalise import Relocaliser
+from distnav_runtime.rules import majority_recent  # noqa: F401 (re-exported)
 
 
 class Navigator:
@@ -80,30 +84,19 @@ class Navigator:
         take the most likely one. planner: any-goal navigation's plans (None: every head is told the goal).
         relocaliser: corrects each robot's dead-reckoned pose every step from the view it sees
         (distnav_runtime.relocalise; None: dead reckoning alone)."""
-        if switch_rule not in SWITCH_RULES:
-            raise DistnavError(f"switch rule {switch_rule!r} is not one of {', '.join(SWITCH_RULES)}")
-        if smooth_k < 1:
-            raise DistnavError(f"smooth_k must be at least 1, got {smooth_k}")
+        if selector is None and len(models.region_names) != 1:
+            raise DistnavError(f"a navigator over {len(models.region_names)} region models needs a selector")
         self.models = models.eval()
-        self.head_names = list(models.region_names)
-        if selector is None:
-            if len(self.head_names) != 1:
-                raise DistnavError(f"a navigator over {len(self.head_names)} region models needs a selector")
-            self.region_names = list(self.head_names)
-        else:
-            missing = [n for n in selector.region_names if n not in self.head_names]
-            if missing:
-                raise DistnavError(
-                    f"the selector chooses regions without a model: {', '.join(missing)} "
-                    f"(models: {', '.join(self.head_names)})"
-                )
-            self.region_names = list(selector.region_names)
         self.selector = selector
-        self.smooth_k = int(smooth_k)
+        self.backend = TorchBackend(self.models, selector)
+        self.core = NavigatorCore(self.backend, smooth_k=smooth_k, switch_rule=switch_rule, planner=planner,
+                                  relocaliser=relocaliser)
+        self.head_names = list(self.backend.head_names)
+        self.region_names = list(self.backend.region_names)
+        self.smooth_k = self.core.smooth_k
         self.switch_rule = switch_rule
         self.sample = bool(sample)
         self.seed = int(seed)
-        self._head_of = [self.head_names.index(n) for n in self.region_names]
         self.planner = planner
         self.relocaliser = relocaliser
         self.reset()
@@ -160,15 +153,14 @@ class Navigator:
         the navigator dead-reckons each robot's pose with the odometry :meth:`act` is given — needed by heads
         trained with ``--goal-frame robot``, which read their goal relative to the robot."""
         self.batch = int(batch)
-        self.pose = np.full((self.batch, 3), np.nan)
-        """(B, 3) each robot's pose (x, y metres, θ radians), dead-reckoned from ``start`` (NaN: not given)."""
+        pose = np.full((self.batch, 3), np.nan)
         if start is not None:
             rows = np.asarray(start, dtype=np.float64)
             rows = rows.reshape(-1, rows.shape[-1]) if rows.ndim else rows
             if rows.ndim != 2 or rows.shape[1] not in (2, 3) or len(rows) not in (1, self.batch):
                 raise ValueError(f"start: expected (x, y[, θ]) or one such row per episode, got shape {np.shape(start)}")
-            self.pose[:, :rows.shape[1]] = rows
-            self.pose[:, 2] = np.deg2rad(rows[:, 2]) if rows.shape[1] == 3 else 0.0
+            pose[:, :rows.shape[1]] = rows
+            pose[:, 2] = np.deg2rad(rows[:, 2]) if rows.shape[1] == 3 else 0.0
         self.goal = None
         if isinstance(goal, str) and self.planner is None:
             raise DistnavError(f"a room goal ({goal!r}) needs a run trained with --goals any; give a pose instead")
@@ -180,14 +172,27 @@ class Navigator:
         if self.planner is not None:
             self.planner.reset(self.batch, goal)
         self.generator = torch.Generator().manual_seed(self.seed if seed is None else int(seed))
-        h, c = self.models.initial_hidden(self.batch)
-        self.hidden = {name: (h.clone(), c.clone()) for name in self.head_names}
-        self.current = np.full(self.batch, -1, dtype=np.int64)
+        self.core.reset(self.batch, pose)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(B, 3) each robot's pose (x, y metres, θ radians), dead-reckoned from ``start`` (NaN: not given)."""
+        return self.core.pose
+
+    @property
+    def hidden(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Each head's LSTM state (h, c), (B, hidden) float32."""
+        return self.core.hidden
+
+    @property
+    def current(self) -> np.ndarray:
         """(B,) index into region_names of the region acting now (−1 before the first step)."""
-        self.raw = np.full(self.batch, -1, dtype=np.int64)
+        return self.core.current
+
+    @property
+    def raw(self) -> np.ndarray:
         """(B,) the selector's last answer, before smoothing."""
-        self._history = np.zeros((self.batch, self.smooth_k), dtype=np.int64)
-        self._count = np.zeros(self.batch, dtype=np.int64)
+        return self.core.raw
 
     @property
     def has_selector(self) -> bool:
@@ -232,63 +237,45 @@ class Navigator:
         """Next actions of the episodes ``rows`` (default: all) from (n, H, W, 3) uint8 images, (n, 3) goals
         and, for heads that read it, (n, 3) last actions (see :meth:`act`)."""
         rows = np.arange(self.batch) if rows is None else np.asarray(rows, dtype=np.int64)
-        embedding = self.models.embed(np.ascontiguousarray(images))
-        if last_actions is not None:
-            self.pose[rows] = dead_reckon(self.pose[rows], np.asarray(last_actions, dtype=np.float64))
-        if self.relocaliser is not None:
-            self.pose[rows] = relocalise_rows(self.relocaliser, embedding.float().numpy(), self.pose[rows])
-        poses = None
-        if self.models.config.goal_frame == "robot":
-            if np.isnan(self.pose[rows]).any():
-                raise ValueError("this run's heads read their goal relative to the robot: "
-                                 "give the start pose to reset(start=...)")
-            poses = torch.as_tensor(self.pose[rows], dtype=torch.float32)
-        goal_rows = torch.as_tensor(np.asarray(goals, dtype=np.float32))
-        last_rows = None if last_actions is None else torch.as_tensor(np.asarray(last_actions, dtype=np.float32))
-        if self.selector is None:
-            raw = np.zeros(len(rows), dtype=np.int64)
-        else:
-            # Every selector gets both and reads what it classifies (the cnn kind the images).
-            raw = self.selector.predict(embedding, images)
-        self.raw[rows] = raw
-        chosen = self._smooth(rows, raw)
-        previous = self.current[rows]
-        self.current[rows] = chosen
-        if self.planner is not None:  # any goal: each head is told the plan's next door, or the goal
-            told = self.planner.head_goals(rows, goal_rows.numpy(), [self.region_names[c] for c in chosen])
-            goal_rows = torch.from_numpy(told)
-
-        logits = torch.zeros(len(rows), self.models.config.num_actions)
-        values = torch.zeros(len(rows))
-        for region in np.unique(chosen):
-            name = self.head_names[self._head_of[region]]
-            here = np.flatnonzero(chosen == region)
-            idx = torch.from_numpy(rows[here])
-            h, c = self.hidden[name]
-            if self.switch_rule == RESET:
-                entering = torch.from_numpy(rows[here][previous[here] != region])
-                h[entering] = 0.0
-                c[entering] = 0.0
-            sel = torch.from_numpy(here)
-            last = None if last_rows is None else last_rows[sel]
-            out, value, (h_new, c_new) = self.models.act(name, embedding[sel], goal_rows[sel], (h[idx], c[idx]), last,
-                                                         None if poses is None else poses[sel])
-            h[idx], c[idx] = h_new, c_new
-            logits[sel], values[sel] = out, value
-        self.logits, self.values = logits.numpy(), values.numpy()
+        logits, values = self.core.step(np.ascontiguousarray(images), goals, rows, last_actions)
+        self.logits, self.values = logits, values
         """The acting heads' (n, A) logits and (n,) values of the last step's rows (for logging and parity)."""
+        scores = torch.from_numpy(logits)
         if self.sample:
-            actions = torch.multinomial(F.softmax(logits, dim=-1), 1, generator=self.generator).squeeze(1)
+            chosen = torch.multinomial(F.softmax(scores, dim=-1), 1, generator=self.generator).squeeze(1)
         else:
-            actions = logits.argmax(dim=1)
-        return actions.numpy()
+            chosen = scores.argmax(dim=1)
+        return chosen.numpy()
 
-    def _smooth(self, rows: np.ndarray, raw: np.ndarray) -> np.ndarray:
-        if self.smooth_k == 1:
-            return raw
-        history = self._history[rows]
-        history[:, 1:] = history[:, :-1].copy()
-        history[:, 0] = raw
-        self._history[rows] = history
-        self._count[rows] = np.minimum(self._count[rows] + 1, self.smooth_k)
-        return majority_recent(history, self._count[rows], len(self.region_names))
+
+class TorchBackend:
+    """The torch models and selector of a run as the :class:`~distnav_runtime.core.Backend` of the step rule."""
+
+    def __init__(self, models: RegionModels, selector: Selector | None):
+        self.models, self.selector = models, selector
+        self.head_names = list(models.region_names)
+        self.region_names = list(self.head_names) if selector is None else list(selector.region_names)
+        self.hidden_dim = models.config.hidden_dim
+        self.num_actions = models.config.num_actions
+        self.robot_frame = models.config.goal_frame == "robot"
+
+    def embed(self, images: np.ndarray) -> torch.Tensor:
+        return self.models.embed(images)
+
+    def features(self, embedding: torch.Tensor) -> np.ndarray:
+        return embedding.float().numpy()
+
+    def rows(self, embedding: torch.Tensor, index: np.ndarray) -> torch.Tensor:
+        return embedding[torch.from_numpy(index)]
+
+    def select(self, embedding: torch.Tensor, images: np.ndarray) -> np.ndarray | None:
+        # Every selector gets both and reads what it classifies (the cnn kind the images).
+        return None if self.selector is None else self.selector.predict(embedding, images)
+
+    def act(self, head: int, embedding: torch.Tensor, goal: np.ndarray, last_action: np.ndarray | None,
+            pose: np.ndarray, h: np.ndarray, c: np.ndarray):
+        logits, value, (h_new, c_new) = self.models.act(
+            self.head_names[head], embedding, torch.from_numpy(goal), (torch.from_numpy(h), torch.from_numpy(c)),
+            None if last_action is None else torch.from_numpy(last_action),
+            torch.from_numpy(pose) if self.robot_frame else None)
+        return logits.numpy(), value.numpy(), h_new.numpy(), c_new.numpy()

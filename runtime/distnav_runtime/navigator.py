@@ -1,7 +1,8 @@
 """The navigator on a robot: a bundle's encoder, selector and region heads, stepped one camera frame at a time.
 
-Each step follows the training stack's navigator (distnav.nav.navigator) rule for rule, so the two choose
-alike (a parity test holds them to it): the encoder embeds the frame; the selector answers a region; the
+Each step is the training stack's navigator's (distnav.nav.navigator): both step through one core
+(:class:`~distnav_runtime.core.NavigatorCore`), here over the bundle's ONNX graphs (:class:`BundleBackend`), so
+the two choose alike (a parity test holds them to it): the encoder embeds the frame; the selector answers a region; the
 region acted in is the most frequent of its last ``smooth_k`` answers (:func:`~distnav_runtime.rules.majority_recent`);
 a head switched into starts from a zero LSTM state (``switch_rule`` 'reset'); an any-goal bundle tells the head
 the next door of the plan to the goal's region (:mod:`distnav_runtime.goals`); the robot's pose is dead-reckoned
@@ -25,10 +26,10 @@ from typing import Any
 import numpy as np
 
 from distnav_runtime.bundle import Bundle
+from distnav_runtime.core import NavigatorCore
 from distnav_runtime.errors import BundleError, ConfigError
 from distnav_runtime.goals import GoalPlanner
-from distnav_runtime.relocalise import Relocaliser, RelocaliseSettings, relocalise_rows
-from distnav_runtime.rules import RESET, dead_reckon, majority_recent
+from distnav_runtime.relocalise import Relocaliser, RelocaliseSettings
 
 
 def _softmax(logits: np.ndarray) -> np.ndarray:
@@ -48,13 +49,10 @@ class Navigator:
         self.bundle = bundle
         manifest = bundle.manifest
         self.actions = list(manifest.actions)
-        self.head_names = list(manifest.heads)
-        self.region_names = manifest.region_names
-        self._head_of = [self.head_names.index(n) for n in self.region_names]
-        self.smooth_k = int(manifest.vote.smooth_k)
-        self.switch_rule = manifest.vote.switch_rule
-        self.robot_frame = manifest.model.goal_frame == "robot"
-        self.hidden_dim = int(manifest.model.hidden_dim)
+        self.backend = BundleBackend(bundle)
+        self.head_names = list(self.backend.head_names)
+        self.region_names = list(self.backend.region_names)
+        self.robot_frame = self.backend.robot_frame
         self.sample, self.seed = bool(sample), int(seed)
         self.planner = (GoalPlanner(bundle.graph, bundle.resolver)
                         if bundle.graph is not None and bundle.resolver is not None else None)  # any-goal bundles
@@ -64,6 +62,10 @@ class Navigator:
                 raise BundleError(f"{bundle.folder}: no embedding database to re-localise with: build it "
                                   "(`distnav build-db`) and export the run again")
             self.relocaliser = Relocaliser(*bundle.database, None if relocalise is True else relocalise)
+        self.core = NavigatorCore(self.backend, smooth_k=int(manifest.vote.smooth_k),
+                                  switch_rule=manifest.vote.switch_rule, planner=self.planner,
+                                  relocaliser=self.relocaliser)
+        self.smooth_k, self.switch_rule = self.core.smooth_k, self.core.switch_rule
         self.reset()
 
     @classmethod
@@ -90,24 +92,35 @@ class Navigator:
         self.goal = goal
         if self.planner is not None:
             self.planner.reset(1, goal)
-        self.pose = np.full(3, np.nan)
-        """The robot's (x, y metres, θ radians), dead-reckoned from ``start`` (NaN: not given)."""
+        pose = np.full(3, np.nan)
         if start is not None:
             xyt = np.asarray(start, dtype=np.float64).ravel()
             if len(xyt) not in (2, 3):
                 raise ConfigError(f"start: expected (x, y[, θ degrees]), got {start!r}")
-            self.pose = np.array([xyt[0], xyt[1], np.deg2rad(xyt[2]) if len(xyt) > 2 else 0.0])
+            pose = np.array([xyt[0], xyt[1], np.deg2rad(xyt[2]) if len(xyt) > 2 else 0.0])
         self.rng = np.random.default_rng(self.seed if seed is None else int(seed))
-        zeros = np.zeros((1, self.hidden_dim), dtype=np.float32)
-        self.hidden = {name: (zeros.copy(), zeros.copy()) for name in self.head_names}
-        """Each head's LSTM state (h, c), (1, hidden) float32."""
-        self.current = -1
-        """Index into ``region_names`` of the region acting now (−1 before the first step)."""
-        self.raw = -1
-        """The selector's last answer, before the vote."""
-        self._history = np.zeros((1, self.smooth_k), dtype=np.int64)
-        self._count = np.zeros(1, dtype=np.int64)
+        self.core.reset(1, pose[None])
         self.steps = 0
+
+    @property
+    def pose(self) -> np.ndarray:
+        """The robot's (x, y metres, θ radians), dead-reckoned from ``start`` (NaN: not given)."""
+        return self.core.pose[0]
+
+    @property
+    def hidden(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Each head's LSTM state (h, c), (1, hidden) float32."""
+        return self.core.hidden
+
+    @property
+    def current(self) -> int:
+        """Index into ``region_names`` of the region acting now (−1 before the first step)."""
+        return int(self.core.current[0])
+
+    @property
+    def raw(self) -> int:
+        """The selector's last answer, before the vote."""
+        return int(self.core.raw[0])
 
     @property
     def state(self) -> dict:
@@ -130,29 +143,8 @@ class Navigator:
             raise BundleError(f"frame: expected ({r}, {r}, 3) uint8, as the policy was trained for "
                               f"(manifest camera), got {frame.shape} {frame.dtype}")
         moved = np.zeros(3) if odometry is None else np.asarray(odometry, dtype=np.float64).ravel()
-        frames = frame[None]
-        embedding = self.bundle.embed(frames)
-        self.pose = dead_reckon(self.pose[None], moved[None])[0]
-        if self.relocaliser is not None:
-            self.pose = relocalise_rows(self.relocaliser, embedding, self.pose[None])[0]
-        if self.robot_frame and np.isnan(self.pose).any():
-            raise ConfigError("this bundle's heads read their goal relative to the robot: give reset(start=...)")
-        self.raw = int(self.bundle.select(embedding, frames)[0])
-        previous = self.current
-        self.current = int(self._vote(self.raw))
-        region = self.region_names[self.current]
-        if self.planner is not None:
-            goal = self.planner.head_goals(np.zeros(1, np.int64), np.zeros((1, 3), np.float32), [region])
-        else:
-            goal = np.asarray([self.goal], dtype=np.float32)
-        name = self.head_names[self._head_of[self.current]]
-        h, c = self.hidden[name]
-        if self.switch_rule == RESET and previous != self.current:
-            h, c = np.zeros_like(h), np.zeros_like(c)
-        inputs = {"embedding": embedding, "goal": goal.astype(np.float32), "last_action": moved[None].astype(np.float32),
-                  "pose": np.nan_to_num(self.pose)[None].astype(np.float32), "h": h, "c": c}
-        logits, value, h, c = self.bundle.act(self._head_of[self.current], inputs)
-        self.hidden[name] = (h, c)
+        goal = np.zeros((1, 3)) if self.planner is not None else np.asarray([self.goal])  # a planner tells its own
+        logits, value = self.core.step(frame[None], goal, np.zeros(1, dtype=np.int64), moved[None])
         if self.sample:
             action = int(self.rng.choice(len(self.actions), p=_softmax(logits[0].astype(np.float64))))
         else:
@@ -161,12 +153,38 @@ class Navigator:
         if not info:
             return action
         return action, {**self.state, "action": self.actions[action], "logits": logits[0].tolist(),
-                        "value": float(value[0]), "goal_input": goal[0].tolist()}
+                        "value": float(value[0]), "goal_input": self.core.goal_inputs[0].tolist()}
 
-    def _vote(self, raw: int) -> int:
-        if self.smooth_k == 1:
-            return raw
-        self._history[0, 1:] = self._history[0, :-1].copy()
-        self._history[0, 0] = raw
-        self._count[0] = min(self._count[0] + 1, self.smooth_k)
-        return int(majority_recent(self._history, self._count, len(self.region_names))[0])
+
+class BundleBackend:
+    """A bundle's ONNX graphs as the :class:`~distnav_runtime.core.Backend` of the step rule."""
+
+    def __init__(self, bundle: Bundle):
+        manifest = bundle.manifest
+        self.bundle = bundle
+        self.head_names = list(manifest.heads)
+        self.region_names = list(manifest.region_names)
+        self.hidden_dim = int(manifest.model.hidden_dim)
+        self.num_actions = len(manifest.actions)
+        self.robot_frame = manifest.model.goal_frame == "robot"
+
+    def embed(self, images: np.ndarray) -> np.ndarray:
+        return self.bundle.embed(images)
+
+    def features(self, embedding: np.ndarray) -> np.ndarray:
+        return embedding
+
+    def rows(self, embedding: np.ndarray, index: np.ndarray) -> np.ndarray:
+        return embedding[index]
+
+    def select(self, embedding: np.ndarray, images: np.ndarray) -> np.ndarray:
+        return self.bundle.select(embedding, images)
+
+    def act(self, head: int, embedding: np.ndarray, goal: np.ndarray, last_action: np.ndarray | None,
+            pose: np.ndarray, h: np.ndarray, c: np.ndarray):
+        # The graph takes every input: a head that does not read the last action or the pose ignores it.
+        inputs = {"embedding": embedding, "goal": goal.astype(np.float32),
+                  "last_action": np.zeros((len(goal), 3), np.float32) if last_action is None else last_action,
+                  "pose": np.nan_to_num(pose).astype(np.float32), "h": h, "c": c}
+        logits, value, h, c = self.bundle.act(head, inputs)
+        return logits, value, h, c
