@@ -56,7 +56,7 @@ def episodes(task, count, seed, min_actions, out):
 @motion_options
 @backend_option
 def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_steps, seed, greedy, video_path, motion,
-             actuation_noise, noise_multiplier, relocalise, backend):
+             actuation_noise, noise_multiplier, views, relocalise, backend):
     """Walk one episode with a run's navigator: print the plan over the region graph, each region entered, the
     result. A run trained with --goals any goes anywhere; a route-trained run takes --goal poses only."""
     import numpy as np
@@ -78,7 +78,7 @@ def navigate(run_dir, from_region, start, to_region, goal, goal_heading, max_ste
     trained = open_run(run_dir)
     world = trained.world
     env = NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps, motion=motion,
-                 actuation_noise=actuation_noise, noise_multiplier=noise_multiplier)
+                 actuation_noise=actuation_noise, noise_multiplier=noise_multiplier, views=views)
     if from_region is not None:
         x, y, _ = world.graph.regions[world.graph.region_index(from_region)].centre
         start_pose = (x, y, 0.0)

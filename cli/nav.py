@@ -98,7 +98,7 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
 @precision_option
 def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, episodes, bundles, greedy,
              no_references, json_path, plot_path, gif_path, video_dir, video_count, failures_first, motion,
-             actuation_noise, noise_multiplier, relocalise, backend, precision):
+             actuation_noise, noise_multiplier, views, relocalise, backend, precision):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
     from distnav.errors import ConfigError
     from distnav.nav import evaluate as ev
@@ -110,7 +110,7 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
     settings = EvaluationSettings(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
                                   switch_rule=switch_rule, batch=batch, starts=starts, episodes=episodes,
                                   sample=not greedy, motion=motion, actuation_noise=actuation_noise,
-                                  noise_multiplier=noise_multiplier, relocalise=relocalise)
+                                  noise_multiplier=noise_multiplier, views=views, relocalise=relocalise)
     report = ev.evaluate(task, list(runs) or None, settings, references=not no_references, backend=backend,
                          echo=echo, precision=precision, bundles=list(bundles))
     click.echo(report.to_markdown())

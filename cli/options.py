@@ -8,7 +8,7 @@ import typing
 import click
 from click.core import ParameterSource
 
-from distnav.config import ACTUATION_NOISE, BUILTIN_TASKS, MOTIONS, PAPER_ENV, AgentConfig, field_docs
+from distnav.config import ACTUATION_NOISE, BUILTIN_TASKS, MOTIONS, PAPER_ENV, VIEW_KINDS, AgentConfig, field_docs
 
 task_option = click.option(
     "--task", "task", default="1", show_default=True,
@@ -22,11 +22,15 @@ AGENT_FIELDS = tuple(f.name for f in dataclasses.fields(AgentConfig))
 
 
 def motion_options(func):
-    """--motion, --actuation-noise, --noise-multiplier and --relocalise of an evaluation or a walk
+    """--motion, --actuation-noise, --noise-multiplier, --views and --relocalise of an evaluation or a walk
     (distnav.world.motion): the robot the trials move, whatever the run was trained with."""
     func = click.option("--relocalise", is_flag=True,
                         help="With --motion continuous: correct the dead-reckoned pose every step from the run's "
                              "embedding database (what heads that read the goal relative to the robot use).")(func)
+    func = click.option("--views", type=click.Choice(VIEW_KINDS), default=PAPER_ENV.views, show_default=True,
+                        help="With --motion continuous: what the camera sees — the view of the lattice pose the "
+                             "true pose reads as (up to 0.28 m and 45° off), or dense: the nearest of finer "
+                             "positions and headings (at most 0.14 m and 11.25° off; rendered once).")(func)
     func = click.option("--noise-multiplier", type=float, default=PAPER_ENV.noise_multiplier, show_default=True,
                         help="With --motion continuous: scales the actuation and odometry noise (0: noiseless).")(func)
     func = click.option("--actuation-noise", type=click.Choice(ACTUATION_NOISE), default=PAPER_ENV.actuation_noise,

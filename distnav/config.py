@@ -371,6 +371,10 @@ pose moved by noisy commands; the first is the default."""
 ActuationNoise = typing.Literal["none", "gaussian", "robot"]
 ACTUATION_NOISE = typing.get_args(ActuationNoise)
 """The noise models of continuous motion (distnav.world.motion.NOISE_MODELS); the first is the default."""
+ViewKind = typing.Literal["lattice", "dense"]
+VIEW_KINDS = typing.get_args(ViewKind)
+"""What a continuous pose sees (distnav.world.views): the view of the lattice pose it reads as (the first, the
+default), or the nearest of the denser view cache's finer positions and headings."""
 
 
 @dataclass(frozen=True)
@@ -406,6 +410,10 @@ class EnvOptions:
     """With continuous motion, the noise of each command (ACTUATION_NOISE: 'none', 'gaussian', 'robot')."""
     noise_multiplier: float = 1.0
     """Scales the actuation and odometry noise (habitat-sim's noise_multiplier; 0: noiseless)."""
+    views: str = "lattice"
+    """With continuous motion, what the camera sees (VIEW_KINDS): 'lattice' (the view of the lattice pose the true
+    pose reads as: up to 0.28 m and 45° off at 0.4 m and 90°) or 'dense' (the nearest of finer positions and
+    headings, distnav.world.views: at most 0.14 m and 11.25° off)."""
 
     def validate(self, where: str = "") -> "EnvOptions":
         """Refuse invalid values with one :class:`ConfigError` naming the option (``where`` prefixes it); → self."""
@@ -422,7 +430,8 @@ class EnvOptions:
         if self.max_episode_steps < 1:
             raise ConfigError(f"{key_path(where, 'max_episode_steps')}: must be at least 1, got {self.max_episode_steps}")
         for name, (value, allowed) in {"motion": (self.motion, MOTIONS),
-                                       "actuation_noise": (self.actuation_noise, ACTUATION_NOISE)}.items():
+                                       "actuation_noise": (self.actuation_noise, ACTUATION_NOISE),
+                                       "views": (self.views, VIEW_KINDS)}.items():
             if value not in allowed:
                 raise ConfigError(f"{key_path(where, name)}: {value!r} is not one of {', '.join(map(repr, allowed))}")
         k = self.noise_multiplier
@@ -431,6 +440,9 @@ class EnvOptions:
         if self.motion == "lattice" and self.actuation_noise != "none":
             raise ConfigError(f"{key_path(where, 'actuation_noise')}: {self.actuation_noise!r} needs motion 'continuous' "
                               "(the lattice moves exactly)")
+        if self.motion == "lattice" and self.views != "lattice":
+            raise ConfigError(f"{key_path(where, 'views')}: {self.views!r} needs motion 'continuous' "
+                              "(a lattice pose has its own view)")
         return self
 
 

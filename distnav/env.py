@@ -109,11 +109,12 @@ class NavEnv(gym.Env):
         motion: str = PAPER_ENV.motion,
         actuation_noise: str = PAPER_ENV.actuation_noise,
         noise_multiplier: float = PAPER_ENV.noise_multiplier,
+        views: str = PAPER_ENV.views,
     ):
         self.options = EnvOptions(max_episode_steps=max_episode_steps, start=start, reward_shaping=reward_shaping,
                                   leave_region=leave_region, entry_starts=entry_starts, region_target=region_target,
                                   goal=goal, inside_share=inside_share, motion=motion, actuation_noise=actuation_noise,
-                                  noise_multiplier=noise_multiplier).validate()
+                                  noise_multiplier=noise_multiplier, views=views).validate()
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode: {render_mode!r} is not supported (use 'rgb_array')")
         self.world = world if world is not None else load_world(task, resolution)
@@ -179,6 +180,11 @@ class NavEnv(gym.Env):
             # Built here, in this process, when missing: `distnav scene build` builds it in parallel.
             self.world.ensure_cache(backend, progress=True, in_process=True)
             self._cache = self.world.open_cache(backend)
+        self._views = None
+        """With views 'dense': the denser views' cache (distnav.world.views), read at the true pose."""
+        if cache and views == "dense":
+            self.world.ensure_views(backend, progress=True, in_process=True)
+            self._views = self.world.open_views(backend)
         self._zero = np.zeros(3, dtype=np.float32)
         self.pose = self.world.start_pose
         self.xyt: tuple[float, float, float] = tuple(float(v) for v in self.world.poses_xyt[self.pose])  # type: ignore[assignment]
@@ -221,6 +227,8 @@ class NavEnv(gym.Env):
             if self._renderer is None:
                 self._renderer = self.world.renderer(self.backend)
             image = self.world.render_pose(self._renderer, *self.xyt)
+        elif self._views is not None and (view := self.world.view_grid.view(*self.xyt)) >= 0:
+            image = self._views.images[view].copy()  # the nearest finer pose's (none near: the lattice pose's)
         else:
             image = self._image(self.pose)
         return {"image": image, "goal": self._goal.copy(), "last_action": last_action}

@@ -14,7 +14,8 @@ import re
 import typing
 from dataclasses import dataclass, field
 
-from distnav.config import (ACTUATION_NOISE, GOAL_FORMATS, GOAL_FRAMES, MOTIONS, NO_REGIONS, PAPER_ENV, ActuationNoise,
+from distnav.config import (ACTUATION_NOISE, GOAL_FORMATS, GOAL_FRAMES, MOTIONS, NO_REGIONS, PAPER_ENV, VIEW_KINDS,
+                            ActuationNoise, ViewKind,
                             LeaveRegion, ModelConfig, MotionKind, Precision, RegionTarget, StartMode, check_env_options,
                             key_path)
 from distnav.errors import ConfigError
@@ -163,6 +164,8 @@ class TrainConfig:
     """With motion continuous: 'none', 'gaussian' (RoboTHOR's σ: 2 % of a step, 0.5° a turn) or 'robot' (habitat-sim's LoCoBot figures, with their systematic drift)."""
     noise_multiplier: float = PAPER_ENV.noise_multiplier
     """With motion continuous: scales the actuation and odometry noise (0: noiseless)."""
+    views: ViewKind = VIEW_KINDS[0]
+    """With motion continuous: what the camera sees — 'lattice' (the view of the lattice pose the true pose reads as: up to 0.28 m and 45° off) or 'dense' (the nearest of finer positions and headings, rendered once into a cache of their own: at most 0.14 m and 11.25° off)."""
     backend: str = "auto"
     """OpenGL backend for the observation cache (auto, egl, osmesa)."""
     precision: Precision = "auto"
@@ -274,7 +277,8 @@ class TrainConfig:
                 "reward_shaping": self.reward_shaping, "leave_region": self.leave_region,
                 "entry_starts": self.entry_starts, "region_target": self.region_target,
                 "goal": "task" if self.goals == "task" else "random", "inside_share": self.inside_share,
-                "motion": self.motion, "actuation_noise": self.actuation_noise, "noise_multiplier": self.noise_multiplier}
+                "motion": self.motion, "actuation_noise": self.actuation_noise, "noise_multiplier": self.noise_multiplier,
+                "views": self.views}
 
     def entropy_weight(self, frames: int) -> float:
         """The entropy bonus's weight after ``frames`` frames of the run: entropy_coef, or with entropy_final the

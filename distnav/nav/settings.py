@@ -45,6 +45,8 @@ class EvaluationSettings:
     """With motion continuous: the commands' noise model ('none', 'gaussian', 'robot')."""
     noise_multiplier: float = PAPER_ENV.noise_multiplier
     """With motion continuous: scales the actuation and odometry noise."""
+    views: str = PAPER_ENV.views
+    """With motion continuous: what the camera sees, 'lattice' or 'dense' (distnav.world.views)."""
     relocalise: bool = False
     """With motion continuous: each navigator corrects its dead-reckoned pose from the run's embedding database
     (distnav_runtime.relocalise); the heads that read their goal relative to the robot read that pose."""
@@ -64,8 +66,11 @@ class EvaluationSettings:
 
     def motion_options(self) -> dict:
         """The NavEnv keywords of the trials' motion (distnav.config.EnvOptions)."""
-        return {"motion": self.motion, "actuation_noise": self.actuation_noise,
-                "noise_multiplier": self.noise_multiplier}
+        options = {"motion": self.motion, "actuation_noise": self.actuation_noise,
+                   "noise_multiplier": self.noise_multiplier}
+        if self.views != PAPER_ENV.views:  # the lattice views: what every committed result recorded, by omission
+            options["views"] = self.views
+        return options
 
     def replace(self, **changes) -> EvaluationSettings:
         """These settings with ``changes`` (field names; an unknown one is a TypeError)."""

@@ -33,6 +33,8 @@ def make_trial_envs(world: World, count: int, max_steps: int, backend: str = "au
     uniformly from those that can reach the goal, from the trial's seed), truncated after ``max_steps``;
     ``motion``: their motion keywords (:meth:`distnav.nav.settings.EvaluationSettings.motion_options`)."""
     world.ensure_cache(backend, progress=True)
+    if (motion or {}).get("views") == "dense":  # rendered in parallel here, not by the first env alone
+        world.ensure_views(backend, progress=True)
     return [NavEnv(world.task, world=world, backend=backend, max_episode_steps=max_steps, start=starts,
                    **(motion or {})) for _ in range(count)]
 

@@ -343,7 +343,10 @@ def run_ranked(info: RankInfo, start: Callable[[], tuple[RunSetup, Checkpoint | 
 def run(setup: RunSetup, checkpoint: Checkpoint | None, echo: Echo | None = None) -> TrainResult:
     """Steps 2–4 of the module docstring for a prepared run (``checkpoint``: the state to resume from)."""
     echo = echo or (lambda text: print(text, file=sys.stderr, flush=True))
-    load_world(setup.task).ensure_cache(setup.cfg.backend, progress=True)  # rendered once, before any worker starts
+    world = load_world(setup.task)
+    world.ensure_cache(setup.cfg.backend, progress=True)  # rendered once, before any worker starts
+    if setup.cfg.motion == "continuous" and setup.cfg.views == "dense":
+        world.ensure_views(setup.cfg.backend, progress=True)
     shared, optimizer = shared_model(setup.cfg, setup.heads, checkpoint)
     session = _Session(setup, shared, optimizer, checkpoint, echo)
     with _stop_requests() as interrupted:

@@ -6,7 +6,9 @@ the geometry depends on, so it is computed once and reused until the task change
 
 * ``scene.glb``/``scene.obj`` — the generated mesh (procedural tasks only);
 * ``grid.npz`` — the lattice and pose graph (:mod:`distnav.world.grid`);
-* ``obs-<res>-<backend>-<hash>.h5`` — the observation cache (:mod:`distnav.world.cache`).
+* ``obs-<res>-<backend>-<hash>.h5`` — the observation cache (:mod:`distnav.world.cache`);
+* ``views-<res>-<backend>-<hash>.h5`` — the denser views of continuous motion (:mod:`distnav.world.views`),
+  built only when asked for (``views="dense"``).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from distnav.world.regions import label_cells, region_exits
 from distnav.world.render import RENDER_VERSION, Renderer, select_backend
 from distnav.io import atomic_write
 from distnav.world.scene import SceneSource, detect_floor_height, load_geometry, scene_source
+from distnav.world.views import ViewGrid
 
 
 CELL_DISTANCES_KEPT = 256
@@ -339,6 +342,18 @@ class World:
             import multiprocessing
 
             in_process = bool(multiprocessing.current_process().daemon)
+        arrays = {
+            "poses": self.poses_xyt.astype(np.float32),
+            "cells": (np.arange(self.num_poses) // self.grid.num_headings).astype(np.int32),
+            "next_pose": self.grid.next_pose,
+            "regions": self.pose_region.astype(np.int32),
+        }
+        return self._build_cache(path, expected, backend, arrays, self.poses_xyt, self.pose_region, jobs, in_process,
+                                 progress)
+
+    def _build_cache(self, path: Path, expected: str, backend: str, arrays: dict, poses_xyt: np.ndarray,
+                     pose_regions: np.ndarray, jobs: int | None, in_process: bool, progress: bool) -> Path:
+        """Render ``poses_xyt`` into the cache file ``path`` (distnav.world.cache), its attributes this world's."""
         a = self.task.agent
         attrs = {
             "format": obs_cache.CACHE_FORMAT,
@@ -350,12 +365,6 @@ class World:
             "region_names": json.dumps(self.region_names),
             "task": self.task.name,
         }
-        arrays = {
-            "poses": self.poses_xyt.astype(np.float32),
-            "cells": (np.arange(self.num_poses) // self.grid.num_headings).astype(np.int32),
-            "next_pose": self.grid.next_pose,
-            "regions": self.pose_region.astype(np.int32),
-        }
         template = {
             "mesh_path": str(self.source.path),
             "transform": self.source.transform,
@@ -366,13 +375,54 @@ class World:
             "floor_height": self.grid.floor_height,
         }
         return obs_cache.build_cache(
-            path, attrs, arrays, template, self.poses_xyt, self.pose_region, jobs=jobs, in_process=in_process,
+            path, attrs, arrays, template, poses_xyt, pose_regions, jobs=jobs, in_process=in_process,
             progress=progress,
         )
 
     def open_cache(self, backend: str = "auto") -> obs_cache.ObservationCache:
         backend = select_backend(backend)
         return obs_cache.ObservationCache(self.cache_path(backend), self.cache_hash(backend))
+
+    # ---------------------------------------------------------------------------------- denser views
+    @cached_property
+    def view_grid(self) -> ViewGrid:
+        """The finer poses continuous motion sees with ``views="dense"`` (:mod:`distnav.world.views`)."""
+        return ViewGrid.of(self.grid)
+
+    def views_hash(self, backend: str) -> str:
+        v = self.view_grid
+        return stable_hash(self.cache_hash(backend), "views", v.spacing, v.headings, len(v.points))
+
+    def views_path(self, backend: str) -> Path:
+        return self.folder / f"views-{self.task.agent.resolution}-{backend}-{self.views_hash(backend)}.h5"
+
+    def ensure_views(self, backend: str = "auto", jobs: int | None = None, progress: bool = True,
+                     in_process: bool | None = None) -> Path:
+        """Build the denser views' cache (:attr:`view_grid`) unless a valid one exists; return its path.
+        ``jobs``: rendering processes (None: one a core); ``in_process`` as :meth:`ensure_cache`."""
+        backend = select_backend(backend)
+        path, expected = self.views_path(backend), self.views_hash(backend)
+        if obs_cache.is_valid_cache(path, expected):
+            return path
+        if in_process is None:
+            import multiprocessing
+
+            in_process = bool(multiprocessing.current_process().daemon)
+        v = self.view_grid
+        poses = v.poses_xyt()
+        nearest = np.empty(len(v.points), dtype=np.int64)  # each point's nearest cell: its region
+        for first in range(0, len(v.points), 2048):
+            chunk = v.points[first:first + 2048]
+            nearest[first:first + 2048] = np.argmin(
+                ((chunk[:, None, :] - self.grid.positions[None]) ** 2).sum(axis=2), axis=1)
+        regions = np.repeat(self.cell_region[nearest], v.headings).astype(np.int32)
+        arrays = {"poses": poses.astype(np.float32), "regions": regions}
+        return self._build_cache(path, expected, backend, arrays, poses, regions, jobs or os.cpu_count() or 1,
+                                 in_process, progress)
+
+    def open_views(self, backend: str = "auto") -> obs_cache.ObservationCache:
+        backend = select_backend(backend)
+        return obs_cache.ObservationCache(self.views_path(backend), self.views_hash(backend))
 
     def renderer(self, backend: str = "auto") -> Renderer:
         """A renderer of this world's camera (GL context created on first use, in the caller's process)."""
