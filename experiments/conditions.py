@@ -24,23 +24,28 @@ class Condition:
     model: str
     multiplier: float
     relocalise: bool = False
+    views: str = "lattice"
+    """What the camera sees (``--views``): the lattice pose's view, or the denser views' (distnav.world.views)."""
 
     @property
     def name(self) -> str:
-        return f"{self.model}-{self.multiplier:g}" + ("-relocalised" if self.relocalise else "")
+        return (f"{self.model}-{self.multiplier:g}" + ("-relocalised" if self.relocalise else "")
+                + ("" if self.views == "lattice" else f"-{self.views}"))
 
     def settings(self, trials: int, smooth_k: int = SMOOTH_K, episodes: str | None = None) -> EvaluationSettings:
         return EvaluationSettings(trials=trials, smooth_k=smooth_k, starts="task", motion="continuous",
                                   actuation_noise=self.model, noise_multiplier=self.multiplier,
-                                  relocalise=self.relocalise, episodes=episodes)
+                                  relocalise=self.relocalise, episodes=episodes, views=self.views)
 
     def options(self) -> list[str]:
         return (["--motion", "continuous", "--actuation-noise", self.model, "--noise-multiplier", f"{self.multiplier:g}"]
-                + (["--relocalise"] if self.relocalise else []))
+                + (["--relocalise"] if self.relocalise else [])
+                + ([] if self.views == "lattice" else ["--views", self.views]))
 
 
 CONDITIONS = (Condition("gaussian", 0.0), Condition("gaussian", 0.5), Condition("gaussian", 1.0),
-              Condition("gaussian", 2.0), Condition("robot", 0.5), Condition("robot", 1.0))
+              Condition("gaussian", 2.0), Condition("robot", 0.5), Condition("robot", 1.0),
+              Condition("robot", 0.5, views="dense"))
 """Every condition the regional runs are evaluated under: multiplier 0 is continuous motion without noise (the
 lattice's poses: its rows must equal the lattice evaluation's), 1 the model's own figures."""
 BASELINE_CONDITIONS = (Condition("gaussian", 1.0),)
@@ -56,6 +61,16 @@ its lattice rows trained 2 minutes, unrecorded in frames: its budget is this stu
 run's minutes)."""
 
 
+VIEWS_SEEDS = {"2": (2,)}
+"""The views part: the tasks and seeds trained under the robot model (×0.5) twice, seeing the lattice's views and
+the denser ones — whether seeing a heading's drift is what the robot model's failures lack (design notes)."""
+VIEWS_TRAINING = {"robot-0.5": ("--motion", "continuous", "--actuation-noise", "robot", "--noise-multiplier", "0.5"),
+                  "robot-0.5-dense": ("--motion", "continuous", "--actuation-noise", "robot", "--noise-multiplier",
+                                      "0.5", "--views", "dense")}
+"""Variant → its `distnav train` options."""
+VIEWS_CONDITIONS = (Condition("robot", 0.5), Condition("robot", 0.5, views="dense"))
+
+
 def study(task: str) -> list[tuple[RunSpec, tuple[Condition, ...]]]:
     """(run, its conditions) of a task: regional and A3C, trained on the lattice and trained under noise (a run not
     trained yet is skipped by the evaluation; the train stage trains the noise runs)."""
@@ -65,6 +80,9 @@ def study(task: str) -> list[tuple[RunSpec, tuple[Condition, ...]]]:
         runs.append((RunSpec(task, "sparse", "a3c", seed, ROOT), BASELINE_CONDITIONS))
         runs.append((RunSpec(task, "sparse", "regional", seed, ROOT, NOISE_VARIANT, NOISE_TRAINING), CONDITIONS))
         runs.append((RunSpec(task, "sparse", "a3c", seed, ROOT, NOISE_VARIANT, NOISE_TRAINING), BASELINE_CONDITIONS))
+    for seed in VIEWS_SEEDS.get(task, ()):
+        runs += [(RunSpec(task, "sparse", "regional", seed, ROOT, variant, options), VIEWS_CONDITIONS)
+                 for variant, options in VIEWS_TRAINING.items()]
     return runs
 
 

@@ -4,8 +4,9 @@ and the real environment (beside the paper's real robot, Table III); and an any-
 to the robot, read from its dead-reckoned pose) with and without re-localisation.
 
 The study is a spec and the reproduce engine: the runs are the reproduce matrix's (``runs/reproduce``: the lattice
-rows of REPORT.md, and the ``<profile>-gaussian`` variant trained with ``--motion continuous --actuation-noise
-gaussian``), each condition one ``distnav evaluate --motion continuous --actuation-noise MODEL --noise-multiplier X``
+rows of REPORT.md, the ``<profile>-gaussian`` variant trained with ``--motion continuous --actuation-noise
+gaussian``, and Task 2's ``robot-0.5`` and ``robot-0.5-dense`` variants, trained under the robot model seeing the
+lattice's views and the denser ones: experiments.conditions.VIEWS_TRAINING), each condition one ``distnav evaluate --motion continuous --actuation-noise MODEL --noise-multiplier X``
 over every run of a task, merged into ``experiments/results/robustness/task<N>-<model>-<x>.json`` and kept while the
 checkpoint, the selector and the settings are the same (:func:`experiments.reproduce.runs_to_evaluate`); the report
 (experiments/report/robustness.py) is generated from those files.
@@ -33,8 +34,8 @@ from experiments import reproduce
 from experiments.commands import distnav
 from experiments.common import exit_status, run_stages
 from experiments.conditions import (ANYGOAL_BUDGET, ANYGOAL_CONDITIONS, ANYGOAL_EPISODES, ANYGOAL_TASK, BUDGETS,
-                                   CONDITIONS, NOISE_VARIANT, ROOT, SEEDS, anygoal_json, anygoal_study, condition_json,
-                                   study)
+                                   CONDITIONS, NOISE_VARIANT, ROOT, SEEDS, VIEWS_TRAINING, anygoal_json, anygoal_study,
+                                   condition_json, study)
 from experiments.matrix import RESULTS, RunSpec
 from experiments.report.robustness import write_robustness_report
 
@@ -116,7 +117,7 @@ def train_anygoal() -> None:
 
 def train(task: str) -> None:
     for spec, _ in study(task):
-        if spec.variant == NOISE_VARIANT:
+        if spec.variant == NOISE_VARIANT or spec.variant in VIEWS_TRAINING:
             reproduce.train(spec, BUDGETS[task], reproduce.RESOLUTION)
             reproduce.build_db(spec)
 
