@@ -37,9 +37,12 @@ def scene():
               help="Also copy the mesh (.glb/.obj), grid and map PNG here.")
 @click.option("--jobs", type=int, default=None, help="Rendering processes [default: one per region].")
 @click.option("--no-cache", is_flag=True, help="Skip rendering the observation cache.")
+@click.option("--dense-views", is_flag=True,
+              help="Also render the denser views of continuous motion (`--views dense`: distnav.world.views), "
+                   "which a run or an evaluation asking for them would otherwise render first.")
 @backend_option
 @agent_options
-def build(task, out, jobs, no_cache, backend, **kwargs):
+def build(task, out, jobs, no_cache, dense_views, backend, **kwargs):
     """Build the scene mesh, grid, map PNG and observation cache of a task."""
     from distnav.world.topdown import save_map
     from distnav.world.world import World
@@ -53,6 +56,11 @@ def build(task, out, jobs, no_cache, backend, **kwargs):
     if not no_cache:
         path = world.ensure_cache(backend, jobs=jobs, progress=True)
         click.echo(f"observation cache: {path}")
+    if dense_views:
+        metres, degrees = world.view_grid.error_bounds()
+        path = world.ensure_views(backend, jobs=jobs, progress=True)
+        click.echo(f"dense views: {world.view_grid.num_views:,} ({len(world.view_grid.points):,} positions × "
+                   f"{world.view_grid.headings} headings; a view ≤ {metres:.2f} m and {degrees:g}° off): {path}")
     if out is not None:
         written = world.export(out)
         save_map(world, Path(out) / "map.png")

@@ -105,3 +105,15 @@ def test_a_run_trains_and_is_evaluated_with_dense_views(task_path, tmp_path):
                        "--motion", "continuous", "--views", "dense", "--no-references", "--json", tmp_path / "e.json")
     assert code == 0, output
     assert json.loads((tmp_path / "e.json").read_text())["settings"]["views"] == "dense"
+
+
+def test_scene_build_renders_the_dense_views_and_says_their_bounds(task_path, world):
+    from conftest import run
+
+    code, output = run("scene", "build", "--task", task_path, "--dense-views", "--jobs", "2")
+    assert code == 0, output
+    views = world.view_grid
+    assert f"dense views: {views.num_views:,} ({len(views.points):,} positions × 16 headings; a view ≤ 0.14 m " \
+           "and 11.25° off)" in output
+    cache = world.open_views()
+    assert len(cache) == views.num_views and np.allclose(cache.poses, views.poses_xyt(), atol=1e-5)
