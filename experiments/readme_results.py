@@ -99,6 +99,8 @@ ROWS: tuple[Row, ...] = (
         "runs/anygoal/task1/shaped/regional-any-polar-noaux-1M-s3"),
     Row("1, any goal", "A3C, no decoder, seed 3", "anygoal", "anygoal/task1-episodes.json",
         "runs/anygoal/task1/shaped/a3c-any-polar-noaux-1M-s3"),
+    Row("1, any goal", "Stable-Baselines3 PPO (its image defaults, the RL Zoo's Atari settings), seed 1", "anygoal",
+        "anygoal/task1-episodes.json", "runs/anygoal/task1/shaped/sb3-ppo-polar-s1"),
     Row("2, any goal", "regional, no decoder, seed 1", "anygoal", "anygoal/task2-episodes.json",
         "runs/anygoal/task2/shaped/regional-any-polar-noaux-s1"),
     Row("2, any goal", "A3C, no decoder, seed 1", "anygoal", "anygoal/task2-episodes.json",
