@@ -300,3 +300,22 @@ def test_the_committed_report_is_its_jsons_rendered():
 
     folder = Path(__file__).resolve().parents[1] / RESULTS
     assert render(load_results(folder)) == (folder / "REPORT.md").read_text()
+
+
+def test_the_report_says_where_the_regional_method_stands_at_equal_frames():
+    from experiments.report.anygoal import equal_frames
+
+    def row(run, frames, successes, spl):
+        return {"run": run, "trials": 10, "successes": successes, "success_rate": successes / 10, "spl": spl,
+                "budget": {"trained_frames": frames}}
+
+    runs = {r["run"]: r for r in [
+        row("x/regional-any-polar-s1", 1_000_640, 10, 0.7), row("x/regional-any-polar-s2", 1_000_640, 9, 0.9),
+        row("x/a3c-any-polar-s1", 1_000_640, 9, 0.8), row("x/sb3-ppo-polar-s1", 1_000_448, 10, 0.9),
+        row("x/regional-any-polar-8m-s1", 384_640, 5, 0.3),  # no baseline at its frames: no line
+        row("x/regional-s1", 1_000_640, 1, 0.1)]}  # route-trained: not compared
+    (line, blank) = equal_frames(runs)
+    assert blank == "" and line == (
+        "At equal frames (1,000,448–1,000,640): regional-any-polar-s1 10/10, SPL 0.700; a3c-any-polar-s1 9/10, "
+        "SPL 0.800 (the regional run is ahead on success and behind on SPL); sb3-ppo-polar-s1 10/10, SPL 0.900 "
+        "(the regional run is level on success and behind on SPL).")

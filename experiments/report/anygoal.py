@@ -90,7 +90,56 @@ def render(results: dict[str, dict[str, dict]]) -> str:
         for suffix in ACTIONS.values():
             if f"episodes{suffix}" in kinds:
                 lines += episodes_table(kinds[f"episodes{suffix}"], kinds.get(f"route{suffix}", {}).get("runs", {}))
+                lines += equal_frames(kinds[f"episodes{suffix}"]["runs"])
     return "\n".join(lines) + "\n"
+
+
+SAME_FRAMES = 0.01
+"""Runs whose trained frames differ by at most this share count as trained at equal frames."""
+
+
+def _method(run: str) -> str | None:
+    """An any-goal row's method from its folder's name (None: a route-trained run)."""
+    name = Path(run).name
+    if name.startswith("sb3"):  # experiments.sb3_baseline's: always any goal
+        return "sb3"
+    if "-any" not in name:
+        return None
+    return next((m for m in ("regional", "a3c") if name.startswith(m)), None)
+
+
+def equal_frames(runs: dict[str, dict]) -> list[str]:
+    """Where the regional method stands against the baselines trained at equal frames (:data:`SAME_FRAMES`): for
+    each such group, the best regional row (by success, then SPL) beside each baseline row, and who leads on
+    success and on SPL — said plainly where the regional method is behind."""
+    rows = [(name, row, _method(row.get("run") or name), (row.get("budget") or {}).get("trained_frames"))
+            for name, row in runs.items()]
+    rows = [r for r in rows if r[2] is not None and r[3]]
+    out, seen = [], set()
+    for name, row, method, frames in sorted(rows, key=lambda r: r[3]):
+        if name in seen:
+            continue
+        group = [r for r in rows if abs(r[3] - frames) <= SAME_FRAMES * max(r[3], frames)]
+        seen.update(r[0] for r in group)
+        regional = [r for r in group if r[2] == "regional"]
+        baselines = [r for r in group if r[2] != "regional"]
+        if not regional or not baselines:
+            continue
+        best = max(regional, key=lambda r: (r[1]["success_rate"], r[1]["spl"]))
+        said = []
+        for other, data, _, _ in baselines:
+            verdict = []
+            for key, label in (("success_rate", "success"), ("spl", "SPL")):
+                ours, theirs = best[1][key], data[key]
+                verdict.append(f"level on {label}" if ours == theirs else
+                               f"{'ahead' if ours > theirs else 'behind'} on {label}")
+            said.append(f"{Path(other).name} {data['successes']}/{data['trials']}, SPL {data['spl']:.3f} "
+                        f"(the regional run is {' and '.join(verdict)})")
+        span = sorted(r[3] for r in group)
+        lines = f"{span[0]:,}" if span[0] == span[-1] else f"{span[0]:,}–{span[-1]:,}"
+        out.append(f"At equal frames ({lines}): {Path(best[0]).name} {best[1]['successes']}/{best[1]['trials']}, "
+                   f"SPL {best[1]['spl']:.3f}; " + "; ".join(said) + ".")
+    return out + [""] if out else []
 
 
 def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
