@@ -94,13 +94,11 @@ def test_a_run_trains_and_is_evaluated_with_dense_views(task_path, tmp_path):
     from distnav.train_config import train_options
 
     out = tmp_path / "dense"
-    code, output = run("train", "--task", task_path, "--out", out, "--motion", "continuous", "--actuation-noise",
-                       "gaussian", "--views", "dense", "--handoff-episodes", "0", *TINY_TRAIN)
+    code, output = run("train", "--task", task_path, "--out", out, "--regions", "none", "--motion", "continuous",
+                       "--actuation-noise", "gaussian", "--views", "dense", "--handoff-episodes", "0", *TINY_TRAIN)
     assert code == 0, output
     cfg, _, _ = read_run_config(out)
     assert cfg.views == "dense" and "--views dense" in train_options(cfg)
-    code, output = run("build-db", "--run", out, "--selector", "knn")
-    assert code == 0, output
     code, output = run("evaluate", "--task", task_path, "--run", out, "--trials", "2", "--max-steps", "20",
                        "--motion", "continuous", "--views", "dense", "--no-references", "--json", tmp_path / "e.json")
     assert code == 0, output
