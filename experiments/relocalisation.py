@@ -28,9 +28,25 @@ import torch
 from distnav.io import atomic_write
 
 
+def dense_database(trained, backend: str = "auto", batch: int = 512) -> tuple[np.ndarray, np.ndarray]:
+    """(embeddings, poses) of every view of the denser view cache (distnav.world.views: positions ≤ 0.2 m apart,
+    16 headings), embedded by the run's encoder; the cache is rendered first if missing."""
+    from tqdm import tqdm
+
+    world = trained.world
+    world.ensure_views(backend, progress=True)
+    views = world.open_views(backend)
+    out = np.zeros((len(views), trained.models.config.embedding_dim), dtype=np.float32)
+    with torch.no_grad():
+        for first in tqdm(range(0, len(views), batch), desc="embedding the dense views", unit="batch", leave=False):
+            out[first:first + batch] = trained.models.embed(np.ascontiguousarray(views.images[first:first + batch]))
+    return out, np.asarray(views.poses, dtype=np.float64)
+
+
 def walk_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int, seed: int,
-                backend: str = "auto") -> dict:
-    """Per walk and step, the position (m) and heading (°) errors of dead reckoning and of re-localisation."""
+                backend: str = "auto", views: str = "lattice", settings=None) -> dict:
+    """Per walk and step, the position (m) and heading (°) errors of dead reckoning and of re-localisation
+    (``views``: the database of the run's lattice views, or of the denser views; ``settings``: the relocaliser's)."""
     from distnav.env import NavEnv
     from distnav.nav.database import load_database
     from distnav.runs import RunDir, open_run
@@ -38,8 +54,11 @@ def walk_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int
     from distnav_runtime.relocalise import Relocaliser
 
     trained = open_run(run)
-    database = load_database(RunDir(run).embeddings)
-    relocaliser = Relocaliser(database.embeddings, database.poses)
+    if views == "dense":
+        relocaliser = Relocaliser(*dense_database(trained, backend), settings)
+    else:
+        database = load_database(RunDir(run).embeddings)
+        relocaliser = Relocaliser(database.embeddings, database.poses, settings)
     env = NavEnv(trained.world.task, world=trained.world, start="random", cache=False, backend=backend,
                  motion="continuous", actuation_noise=noise, noise_multiplier=multiplier, max_episode_steps=10 * steps)
     rng = np.random.default_rng(seed)
@@ -77,16 +96,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--walks", type=int, default=10)
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--views", choices=["lattice", "dense"], default="lattice",
+                   help="the database: the run's (its lattice views, embeddings.h5) or the denser views "
+                        "(distnav.world.views), embedded by the run's encoder")
+    p.add_argument("--heading-weight", type=float, default=None,
+                   help="the relocaliser's heading_weight [default: RelocaliseSettings']; a dense database's "
+                        "headings are 22.5° apart, not 90°")
     p.add_argument("--out", type=Path, required=True, help="the JSON to write")
     args = p.parse_args(argv)
     from distnav.runs import this_machine
     from distnav_runtime.relocalise import RelocaliseSettings
 
+    settings = RelocaliseSettings() if args.heading_weight is None else \
+        RelocaliseSettings(heading_weight=args.heading_weight)
     start = time.perf_counter()
-    summary = walk_errors(args.run, args.noise, args.noise_multiplier, args.walks, args.steps, args.seed)
+    summary = walk_errors(args.run, args.noise, args.noise_multiplier, args.walks, args.steps, args.seed,
+                          views=args.views, settings=settings)
     record = {"run": str(args.run), "noise": args.noise, "noise_multiplier": args.noise_multiplier,
-              "walks": args.walks, "steps": args.steps, "seed": args.seed,
-              "relocalise": dataclasses.asdict(RelocaliseSettings()), "errors": summary,
+              "walks": args.walks, "steps": args.steps, "seed": args.seed, "views": args.views,
+              "relocalise": dataclasses.asdict(settings), "errors": summary,
               "seconds": round(time.perf_counter() - start, 1), "machine": this_machine()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(args.out, lambda tmp: tmp.write_text(json.dumps(record, indent=1) + "\n"))
