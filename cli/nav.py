@@ -32,10 +32,14 @@ precision_option = click.option(
 @click.option("--seed", type=int, default=0, show_default=True,
               help="Seed of the off-grid views, the split and the MLP.")
 @click.option("--batch-size", type=int, default=256, show_default=True, help="Images per encoder forward pass.")
+@click.option("--dense-views", is_flag=True,
+              help="Also embed the denser views (positions ≤ 0.2 m apart, 16 headings; rendered first if missing) "
+                   "into RUN/embeddings-dense.h5, which --relocalise and the exported bundle then correct the pose "
+                   "with.")
 @click.option("--backend", type=click.Choice(["auto", "egl", "osmesa"]), default=None,
               help="OpenGL backend  [default: the run's]")
 @precision_option
-def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision):
+def build_db(run_dir, extra, kind, holdout, seed, batch_size, dense_views, backend, precision):
     """Embed every scene image with the run's shared encoder into RUN/embeddings.h5 and fit the model selector."""
     from distnav.nav.database import build_run_database
     from distnav.nav.selector import EMBEDDING_KINDS, KINDS, fit_run_selector
@@ -47,6 +51,9 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, backend, precision
     db = build_run_database(run, extra=extra, seed=seed, backend=backend, batch_size=batch_size)
     click.echo(f"wrote {db.path}: {len(db)} embeddings of size {db.embeddings.shape[1]} "
                f"over {len(db.region_names)} regions")
+    if dense_views:
+        dense = build_run_database(run, backend=backend, batch_size=batch_size, views="dense")
+        click.echo(f"wrote {dense.path}: {len(dense)} embeddings of the denser views, for re-localisation")
     if run.single_model:
         click.echo("selector: not needed (one model for the whole task, as in the A3C baseline)")
         return

@@ -12,8 +12,8 @@ The bundle's layout is :mod:`distnav_runtime.bundle`'s. The graphs come from tor
   normalisation inside) or the CNN (raw frames in) as ONNX;
 * any-goal runs add the region graph and, for every free cell, its region and the actions from each door
   of its region to it (what the planner needs to plan to a pose goal; distnav.nav.goals.GoalResolver);
-* a run with an embedding database (``distnav build-db``) adds its embeddings and poses, which the runtime
-  re-localises with (distnav_runtime.relocalise).
+* a run with an embedding database (``distnav build-db``; with ``--dense-views``, the denser views') adds its
+  embeddings and poses, which the runtime re-localises with (distnav_runtime.relocalise).
 
 The decoder stays out (navigation never reads it). The bundle is written to a temporary folder beside
 ``out`` and renamed into place: an interrupted export leaves no half bundle, and an existing one stays
@@ -47,7 +47,7 @@ from distnav.errors import DistnavError
 from distnav.io import write_failure
 from distnav.model import RegionHead, images_to_tensor
 from distnav.nav import RESET, SMOOTH_K
-from distnav.nav.database import load_run_database
+from distnav.nav.database import relocalisation_database
 from distnav.nav.goals import GoalResolver
 from distnav.nav.selector import load_selector
 from distnav.runs import TrainedRun, encoder_digest, open_run, task_hash
@@ -199,8 +199,8 @@ def export_bundle(run: str | Path | TrainedRun, out: str | Path, *, force: bool 
     if trained.any_goal and selector is not None:
         graph = trained.folder.read_graph() if trained.folder.graph.is_file() else trained.world.graph
     database = None
-    if trained.folder.embeddings.is_file():  # re-localisation's views (checked as the selector is)
-        db = load_run_database(trained)
+    if trained.folder.embeddings.is_file() or trained.folder.dense_embeddings.is_file():
+        db = relocalisation_database(trained)  # re-localisation's views, the denser where built
         database = (db.embeddings, db.poses)
     return write_bundle(out, models, selector, trained.world, graph=graph, force=force, smooth_k=smooth_k,
                         switch_rule=switch_rule, run={"run": str(trained.run_dir), "method": trained.method},

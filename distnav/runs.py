@@ -8,6 +8,7 @@ A run directory (``distnav train --out RUN``; by default :func:`default_run_dir`
     episodes.csv         one row per finished episode
     tensorboard/         event files (when the tensorboard package is installed)
     embeddings.h5        the embedding database (distnav build-db; distnav.nav.database)
+    embeddings-dense.h5  the denser views embedded, for re-localisation (distnav build-db --dense-views)
     selector.pt          the region selector fit on it (distnav.nav.selector)
 
 :class:`RunDir` names these paths and reads them (config, checkpoint, episodes.csv) for every other module;
@@ -61,6 +62,7 @@ CHECKPOINTS_DIR = "checkpoints"
 EPISODES_NAME = "episodes.csv"
 TENSORBOARD_DIR = "tensorboard"
 DB_NAME = "embeddings.h5"
+DENSE_DB_NAME = "embeddings-dense.h5"
 SELECTOR_NAME = "selector.pt"
 GRAPH_NAME = "graph.json"
 TRAINING_FILES = (CONFIG_NAME, CHECKPOINT_NAME, CHECKPOINTS_DIR, EPISODES_NAME, TENSORBOARD_DIR, GRAPH_NAME, BEST_NAME,
@@ -158,6 +160,11 @@ class RunDir:
     def embeddings(self) -> Path:
         """embeddings.h5: the embedding database of `distnav build-db`."""
         return self.root / DB_NAME
+
+    @property
+    def dense_embeddings(self) -> Path:
+        """embeddings-dense.h5: the denser views embedded (`distnav build-db --dense-views`), re-localisation's."""
+        return self.root / DENSE_DB_NAME
 
     @property
     def selector(self) -> Path:

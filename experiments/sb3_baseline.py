@@ -1,4 +1,4 @@
-"""Stable-Baselines3's PPO on distnav's Gymnasium env, at the any-goal study's frames: its peer from outside the project.
+"""Stable-Baselines3's PPO on distnav's Gymnasium env at the any-goal study's frames: a peer from outside.
 
 One SB3 PPO per task, trained on ``gym.make("distnav/Nav-v0", task=T, goal="random")`` with the episode options
 of the study's goal-conditioned A3C baseline (random starts, random goals, the 'shaped' profile's reward: what

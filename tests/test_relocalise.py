@@ -78,3 +78,17 @@ def test_over_a_long_noisy_walk_relocalising_beats_dead_reckoning(grid, relocali
         dr.append(math.hypot(reckoned[0] - truth[0], reckoned[1] - truth[1]))
         rl.append(math.hypot(corrected[0] - truth[0], corrected[1] - truth[1]))
     assert np.median(rl[-200:]) < 0.2 < np.median(dr[-200:])
+
+
+def test_the_gates_buckets_find_exactly_the_rows_a_scan_of_every_row_finds():
+    rng = np.random.default_rng(5)
+    poses = np.column_stack([rng.uniform(-7, 7, (3000, 2)), rng.uniform(0, 2 * np.pi, 3000)])
+    poses[:40, :2] = np.round(poses[:40, :2])  # on the buckets' edges too
+    relocaliser = Relocaliser(rng.normal(size=(3000, 8)), poses)
+    s = relocaliser.settings
+    for believed in [*np.column_stack([rng.uniform(-8, 8, (200, 2)), rng.uniform(-4, 8, 200)]), (1.0, 2.0, 0.0)]:
+        believed = np.asarray(believed, dtype=np.float64)
+        scan = np.hypot(poses[:, 0] - believed[0], poses[:, 1] - believed[1]) <= s.gate_metres
+        scan &= np.abs(np.pi - np.mod(np.pi - (poses[:, 2] - believed[2]), 2 * np.pi)) <= np.radians(s.gate_degrees)
+        assert np.array_equal(relocaliser.candidates(believed), np.flatnonzero(scan))
+    assert len(relocaliser.candidates(np.array([np.nan, 0.0, 0.0]))) == 0

@@ -99,10 +99,18 @@ def test_a_run_trains_and_is_evaluated_with_dense_views(task_path, tmp_path):
     assert code == 0, output
     cfg, _, _ = read_run_config(out)
     assert cfg.views == "dense" and "--views dense" in train_options(cfg)
-    code, output = run("evaluate", "--task", task_path, "--run", out, "--trials", "2", "--max-steps", "20",
-                       "--motion", "continuous", "--views", "dense", "--no-references", "--json", tmp_path / "e.json")
+    code, output = run("build-db", "--run", out, "--dense-views")  # the denser views embedded: re-localisation's
     assert code == 0, output
-    assert json.loads((tmp_path / "e.json").read_text())["settings"]["views"] == "dense"
+    from distnav.nav.navigator import Navigator
+
+    nav = Navigator.from_run(out, relocalise=True)
+    assert len(nav.relocaliser.poses) == nav.run.world.view_grid.num_views
+    code, output = run("evaluate", "--task", task_path, "--run", out, "--trials", "2", "--max-steps", "20",
+                       "--motion", "continuous", "--views", "dense", "--relocalise", "--no-references",
+                       "--json", tmp_path / "e.json")
+    assert code == 0, output
+    settings = json.loads((tmp_path / "e.json").read_text())["settings"]
+    assert settings["views"] == "dense" and settings["relocalise"]
 
 
 def test_scene_build_renders_the_dense_views_and_says_their_bounds(task_path, world):

@@ -131,23 +131,36 @@ def build_database(
     encoder_sha256: str = "",
     scene_hash: str | None = None,
     progress: bool = True,
+    views: str = "lattice",
 ) -> EmbeddingDatabase:
     """Embed every cached pose of ``world`` (and ``extra`` live off-grid renders) into ``out`` (atomically).
 
     The observation cache is built first when missing. ``scene_hash`` defaults to the world's task
-    hash. Returns the database as written.
+    hash. ``views="dense"``: every view of the denser view cache instead (distnav.world.views; each row's cell
+    the nearest lattice cell's, ``pose_index`` −1), the database re-localisation reads. Returns the database
+    as written.
     """
     if extra < 0:
         raise DistnavError(f"--extra must not be negative, got {extra}")
-    world.ensure_cache(backend, progress=progress)
-    cache = world.open_cache(backend)
+    dense = views == "dense"
+    if dense:
+        world.ensure_views(backend, progress=progress)
+        cache = world.open_views(backend)
+    else:
+        world.ensure_cache(backend, progress=progress)
+        cache = world.open_cache(backend)
     n = len(cache)
     bar = tqdm(total=n + extra, desc="embedding views", unit="view", disable=not progress, leave=False)
     try:
         embeddings = _embed_cached(embed, cache.images, batch_size, bar)
-        poses = world.poses_xyt.astype(np.float32)
-        cells = (np.arange(n) // world.grid.num_headings).astype(np.int32)
-        pose_index = np.arange(n, dtype=np.int32)
+        if dense:
+            poses = np.asarray(cache.poses, dtype=np.float32)
+            cells = np.asarray(_nearest_cells(world, poses[:, :2]), dtype=np.int32)
+            pose_index = np.full(n, -1, dtype=np.int32)
+        else:
+            poses = world.poses_xyt.astype(np.float32)
+            cells = (np.arange(n) // world.grid.num_headings).astype(np.int32)
+            pose_index = np.arange(n, dtype=np.int32)
         if extra:
             rng = np.random.default_rng(seed)
             extra_poses, extra_cells = sample_offgrid_poses(world, extra, rng)
@@ -176,10 +189,21 @@ def build_database(
         "seed": int(seed),
         "backend": str(cache.attrs.get("backend", backend)),
         "resolution": int(world.task.agent.resolution),
+        "views": views,
     }
     db = EmbeddingDatabase(embeddings, regions, poses, cells, pose_index, list(world.region_names), attrs, Path(out))
     write_database(db, Path(out))
     return db
+
+
+def _nearest_cells(world, xy: np.ndarray, chunk: int = 2048) -> np.ndarray:
+    """(n,) the lattice cell nearest to each (n, 2) position."""
+    positions = world.grid.positions
+    out = np.empty(len(xy), dtype=np.int64)
+    for first in range(0, len(xy), chunk):
+        block = np.asarray(xy[first:first + chunk], dtype=np.float64)
+        out[first:first + chunk] = np.argmin(((block[:, None, :] - positions[None]) ** 2).sum(axis=2), axis=1)
+    return out
 
 
 def write_database(db: EmbeddingDatabase, path: Path) -> None:
@@ -228,17 +252,26 @@ def load_database(
     )
 
 
-def load_run_database(trained: TrainedRun) -> EmbeddingDatabase:
-    """A trained run's ``embeddings.h5``, refused unless it was built for this checkpoint's scene and encoder."""
-    return load_database(trained.folder.embeddings, scene_hash=trained.checkpoint.task_hash,
+def load_run_database(trained: TrainedRun, views: str = "lattice") -> EmbeddingDatabase:
+    """A trained run's ``embeddings.h5`` (``views="dense"``: its ``embeddings-dense.h5``), refused unless it was
+    built for this checkpoint's scene and encoder."""
+    path = trained.folder.dense_embeddings if views == "dense" else trained.folder.embeddings
+    return load_database(path, scene_hash=trained.checkpoint.task_hash,
                          encoder_sha256=encoder_digest(trained.models.encoder))
+
+
+def relocalisation_database(trained: TrainedRun) -> EmbeddingDatabase:
+    """The database a run re-localises with: its denser views' where `distnav build-db --dense-views` built one
+    (positions ≤ 0.2 m apart, 16 headings), else its lattice views'."""
+    return load_run_database(trained, "dense" if trained.folder.dense_embeddings.is_file() else "lattice")
 
 
 def build_run_database(
     run, *, extra: int = 0, seed: int = 0, backend: str | None = None, batch_size: int = 256, progress: bool = True,
-    precision: str | None = None,
+    precision: str | None = None, views: str = "lattice",
 ) -> EmbeddingDatabase:
-    """``RUN/embeddings.h5`` from the run's trained shared encoder (``run``: a directory or TrainedRun).
+    """``RUN/embeddings.h5`` from the run's trained shared encoder (``run``: a directory or TrainedRun);
+    ``views="dense"``: ``RUN/embeddings-dense.h5``, of the denser views (no ``extra``).
 
     The backend defaults to the one the run trained with, so the views are the ones it saw; the
     precision (fp32 or bf16) too, unless ``precision`` says otherwise.
@@ -248,9 +281,10 @@ def build_run_database(
     return build_database(
         trained.world,
         model_embed_fn(models),
-        trained.folder.embeddings,
+        trained.folder.dense_embeddings if views == "dense" else trained.folder.embeddings,
         backend=backend or trained.train.backend,
-        extra=extra,
+        extra=0 if views == "dense" else extra,
+        views=views,
         seed=seed,
         batch_size=batch_size,
         encoder_checkpoint=str(trained.checkpoint.path),

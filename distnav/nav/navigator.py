@@ -54,7 +54,7 @@ import torch.nn.functional as F
 from distnav.errors import DistnavError
 from distnav.model import RegionModels
 from distnav.nav import RESET, SMOOTH_K
-from distnav.nav.database import load_run_database
+from distnav.nav.database import relocalisation_database
 from distnav.nav.goals import GoalPlanner, GoalResolver
 from distnav.nav.protocols import Selector
 from distnav.nav.selector import load_selector
@@ -121,7 +121,8 @@ class Navigator:
         checked to be fit on this checkpoint's encoder and scene. It acts on the majority of the
         selector's last :data:`SMOOTH_K` answers unless ``smooth_k`` says otherwise (1: the paper's
         per-frame choice). ``relocalise``: correct the dead-reckoned pose from the run's embedding database
-        (``embeddings.h5``, checked the same way) with the default :class:`RelocaliseSettings`."""
+        (``embeddings-dense.h5`` of its denser views where built, else ``embeddings.h5``; checked the same way) with
+        the default :class:`RelocaliseSettings`."""
         trained = run if isinstance(run, TrainedRun) else open_run(run, task)
         models = trained.models
         selector = None
@@ -137,7 +138,7 @@ class Navigator:
             planner = GoalPlanner(graph, GoalResolver(graph, trained.world))
         relocaliser = None
         if relocalise:
-            database = load_run_database(trained)
+            database = relocalisation_database(trained)
             relocaliser = Relocaliser(database.embeddings, database.poses)
         nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed,
                   planner=planner, relocaliser=relocaliser)

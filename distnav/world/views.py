@@ -8,11 +8,11 @@ looks exactly like the one it drifted from. With ``views="dense"`` it sees the n
 A view is then off by at most half the finer spacing's diagonal and half its angle (0.14 m and 11.25°), and
 the drift of a heading shows in what the camera sees.
 
-The grid's points are those within :data:`REACH` lattice steps of a lattice cell (the robot moves on the
-cells' connected floor, into nooks between them at most that far) that have free floor within half a spacing (the robot's own
-position is free, and the point nearest to it lies within that). A pose with no point near it (a nook the
-lattice never reached) falls back to its lattice view. The views are rendered once into an observation cache
-file of their own (distnav.world.cache, the same format), beside the lattice's.
+The grid's points are those within :data:`REACH` lattice steps of a lattice cell (the robot moves on the cells'
+connected floor, into nooks between them at most that far) that have free floor within half a spacing (the
+robot's own position is free, and the point nearest to it lies within that). A pose with no point near it (a
+nook the lattice never reached) falls back to its lattice view. The views are rendered once into an observation
+cache file of their own (distnav.world.cache, the same format), beside the lattice's.
 """
 
 from __future__ import annotations

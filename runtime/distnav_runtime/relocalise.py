@@ -54,15 +54,40 @@ class Relocaliser:
             raise ValueError(f"a database needs as many poses as embeddings, at least one ({len(self.unit)} and "
                              f"{len(self.poses)})")
         self.settings = settings or RelocaliseSettings()
+        # The gate's candidates without a scan of every row: the rows bucketed by position in squares of the
+        # gate's radius, so a pose's candidates lie in the 3 × 3 squares around it (a dense database has ~200,000).
+        self._size = max(float(self.settings.gate_metres), 1e-6)
+        keys = np.floor(self.poses[:, :2] / self._size).astype(np.int64)
+        order = np.lexsort((keys[:, 1], keys[:, 0]))
+        self._order = order
+        self._buckets: dict[tuple[int, int], tuple[int, int]] = {}
+        sorted_keys = keys[order]
+        edges = np.flatnonzero(np.any(np.diff(sorted_keys, axis=0) != 0, axis=1)) + 1
+        for first, last in zip(np.r_[0, edges], np.r_[edges, len(order)]):
+            self._buckets[(int(sorted_keys[first, 0]), int(sorted_keys[first, 1]))] = (int(first), int(last))
+
+    def candidates(self, believed: np.ndarray) -> np.ndarray:
+        """The rows within the gate of ``believed`` (x, y, θ), in row order."""
+        s = self.settings
+        if not np.isfinite(believed).all():  # a pose not known: nothing is near it
+            return np.zeros(0, dtype=np.int64)
+        i, j = (int(v) for v in np.floor(np.asarray(believed[:2], dtype=np.float64) / self._size))
+        spans = [self._buckets.get((i + di, j + dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
+        picked = [self._order[a:b] for a, b in (span for span in spans if span is not None)]
+        if not picked:
+            return np.zeros(0, dtype=np.int64)
+        rows = np.sort(np.concatenate(picked))
+        poses = self.poses[rows]
+        near = np.hypot(poses[:, 0] - believed[0], poses[:, 1] - believed[1]) <= s.gate_metres
+        near &= np.abs(_wrap(poses[:, 2] - believed[2])) <= np.radians(s.gate_degrees)
+        return rows[near]
 
     def correct(self, embedding: np.ndarray, believed: np.ndarray) -> tuple[np.ndarray, bool]:
         """The pose ``believed`` (x, y, θ) corrected by the view whose ``embedding`` the robot sees now →
         (the pose, whether the matches agreed and moved it)."""
         s = self.settings
         believed = np.asarray(believed, dtype=np.float64)
-        near = np.hypot(self.poses[:, 0] - believed[0], self.poses[:, 1] - believed[1]) <= s.gate_metres
-        near &= np.abs(_wrap(self.poses[:, 2] - believed[2])) <= np.radians(s.gate_degrees)
-        rows = np.flatnonzero(near)
+        rows = self.candidates(believed)
         if len(rows) == 0:
             return believed.copy(), False
         e = np.asarray(embedding, dtype=np.float32).ravel()
