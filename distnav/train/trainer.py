@@ -345,7 +345,7 @@ def run(setup: RunSetup, checkpoint: Checkpoint | None, echo: Echo | None = None
     echo = echo or (lambda text: print(text, file=sys.stderr, flush=True))
     world = load_world(setup.task)
     world.ensure_cache(setup.cfg.backend, progress=True)  # rendered once, before any worker starts
-    if setup.cfg.motion == "continuous" and setup.cfg.views == "dense":
+    if setup.cfg.views == "dense":  # (continuous motion's: the config's check refuses it on the lattice)
         world.ensure_views(setup.cfg.backend, progress=True)
     shared, optimizer = shared_model(setup.cfg, setup.heads, checkpoint)
     session = _Session(setup, shared, optimizer, checkpoint, echo)
