@@ -59,3 +59,41 @@ def test_cache_is_reused_and_rebuilt_when_the_camera_changes(tmp_path):
     second = wider.ensure_cache(jobs=1, progress=False)
     assert second != first and first.exists()
     assert not np.array_equal(wider.open_cache().images[0], world.open_cache().images[0])
+
+
+def test_a_killed_builds_leftovers_go_and_its_renderers_stop(tmp_path):
+    """A build killed outright (SIGKILL, a closed terminal) cannot clean up: the next build of the same cache
+    deletes its temporary file, and a renderer whose parent is gone stops instead of rendering on."""
+    import multiprocessing as mp
+    import os
+
+    from distnav.world import cache as obs_cache
+
+    task = write_task(tmp_path, two_rooms())
+    world = World.load(task)
+    from distnav.world.render import select_backend
+
+    path = world.cache_path(select_backend("auto"))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dead = path.with_name(f".{path.name}.999999999.tmp")  # no such process
+    mine = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # a build still running (this process)
+    for leftover in (dead, mine):
+        leftover.write_bytes(b"half a cache")
+    obs_cache._remove_stale_builds(path)
+    assert not dead.exists() and mine.exists()
+    mine.unlink()
+
+    world.ensure_cache(jobs=1, progress=False)  # (its pixels are not the point: its backend is)
+    job = obs_cache.RenderJob(mesh_path=str(world.source.path), transform=world.source.transform,
+                              camera_height=world.task.agent.camera_height, fov_deg=world.task.agent.fov_deg,
+                              resolution=world.task.agent.resolution, backend=world.open_cache().attrs["backend"],
+                              floor_height=world.grid.floor_height, path=str(tmp_path / "scratch.bin"), offset=0,
+                              num_poses=64, pose_indices=np.arange(64), poses_xyt=world.poses_xyt[:64])
+    (tmp_path / "scratch.bin").write_bytes(bytes(64 * job.resolution ** 2 * 3))
+    ctx = mp.get_context("spawn")
+    counter, errors = ctx.Value("l", 0), ctx.Queue()
+    # Its parent is this process; told another, it reads as orphaned after its first eight views.
+    renderer = ctx.Process(target=obs_cache._worker_main, args=(job, counter, errors, 1, os.getpid() + 1))
+    renderer.start()
+    renderer.join(60)
+    assert renderer.exitcode == 1 and counter.value == 8

@@ -56,7 +56,9 @@ class RenderJob:
     poses_xyt: np.ndarray
 
 
-def _render_into(job: RenderJob, counter=None) -> None:
+def _render_into(job: RenderJob, counter=None, parent: int | None = None) -> None:
+    """Render the job's poses into the cache file's observation block; ``parent``: the pid of the process that
+    started this one, which it outlives by no more than a few renders (a killed build leaves no renderer behind)."""
     from distnav.world.render import Renderer
 
     images = np.memmap(
@@ -68,6 +70,8 @@ def _render_into(job: RenderJob, counter=None) -> None:
             if counter is not None and (k + 1) % 8 == 0:
                 with counter.get_lock():
                     counter.value += 8
+                if parent is not None and os.getppid() != parent:  # the build was killed: stop rendering
+                    os._exit(1)
     images.flush()
     if counter is not None:
         with counter.get_lock():
@@ -75,13 +79,13 @@ def _render_into(job: RenderJob, counter=None) -> None:
     del images
 
 
-def _worker_main(job: RenderJob, counter, errors, gl_threads: int) -> None:
+def _worker_main(job: RenderJob, counter, errors, gl_threads: int, parent: int | None = None) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     # Mesa's software rasteriser (llvmpipe) starts one thread per core; with several rendering
     # processes they would fight over the cores, so each gets its share (read at context creation).
     os.environ.setdefault("LP_NUM_THREADS", str(gl_threads))
     try:
-        _render_into(job, counter)
+        _render_into(job, counter, parent)
     except BaseException as err:  # reported to the parent, which raises
         errors.put(f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
         raise SystemExit(1)
@@ -112,6 +116,7 @@ def build_cache(
     job_template: RenderJob fields shared by all processes (mesh, camera, backend, floor).
     """
     path = Path(path)
+    _remove_stale_builds(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     n, res = len(poses_xyt), int(job_template["resolution"])
     size = n * res * res * 3 + sum(int(np.asarray(v).nbytes) for v in arrays.values())
@@ -131,6 +136,25 @@ def build_cache(
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def _remove_stale_builds(path: Path) -> None:
+    """Delete the temporary files of earlier builds of ``path`` whose process is gone (killed outright, they
+    could not clean up: a Task 3 cache's is gigabytes); a build still running keeps its own."""
+    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+        pid = tmp.name[len(path.name) + 2:-len(".tmp")]
+        if pid.isdigit() and not _alive(int(pid)):
+            tmp.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
 
 
 def _create(tmp: Path, attrs: dict, arrays: dict[str, np.ndarray], n: int, res: int) -> int:
@@ -179,7 +203,7 @@ def _render(tmp: Path, offset: int, job_template: dict, poses_xyt: np.ndarray, p
         counter, errors = ctx.Value("l", 0), ctx.Queue()
         gl_threads = max(1, (os.cpu_count() or 1) // len(chunks))
         procs = [
-            ctx.Process(target=_worker_main, args=(make(c), counter, errors, gl_threads), daemon=True)
+            ctx.Process(target=_worker_main, args=(make(c), counter, errors, gl_threads, os.getpid()), daemon=True)
             for c in chunks
         ]
         for p in procs:
