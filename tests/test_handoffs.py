@@ -3,6 +3,8 @@ run whose door is learnt, the checkpoint kept, the early stop."""
 
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 import pytest
 
@@ -136,6 +138,8 @@ def test_the_progress_line_shows_each_heads_weakest_handoff(task_path, tmp_path)
 
 @pytest.mark.slow
 def test_a_tiny_two_room_run_learns_its_door_and_keeps_the_best_validated_weights(task_path, tmp_path):
+    """The suite's A3C learning test (the paper's update, the auxiliary decoder at 8²): two heads learn their room
+    and its door within a frame budget, seen by the handoff validation and by the training episodes."""
     out = tmp_path / "run"
     # One worker serving both rooms in turn: one process, so the same seed learns the same way every time.
     result = train(config(task_path, out, max_frames=40_000, stop_handoffs=0.9, stop_window=2, workers=1, **SMALL_DECODER))
@@ -154,6 +158,10 @@ def test_a_tiny_two_room_run_learns_its_door_and_keeps_the_best_validated_weight
         (min(r), float(np.mean(r))) for r in by_frames.values())
     assert "kept for evaluation" in result.summary() and "door" not in result.summary()
     assert open_run(out).checkpoint.path == RunDir(out).best  # build-db, evaluate, navigate use it
+    # The training episodes tell the same story: a random policy mostly runs out of its steps, a learnt one crosses.
+    with open(RunDir(out).episodes, newline="") as f:
+        success = [int(r["success"]) for r in csv.DictReader(f)]
+    assert sum(success[:100]) / 100 < 0.6 and sum(success[-100:]) / 100 >= 0.9, (success[:100], success[-100:])
 
 
 class PosePolicy:

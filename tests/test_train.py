@@ -27,7 +27,6 @@ from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.supervisor import handle_messages
 from distnav.train.trainer import train
 from distnav.train.worker import WorkerSpec, run_worker
-from conftest import SMALL_DECODER
 from scenes import tiny_task, two_rooms, write_task
 
 
@@ -47,17 +46,6 @@ def small(task_path, out, profile="paper", **kw) -> TrainConfig:
 def read_rows(run_dir) -> list[dict]:
     with open(Path(run_dir) / "episodes.csv", newline="") as f:
         return list(csv.DictReader(f))
-
-
-@pytest.mark.slow
-def test_a_tiny_region_is_learned_within_a_frame_budget(task_path, tmp_path):
-    result = train(small(task_path, tmp_path / "run", max_frames=20_000, **SMALL_DECODER))
-    assert result.status == "budget" and result.frames >= 20_000
-    rows = read_rows(tmp_path / "run")
-    first = [int(r["success"]) for r in rows[:100]]
-    last = [int(r["success"]) for r in rows[-100:]]
-    assert sum(first) / 100 < 0.6  # a random policy mostly runs out of its 15 steps
-    assert sum(last) / 100 >= 0.9
 
 
 def test_a_single_worker_run_is_deterministic(task_path, tmp_path):
