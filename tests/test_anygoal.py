@@ -21,7 +21,7 @@ from distnav.nav.plan import PlanError, Replanner, plan_route
 from distnav.world.graph import GRAPH_VERSION, Door, RegionGraph, RegionNode, write_graph
 from scenes import two_rooms, write_task
 
-LEARNING_FRAMES = 45_000
+LEARNING_FRAMES = 40_000
 """Frames the tiny any-goal learning test trains, one worker serving both rooms (deterministic); with two Hogwild
 workers 40,000 frames got both doors to ≥ 0.8 greedy in three runs of four."""
 
