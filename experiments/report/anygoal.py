@@ -112,10 +112,13 @@ def equal_frames(runs: dict[str, dict]) -> list[str]:
     """Where the regional method stands against the baselines trained at equal frames (:data:`SAME_FRAMES`): for
     each such group, the best regional row (by success, then SPL) beside each baseline row, and who leads on
     success and on SPL — said plainly where the regional method is behind."""
-    rows = [(name, row, _method(row.get("run") or name), (row.get("budget") or {}).get("trained_frames"))
-            for name, row in runs.items()]
-    rows = [r for r in rows if r[2] is not None and r[3]]
-    out, seen = [], set()
+    rows: list[tuple[str, dict, str, int]] = []
+    for name, row in runs.items():
+        method, frames = _method(row.get("run") or name), (row.get("budget") or {}).get("trained_frames")
+        if method is not None and frames:
+            rows.append((name, row, method, int(frames)))
+    out: list[str] = []
+    seen: set[str] = set()
     for name, row, method, frames in sorted(rows, key=lambda r: r[3]):
         if name in seen:
             continue
