@@ -155,7 +155,7 @@ def build_database(
         embeddings = _embed_cached(embed, cache.images, batch_size, bar)
         if dense:
             poses = np.asarray(cache.poses, dtype=np.float32)
-            cells = np.asarray(_nearest_cells(world, poses[:, :2]), dtype=np.int32)
+            cells = world.nearest_cells(poses[:, :2]).astype(np.int32)
             pose_index = np.full(n, -1, dtype=np.int32)
         else:
             poses = world.poses_xyt.astype(np.float32)
@@ -194,16 +194,6 @@ def build_database(
     db = EmbeddingDatabase(embeddings, regions, poses, cells, pose_index, list(world.region_names), attrs, Path(out))
     write_database(db, Path(out))
     return db
-
-
-def _nearest_cells(world, xy: np.ndarray, chunk: int = 2048) -> np.ndarray:
-    """(n,) the lattice cell nearest to each (n, 2) position."""
-    positions = world.grid.positions
-    out = np.empty(len(xy), dtype=np.int64)
-    for first in range(0, len(xy), chunk):
-        block = np.asarray(xy[first:first + chunk], dtype=np.float64)
-        out[first:first + chunk] = np.argmin(((block[:, None, :] - positions[None]) ** 2).sum(axis=2), axis=1)
-    return out
 
 
 def write_database(db: EmbeddingDatabase, path: Path) -> None:

@@ -410,15 +410,19 @@ class World:
             in_process = bool(multiprocessing.current_process().daemon)
         v = self.view_grid
         poses = v.poses_xyt()
-        nearest = np.empty(len(v.points), dtype=np.int64)  # each point's nearest cell: its region
-        for first in range(0, len(v.points), 2048):
-            chunk = v.points[first:first + 2048]
-            nearest[first:first + 2048] = np.argmin(
-                ((chunk[:, None, :] - self.grid.positions[None]) ** 2).sum(axis=2), axis=1)
-        regions = np.repeat(self.cell_region[nearest], v.headings).astype(np.int32)
+        regions = np.repeat(self.cell_region[self.nearest_cells(v.points)], v.headings).astype(np.int32)
         arrays = {"poses": poses.astype(np.float32), "regions": regions}
         return self._build_cache(path, expected, backend, arrays, poses, regions, jobs or os.cpu_count() or 1,
                                  in_process, progress)
+
+    def nearest_cells(self, xy: np.ndarray, chunk: int = 2048) -> np.ndarray:
+        """(n,) the lattice cell nearest to each of the (n, 2) positions ``xy``, metres."""
+        positions = self.grid.positions
+        out = np.empty(len(xy), dtype=np.int64)
+        for first in range(0, len(xy), chunk):
+            block = np.asarray(xy[first:first + chunk], dtype=np.float64)
+            out[first:first + chunk] = np.argmin(((block[:, None, :] - positions[None]) ** 2).sum(axis=2), axis=1)
+        return out
 
     def open_views(self, backend: str = "auto") -> obs_cache.ObservationCache:
         backend = select_backend(backend)
