@@ -35,7 +35,7 @@ def scene():
 @task_option
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Also copy the mesh (.glb/.obj), grid and map PNG here.")
-@click.option("--jobs", type=int, default=None, help="Rendering processes [default: one per region].")
+@click.option("--jobs", type=int, default=None, help="Rendering processes [default: one a core, fewer for a small scene].")
 @click.option("--no-cache", is_flag=True, help="Skip rendering the observation cache.")
 @click.option("--dense-views", is_flag=True,
               help="Also render the denser views of continuous motion (`--views dense`: distnav.world.views), "

@@ -37,7 +37,7 @@ def test_build_show_info(tmp_path):
         assert f["observations"].shape == (256, 32, 32, 3) and f["observations"].dtype == np.uint8
         assert f["poses"].shape == (256, 3) and f["next_pose"].shape == (256, 3)
         assert set(np.unique(f["regions"][()])) == {0, 1}
-        assert f.attrs["complete"] and f.attrs["build_processes"] == 2
+        assert f.attrs["complete"] and f.attrs["build_processes"] == 2  # --jobs 2
         assert json.loads(f.attrs["agent"])["resolution"] == 32
 
     view = tmp_path / "view.png"
@@ -97,3 +97,14 @@ def test_a_killed_builds_leftovers_go_and_its_renderers_stop(tmp_path):
     renderer.start()
     renderer.join(60)
     assert renderer.exitcode == 1 and counter.value == 8
+
+
+def test_a_small_scene_renders_in_one_process_and_a_large_one_in_one_a_core(monkeypatch):
+    from distnav.world import cache
+
+    monkeypatch.setattr(cache.os, "cpu_count", lambda: 4)
+    regions = np.repeat(np.arange(12), 100)  # 1,200 poses in 12 regions: two processes, not twelve
+    assert [len(c) for c in cache.split_jobs(regions, None)] == [600, 600]
+    assert len(cache.split_jobs(regions[:300], None)) == 1 and len(cache.split_jobs(np.zeros(50_000), None)) == 4
+    chunks = cache.split_jobs(regions, 5)  # --jobs: balanced chunks covering every pose once
+    assert len(chunks) == 5 and np.array_equal(np.concatenate(chunks), np.arange(1200))

@@ -55,8 +55,9 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
     assert done.returncode == 0, done.stderr
     assert "frames/s" in done.stdout and "checkpoint:" in done.stdout
     assert "f/s" in done.stderr and "west" in done.stderr  # the progress lines
-    done = distnav("train", *common, "--regions", "none", "--out", a3c)
-    assert done.returncode == 0, done.stderr
+    # The rest in this process (CliRunner): the same command, without a second interpreter and fork server to start.
+    code, out = run("train", *common, "--regions", "none", "--out", a3c)
+    assert code == 0, out
 
     for run_dir, heads in ((regional, ["west", "east"]), (a3c, ["all"])):
         config = yaml.safe_load((run_dir / "config.yaml").read_text())
@@ -72,14 +73,14 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
         assert list(rows[0]) == EPISODE_FIELDS and {r["region"] for r in rows} == set(heads)
         # The final validation of its handoffs: logged, and its weights kept for evaluation.
         assert {r["head"] for r in read_handoffs(run_dir)} == set(heads) and (run_dir / "best.pt").is_file()
-    assert "kept for evaluation" in done.stdout and "weakest handoff" in done.stdout
+    assert "kept for evaluation" in out and "weakest handoff" in out
     assert config["method"] == "a3c"
 
     # Resume with a larger budget: counters continue, nothing earlier is lost.
     before = load_checkpoint(regional).counters
     old_rows = rows_of(regional)
-    done = distnav("train", "--resume", regional, "--episodes", 40)
-    assert done.returncode == 0, done.stderr
+    code, out = run("train", "--resume", regional, "--episodes", 40)
+    assert code == 0, out
     after = load_checkpoint(regional).counters
     assert after["frames"] > before["frames"] and after["updates"] > before["updates"]
     assert all(a >= 40 and a > b for a, b in zip(after["episodes"], before["episodes"]))
@@ -96,8 +97,8 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
     assert_error(["train", *common, "--out", regional], "a run already exists", "--force")
 
     figure = tmp_path / "curves.png"
-    done = distnav("plot", "--run", regional, "--run", a3c, "--out", figure)
-    assert done.returncode == 0, done.stderr
+    code, out = run("plot", "--run", regional, "--run", a3c, "--out", figure)
+    assert code == 0, out
     assert figure.stat().st_size > 10_000
     assert Image.open(figure).size[0] > 1_500  # a third column: each head's weakest handoff against frames
 

@@ -9,8 +9,8 @@ Layout of ``obs-<resolution>-<backend>-<hash>.h5``:
 * attributes ``hash`` (scene mesh, grid, agent, camera, backend, renderer version), ``mesh_sha256``,
   ``agent`` (JSON), ``backend``, ``resolution``, ``complete``.
 
-The cache is built in parallel, one process per region by default (each renders its own region's
-poses) or ``jobs`` balanced chunks; every process memory-maps the file's observation block and
+The cache is built in parallel, in ``jobs`` balanced chunks (by default one a core, fewer for a small
+scene: :func:`default_jobs`); every process memory-maps the file's observation block and
 writes its poses into it. The file is built under a temporary name and renamed when complete, so
 an interrupted build never leaves a cache that looks valid; its space is reserved up front (a sparse
 file filled through a memory map on a full disk would kill the renderers with SIGBUS), so a full disk
@@ -91,11 +91,21 @@ def _worker_main(job: RenderJob, counter, errors, gl_threads: int, parent: int |
         raise SystemExit(1)
 
 
+VIEWS_PER_PROCESS = 1000
+"""Views that make one more rendering process worth its start: a process imports pyrender and opens a GL
+context first (about 2 s of CPU on this project's 2-core machine, as long as several hundred views take), so
+a scene of a few hundred views renders in one process, not one a core or a region."""
+
+
+def default_jobs(num_poses: int) -> int:
+    """Rendering processes of a build left to choose (``jobs=None``): one a core, fewer for a small scene
+    (one per :data:`VIEWS_PER_PROCESS` views) — more processes than cores only fight over them."""
+    return max(1, min(os.cpu_count() or 1, -(-int(num_poses) // VIEWS_PER_PROCESS)))
+
+
 def split_jobs(pose_regions: np.ndarray, jobs: int | None) -> list[np.ndarray]:
-    """Pose indices per process: one chunk per region (``jobs=None``), or ``jobs`` balanced chunks."""
-    if jobs is None:
-        return [np.flatnonzero(pose_regions == k) for k in np.unique(pose_regions)]
-    jobs = max(1, int(jobs))
+    """Pose indices per process: ``jobs`` balanced chunks (None: :func:`default_jobs`)."""
+    jobs = default_jobs(len(pose_regions)) if jobs is None else max(1, int(jobs))
     return [chunk for chunk in np.array_split(np.arange(len(pose_regions)), jobs) if len(chunk)]
 
 

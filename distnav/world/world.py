@@ -330,7 +330,7 @@ class World:
     ) -> Path:
         """Build the observation cache unless a valid one exists; return its path.
 
-        jobs=None renders one process per region; an int renders that many balanced chunks.
+        jobs: rendering processes (None: one a core, fewer for a small scene; distnav.world.cache.default_jobs).
         in_process=None renders in this process only where it cannot start children (a daemon).
         """
         backend = select_backend(backend)
@@ -412,7 +412,7 @@ class World:
         poses = v.poses_xyt()
         regions = np.repeat(self.cell_region[self.nearest_cells(v.points)], v.headings).astype(np.int32)
         arrays = {"poses": poses.astype(np.float32), "regions": regions}
-        return self._build_cache(path, expected, backend, arrays, poses, regions, jobs or os.cpu_count() or 1,
+        return self._build_cache(path, expected, backend, arrays, poses, regions, jobs,
                                  in_process, progress)
 
     def nearest_cells(self, xy: np.ndarray, chunk: int = 2048) -> np.ndarray:
