@@ -160,3 +160,20 @@ def test_a_training_run_repeats_the_recorded_run(task, tmp_path):
     weights = float(sum(p.double().sum() for p in checkpoint.models.state_dict().values()))
     got = (result.frames, checkpoint.counters["head_frames"], checkpoint.counters["episodes"], rows, weights)
     assert close(got, TRAINED), got
+
+
+def test_a_workers_reports_leave_once_an_update():
+    from distnav.train.worker import Outbox
+
+    class Channel(list):
+        put = list.append
+
+    channel = Channel()
+    outbox = Outbox(channel)
+    for message in [("episode", 1), ("episode", 2), ("update", 3), ("episode", 4)]:
+        outbox.put(message)
+    assert channel == [("batch", [("episode", 1), ("episode", 2), ("update", 3)])]  # the update sends what waited
+    outbox.flush()  # the worker's last words, before "done"
+    assert channel[1:] == [("batch", [("episode", 4)])]
+    outbox.flush()
+    assert len(channel) == 2

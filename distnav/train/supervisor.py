@@ -112,6 +112,11 @@ def handle_messages(processes, channels, log: RunLog, specs: list[WorkerSpec]) -
             except queue.Empty:
                 break
             kind = item[0]
+            for message in (item[1] if kind == "batch" else ()):  # a worker's episodes and update since the last
+                if message[0] == "episode":
+                    log.episode(message[1])
+                else:
+                    log.update(message[1])
             if kind == "episode":
                 log.episode(item[1])
             elif kind == "update":

@@ -286,6 +286,26 @@ def enter_worker_process(environ: dict[str, str] | None) -> None:
     torch.set_num_threads(1)
 
 
+class Outbox:
+    """A worker's reports to the trainer, sent once an update as one ``("batch", [...])`` message: a queue put
+    takes a lock, wakes the queue's feeder thread and pickles, which per finished episode of a short-episode
+    run was ~5 % of a worker's time (a py-spy profile of the suite's tiny learning runs)."""
+
+    def __init__(self, channel: Any):
+        self.channel = channel
+        self.pending: list[tuple] = []
+
+    def put(self, message: tuple) -> None:
+        self.pending.append(message)
+        if message[0] == "update":
+            self.flush()
+
+    def flush(self) -> None:
+        if self.pending:
+            self.channel.put(("batch", self.pending))
+            self.pending = []
+
+
 def run_worker(spec: WorkerSpec, handoff: Any, counters: SharedCounters, signals: RebalanceSignals,
                share: FrameShare, messages: Any, stop: Any, environ: dict[str, str] | None = None) -> None:
     """Entry point of a worker process (:func:`enter_worker_process`, then train until :func:`stop_rule`);
@@ -303,8 +323,12 @@ def run_worker(spec: WorkerSpec, handoff: Any, counters: SharedCounters, signals
                 if stopping():
                     messages.put(("done", spec.rank))
                     return
-        train_worker(spec, shared, optimizer, counters, report=messages.put,
-                     should_stop=stop_rule(spec, counters, share, stopping), signals=signals)
+        outbox = Outbox(messages)
+        try:
+            train_worker(spec, shared, optimizer, counters, report=outbox.put,
+                         should_stop=stop_rule(spec, counters, share, stopping), signals=signals)
+        finally:
+            outbox.flush()
     except BaseException as err:
         messages.put(("error", spec.rank, f"{type(err).__name__}: {err}", traceback.format_exc()))
         raise SystemExit(1)
