@@ -307,9 +307,12 @@ def test_a_full_disk_in_build_db_keeps_the_database_and_selector(trained, tmp_pa
     import distnav.io
     import distnav.nav.database
 
-    _, _, regional, _ = trained
+    from distnav.world.world import World
+
+    _, task, regional, _ = trained
     run_dir = copy_run(regional, tmp_path / "copy")
     before = {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file()}
+    World.load(task).ensure_cache(progress=False)  # the patch below is h5py's own File: the cache's too
     real_file = h5py.File
 
     def database_full(name, mode="r", *args, **kwargs):
@@ -335,7 +338,7 @@ def test_a_full_disk_in_build_db_keeps_the_database_and_selector(trained, tmp_pa
 
     monkeypatch.setattr(torch, "save", selector_full)
     monkeypatch.setattr(distnav.io.shutil, "disk_usage", lambda path: SimpleNamespace(free=1000))
-    code, output = run("build-db", "--run", run_dir)
+    code, output = run("build-db", "--run", run_dir, "--selector", "knn")  # any kind's save: the quickest to fit
     monkeypatch.setattr(torch, "save", real_save)
     assert code == 1, output
     [line] = only_errors(output)
