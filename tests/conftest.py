@@ -30,10 +30,14 @@ def pytest_collection_modifyitems(items):
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # stable: the rest keep their order
 
 
-@pytest.fixture(autouse=True)
-def _isolated_cache(tmp_path_factory, monkeypatch):
-    """Every test session writes derived worlds into its own cache folder, never ~/.cache."""
-    monkeypatch.setenv("DISTNAV_CACHE", str(tmp_path_factory.getbasetemp() / "distnav-cache"))
+@pytest.fixture(scope="session", autouse=True)
+def _isolated_cache(tmp_path_factory):
+    """Every test session writes derived worlds into its own cache folder, never ~/.cache: set for the whole
+    session, before any module's fixtures (a function-scoped setting came after them, and their worlds went to
+    ~/.cache/distnav)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DISTNAV_CACHE", str(tmp_path_factory.getbasetemp() / "distnav-cache"))
+        yield
 
 
 def run(*args) -> tuple[int, str]:
@@ -67,11 +71,8 @@ def oracle_episode(env, limit: int = 500) -> list[tuple]:
 
 @pytest.fixture(scope="module")
 def cache_dir(tmp_path_factory):
-    """The session's derived-world folder (the autouse fixture's), set for a module's fixtures too."""
-    with pytest.MonkeyPatch.context() as mp:
-        folder = tmp_path_factory.getbasetemp() / "distnav-cache"
-        mp.setenv("DISTNAV_CACHE", str(folder))
-        yield folder
+    """The session's derived-world folder (the autouse fixture's)."""
+    return tmp_path_factory.getbasetemp() / "distnav-cache"
 
 
 @pytest.fixture(scope="module")
