@@ -151,6 +151,44 @@ class RegionHead(nn.Module):
         """→ logits (B, A), value (B,), new hidden. ``last_action`` (B, 3) is read only by a head built with
         ``head_last_action`` (None there: zeros, as after a reset); ``pose`` (B, 3), the robot's (x, y, θ),
         only by one built with ``goal_frame="robot"``, which needs it."""
+        h, c = self.lstm(self._lstm_input(embedding, goal, last_action, pose), hidden)
+        return self.actor(h), self.critic(h).squeeze(1), (h, c)
+
+    def sequence(self, embeddings: torch.Tensor, goals: torch.Tensor, hidden: Hidden, last_actions: torch.Tensor,
+                 poses: torch.Tensor, keep: torch.Tensor, fused: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`forward` over T steps of B episodes at once — (T, B, ·) inputs, ``keep`` (T, B) 0 where an
+        episode ended after that step (its next step starts from a zero state) → logits (T, B, A), values (T, B).
+        The same numbers as T calls of :meth:`forward` (to float rounding): the FC and the outputs over all T·B
+        rows at once, the LSTM cell's weights run by torch's fused LSTM over each stretch of steps in which no
+        episode ends, the state masked between stretches (PPO's epochs replay rollouts with it). ``fused=False``:
+        the cell a step, as :meth:`forward` runs it (`make bench` compares the two)."""
+        T, B = embeddings.shape[:2]
+        x = self._lstm_input(embeddings.reshape(T * B, -1), goals.reshape(T * B, 3),
+                             last_actions.reshape(T * B, 3), poses.reshape(T * B, 3)).view(T, B, -1)
+        if not fused:
+            h, c = hidden
+            steps = []
+            for t in range(T):
+                h, c = self.lstm(x[t], (h, c))
+                steps.append(h)
+                h, c = h * keep[t].unsqueeze(1), c * keep[t].unsqueeze(1)
+            states = torch.stack(steps).view(T * B, -1)
+            return self.actor(states).view(T, B, -1), self.critic(states).view(T, B)
+        weights = [self.lstm.weight_ih, self.lstm.weight_hh, self.lstm.bias_ih, self.lstm.bias_hh]
+        h, c = hidden[0].unsqueeze(0), hidden[1].unsqueeze(0)
+        stretches, start = [], 0
+        ends = (keep < 1).any(1).nonzero().flatten().tolist()  # steps after which some episode's state is zeroed
+        for end in ends + ([T - 1] if not ends or ends[-1] != T - 1 else []):
+            out, h, c = torch._VF.lstm(x[start:end + 1], (h, c), weights, True, 1, 0.0, self.training, False, False)
+            stretches.append(out)
+            mask = keep[end].view(1, B, 1)
+            h, c, start = h * mask, c * mask, end + 1
+        states = torch.cat(stretches).view(T * B, -1)
+        return self.actor(states).view(T, B, -1), self.critic(states).view(T, B)
+
+    def _lstm_input(self, embedding: torch.Tensor, goal: torch.Tensor, last_action: torch.Tensor | None,
+                    pose: torch.Tensor | None) -> torch.Tensor:
+        """(N, ·) rows → the LSTM cell's input, FC([embedding, goal features(, last action)])."""
         if self.robot_frame:
             if pose is None:
                 raise ValueError("this head reads its goal in the robot's frame: it needs the robot's pose")
@@ -158,9 +196,7 @@ class RegionHead(nn.Module):
         inputs = [embedding, (polar_features if self.polar else goal_features)(goal, self.goal_scale)]
         if self.uses_last_action:
             inputs.append(embedding.new_zeros(len(embedding), 3) if last_action is None else last_action)
-        x = F.relu(self.fc(torch.cat(inputs, dim=1)))
-        h, c = self.lstm(x, hidden)
-        return self.actor(h), self.critic(h).squeeze(1), (h, c)
+        return F.relu(self.fc(torch.cat(inputs, dim=1)))
 
 
 class RegionModels(nn.Module):

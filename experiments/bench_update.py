@@ -9,8 +9,10 @@ the frames/s is the worker's own (one process, one core), not a run's (several w
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import time
+from unittest import mock
 
 import torch
 
@@ -19,12 +21,13 @@ WARMUP = 3
 
 
 def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatches: int = 2, resolution: int = 64,
-                decoder_resolution: int | None = None, **changes: object) -> dict[str, float]:
+                decoder_resolution: int | None = None, fused_replay: bool = True, **changes: object) -> dict[str, float]:
     """Milliseconds an update spends in each part (a3c: collect, loss, backward, step; ppo: collect, epochs) and
     the worker's frames/s, on the first region of ``task_name`` at ``resolution``² (the decoder's target at
-    ``decoder_resolution``², None: the model's default); ``changes``: more TrainConfig fields (e.g.
+    ``decoder_resolution``², None: the model's default; ``fused_replay=False``: PPO's replay runs its LSTM a cell a
+    step, :meth:`~distnav.model.RegionHead.sequence`); ``changes``: more TrainConfig fields (e.g.
     ``motion="continuous"``)."""
-    from distnav.model import RegionModels
+    from distnav.model import RegionHead, RegionModels
     from distnav.train.rollout import EnvBatch
     from distnav.train.shared_optim import make_optimizer
     from distnav.train.worker import WorkerSpec, make_envs, ppo_update, rollout_loss
@@ -49,27 +52,29 @@ def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatch
         parts[name] = parts.get(name, 0.0) + now - start
         return now
 
-    for update in range(WARMUP + UPDATES):
-        if update == WARMUP:
-            parts.clear()
-        start = time.perf_counter()
-        if algo == "ppo":
-            with torch.no_grad():
-                rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux, keep_inputs=True)
-            start = timed("collect", start)
-            ppo_update(local, local_parts, shared_parts, optimizer, rollout, region, cfg, sampler)
-            timed(f"{epochs} epochs × {minibatches} minibatches", start)
-        else:
-            rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux)
-            start = timed("collect", start)
-            loss = rollout_loss(local, rollout, cfg)
-            start = timed("loss", start)
-            local.zero_grad()
-            loss.total.backward()
-            start = timed("backward", start)
-            torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm)
-            optimizer.step()
-            timed("step", start)
+    sequence = functools.partialmethod(RegionHead.sequence, fused=fused_replay)
+    with mock.patch.object(RegionHead, "sequence", sequence):
+        for update in range(WARMUP + UPDATES):
+            if update == WARMUP:
+                parts.clear()
+            start = time.perf_counter()
+            if algo == "ppo":
+                with torch.no_grad():
+                    rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux, keep_inputs=True)
+                start = timed("collect", start)
+                ppo_update(local, local_parts, shared_parts, optimizer, rollout, region, cfg, sampler)
+                timed(f"{epochs} epochs × {minibatches} minibatches", start)
+            else:
+                rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux)
+                start = timed("collect", start)
+                loss = rollout_loss(local, rollout, cfg)
+                start = timed("loss", start)
+                local.zero_grad()
+                loss.total.backward()
+                start = timed("backward", start)
+                torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm)
+                optimizer.step()
+                timed("step", start)
     batch.close()
     total = sum(parts.values())
     return {**{k: 1000 * v / UPDATES for k, v in parts.items()},
@@ -86,6 +91,17 @@ def main() -> None:
                 fps = cost.pop("frames/s")
                 parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items())
                 print(f"| {task_name} | {'yes' if aux else 'no'} | {algo} | {parts} | {fps:,.0f} |", flush=True)
+    print(f"\nPPO with Stable-Baselines3's settings (no decoder; 8 environments × 128 steps, 4 epochs × 4 minibatches "
+          f"of 2 sequences): the replay's LSTM fused over each stretch without an episode end, against a cell a step "
+          f"(ms, mean of {UPDATES}):")
+    print("| task | replay's LSTM | parts (ms) | frames/s of the worker |\n|---|---|---|---|")
+    for task_name in ("2", "3"):
+        for fused in (False, True):
+            cost = update_cost(task_name, "ppo", False, epochs=4, minibatches=4, n_steps=128, envs_per_worker=8,
+                               fused_replay=fused)
+            fps = cost.pop("frames/s")
+            parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items())
+            print(f"| {task_name} | {'fused' if fused else 'a cell a step'} | {parts} | {fps:,.0f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -82,6 +82,34 @@ def test_a_head_with_head_last_action_reads_the_last_action_and_the_others_ignor
         assert torch.equal(plain.act("a", emb, goal, hidden, moved)[0], plain.act("a", emb, goal, hidden)[0])
 
 
+@pytest.mark.parametrize("ends", [[], [2], [0, 3, 6], [6]])
+def test_a_head_over_a_sequence_gives_the_steps_own_outputs_and_gradients(ends):
+    # T steps of B episodes at once (PPO's replay) against T calls of forward, the state zeroed after each end:
+    # none, one inside, several (one at the first step), one at the last step. Env 1 ends at ``ends``, env 0 never.
+    torch.manual_seed(0)
+    T, B = 7, 2
+    head = RegionModels(ModelConfig(resolution=32, goal_frame="robot", goal_format="polar", head_last_action=True),
+                        ["a"]).head("a")
+    emb, goals, last, poses = torch.rand(T, B, 256), torch.rand(T, B, 3), torch.rand(T, B, 3), torch.rand(T, B, 3)
+    keep = torch.ones(T, B)
+    keep[ends, 1] = 0.0
+    hidden = (torch.rand(B, 256), torch.rand(B, 256))
+    logits, values = head.sequence(emb, goals, hidden, last, poses, keep)
+    (logits.sum() + values.sum()).backward()
+    fused = [p.grad.clone() for p in head.parameters()]
+    head.zero_grad()
+    h, c, steps = hidden[0], hidden[1], []
+    for t in range(T):
+        step_logits, step_value, (h, c) = head(emb[t], goals[t], (h, c), last[t], poses[t])
+        steps.append((step_logits, step_value))
+        h, c = h * keep[t].unsqueeze(1), c * keep[t].unsqueeze(1)
+    assert torch.allclose(logits, torch.stack([s[0] for s in steps]), atol=1e-6)
+    assert torch.allclose(values, torch.stack([s[1] for s in steps]), atol=1e-6)
+    sum(s[0].sum() + s[1].sum() for s in steps).backward()
+    for grad, p in zip(fused, head.parameters()):
+        assert torch.allclose(grad, p.grad, atol=1e-5)
+
+
 def test_flops_follow_the_layers():
     small = count_flops(RegionModels(ModelConfig(resolution=64), ["a"]))
     big = count_flops(RegionModels(ModelConfig(resolution=128), ["a"]))

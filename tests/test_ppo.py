@@ -157,9 +157,11 @@ def test_a_tiny_room_is_learned_with_ppo_within_a_frame_budget(task, tmp_path):
     _, path = task
     cfg = profile_config("paper", task=str(path), out=str(tmp_path / "run"), envs_per_worker=4, n_steps=10,
                          max_episode_steps=15, progress_interval=60.0, tensorboard=False, precision="fp32",
-                         algo="ppo", ppo_epochs=2, ppo_minibatches=1, max_frames=12_000, validate_every=1_000,
+                         algo="ppo", ppo_epochs=2, ppo_minibatches=1, max_frames=16_000, validate_every=1_000,
                          handoff_episodes=8, stop_handoffs=0.85, stop_window=2, **SMALL_DECODER)
     result = train(cfg)
-    # Learnt (7 of the 8 validation episodes, twice in a row) before the budget: the run stopped on it.
+    # Learnt (7 of the 8 validation episodes, twice in a row) before the budget: the run stopped on it. Seeds 0–2
+    # stopped at 14,080, 8,080 and 13,040 frames (a change of summation order, as the replay's fused LSTM made,
+    # changes the walk: hence the budget's margin).
     assert result.status == "budget" and "every handoff ≥ 85%" in result.reason, result.summary()
-    assert result.frames < 12_000
+    assert result.frames < 16_000

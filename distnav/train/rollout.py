@@ -97,25 +97,18 @@ class RolloutInputs:
 def replay(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Tensor
            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The rollout's environments ``envs`` (indices into B) played again by ``model``: the encoder on all their
-    T·b frames at once, then the head step by step from the rollout's first LSTM state, zeroed after each end as
-    :meth:`EnvBatch.collect` did → logits (T, b, A), values (T, b), embeddings (T·b, E) in time-major order."""
+    T·b frames at once, then the head (:meth:`~distnav.model.RegionHead.sequence`: its LSTM cell step by step)
+    from the rollout's first LSTM state, zeroed after each end as :meth:`EnvBatch.collect` did → logits (T, b, A), values (T, b), embeddings (T·b, E) in time-major order."""
     inputs = rollout.inputs
     assert inputs is not None, "collect the rollout with keep_inputs=True to replay it"
     T, b = inputs.images.shape[0], len(envs)
     images = inputs.images[:, envs]
     embeddings = model.encoder(images.reshape(T * b, *images.shape[2:]))
-    per_step = embeddings.view(T, b, -1)
-    head = model.head(head_name)
     hidden = (inputs.hidden[0][envs], inputs.hidden[1][envs])
-    logits, values = [], []
-    for t in range(T):
-        step_logits, step_value, hidden = head(per_step[t], inputs.goals[t, envs], hidden, inputs.last_actions[t, envs],
-                                               inputs.poses[t, envs])
-        logits.append(step_logits.float())
-        values.append(step_value.float())
-        keep = (~rollout.ended[t, envs]).float().unsqueeze(1)
-        hidden = (hidden[0] * keep, hidden[1] * keep)
-    return torch.stack(logits), torch.stack(values), embeddings
+    logits, values = model.head(head_name).sequence(
+        embeddings.view(T, b, -1), inputs.goals[:, envs], hidden, inputs.last_actions[:, envs], inputs.poses[:, envs],
+        (~rollout.ended[:, envs]).float())
+    return logits.float(), values.float(), embeddings
 
 
 def _stack(observations: list[dict], key: str) -> np.ndarray:
