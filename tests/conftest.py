@@ -30,13 +30,21 @@ def pytest_collection_modifyitems(items):
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # stable: the rest keep their order
 
 
+def session_cache(tmp_path_factory) -> Path:
+    """The test session's derived-world folder. Under xdist each worker's base folder lies in the session's,
+    and the workers share one cache folder beside them: a world (Task 3's grid, a fixture's observation cache)
+    is built once a session, not once a worker (its files are written under temporary names and renamed)."""
+    base = tmp_path_factory.getbasetemp()
+    return (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "distnav-cache"
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _isolated_cache(tmp_path_factory):
     """Every test session writes derived worlds into its own cache folder, never ~/.cache: set for the whole
     session, before any module's fixtures (a function-scoped setting came after them, and their worlds went to
     ~/.cache/distnav)."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("DISTNAV_CACHE", str(tmp_path_factory.getbasetemp() / "distnav-cache"))
+        mp.setenv("DISTNAV_CACHE", str(session_cache(tmp_path_factory)))
         yield
 
 
@@ -72,7 +80,7 @@ def oracle_episode(env, limit: int = 500) -> list[tuple]:
 @pytest.fixture(scope="module")
 def cache_dir(tmp_path_factory):
     """The session's derived-world folder (the autouse fixture's)."""
-    return tmp_path_factory.getbasetemp() / "distnav-cache"
+    return session_cache(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
