@@ -52,6 +52,9 @@ def test_an_any_goal_runs_handoffs_are_its_doors_and_cells_inside(task_path, tmp
                                          f"east: inside → west (door {door})", "east: west → inside"]
     assert set(jobs[1].starts) <= set(world.door_entry_poses(world.region_index("west")).tolist())
     assert all(len(job.starts) == 4 for job in jobs)  # a quarter of the episodes each: one per pair of doors
+    # A run that never draws a goal inside a region (inside_share 0) is not held to one.
+    doors_only = handoff_jobs(world, config(task_path, tmp_path, goals="any", inside_share=0.0), ["west", "east"], 16)
+    assert [job.key for job in doors_only] == [f"west: inside → east (door {door})", f"east: inside → west (door {door})"]
 
 
 def test_a_handoff_episode_is_capped_at_five_times_its_shortest_path():

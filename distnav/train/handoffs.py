@@ -8,7 +8,8 @@ route enters the region, and asks it to leave by one exit. A *handoff* is that j
   task's start, or one forward move past the previous region's exit) to its exit; the A3C baseline from the
   task's start to the goal (its handoff is the whole route);
 * an any-goal run: each region head from each of its doors (one forward move inside it) to each of its other
-  doors, and to cells inside it; a region with one door also from random poses inside it to that door; the A3C
+  doors, and to cells inside it (unless the run's ``inside_share`` is 0: it never trains them); a region with one
+  door also from random poses inside it to that door; the A3C
   baseline from random poses to random cells.
 
 :class:`HandoffValidator` plays ``episodes`` region episodes of every handoff (the starts and goals drawn once,
@@ -124,7 +125,7 @@ def handoff_jobs(world, cfg: TrainConfig, heads: list[str], episodes: int, seed:
                 if len(starts):
                     jobs.append(HandoffJob(head, f"{source} → {names[door.other(k)]} (door {exit_door})", head,
                                            draw(starts), [target] * episodes))
-        for entry in doors:
+        for entry in doors if cfg.inside_share > 0 else []:  # a run with inside_share 0 never trains them
             starts = world.door_entry_poses(k, entry)
             if len(starts) and len(inside):
                 cells = rng.choice(inside, size=episodes)
