@@ -21,9 +21,11 @@ from distnav.nav.plan import PlanError, Replanner, plan_route
 from distnav.world.graph import GRAPH_VERSION, Door, RegionGraph, RegionNode, write_graph
 from scenes import two_rooms, write_task
 
-LEARNING_FRAMES = 40_000
-"""Frames the tiny any-goal learning test trains, one worker serving both rooms (deterministic); with two Hogwild
-workers 40,000 frames got both doors to ≥ 0.8 greedy in three runs of four."""
+LEARNING_FRAMES = 80_000
+"""The tiny any-goal learning test's frame cap. The run stops once both doors' handoffs reach 90 % (20 sampled
+episodes each) in two validations in a row: five seeds stopped at 36,320–46,400 frames, then crossed 37–40 of 40
+fresh sampled episodes of each door. (At a fixed 40,000 frames, judged greedy on 20 episodes, one seed gave 0.75
+and another 0.25 on this AMD EPYC with AVX-512, where an earlier machine's float rounding gave 0.95 and 1.0.)"""
 
 
 @pytest.fixture(scope="module")
@@ -284,15 +286,18 @@ def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tm
     from scenes import tiny_two_rooms_task
 
     task = tiny_two_rooms_task(tmp_path / "task")
-    # One worker serving both rooms in turn: a single process, so the run (and this test) is the same every time.
+    # One worker serving both rooms in turn; stopped once both doors are learnt (the handoffs, sampled as a
+    # navigator samples), then judged on fresh episodes.
     cfg = profile_config("shaped", task=str(task), out=str(tmp_path / "run"), goals="any", inside_share=0.0,
                          workers=1, envs_per_worker=8, n_steps=10, max_episode_steps=20, progress_interval=60.0,
-                         tensorboard=False, precision="fp32", max_frames=LEARNING_FRAMES)
-    assert train(cfg).status == "budget"
+                         tensorboard=False, precision="fp32", max_frames=LEARNING_FRAMES, validate_every=2_000,
+                         handoff_episodes=80, stop_handoffs=0.9, stop_window=2)
+    result = train(cfg)
+    assert result.status == "budget" and "every handoff ≥ 90%" in result.reason, result.summary()
     trained = open_run(tmp_path / "run")
-    success = head_success(trained, episodes=20, sample=False)
+    success = head_success(trained, episodes=40, sample=True)
     frames = trained.checkpoint.counters["head_frames"]
-    assert success["west"]["door 0 → east"] >= 0.8 and success["east"]["door 0 → west"] >= 0.8, (success, frames)
+    assert success["west"]["door 0 → east"] >= 0.85 and success["east"]["door 0 → west"] >= 0.85, (success, frames)
 
 
 def test_the_committed_report_is_its_jsons_rendered():
