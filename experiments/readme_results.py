@@ -105,6 +105,8 @@ ROWS: tuple[Row, ...] = (
         "anygoal", "anygoal/task1-episodes.json", "runs/anygoal/task1/shaped/regional-any-polar-ppo-sb3-1M-s3"),
     Row("2, any goal", "regional, no decoder, SB3's PPO settings (`--algo ppo`, see the design notes), seed 1",
         "anygoal", "anygoal/task2-episodes.json", "runs/anygoal/task2/shaped/regional-any-polar-ppo-sb3-1M-s1"),
+    Row("2, any goal", "regional, no decoder, SB3's PPO settings (`--algo ppo`, see the design notes), seed 2",
+        "anygoal", "anygoal/task2-episodes.json", "runs/anygoal/task2/shaped/regional-any-polar-ppo-sb3-1M-s2"),
     Row("2, any goal", "regional, no decoder, seed 1", "anygoal", "anygoal/task2-episodes.json",
         "runs/anygoal/task2/shaped/regional-any-polar-noaux-s1"),
     Row("2, any goal", "A3C, no decoder, seed 1", "anygoal", "anygoal/task2-episodes.json",
