@@ -317,7 +317,9 @@ def check_provenance(path: Path, recorded: dict, scene_hash: str | None, encoder
 # -------------------------------------------------------------------------------------------- config.yaml
 def this_machine() -> dict:
     """The machine this process runs on, as config.yaml's ``machines`` records it: CPU model, cores,
-    memory (GiB), and whether the CPU has bf16 matrix engines (what ``--precision auto`` decides by)."""
+    memory (GiB), whether the CPU has bf16 matrix engines (what ``--precision auto`` decides by), and the vector
+    instructions torch's kernels use there (``isa``: 'AVX2', 'AVX512', …; two CPUs of one model name can differ,
+    and with them a run's float rounding, hence its walk)."""
     cpu = platform.processor() or platform.machine()
     try:
         cpu = next(line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
@@ -329,7 +331,8 @@ def this_machine() -> dict:
         memory = round(int(Path("/proc/meminfo").read_text().split()[1]) / 2**20)
     except (OSError, ValueError, IndexError):
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gib": memory, "bf16_engines": cpu_has_bf16_engines()}
+    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gib": memory, "bf16_engines": cpu_has_bf16_engines(),
+            "isa": torch.backends.cpu.get_cpu_capability()}
 
 
 def upgrade_train_config(train: dict, version: int, where: str, warn: bool = True) -> dict:

@@ -152,8 +152,9 @@ def _own_record(result: dict, frames, seconds, machine: str) -> tuple:
 def _machine(machine: dict | None) -> str:
     if not machine or not machine.get("cpu"):
         return MISSING
+    cpu = machine["cpu"] + (f" ({machine['isa']})" if machine.get("isa") else "")
     cores = machine.get("cores")
-    return machine["cpu"] if cores is None else f"{machine['cpu']}, {cores} cores"
+    return cpu if cores is None else f"{cpu}, {cores} cores"
 
 
 def _machines(machines: list[dict] | None) -> str:

@@ -172,3 +172,6 @@ def test_each_run_says_what_it_trained_on_where_its_record_has_it():
     assert said({"machine": machine, "precision": "fp32", "train_options": ["--inside-share 0.7"]}) == \
         "AMD EPYC, fp32; --inside-share 0.7"
     assert said({"run": "r", "successes": 1}) == "not recorded"  # evaluated before runs recorded their machine
+    # Since runs record the vector instructions torch uses (two AMD EPYCs here: AVX2 only, then AVX-512):
+    assert said({"machine": {**machine, "isa": "AVX512"}, "precision": "fp32", "train_options": []}) == \
+        "AMD EPYC (AVX512), fp32; the defaults"

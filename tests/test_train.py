@@ -91,6 +91,7 @@ def test_the_config_records_each_machine_that_trained_the_run(task_path, tmp_pat
     train(small(task_path, out, max_frames=200))
     here = this_machine()
     assert here["cpu"] and here["cores"] >= 1 and isinstance(here["bf16_engines"], bool)
+    assert here["isa"] == torch.backends.cpu.get_cpu_capability()  # 'AVX2', 'AVX512', …
     machines = lambda: yaml.safe_load((out / "config.yaml").read_text())["machines"]  # noqa: E731
     assert machines() == [here]
     trainer._write_config(trainer.prepare_resume(out, {"max_frames": 400})[0])  # resumed here: no new entry

@@ -62,13 +62,14 @@ def _budget(entry: dict) -> str:
 
 
 def _trained_on(entry: dict) -> str:
-    """The trained-on column: 'AMD EPYC, fp32; --inside-share 0.7' (the machine and precision the run recorded, and
-    its options beyond the defaults of its profile and goals), or 'not recorded' for a row evaluated before runs
-    recorded them."""
+    """The trained-on column: 'AMD EPYC (AVX512), fp32; --inside-share 0.7' (the machine, with its vector
+    instructions where recorded, and the precision the run recorded, and its options beyond the defaults of its
+    profile and goals), or 'not recorded' for a row evaluated before runs recorded them."""
     machine = entry.get("machine") or {}
     if not machine:
         return "not recorded"
-    said = f"{machine.get('cpu', '?')}, {entry.get('precision') or '?'}"
+    isa = f" ({machine['isa']})" if machine.get("isa") else ""
+    said = f"{machine.get('cpu', '?')}{isa}, {entry.get('precision') or '?'}"
     options = entry.get("train_options")
     if options is None:
         return said
