@@ -117,6 +117,8 @@ ROWS: tuple[Row, ...] = (
         "runs/anygoal/task3/shaped/a3c-any-polar-s1"),
     Row("3, any goal", "regional, no decoder, entropy annealed to 0, 3 workers, seed 1 (SB3's frames)", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ent0-2p5M-s1"),
+    Row("3, any goal", "regional, no decoder, SB3's PPO settings, inside share 0.7, 3 workers, seed 1", "anygoal",
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-sb3-inside07-2p5M-s1"),
     Row("3, any goal", "Stable-Baselines3 PPO (its image defaults, the RL Zoo's Atari settings), seed 1", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/sb3-ppo-polar-s1"),
 )
