@@ -14,7 +14,7 @@ from pathlib import Path
 import click
 
 from distnav.config import GOAL_FORMATS, GOAL_FRAMES, field_docs
-from distnav.train_config import PROFILES, TrainConfig, profile_values
+from distnav.train_config import PROFILES, TrainConfig, goals_values, profile_values
 from .options import agent_options, agent_overrides, given_on_command_line, option_type, task_option
 
 SKIP = {"task", "out", "model", "tensorboard"}
@@ -23,10 +23,12 @@ PROFILE_KEYS = set().union(*PROFILES.values())
 
 
 def _default_text(key: str, default) -> str | bool:
-    """The [default: ...] text of an option a profile sets: each profile's value."""
+    """The [default: ...] text of an option a profile sets (each profile's value) or an any-goal run's defaults
+    change (the value, then theirs)."""
+    by_goals = "".join(f"; {value} with --goals {goals}" for goals, value in goals_values(key).items())
     if key not in PROFILE_KEYS:
-        return default is not None
-    return ", ".join(f"{name}: {value}" for name, value in profile_values(key).items())
+        return f"{default}{by_goals}" if by_goals else default is not None
+    return ", ".join(f"{name}: {value}" for name, value in profile_values(key).items()) + by_goals
 
 
 def train_config_options(func):

@@ -63,15 +63,26 @@ SYNC_MODES = typing.get_args(SyncMode)
 TrainGoals = typing.Literal["task", "any"]
 TRAIN_GOALS = typing.get_args(TrainGoals)
 """What a run trains for (:attr:`TrainConfig.goals`): the task's route, or any goal; the first is the default."""
-GOALS_DEFAULTS: dict[str, dict] = {"task": {}, "any": {"model.aux": False}}
+GOALS_DEFAULTS: dict[str, dict] = {"task": {}, "any": {"model.aux": False, "algo": "ppo"}}
 """Field values (as in PROFILES) a run's ``goals`` changes from the defaults, under the profile's and the user's.
 An any-goal run trains without the auxiliary decoder: under any goal the decoder did not pay for the frames
 it costs — without it (at the default inside share), Tasks 2 and 3 crossed more of their fixed episodes at the
 same budget, every seed (experiments/results/anygoal/REPORT.md, the ``-noaux`` rows). ``--aux`` keeps it;
-``--goals task`` runs keep the paper's decoder, bit for bit."""
+``--goals task`` runs keep the paper's decoder, bit for bit. It learns with PPO at Stable-Baselines3's settings
+(GOALS_ALGO_DEFAULTS): at equal frames every such run of the any-goal study crossed more episodes, with a higher
+SPL, than the A3C runs of its task (Tasks 1 and 2 at 1,000,000 frames, Task 3 at 2,500,000); ``--algo a3c``
+trains as any-goal runs did before."""
+GOALS_ALGO_DEFAULTS: dict[tuple[str, str], dict] = {
+    ("any", "ppo"): {"n_steps": 128, "envs_per_worker": 8, "ppo_minibatches": 4, "ppo_clip": 0.1, "max_grad_norm": 0.5},
+}
+"""Field values a run's goals and algo together change, under the profile's and the user's: an any-goal PPO run's
+rollouts (8 environments × 128 steps a worker), minibatches (4 of 2 sequences; 4 epochs, PPO's default here), clip
+range and gradient norm are Stable-Baselines3's PPO settings for images (the RL Zoo's Atari ones), which that
+peer's own runs on these tasks used (experiments/sb3_baseline.py)."""
 Algo = typing.Literal["a3c", "ppo"]
 ALGOS = typing.get_args(Algo)
-"""How a worker learns from its rollouts (:attr:`TrainConfig.algo`); the first, the paper's, is the default."""
+"""How a worker learns from its rollouts (:attr:`TrainConfig.algo`); the first, the paper's, is the default of a route
+run (``--goals task``), PPO an any-goal run's (GOALS_DEFAULTS)."""
 ALGO_DEFAULTS: dict[str, dict] = {"a3c": {}, "ppo": {"gae_lambda": 0.95}}
 """Field values (as in PROFILES) a run's ``algo`` changes from the defaults, under the profile's and the user's: PPO's
 usual GAE λ (Schulman et al. 2017); ``a3c`` changes nothing."""
@@ -106,7 +117,7 @@ class TrainConfig:
     """Environments each worker steps in lockstep (one batched forward per step; see the benchmark)."""
     # ---- A3C (and PPO)
     algo: Algo = ALGOS[0]
-    """How a worker learns from a rollout: 'a3c' (the paper: one gradient step of the actor-critic loss) or 'ppo' (the rollout replayed for ppo_epochs epochs of ppo_minibatches minibatches of its environments, each a step of PPO's clipped surrogate, inside the same Hogwild workers and shared encoder; GAE λ 0.95 unless given)."""
+    """How a worker learns from a rollout: 'a3c' (the paper: one gradient step of the actor-critic loss) or 'ppo' (the rollout replayed for ppo_epochs epochs of ppo_minibatches minibatches of its environments, each a step of PPO's clipped surrogate, inside the same Hogwild workers and shared encoder; GAE λ 0.95 unless given; with --goals any at Stable-Baselines3's settings)."""
     ppo_epochs: int = 4
     """With algo ppo: passes over each rollout."""
     ppo_minibatches: int = 2
@@ -235,8 +246,9 @@ class TrainConfig:
             refuse("rebalance", "a success rate in (0, 1]")
         if not 0.0 < self.ppo_clip < 1.0:  # NaN fails this too
             refuse("ppo_clip", "in (0, 1)")
-        if self.ppo_minibatches > self.envs_per_worker:
-            refuse("ppo_minibatches", f"at most envs_per_worker ({self.envs_per_worker})")
+        if self.algo == "ppo" and self.ppo_minibatches > self.envs_per_worker:
+            refuse("ppo_minibatches", f"at most envs_per_worker ({self.envs_per_worker}): give --ppo-minibatches "
+                                      f"{self.envs_per_worker} or fewer, or more environments")
         if self.stop_handoffs is not None and not 0.0 < self.stop_handoffs <= 1.0:
             refuse("stop_handoffs", "a success rate in (0, 1]")
         if self.stop_handoffs is not None and self.handoff_episodes == 0:
@@ -313,9 +325,10 @@ said apart), where it is written, and what does not change what it learns (preci
 def train_options(cfg: TrainConfig) -> list[str]:
     """What a run was trained with beyond the defaults of ``distnav train --profile P --goals G`` (its profile's and
     its goals' values), as the options that set it — ``["--rebalance 0.9", "--no-aux"]``; [] for a run at them.
-    A model field without an option of its own reads ``model.<name>=<value>``; ``--algo ppo`` brings its defaults."""
+    A model field without an option of its own reads ``model.<name>=<value>``; ``--algo`` is listed where it is not
+    the goals' default (:func:`default_algo`), and brings its own defaults."""
     base = profile_config(cfg.profile, goals=cfg.goals, algo=cfg.algo)
-    out = [] if cfg.algo == ALGOS[0] else [f"--algo {cfg.algo}"]
+    out = [] if cfg.algo == default_algo(cfg.goals) else [f"--algo {cfg.algo}"]
     for f in dataclasses.fields(TrainConfig):
         value = getattr(cfg, f.name)
         if f.name == "regions" and value == NO_REGIONS:  # the method (A3C), said apart
@@ -352,16 +365,33 @@ def profile_config(profile: str = DEFAULT_PROFILE, **given) -> TrainConfig:
     goals = given.get("goals", TrainConfig.goals)
     if goals not in GOALS_DEFAULTS:
         raise ConfigError(f"goals: {goals!r} is not one of {', '.join(map(repr, GOALS_DEFAULTS))}")
-    algo = given.get("algo", TrainConfig.algo)
+    algo = given.get("algo", default_algo(goals))
     if algo not in ALGO_DEFAULTS:
         raise ConfigError(f"algo: {algo!r} is not one of {', '.join(map(repr, ALGO_DEFAULTS))}")
-    values = {**GOALS_DEFAULTS[goals], **ALGO_DEFAULTS[algo], **PROFILES[profile], **given, "profile": profile}
+    values = {**GOALS_DEFAULTS[goals], **ALGO_DEFAULTS[algo], **GOALS_ALGO_DEFAULTS.get((goals, algo), {}),
+              **PROFILES[profile], **given, "profile": profile}
     model = {k[len("model."):]: values.pop(k) for k in [k for k in values if k.startswith("model.")]}
     values["model"] = dataclasses.replace(values.get("model") or ModelConfig(), **model)
     unknown = set(values) - {f.name for f in dataclasses.fields(TrainConfig)}
     if unknown:
         raise ConfigError(f"unknown training option(s): {', '.join(sorted(unknown))}")
     return TrainConfig(**values)
+
+
+def default_algo(goals: str) -> str:
+    """The update a run training for ``goals`` learns with unless ``--algo`` says (GOALS_DEFAULTS)."""
+    return GOALS_DEFAULTS.get(goals, {}).get("algo", TrainConfig.algo)
+
+
+def goals_values(key: str) -> dict[str, typing.Any]:
+    """The value an any-goal run's defaults give a key (GOALS_DEFAULTS, then those of its default algo), where they
+    set it; {} where they do not — for the help text."""
+    out = {}
+    for goals, values in GOALS_DEFAULTS.items():
+        values = {**values, **GOALS_ALGO_DEFAULTS.get((goals, default_algo(goals)), {})}
+        if key in values:
+            out[goals] = values[key]
+    return out
 
 
 def profile_values(key: str) -> dict[str, typing.Any]:

@@ -19,9 +19,9 @@ from its start. The report, experiments/results/anygoal/REPORT.md, is written fr
     python -m experiments.anygoal --tasks 3 --methods regional --variant noaux --stages evaluate report --again
 
 A run already evaluated with its present checkpoint and selector keeps its row (the fingerprint in the JSON).
-A run trains with the auxiliary decoder unless ``--train-extra`` says ``--no-aux`` (the ``noaux`` variants):
-the rows trained before `--goals any` dropped the decoder by default keep their meaning, and the same
-command trains the same run again.
+A run trains with the auxiliary decoder unless ``--train-extra`` says ``--no-aux`` (the ``noaux`` variants), and
+with ``--algo a3c`` unless it names ``--algo`` (the ``ppo`` variants): the rows trained before `--goals any`
+dropped the decoder and took PPO by default keep their meaning, and the same command trains the same run again.
 """
 
 from __future__ import annotations
@@ -108,6 +108,7 @@ def train(task: str, profile: str, method: str, args) -> Path:
     budget = args.budget or BUDGETS[task]
     extra = shlex.split(args.train_extra)
     decoder = [] if {"--aux", "--no-aux"} & set(extra) else ["--aux"]  # the study's rows name the decoder (module docstring)
+    decoder += [] if "--algo" in extra else ["--algo", "a3c"]  # and their update
     train_to_budget(out, budget, [
         "train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
         "--resolution", str(args.resolution), *budget_options(budget), "--seed", str(args.seed),

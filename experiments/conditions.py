@@ -102,11 +102,11 @@ ANYGOAL_CONDITIONS = (Condition("gaussian", 1.0), Condition("gaussian", 1.0, Tru
 
 
 def anygoal_study() -> list[RunSpec]:
-    """The any-goal runs: the regional method at distnav train's defaults with ``--goals any`` (no decoder), trained
-    on the lattice and under gaussian noise."""
-    return [RunSpec(ANYGOAL_TASK, "shaped", "regional-noaux", 1, ROOT, "any", ("--goals", "any")),
+    """The any-goal runs: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs
+    learnt with when the study's were trained), on the lattice and under gaussian noise."""
+    return [RunSpec(ANYGOAL_TASK, "shaped", "regional-noaux", 1, ROOT, "any", ("--goals", "any", "--algo", "a3c")),
             RunSpec(ANYGOAL_TASK, "shaped", "regional-noaux", 1, ROOT, f"any-{NOISE_VARIANT}",
-                    ("--goals", "any", *NOISE_TRAINING))]
+                    ("--goals", "any", "--algo", "a3c", *NOISE_TRAINING))]
 
 
 def anygoal_json(results: Path, condition: Condition) -> Path:

@@ -58,8 +58,9 @@ def from_env(environ: dict[str, str] | os._Environ = os.environ) -> AnyGoalDemoS
 
 
 def train_args(settings: AnyGoalDemoSettings, run: Path) -> list[str]:
-    """``distnav train`` arguments: the task's regions, any goal, the robot frame's defaults."""
-    return ["train", "--task", settings.task, "--regions", "task", "--goals", "any",
+    """``distnav train`` arguments: the task's regions, any goal, the robot frame's defaults, A3C's update (the
+    demo's three fresh runs were measured with it; PPO's epochs cost more than the demo's minutes allow)."""
+    return ["train", "--task", settings.task, "--regions", "task", "--goals", "any", "--algo", "a3c",
             "--resolution", str(settings.resolution), "--max-frames", str(settings.max_frames),
             "--out", str(run), "--force"]
 

@@ -17,6 +17,9 @@ TINY_TRAIN = ["--max-frames", "120", "--envs-per-worker", "2", "--n-steps", "10"
               "--max-episode-steps", "60", "--checkpoint-interval", "600"]
 """`distnav train` options of a run that takes a few seconds on a tiny task."""
 
+TINY_ANYGOAL = [*TINY_TRAIN, "--ppo-minibatches", "1"]
+"""The same for a --goals any run (PPO by default: one minibatch of its 2 environments, not SB3's 4)."""
+
 SMALL_DECODER = {"model.decoder_resolution": 8}
 """TrainConfig values of the learning tests' runs: their 32² images reconstructed at 8² instead of 32² — at 32² the
 decoder's last two transposed convolutions are most of a tiny run's compute (a tiny room learnt in half the time
@@ -95,7 +98,7 @@ def tiny_anygoal_run(task, folder, *extra):
     """A tiny --goals any run of ``task`` in ``folder``/regional-any (a few hundred frames; ``extra`` train
     options), with its kNN selector: → the run folder."""
     out = folder / "regional-any"
-    code, text = run("train", "--task", task, "--goals", "any", "--out", out, *TINY_TRAIN, *extra)
+    code, text = run("train", "--task", task, "--goals", "any", "--out", out, *TINY_ANYGOAL, *extra)
     assert code == 0, text
     code, text = run("build-db", "--run", out, "--selector", "knn")
     assert code == 0, text

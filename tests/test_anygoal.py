@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import TINY_TRAIN, assert_error, oracle_episode, run
+from conftest import TINY_ANYGOAL, assert_error, oracle_episode, run
 from distnav.config import load_task
 from distnav.env import NavEnv, load_world
 from distnav.errors import ConfigError
@@ -41,7 +41,7 @@ def rooms_run(rooms, tmp_path_factory):
     here = Path.cwd()
     os.chdir(folder)
     try:
-        code, out = run("train", "--task", rooms, "--goals", "any", *TINY_TRAIN)
+        code, out = run("train", "--task", rooms, "--goals", "any", *TINY_ANYGOAL)
         assert code == 0, out
     finally:
         os.chdir(here)
@@ -261,6 +261,25 @@ def test_goals_any_trains_into_its_own_default_folder_and_saves_the_graph(rooms_
     assert RegionGraph.read(rooms_run / "graph.json").edges() == {frozenset({"room_a", "room_b"})}
 
 
+def test_an_any_goal_run_learns_with_ppo_at_sb3s_settings_unless_told_and_a_route_run_with_a3c():
+    from distnav.train_config import profile_config
+
+    sb3 = {"n_steps": 128, "envs_per_worker": 8, "ppo_minibatches": 4, "ppo_clip": 0.1, "max_grad_norm": 0.5,
+           "ppo_epochs": 4, "gae_lambda": 0.95}
+    fields = lambda cfg: {k: getattr(cfg, k) for k in sb3}  # noqa: E731
+    anygoal = profile_config("shaped", goals="any")
+    assert anygoal.algo == "ppo" and fields(anygoal) == sb3
+    assert profile_config("sparse", goals="any").algo == "ppo"  # whatever the reward
+    paper = {"n_steps": 20, "envs_per_worker": 16, "ppo_minibatches": 2, "ppo_clip": 0.2, "max_grad_norm": 40.0,
+             "ppo_epochs": 4, "gae_lambda": 1.0}
+    a3c = profile_config("shaped", goals="any", algo="a3c")
+    assert a3c.algo == "a3c" and fields(a3c) == paper  # as any-goal runs trained before
+    route = profile_config("shaped")
+    assert route.algo == "a3c" and fields(route) == paper  # the paper's, bit for bit
+    assert fields(profile_config("shaped", algo="ppo")) == {**paper, "gae_lambda": 0.95}  # the demo's PPO
+    assert profile_config("shaped", goals="any", n_steps=64).n_steps == 64  # what the user gives wins
+
+
 @pytest.mark.parametrize("argv, aux", [((), True), (("--no-aux",), False), (("--goals", "any"), False),
                                        (("--goals", "any", "--aux"), True), (("--goals", "any", "--no-aux"), False)])
 def test_an_any_goal_run_drops_the_decoder_unless_told_and_a_route_run_keeps_it(monkeypatch, argv, aux):
@@ -288,7 +307,7 @@ def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tm
     task = tiny_two_rooms_task(tmp_path / "task")
     # One worker serving both rooms in turn; stopped once both doors are learnt (the handoffs, sampled as a
     # navigator samples), then judged on fresh episodes.
-    cfg = profile_config("shaped", task=str(task), out=str(tmp_path / "run"), goals="any", inside_share=0.0,
+    cfg = profile_config("shaped", task=str(task), out=str(tmp_path / "run"), goals="any", algo="a3c", inside_share=0.0,
                          workers=1, envs_per_worker=8, n_steps=10, max_episode_steps=20, progress_interval=60.0,
                          tensorboard=False, precision="fp32", max_frames=LEARNING_FRAMES, validate_every=2_000,
                          handoff_episodes=80, stop_handoffs=0.9, stop_window=2)

@@ -199,5 +199,6 @@ def test_anygoal_knobs_and_train_args():
     assert (settings.max_frames, settings.episodes) == (20000, 7)
     args = demo_anygoal.train_args(settings, Path("r"))
     assert args[args.index("--goals") + 1] == "any"
+    assert args[args.index("--algo") + 1] == "a3c"  # as its three fresh runs were measured
     assert args[args.index("--max-frames") + 1] == "20000"
     assert "--time-budget" not in args

@@ -218,6 +218,10 @@ def test_train_options_are_what_a_run_set_beyond_the_defaults_of_its_profile_and
                                                                                          "--stop-handoffs 0.9"]
     assert train_options(profile_config("shaped", goals="any")) == []  # no decoder: the any-goal default
     assert train_options(profile_config("shaped", goals="any", **{"model.aux": True})) == ["--aux"]
+    # An any-goal run learns with PPO at SB3's settings by default; A3C is named, and brings back its own defaults.
+    assert train_options(profile_config("shaped", goals="any", algo="a3c")) == ["--algo a3c"]
+    assert train_options(profile_config("shaped", goals="any", n_steps=64)) == ["--n-steps 64"]
+    assert train_options(profile_config("shaped", algo="ppo")) == ["--algo ppo"]  # a route run's default is A3C
     assert train_options(profile_config("shaped", seed=5, max_frames=10, precision="fp32")) == []
     assert train_options(profile_config("shaped", **{"model.goal_frame": "robot"})) == ["--goal-frame robot",
                                                                                        "--goal-format polar"]

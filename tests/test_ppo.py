@@ -145,6 +145,10 @@ def test_ppo_options_out_of_range_are_one_line_and_unknown_algos_are_refused(tas
         code, out = run("train", "--task", path, "--algo", "ppo", option, value, "--out", tmp_path / "run")
         lines = out.strip().splitlines()
         assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], out
+    # An any-goal run's default PPO splits 8 environments into 4 minibatches: fewer environments say what to give.
+    code, out = run("train", "--task", path, "--goals", "any", "--envs-per-worker", "2", "--out", tmp_path / "run")
+    assert code == 2 and "ppo_minibatches: must be at most envs_per_worker (2): give --ppo-minibatches 2" in out, out
+    profile_config("shaped", envs_per_worker=1).validate()  # A3C has no minibatches to refuse
     code, out = run("train", "--task", path, "--algo", "sac", "--out", tmp_path / "run")
     assert code == 2 and "--algo" in out and "'sac' is not one of" in out, out
     assert not (tmp_path / "run").exists()
