@@ -69,8 +69,8 @@ An any-goal run trains without the auxiliary decoder: under any goal the decoder
 it costs — without it (at the default inside share), Tasks 2 and 3 crossed more of their fixed episodes at the
 same budget, every seed (experiments/results/anygoal/REPORT.md, the ``-noaux`` rows). ``--aux`` keeps it;
 ``--goals task`` runs keep the paper's decoder, bit for bit. It learns with PPO at Stable-Baselines3's settings
-(GOALS_ALGO_DEFAULTS): at equal frames every such run of the any-goal study crossed more episodes, with a higher
-SPL, than the A3C runs of its task (Tasks 1 and 2 at 1,000,000 frames, Task 3 at 2,500,000); ``--algo a3c``
+(GOALS_ALGO_DEFAULTS): at equal frames every such run of the any-goal study crossed as many episodes or more, with
+a higher SPL, than the A3C runs of its task (Tasks 1 and 2 at 1,000,000 frames, Task 3 at 2,500,000); ``--algo a3c``
 trains as any-goal runs did before."""
 GOALS_ALGO_DEFAULTS: dict[tuple[str, str], dict] = {
     ("any", "ppo"): {"n_steps": 128, "envs_per_worker": 8, "ppo_minibatches": 4, "ppo_clip": 0.1, "max_grad_norm": 0.5},

@@ -97,8 +97,9 @@ class RolloutInputs:
 def replay(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Tensor
            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The rollout's environments ``envs`` (indices into B) played again by ``model``: the encoder on all their
-    T·b frames at once, then the head (:meth:`~distnav.model.RegionHead.sequence`: its LSTM cell step by step)
-    from the rollout's first LSTM state, zeroed after each end as :meth:`EnvBatch.collect` did → logits (T, b, A), values (T, b), embeddings (T·b, E) in time-major order."""
+    T·b frames at once, then the head over the whole sequence (:meth:`~distnav.model.RegionHead.sequence`) from the
+    rollout's first LSTM state, zeroed after each end as :meth:`EnvBatch.collect` did → logits (T, b, A), values
+    (T, b), embeddings (T·b, E) in time-major order."""
     inputs = rollout.inputs
     assert inputs is not None, "collect the rollout with keep_inputs=True to replay it"
     T, b = inputs.images.shape[0], len(envs)
