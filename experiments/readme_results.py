@@ -119,6 +119,8 @@ ROWS: tuple[Row, ...] = (
         "runs/anygoal/task3/shaped/regional-any-polar-noaux-inside07-s1"),
     Row("3, any goal", "A3C, with the decoder, seed 1", "anygoal", "anygoal/task3-episodes.json",
         "runs/anygoal/task3/shaped/a3c-any-polar-s1"),
+    Row("3, any goal", "A3C, no decoder, 3 workers, seed 1, at the regional runs' frames", "anygoal",
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/a3c-any-polar-noaux-2p5M-s1"),
     Row("3, any goal", "regional, no decoder, A3C, entropy annealed to 0, 3 workers, seed 1 (SB3's frames)", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ent0-2p5M-s1"),
     Row("3, any goal", "regional, the `--goals any` defaults with inside share 0.7, 3 workers, seed 1", "anygoal",
