@@ -49,7 +49,8 @@ def rows_of(run_dir) -> list[dict]:
 def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path, tmp_path):
     regional, a3c = tmp_path / "regional", tmp_path / "a3c"
     # An episode budget (per region): every region trains, whichever worker starts first.
-    common = ["--task", task_path, *FAST, "--episodes", 25, "--checkpoint-interval", 0.3, "--progress-interval", 0.5,
+    # Progress every 0.05 s: on a fast CPU (an AVX-512 EPYC) the 25 episodes a region took under 0.5 s, no line.
+    common = ["--task", task_path, *FAST, "--episodes", 25, "--checkpoint-interval", 0.3, "--progress-interval", 0.05,
               "--decoder-resolution", 8]
     done = distnav("train", *common, "--out", regional)
     assert done.returncode == 0, done.stderr
