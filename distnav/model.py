@@ -177,8 +177,8 @@ class RegionHead(nn.Module):
         weights = [self.lstm.weight_ih, self.lstm.weight_hh, self.lstm.bias_ih, self.lstm.bias_hh]
         h, c = hidden[0].unsqueeze(0), hidden[1].unsqueeze(0)
         stretches, start = [], 0
-        ends = (keep < 1).any(1).nonzero().flatten().tolist()  # steps after which some episode's state is zeroed
-        for end in ends + ([T - 1] if not ends or ends[-1] != T - 1 else []):
+        ends = set((keep < 1).any(1).nonzero().flatten().tolist())  # steps after which some episode's state is zeroed
+        for end in sorted(ends | {T - 1}):
             out, h, c = torch._VF.lstm(x[start:end + 1], (h, c), weights, True, 1, 0.0, self.training, False, False)
             stretches.append(out)
             mask = keep[end].view(1, B, 1)

@@ -107,12 +107,12 @@ def train(task: str, profile: str, method: str, args) -> Path:
     out = run_dir(task, profile, method, args.seed, args.goal_frame, args.goal_format, args.variant)
     budget = args.budget or BUDGETS[task]
     extra = shlex.split(args.train_extra)
-    decoder = [] if {"--aux", "--no-aux"} & set(extra) else ["--aux"]  # the study's rows name the decoder (module docstring)
-    decoder += [] if "--algo" in extra else ["--algo", "a3c"]  # and their update
+    # The study's rows name their decoder and their update (module docstring).
+    named = ([] if {"--aux", "--no-aux"} & set(extra) else ["--aux"]) + ([] if "--algo" in extra else ["--algo", "a3c"])
     train_to_budget(out, budget, [
         "train", "--task", task, "--regions", METHODS[method], "--goals", "any", "--profile", profile,
         "--resolution", str(args.resolution), *budget_options(budget), "--seed", str(args.seed),
-        "--goal-frame", args.goal_frame, "--goal-format", args.goal_format, *decoder, *extra,
+        "--goal-frame", args.goal_frame, "--goal-format", args.goal_format, *named, *extra,
         "--out", str(out)])
     return out
 
