@@ -17,7 +17,7 @@
   critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap; ``"fail-timeout"``:
   also charged −0.01 for each step left to ``max_episode_steps``, so that under the sparse reward walking
   out is never cheaper than searching until the limit — with ``"fail"`` it is, and a goal region's head
-  learns to leave at once; experiments/results/notes.md).
+  learns to leave at once; docs/design-notes.md, 2026-12-18, ``--leave-region fail-timeout``).
 * Frame — z up, x/y metres, θ radians counterclockwise from +x (turning left adds the turn angle).
 * Region env (``region=name``) — random starts in that region, target = the region's exit
   (distnav.world.regions: its last cells on the way to the next region), or with

@@ -79,7 +79,8 @@ BUDGET_KEYS = ("time_budget", "max_frames", "episodes")
 """The TrainConfig budgets (the first reached stops training), as :meth:`RunDir.budget` records them."""
 
 REMOVED_OPTIONS = {"collision_penalty": 2, "model.head_bump": 2}
-"""Removed options and the format that removed them (they did not help: experiments/results/notes.md)."""
+"""Removed options and the format that removed them (they did not help: docs/design-notes.md, 2026-12-14, the
+shaped profile, and what was tried and removed)."""
 RENAMED_OPTIONS = {"start": ("baseline_start", 2)}
 """Renamed options: old key → (new key, the format that renamed it)."""
 

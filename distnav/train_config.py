@@ -45,7 +45,8 @@ goal reward stays the largest term), ends a region episode that leaves by a wron
 lowers the learning rate to 3e-4 (at 1e-3 heads collapsed in some seeds), starts a quarter of the
 episodes where the route enters the region, feeds the last action's displacement to the heads (a
 blocked forward reads as zeros), and ends a region episode one step past its exit, so the step
-across the door is trained. experiments/results/notes.md has the measurements behind each.
+across the door is trained. docs/design-notes.md has the measurements behind each (2026-12-14, the shaped
+profile; 2026-12-15, past-exit targets and the vote of 5).
 
 'sparse' is 'shaped' without the progress reward: the paper's Eq. 1 reward (+10 / −0.01) with every
 other fix kept — the setting in which to ask whether regions make a sparse-reward task learnable

@@ -15,8 +15,8 @@ per step, with the minutes so far and an estimate of those left.
 Task 2 (hall → long corridor → hall) under the sparse profile (the paper's Eq. 1 reward) is where
 the regional method wins clearly (experiments/results/REPORT.md); the regional run moves its
 compute to the region still learning (``--rebalance``) and charges a region episode that walks out by a
-wrong door the steps it had left (``--leave-region fail-timeout``), as measured in
-experiments/results/notes.md.
+wrong door the steps it had left (``--leave-region fail-timeout``), as measured in docs/design-notes.md
+(2026-12-17, the sparse scaling study; 2026-12-18, ``--leave-region fail-timeout``).
 
 Writes experiments/results/demo.json (DEMO_RESULTS): the settings, the table, the frames and
 minutes of each step, and the machine; README's demo paragraph quotes it (tests/test_demo.py keeps
@@ -61,7 +61,7 @@ class DemoSettings:
     algo: str = "ppo"
     """How both runs' workers learn (``--algo``; DEMO_ALGO): the same learner for the regions and the one model.
     PPO: with A3C, seed 1 of this demo had not learnt every handoff at the 1.2M-frame cap (twice); with PPO it had
-    at 550,000 frames (experiments/results/notes.md, session 27)."""
+    at 550,000 frames (docs/design-notes.md, 2026-12-22, handoff validation)."""
     ppo_epochs: int = 1
     """With algo ppo: ``--ppo-epochs`` of both runs. One pass of two minibatches: at 32² seed 1 learnt every
     handoff on about the frames two passes took (704,320; two passes: 452,800 and 702,720 in two runs) at 1.6×
