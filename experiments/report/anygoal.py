@@ -157,9 +157,11 @@ def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
              f"{actions}, the majority of the selector's last {settings['smooth_k']} answers. SPL counts actions "
              "(every turn and blocked move); SPL (m) counts the metres walked, as habitat-lab does (–: evaluated before "
              "it was recorded).", "",
-             "| run | budget | trained on | success | SPL | SPL (m) | Soft-SPL | distance left | hits (successes) | "
+             "Actions, turns and hits: the mean of a successful episode (turns on the spot and blocked moves are "
+             "what SPL in actions counts beyond SPL (m)).", "",
+             "| run | budget | trained on | success | SPL | SPL (m) | Soft-SPL | distance left | actions | turns | hits | "
              + " | ".join(f"{b} doors" for b in buckets) + " | route from the start |",
-             "|---|---|---|---|---|---|---|---|---|" + "---|" * len(buckets) + "---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|" + "---|" * len(buckets) + "---|"]
     for name, row in {**episodes["runs"], **episodes.get("references", {})}.items():
         groups = row.get("by_doors", {})
         cells = [f"{_pct(groups[b]['success_rate'])} ({groups[b]['trials']})" if b in groups else "–"
@@ -169,7 +171,8 @@ def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
         lines.append(f"| {label} | {_budget(row) if row.get('run') else '–'} | "
                      f"{_trained_on(row) if row.get('run') else '–'} | {_pct(row['success_rate'])} | "
                      f"{_num(row['spl'], '.3f')} | {_num(row['spl_metres'], '.3f') if 'spl_metres' in row else '–'} | {_num(row.get('soft_spl'), '.3f')} | "
-                     f"{_num(row['final_distance'], '.1f')} | {_num(row['avg_collisions'], '.2f')} | "
+                     f"{_num(row['final_distance'], '.1f')} | {_num(row['avg_length'], '.1f') if 'avg_length' in row else '–'} | "
+                     f"{_num(row['avg_turns'], '.1f') if 'avg_turns' in row else '–'} | {_num(row['avg_collisions'], '.2f')} | "
                      + " | ".join(cells) + f" | {_pct(own['success_rate']) if own else '–'} |")
     return lines + [""] + failures_table(episodes["runs"])
 
