@@ -129,6 +129,8 @@ ROWS: tuple[Row, ...] = (
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-sb3-inside07-2p5M-s2"),
     Row("3, any goal", "regional, the `--goals any` defaults, no option (12 workers), seed 1", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"),
+    Row("3, any goal", "regional, the `--goals any` defaults, no option (12 workers), seed 2", "anygoal",
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s2"),
     Row("3, any goal", "Stable-Baselines3 PPO (its image defaults, the RL Zoo's Atari settings), seed 1", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/sb3-ppo-polar-s1"),
 )

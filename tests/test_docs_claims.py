@@ -173,6 +173,19 @@ CLAIMS = [
     ),
     Claim(
         "navigation.md",
+        "the two runs with no option crossed {} and {} of the {} episodes with SPL {:.2f} and {:.2f}, the two with "
+        "`--inside-share 0.7` {} and {} with SPL {:.2f} and {:.2f}",
+        (ANY3,),
+        lambda d: (
+            *(row(d, f"regional-any-polar-ppo-2p5M-s{seed}")["successes"] for seed in (1, 2)),
+            trials(*(row(d, f"regional-any-polar-ppo-2p5M-s{seed}") for seed in (1, 2))),
+            *(row(d, f"regional-any-polar-ppo-2p5M-s{seed}")["spl"] for seed in (1, 2)),
+            *(row(d, f"regional-any-polar-ppo-sb3-inside07-2p5M-s{seed}")["successes"] for seed in (1, 2)),
+            *(row(d, f"regional-any-polar-ppo-sb3-inside07-2p5M-s{seed}")["spl"] for seed in (1, 2)),
+        ),
+    ),
+    Claim(
+        "navigation.md",
         "on Task 2 (three rooms, {} minutes) the larger share",
         (ANY2,),
         lambda d: (
@@ -290,16 +303,6 @@ FACTS = [
         lambda d: all(
             row(d, "regional-any-polar-noaux-inside07-s1")["successes"] < row(d, half)["successes"]
             for half in ("regional-any-polar-noaux-s1", "regional-any-polar-noaux-s2")
-        ),
-    ),
-    Fact(
-        "navigation.md",
-        "the run with no option crossed more (`task3-episodes.json`, the `-ppo-2p5M-s1` row beside "
-        "the `-ppo-sb3-inside07-2p5M` ones)",
-        (ANY3,),
-        lambda d: all(
-            row(d, "regional-any-polar-ppo-2p5M-s1")["successes"] > r["successes"]
-            for r in one_or_more([r for n, r in by_name(d).items() if "-ppo-sb3-inside07-2p5M" in n])
         ),
     ),
     Fact(
