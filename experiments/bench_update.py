@@ -21,26 +21,30 @@ WARMUP = 3
 
 
 def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatches: int = 2, resolution: int = 64,
-                decoder_resolution: int | None = None, fused_replay: bool = True, **changes: object) -> dict[str, float]:
+                decoder_resolution: int | None = None, fused_replay: bool = True, precision: str = "fp32",
+                **changes: object) -> dict[str, float]:
     """Milliseconds an update spends in each part (a3c: collect, loss, backward, step; ppo: collect, epochs) and
     the worker's frames/s, on the first region of ``task_name`` at ``resolution``² (the decoder's target at
     ``decoder_resolution``², None: the model's default; ``fused_replay=False``: PPO's replay runs its LSTM a cell a
-    step, :meth:`~distnav.model.RegionHead.sequence`); ``changes``: more TrainConfig fields (e.g.
-    ``motion="continuous"``)."""
+    step, :meth:`~distnav.model.RegionHead.sequence`; ``precision="bf16"``: the forward passes under bf16 autocast
+    and the models channels-last, as a worker of ``--precision bf16`` runs them); ``changes``: more TrainConfig
+    fields (e.g. ``motion="continuous"``)."""
     from distnav.model import RegionHead, RegionModels
+    from distnav.precision import autocast, memory_format
     from distnav.train.rollout import EnvBatch
     from distnav.train.shared_optim import make_optimizer
     from distnav.train.worker import WorkerSpec, make_envs, ppo_update, rollout_loss
     from experiments.bench_train import _setup
 
     torch.set_num_threads(1)
-    task, cfg = _setup(resolution, 16, aux, "fp32", task_name)
+    task, cfg = _setup(resolution, 16, aux, precision, task_name)
     if decoder_resolution is not None:
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, decoder_resolution=decoder_resolution))
     cfg = dataclasses.replace(cfg, algo=algo, ppo_epochs=epochs, ppo_minibatches=minibatches, **changes)
     region = task.region_names[0]
     spec = WorkerSpec(0, region, 0, region, task, cfg, time.time())
-    shared, local = RegionModels(cfg.model, [region]), RegionModels(cfg.model, [region])
+    shared = RegionModels(cfg.model, [region])
+    local = RegionModels(cfg.model, [region]).to(memory_format=memory_format(precision))  # type: ignore[call-overload]
     optimizer = make_optimizer(cfg.optimizer, shared.parameters(), cfg.lr, cfg.optimizer_eps)
     batch = EnvBatch(make_envs(spec), spec.seed, local)
     sampler = torch.Generator().manual_seed(0)
@@ -59,15 +63,18 @@ def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatch
                 parts.clear()
             start = time.perf_counter()
             if algo == "ppo":
-                with torch.no_grad():
-                    rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux, keep_inputs=True)
-                start = timed("collect", start)
-                ppo_update(local, local_parts, shared_parts, optimizer, rollout, region, cfg, sampler)
+                with autocast(precision):
+                    with torch.no_grad():
+                        rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux,
+                                                keep_inputs=True)
+                    start = timed("collect", start)
+                    ppo_update(local, local_parts, shared_parts, optimizer, rollout, region, cfg, sampler)
                 timed(f"{epochs} epochs × {minibatches} minibatches", start)
             else:
-                rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux)
-                start = timed("collect", start)
-                loss = rollout_loss(local, rollout, cfg)
+                with autocast(precision):
+                    rollout = batch.collect(local, region, cfg.n_steps, sampler, lambda *a: None, aux)
+                    start = timed("collect", start)
+                    loss = rollout_loss(local, rollout, cfg)
                 start = timed("loss", start)
                 local.zero_grad()
                 loss.total.backward()
@@ -102,6 +109,27 @@ def main() -> None:
             fps = cost.pop("frames/s")
             parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items())
             print(f"| {task_name} | {'fused' if fused else 'a cell a step'} | {parts} | {fps:,.0f} |", flush=True)
+    bf16_table()
+
+
+def bf16_table() -> None:
+    """A Task 3 worker of each algo (no decoder, as an any-goal run trains) in fp32 and in ``--precision bf16``."""
+    from distnav.precision import cpu_has_bf16_engines
+
+    print(f"\nA Task 3 worker without the decoder, fp32 against `--precision bf16` (ms, mean of {UPDATES}; this CPU "
+          f"{'has' if cpu_has_bf16_engines() else 'has no'} bf16 matrix engines, so `--precision auto` "
+          f"{'probes' if cpu_has_bf16_engines() else 'picks fp32'}):")
+    print("| algo | precision | parts (ms) | frames/s of the worker |\n|---|---|---|---|")
+    for algo in ("a3c", "ppo"):
+        for precision in ("fp32", "bf16"):
+            if algo == "ppo":  # Stable-Baselines3's settings, the any-goal default
+                cost = update_cost("3", algo, False, epochs=4, minibatches=4, precision=precision, n_steps=128,
+                                   envs_per_worker=8)
+            else:
+                cost = update_cost("3", algo, False, precision=precision)
+            fps = cost.pop("frames/s")
+            parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items())
+            print(f"| {algo} | {precision} | {parts} | {fps:,.0f} |", flush=True)
 
 
 if __name__ == "__main__":
