@@ -4,6 +4,7 @@ import json
 
 import h5py
 import numpy as np
+import pytest
 from PIL import Image
 
 from conftest import run
@@ -108,3 +109,29 @@ def test_a_small_scene_renders_in_one_process_and_a_large_one_in_one_a_core(monk
     assert len(cache.split_jobs(regions[:300], None)) == 1 and len(cache.split_jobs(np.zeros(50_000), None)) == 4
     chunks = cache.split_jobs(regions, 5)  # --jobs: balanced chunks covering every pose once
     assert len(chunks) == 5 and np.array_equal(np.concatenate(chunks), np.arange(1200))
+
+
+def _aborting_renderer(job, counter, errors, gl_threads, parent=None):
+    """Renderers of which the last aborts (as a GL library does: SIGABRT, no Python error) while the first is still
+    rendering."""
+    import os
+    import time
+
+    if job.pose_indices[0] != 0:
+        time.sleep(0.5)
+        os.abort()
+    time.sleep(60)
+
+
+def test_a_renderer_that_aborts_is_the_one_the_error_names(tmp_path, monkeypatch):
+    """The other renderers are stopped (SIGTERM) when one fails; the error names the one that failed first and
+    how far the build got, not the signal that stopped the rest."""
+    from distnav.errors import DistnavError
+    from distnav.world import cache as obs_cache
+
+    monkeypatch.setattr(obs_cache, "_worker_main", _aborting_renderer)
+    template = dict(mesh_path="-", transform=np.eye(4), camera_height=1.0, fov_deg=90.0, resolution=8, backend="-",
+                    floor_height=0.0)
+    poses = np.zeros((4, 3))
+    with pytest.raises(DistnavError, match=r"after 0 of 4 views: killed by SIGABRT"):
+        obs_cache._render(tmp_path / "x.bin", 0, template, poses, np.zeros(4), 2, False, False)

@@ -23,6 +23,7 @@ import errno
 import json
 import multiprocessing as mp
 import os
+import signal
 import time
 import traceback
 from dataclasses import dataclass
@@ -219,12 +220,14 @@ def _render(tmp: Path, offset: int, job_template: dict, poses_xyt: np.ndarray, p
         for p in procs:
             p.start()
         bar = tqdm(total=n, desc=f"rendering {n} views", unit="view", disable=not progress, leave=False)
+        first_failed: list = []  # the renderers that failed of themselves, before the others were stopped
         try:
             while any(p.is_alive() for p in procs):
                 time.sleep(0.2)
                 bar.n = counter.value
                 bar.refresh()
-                if any(p.exitcode not in (None, 0) for p in procs):
+                first_failed = [p for p in procs if p.exitcode not in (None, 0)]
+                if first_failed:
                     break
         finally:
             for p in procs:
@@ -233,11 +236,23 @@ def _render(tmp: Path, offset: int, job_template: dict, poses_xyt: np.ndarray, p
                 p.join()
             bar.n = counter.value
             bar.close()
-        failed = [p for p in procs if p.exitcode != 0]
+        failed = first_failed or [p for p in procs if p.exitcode != 0]
         if failed:
-            message = errors.get(timeout=1) if not errors.empty() else f"exit status {failed[0].exitcode}"
-            raise DistnavError(f"rendering the observation cache failed: {message.splitlines()[0]}")
+            message = errors.get(timeout=1) if not errors.empty() else exit_status(failed[0].exitcode)
+            raise DistnavError(f"rendering the observation cache failed after {counter.value} of {n} views: "
+                               f"{message.splitlines()[0]}")
     return 1 if in_process else len(chunks)
+
+
+def exit_status(code: int | None) -> str:
+    """A renderer's exit code in words: a negative one is the signal that ended it (SIGABRT: the GL library
+    aborted; SIGKILL: often the kernel, out of memory)."""
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            pass
+    return f"exit status {code}"
 
 
 class ObservationCache:
