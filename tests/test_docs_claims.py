@@ -93,13 +93,14 @@ def by_name(data: dict) -> dict[str, dict]:
 
 
 def ppo_against_a3c(*files: dict) -> tuple[bool, set[tuple[str, str, str]]]:
-    """Each any-goal file's PPO rows (distnav's: "-ppo" in the name, not Stable-Baselines3's "sb3-" peer) against its
-    A3C rows at the same frame budget: whether every PPO row's SPL is higher, and the pairs where it crossed fewer."""
+    """Each any-goal file's fp32 PPO rows (distnav's: "-ppo" in the name, not Stable-Baselines3's "sb3-" peer) against
+    its A3C rows at the same frame budget: whether every such row's SPL is higher, and the pairs where it crossed
+    fewer (a bf16 run is the precision's row, training.md's, not the learner's)."""
     spl_higher, fewer = True, set()
     for data in files:
         frame_rows = {n: r for n, r in by_name(data).items() if (r.get("budget") or {}).get("max_frames")}
         ours = {n: r for n, r in frame_rows.items() if not n.rsplit("/", 1)[1].startswith("sb3-")}
-        ppo = {n: r for n, r in ours.items() if "-ppo" in n}
+        ppo = {n: r for n, r in ours.items() if "-ppo" in n and r.get("precision", "fp32") == "fp32"}
         a3c = {n: r for n, r in ours.items() if "ppo" not in n}
         pairs = [(p, a) for p in ppo for a in a3c if frames(ppo[p]) == frames(a3c[a])]
         assert pairs, f"{data['task']}: no PPO row beside an A3C row at its frames"
@@ -182,6 +183,27 @@ CLAIMS = [
             *(row(d, f"regional-any-polar-ppo-2p5M-s{seed}")["spl"] for seed in (1, 2)),
             *(row(d, f"regional-any-polar-ppo-sb3-inside07-2p5M-s{seed}")["successes"] for seed in (1, 2)),
             *(row(d, f"regional-any-polar-ppo-sb3-inside07-2p5M-s{seed}")["spl"] for seed in (1, 2)),
+        ),
+    ),
+    Claim(
+        "training.md",
+        "a Task 3 run trained in bf16 crossed {} of the {} episodes with SPL {:.2f}, where the two fp32 runs crossed "
+        "{} and {}",
+        (ANY3,),
+        lambda d: (
+            row(d, "regional-any-polar-ppo-bf16-2p5M-s1")["successes"],
+            row(d, "regional-any-polar-ppo-bf16-2p5M-s1")["trials"],
+            row(d, "regional-any-polar-ppo-bf16-2p5M-s1")["spl"],
+            *(row(d, f"regional-any-polar-ppo-2p5M-s{seed}")["successes"] for seed in (1, 2)),
+        ),
+    ),
+    Claim(
+        "training.md",
+        "evaluated in fp32 it crossed the same {}",
+        ("precision/task3-anygoal-bf16-run-evaluated-fp32.json", ANY3),
+        lambda fp32, bf16: (  # "the same": the bf16 evaluation's count too
+            one([*(r["successes"] for r in fp32["runs"].values()),
+                 row(bf16, "regional-any-polar-ppo-bf16-2p5M-s1")["successes"]]),
         ),
     ),
     Claim(
@@ -307,7 +329,7 @@ FACTS = [
     ),
     Fact(
         "navigation.md",
-        "every run of the any-goal study had a higher SPL than the A3C runs of its task at equal "
+        "every fp32 run of the any-goal study had a higher SPL than the A3C runs of its task at equal "
         "frames, and crossed as many of its episodes or more but one (Task 2's `-ppo-sb3-1M-s1`",
         (ANY1, ANY2, ANY3),
         lambda *files: (
@@ -317,7 +339,7 @@ FACTS = [
     ),
     Fact(
         "training.md",
-        "every such run had a higher SPL than the A3C runs of its task at the same frames, and crossed "
+        "every such run in fp32 had a higher SPL than the A3C runs of its task at the same frames, and crossed "
         "as many of its task's fixed episodes or more but one (Task 2's `-ppo-sb3-1M-s1`",
         (ANY1, ANY2, ANY3),
         lambda *files: (
