@@ -92,7 +92,8 @@ def test_the_report_has_a_table_for_each_kind_of_actions(study):
     assert "actions sampled (seed 0)" in sampled and "`--greedy`" in greedy
     assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | not recorded | 10 % |" in sampled  # the first evaluation's rows
     assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | not recorded | 30 % |" in greedy
-    assert greedy.splitlines()[4].endswith("| 40 % |")  # each table's route column from its own actions
+    first_row = next(line for line in greedy.splitlines() if line.startswith(f"| {runs[0]} |"))
+    assert first_row.endswith("| 40 % |")  # each table's route column from its own actions
 
 
 def test_the_failures_table_names_regions_most_first_and_the_plans_job_where_recorded():
