@@ -111,7 +111,7 @@ def test_a_small_scene_renders_in_one_process_and_a_large_one_in_one_a_core(monk
     assert len(chunks) == 5 and np.array_equal(np.concatenate(chunks), np.arange(1200))
 
 
-def _aborting_renderer(job, counter, errors, gl_threads, parent=None):
+def _aborting_renderer(job, counter, errors, gl_threads, parent=None, done=None):
     """Renderers of which the last aborts (as a GL library does: SIGABRT, no Python error) while the first is still
     rendering."""
     import os
@@ -124,8 +124,9 @@ def _aborting_renderer(job, counter, errors, gl_threads, parent=None):
 
 
 def test_a_renderer_that_aborts_is_the_one_the_error_names(tmp_path, monkeypatch):
-    """The other renderers are stopped (SIGTERM) when one fails; the error names the one that failed first and
-    how far the build got, not the signal that stopped the rest."""
+    """A renderer that aborts every time it is started fails the build after its restarts; the other renderers are
+    stopped (SIGTERM) then, and the error names the one that failed first and how far the build got, not the signal
+    that stopped the rest."""
     from distnav.errors import DistnavError
     from distnav.world import cache as obs_cache
 
@@ -135,3 +136,34 @@ def test_a_renderer_that_aborts_is_the_one_the_error_names(tmp_path, monkeypatch
     poses = np.zeros((4, 3))
     with pytest.raises(DistnavError, match=r"after 0 of 4 views: killed by SIGABRT"):
         obs_cache._render(tmp_path / "x.bin", 0, template, poses, np.zeros(4), 2, False, False)
+
+
+def _renderer_that_aborts_once(job, counter, errors, gl_threads, parent=None, done=None):
+    """The last chunk's renderer writes two views and aborts; started again, it records the views it was given."""
+    import json
+    import os
+    from pathlib import Path
+
+    marker = Path(job.path + ".aborted")
+    if job.pose_indices[-1] == job.num_poses - 1 and not marker.exists():
+        with counter.get_lock():
+            counter.value += 2
+        done.value += 2
+        marker.touch()
+        os.abort()
+    if marker.exists() and job.pose_indices[-1] == job.num_poses - 1:
+        Path(job.path + ".restarted").write_text(json.dumps([int(i) for i in job.pose_indices]))
+    with counter.get_lock():
+        counter.value += len(job.pose_indices)
+
+
+def test_a_renderer_killed_by_a_signal_starts_again_where_it_stopped(tmp_path, monkeypatch):
+    import json
+
+    from distnav.world import cache as obs_cache
+
+    monkeypatch.setattr(obs_cache, "_worker_main", _renderer_that_aborts_once)
+    template = dict(mesh_path="-", transform=np.eye(4), camera_height=1.0, fov_deg=90.0, resolution=8, backend="-",
+                    floor_height=0.0)
+    assert obs_cache._render(tmp_path / "x.bin", 0, template, np.zeros((8, 3)), np.zeros(8), 2, False, False) == 2
+    assert json.loads((tmp_path / "x.bin.restarted").read_text()) == [6, 7]  # chunk 4–7, two written before the abort

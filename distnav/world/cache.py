@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import errno
 import json
+import logging
 import multiprocessing as mp
 import os
 import signal
@@ -57,9 +58,11 @@ class RenderJob:
     poses_xyt: np.ndarray
 
 
-def _render_into(job: RenderJob, counter=None, parent: int | None = None) -> None:
+def _render_into(job: RenderJob, counter=None, parent: int | None = None, done=None) -> None:
     """Render the job's poses into the cache file's observation block; ``parent``: the pid of the process that
-    started this one, which it outlives by no more than a few renders (a killed build leaves no renderer behind)."""
+    started this one, which it outlives by no more than a few renders (a killed build leaves no renderer behind);
+    ``done``: a shared count of this job's views already written, in order (a restarted renderer goes on from it:
+    the views written through the shared file mapping outlive a renderer that dies)."""
     from distnav.world.render import Renderer
 
     images = np.memmap(
@@ -71,6 +74,8 @@ def _render_into(job: RenderJob, counter=None, parent: int | None = None) -> Non
             if counter is not None and (k + 1) % 8 == 0:
                 with counter.get_lock():
                     counter.value += 8
+                if done is not None:
+                    done.value += 8
                 if parent is not None and os.getppid() != parent:  # the build was killed: stop rendering
                     os._exit(1)
     images.flush()
@@ -80,17 +85,22 @@ def _render_into(job: RenderJob, counter=None, parent: int | None = None) -> Non
     del images
 
 
-def _worker_main(job: RenderJob, counter, errors, gl_threads: int, parent: int | None = None) -> None:
+def _worker_main(job: RenderJob, counter, errors, gl_threads: int, parent: int | None = None, done=None) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     # Mesa's software rasteriser (llvmpipe) starts one thread per core; with several rendering
     # processes they would fight over the cores, so each gets its share (read at context creation).
     os.environ.setdefault("LP_NUM_THREADS", str(gl_threads))
     try:
-        _render_into(job, counter, parent)
+        _render_into(job, counter, parent, done)
     except BaseException as err:  # reported to the parent, which raises
         errors.put(f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
         raise SystemExit(1)
 
+
+log = logging.getLogger("distnav")
+
+RENDER_RESTARTS = 3
+"""How many times a renderer killed by a signal is started again on the views it had left, before the build fails."""
 
 VIEWS_PER_PROCESS = 1000
 """Views that make one more rendering process worth its start: a process imports pyrender and opens a GL
@@ -213,12 +223,17 @@ def _render(tmp: Path, offset: int, job_template: dict, poses_xyt: np.ndarray, p
         ctx = mp.get_context("spawn")
         counter, errors = ctx.Value("l", 0), ctx.Queue()
         gl_threads = max(1, (os.cpu_count() or 1) // len(chunks))
-        procs = [
-            ctx.Process(target=_worker_main, args=(make(c), counter, errors, gl_threads, os.getpid()), daemon=True)
-            for c in chunks
-        ]
-        for p in procs:
-            p.start()
+        done = [ctx.Value("l", 0) for _ in chunks]  # each chunk's views written, in its order
+
+        def start(i: int):
+            job = make(chunks[i][done[i].value:])
+            proc = ctx.Process(target=_worker_main, args=(job, counter, errors, gl_threads, os.getpid(), done[i]),
+                               daemon=True)
+            proc.start()
+            return proc
+
+        procs = [start(i) for i in range(len(chunks))]
+        restarts = [0] * len(chunks)
         bar = tqdm(total=n, desc=f"rendering {n} views", unit="view", disable=not progress, leave=False)
         first_failed: list = []  # the renderers that failed of themselves, before the others were stopped
         try:
@@ -226,6 +241,14 @@ def _render(tmp: Path, offset: int, job_template: dict, poses_xyt: np.ndarray, p
                 time.sleep(0.2)
                 bar.n = counter.value
                 bar.refresh()
+                for i, p in enumerate(procs):
+                    # Killed by a signal (the GL library aborting, as seen on Task 3's dense views): start a new
+                    # renderer on the chunk's views not yet written, a few times; a Python error is not retried.
+                    if p.exitcode is not None and p.exitcode < 0 and restarts[i] < RENDER_RESTARTS:
+                        restarts[i] += 1
+                        log.warning("renderer %d of %d %s after %d of its %d views; starting it again there", i + 1,
+                                       len(chunks), exit_status(p.exitcode), done[i].value, len(chunks[i]))
+                        procs[i] = start(i)
                 first_failed = [p for p in procs if p.exitcode not in (None, 0)]
                 if first_failed:
                     break
