@@ -38,6 +38,7 @@ from distnav.errors import DistnavError
 from distnav.io import write_failures_reported
 
 CACHE_FORMAT = "distnav-observations-v1"
+log = logging.getLogger("distnav")
 
 
 @dataclass
@@ -96,8 +97,6 @@ def _worker_main(job: RenderJob, counter, errors, gl_threads: int, parent: int |
         errors.put(f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
         raise SystemExit(1)
 
-
-log = logging.getLogger("distnav")
 
 RENDER_RESTARTS = 3
 """How many times a renderer killed by a signal is started again on the views it had left, before the build fails."""
@@ -246,8 +245,8 @@ def _render(tmp: Path, offset: int, job_template: dict, poses_xyt: np.ndarray, p
                     # renderer on the chunk's views not yet written, a few times; a Python error is not retried.
                     if p.exitcode is not None and p.exitcode < 0 and restarts[i] < RENDER_RESTARTS:
                         restarts[i] += 1
-                        log.warning("renderer %d of %d %s after %d of its %d views; starting it again there", i + 1,
-                                       len(chunks), exit_status(p.exitcode), done[i].value, len(chunks[i]))
+                        log.warning("renderer %d of %d %s after %d of its %d views; starting it again there",
+                                    i + 1, len(chunks), exit_status(p.exitcode), done[i].value, len(chunks[i]))
                         procs[i] = start(i)
                 first_failed = [p for p in procs if p.exitcode not in (None, 0)]
                 if first_failed:
