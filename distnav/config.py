@@ -390,6 +390,9 @@ class EnvOptions:
     """Whole-task episodes: start at the task's start or at a random pose (START_MODES); a region env starts at random."""
     reward_shaping: float = 0.0
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
+    turn_penalty: float = 0.0
+    """Charged for each turn on top of the step penalty (0: the paper). Under the progress reward a turn away and
+    back nets zero, so a look around costs only its step penalties; this makes it cost more."""
     leave_region: str = "truncate"
     """A region episode leaving its region other than by its target: 'truncate' (the paper), 'fail' (ends it) or
     'fail-timeout' (ends it, charging the step penalty of the steps left to the limit, as timing out would) (LEAVE_REGION)."""
@@ -424,6 +427,8 @@ class EnvOptions:
                 raise ConfigError(f"{key_path(where, name)}: {value!r} is not one of {', '.join(map(repr, allowed))}")
         if not (math.isfinite(self.reward_shaping) and self.reward_shaping >= 0):
             raise ConfigError(f"{key_path(where, 'reward_shaping')}: must be finite and not negative, got {self.reward_shaping}")
+        if not (math.isfinite(self.turn_penalty) and self.turn_penalty >= 0):
+            raise ConfigError(f"{key_path(where, 'turn_penalty')}: must be finite and not negative, got {self.turn_penalty}")
         for name in ("entry_starts", "inside_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:  # NaN fails this too
                 raise ConfigError(f"{key_path(where, name)}: must lie in [0, 1], got {getattr(self, name)}")

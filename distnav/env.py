@@ -11,7 +11,8 @@
   nothing and counts as a hit (collision).
 * Reward — +10 on reaching the target, −0.01 otherwise (paper Eq. 1). With ``reward_shaping=c > 0``,
   plus c·(d(s) − d(s')), d the geodesic distance to the target in actions (Habitat's PointNav
-  progress reward; it telescopes to c·d(start) along any path, so it cannot be farmed). Terminated
+  progress reward; it telescopes to c·d(start) along any path, so it cannot be farmed); with
+  ``turn_penalty=p > 0``, minus p for each turn (a look around is otherwise nearly free). Terminated
   at the target; truncated at ``max_episode_steps``. A region env that the robot leaves another way than
   by its exit truncates the episode (``leave_region="truncate"``, the learner bootstraps from the
   critic's value there) or ends it as a failure (``"fail"``: terminated, no bootstrap; ``"fail-timeout"``:
@@ -101,6 +102,7 @@ class NavEnv(gym.Env):
         render_mode: str | None = None,
         world: World | None = None,
         reward_shaping: float = PAPER_ENV.reward_shaping,
+        turn_penalty: float = PAPER_ENV.turn_penalty,
         leave_region: str = PAPER_ENV.leave_region,
         entry_starts: float = PAPER_ENV.entry_starts,
         region_target: str = PAPER_ENV.region_target,
@@ -112,7 +114,7 @@ class NavEnv(gym.Env):
         views: str = PAPER_ENV.views,
     ):
         self.options = EnvOptions(max_episode_steps=max_episode_steps, start=start, reward_shaping=reward_shaping,
-                                  leave_region=leave_region, entry_starts=entry_starts, region_target=region_target,
+                                  turn_penalty=turn_penalty, leave_region=leave_region, entry_starts=entry_starts, region_target=region_target,
                                   goal=goal, inside_share=inside_share, motion=motion, actuation_noise=actuation_noise,
                                   noise_multiplier=noise_multiplier, views=views).validate()
         if render_mode not in (None, "rgb_array"):
@@ -127,6 +129,7 @@ class NavEnv(gym.Env):
         self.render_mode = render_mode
         self.backend = backend
         self.reward_shaping = float(reward_shaping)
+        self.turn_penalty = float(turn_penalty)
         self.leave_region = leave_region
         self.goal_mode = goal
         res = self.task.agent.resolution
@@ -413,6 +416,8 @@ class NavEnv(gym.Env):
         reward = GOAL_REWARD if success else STEP_REWARD
         if self.reward_shaping:
             reward += self.reward_shaping * float(self._dist[before] - self._dist[self.pose])
+        if action != FORWARD:
+            reward -= self.turn_penalty
         left_region = bool(
             self.region_id is not None and not success and self.world.pose_region[self.pose] != self.region_id
         )

@@ -156,6 +156,8 @@ class TrainConfig:
     """Named setting the run starts from (PROFILES): 'shaped' (learns in minutes), 'sparse' (shaped without the progress reward: Eq. 1's reward) or 'paper' (the paper's Eq. 1 reward and setting); options given override it."""
     reward_shaping: float = 0.1
     """Weight c of the progress reward c·(d(s) − d(s')) added to Eq. 1, d the geodesic distance in actions (0: the paper)."""
+    turn_penalty: float = PAPER_ENV.turn_penalty
+    """Charged for each turn on top of the step penalty (0: the paper). Under the progress reward a turn away and back nets zero, so a look around costs only its two step penalties; this makes turning on the spot cost more."""
     leave_region: LeaveRegion = "fail"
     """A region episode leaving its region other than by the exit: 'truncate' (bootstrap from the critic, the paper), 'fail' (ends it) or 'fail-timeout' (ends it, charged the step penalty of the steps left to the limit: never cheaper than timing out)."""
     region_target: RegionTarget = "past-exit"
@@ -287,7 +289,8 @@ class TrainConfig:
         workers' envs and the trainer's up-front check use the same. ``start`` only matters to the baseline's
         whole-task envs (a region env starts at random)."""
         return {"max_episode_steps": self.max_episode_steps, "start": self.baseline_start,
-                "reward_shaping": self.reward_shaping, "leave_region": self.leave_region,
+                "reward_shaping": self.reward_shaping, "turn_penalty": self.turn_penalty,
+                "leave_region": self.leave_region,
                 "entry_starts": self.entry_starts, "region_target": self.region_target,
                 "goal": "task" if self.goals == "task" else "random", "inside_share": self.inside_share,
                 "motion": self.motion, "actuation_noise": self.actuation_noise, "noise_multiplier": self.noise_multiplier,

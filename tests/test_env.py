@@ -167,6 +167,19 @@ def test_progress_shaping_adds_the_geodesic_progress_and_telescopes(task_path):
     assert total_shaped - total_plain == pytest.approx(0.1 * start_distance)
 
 
+def test_a_turn_penalty_charges_each_turn_and_nothing_else(task_path):
+    plain, charged = NavEnv(task_path, reward_shaping=0.1), NavEnv(task_path, reward_shaping=0.1, turn_penalty=0.05)
+    for env in (plain, charged):
+        env.reset(seed=0)
+    for action in (RIGHT, LEFT, LEFT, FORWARD, RIGHT, FORWARD):
+        _, r_plain, *_, info_plain = plain.step(action)
+        _, r_charged, *_, info_charged = charged.step(action)
+        assert info_charged["pose"] == pytest.approx(info_plain["pose"])  # the same walk
+        assert r_charged == pytest.approx(r_plain - (0.05 if action != FORWARD else 0.0))
+    with pytest.raises(Exception, match="turn_penalty"):
+        NavEnv(task_path, turn_penalty=float("inf"))
+
+
 def test_leaving_a_region_can_end_the_episode_as_a_failure(task_path):
     env_b = NavEnv(task_path, region="room_b", leave_region="fail")
     door_west = env_b.world.grid.cell_index()[(6, 0)] * 4 + 2  # (3.0, 1.4), room_a's doorway cell, facing −x

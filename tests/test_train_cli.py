@@ -128,6 +128,8 @@ def test_bad_input_is_one_line_and_status_2(task_path, tmp_path):
     ("--entropy-final", "-1", "entropy_final: must be finite and not negative, got -1.0"),
     ("--entropy-final", "0", "entropy_final: falls over a frame budget; give --max-frames"),
     ("--gamma", "1.5", "gamma: must be in [0, 1], got 1.5"),
+    ("--turn-penalty", "-0.1", "turn_penalty: must be finite and not negative, got -0.1"),
+    ("--turn-penalty", "nan", "turn_penalty: must be finite and not negative, got nan"),
     ("--max-grad-norm", "nan", "max_grad_norm: must be finite and positive"),
     ("--sync-interval", "inf", "sync_interval: must be finite and positive"),
     ("--rebalance", "nan", "rebalance: must be a success rate in (0, 1]"),
