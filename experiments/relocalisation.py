@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import math
 import sys
@@ -46,7 +47,16 @@ def dense_database(trained, backend: str = "auto", batch: int = 512) -> tuple[np
 def walk_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int, seed: int,
                 backend: str = "auto", views: str = "lattice", settings=None) -> dict:
     """Per walk and step, the position (m) and heading (°) errors of dead reckoning and of re-localisation
-    (``views``: the database of the run's lattice views, or of the denser views; ``settings``: the relocaliser's)."""
+    (``views``: the database of the run's lattice views, or of the denser views; ``settings``: the relocaliser's)
+    → their summary (:func:`summarise`)."""
+    return sweep_errors(run, noise, multiplier, walks, steps, seed, backend, views, [settings])[0]
+
+
+def sweep_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int, seed: int,
+                 backend: str = "auto", views: str = "lattice", sweep=(None,)) -> list[dict]:
+    """:func:`walk_errors` for each of the relocaliser's ``sweep`` of settings over the same walks: a walk (its
+    commands, true poses, views and odometry) does not depend on the belief, so it is walked and embedded once
+    and each setting's belief is replayed along it."""
     from distnav.env import NavEnv
     from distnav.nav.database import load_database
     from distnav.runs import RunDir, open_run
@@ -55,18 +65,20 @@ def walk_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int
 
     trained = open_run(run)
     if views == "dense":
-        relocaliser = Relocaliser(*dense_database(trained, backend), settings)
+        database = dense_database(trained, backend)
     else:
-        database = load_database(RunDir(run).embeddings)
-        relocaliser = Relocaliser(database.embeddings, database.poses, settings)
+        loaded = load_database(RunDir(run).embeddings)
+        database = (loaded.embeddings, loaded.poses)
+    relocalisers = [Relocaliser(*database, settings) for settings in sweep]
     env = NavEnv(trained.world.task, world=trained.world, start="random", cache=False, backend=backend,
                  motion="continuous", actuation_noise=noise, noise_multiplier=multiplier, max_episode_steps=10 * steps)
     rng = np.random.default_rng(seed)
-    errors = {k: np.zeros((walks, steps)) for k in ("dr_m", "dr_deg", "rl_m", "rl_deg")}
-    accepted = 0
+    errors = [{k: np.zeros((walks, steps)) for k in ("dr_m", "dr_deg", "rl_m", "rl_deg")} for _ in sweep]
+    accepted = [0] * len(sweep)
     for w in range(walks):
         obs, info = env.reset(seed=seed + w)
-        reckoned = corrected = tuple(info["pose"])
+        reckoned = tuple(info["pose"])
+        corrected = [reckoned] * len(sweep)
         for t in range(steps):
             obs, _, terminated, truncated, info = env.step(int(rng.choice(3, p=[0.6, 0.2, 0.2])))
             dx, dy, dtheta = (float(v) for v in obs["last_action"])
@@ -74,17 +86,23 @@ def walk_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int
             reckoned = dead_reckon(reckoned, odometry)
             with torch.no_grad():
                 embedding = trained.models.embed(obs["image"][None]).numpy()[0]
-            fixed, moved = relocaliser.correct(embedding, np.asarray(dead_reckon(corrected, odometry)))
-            corrected, accepted = (float(fixed[0]), float(fixed[1]), float(fixed[2])), accepted + int(moved)
             truth = info["pose"]
-            for name, pose in (("dr", reckoned), ("rl", corrected)):
-                errors[f"{name}_m"][w, t] = math.hypot(pose[0] - truth[0], pose[1] - truth[1])
-                errors[f"{name}_deg"][w, t] = abs(math.degrees(math.remainder(pose[2] - truth[2], 2 * math.pi)))
+            for i, relocaliser in enumerate(relocalisers):
+                fixed, moved = relocaliser.correct(embedding, np.asarray(dead_reckon(corrected[i], odometry)))
+                corrected[i], accepted[i] = (float(fixed[0]), float(fixed[1]), float(fixed[2])), accepted[i] + int(moved)
+                for name, pose in (("dr", reckoned), ("rl", corrected[i])):
+                    errors[i][f"{name}_m"][w, t] = math.hypot(pose[0] - truth[0], pose[1] - truth[1])
+                    errors[i][f"{name}_deg"][w, t] = abs(math.degrees(math.remainder(pose[2] - truth[2], 2 * math.pi)))
     env.close()
-    tail = max(1, steps // 5)
+    return [summarise(e, a / (walks * steps)) for e, a in zip(errors, accepted)]
+
+
+def summarise(errors: dict[str, np.ndarray], accepted_share: float) -> dict:
+    """(walks, steps) error arrays → their medians at the last step and over the last fifth of the steps."""
+    tail = max(1, next(iter(errors.values())).shape[1] // 5)
     summary = {f"{k}_median_last": float(np.median(v[:, -1])) for k, v in errors.items()}
     summary |= {f"{k}_median_last_fifth": float(np.median(v[:, -tail:])) for k, v in errors.items()}
-    summary["accepted_share"] = accepted / (walks * steps)
+    summary["accepted_share"] = accepted_share
     return summary
 
 
@@ -99,26 +117,40 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--views", choices=["lattice", "dense"], default="lattice",
                    help="the database: the run's (its lattice views, embeddings.h5) or the denser views "
                         "(distnav.world.views), embedded by the run's encoder")
-    p.add_argument("--heading-weight", type=float, default=None,
+    p.add_argument("--heading-weight", type=float, nargs="+", default=None,
                    help="the relocaliser's heading_weight [default: RelocaliseSettings']; a dense database's "
                         "headings are 22.5° apart, not 90°")
+    p.add_argument("--weight", type=float, nargs="+", default=None,
+                   help="the relocaliser's weight: how far a match moves the position [default: RelocaliseSettings']")
+    p.add_argument("--k", type=int, nargs="+", default=None, help="the matches a correction averages")
+    p.add_argument("--temperature", type=float, nargs="+", default=None,
+                   help="the softmax temperature over the matches' similarities")
     p.add_argument("--out", type=Path, required=True, help="the JSON to write")
     args = p.parse_args(argv)
     from distnav.runs import this_machine
     from distnav_runtime.relocalise import RelocaliseSettings
 
-    settings = RelocaliseSettings() if args.heading_weight is None else \
-        RelocaliseSettings(heading_weight=args.heading_weight)
+    given = {name: values for name in ("heading_weight", "weight", "k", "temperature")
+             if (values := getattr(args, name)) is not None}
+    sweep = [RelocaliseSettings(**dict(zip(given, combination))) for combination in itertools.product(*given.values())]
     start = time.perf_counter()
-    summary = walk_errors(args.run, args.noise, args.noise_multiplier, args.walks, args.steps, args.seed,
-                          views=args.views, settings=settings)
+    summaries = sweep_errors(args.run, args.noise, args.noise_multiplier, args.walks, args.steps, args.seed,
+                             views=args.views, sweep=sweep)
     record = {"run": str(args.run), "noise": args.noise, "noise_multiplier": args.noise_multiplier,
-              "walks": args.walks, "steps": args.steps, "seed": args.seed, "views": args.views,
-              "relocalise": dataclasses.asdict(settings), "errors": summary,
-              "seconds": round(time.perf_counter() - start, 1), "machine": this_machine()}
+              "walks": args.walks, "steps": args.steps, "seed": args.seed, "views": args.views}
+    if len(sweep) == 1:  # one setting: the record as it always was
+        record |= {"relocalise": dataclasses.asdict(sweep[0]), "errors": summaries[0]}
+    else:  # several, walked together: one entry each
+        record["sweep"] = [{"relocalise": dataclasses.asdict(s), "errors": e} for s, e in zip(sweep, summaries)]
+    record |= {"seconds": round(time.perf_counter() - start, 1), "machine": this_machine()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(args.out, lambda tmp: tmp.write_text(json.dumps(record, indent=1) + "\n"))
-    print(json.dumps(record["errors"], indent=1))
+    for entry in record.get("sweep", [record]):
+        e = entry["errors"]
+        changed = {k: v for k, v in entry["relocalise"].items() if v != getattr(RelocaliseSettings(), k)}
+        print(f"{changed or 'defaults'}: position {e['rl_m_median_last']:.3f} m (last fifth "
+              f"{e['rl_m_median_last_fifth']:.3f}), heading {e['rl_deg_median_last']:.1f} deg; dead reckoning "
+              f"{e['dr_m_median_last']:.3f} m, {e['dr_deg_median_last']:.1f} deg")
     print(f"wrote {args.out}")
     return 0
 
