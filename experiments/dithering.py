@@ -29,25 +29,46 @@ KEYS = ("trials", "successes", "spl", "spl_metres", "avg_length", "avg_turns", "
 """What a row keeps of the evaluation's summary."""
 
 
-def turn_counts(taken: list[int] | np.ndarray) -> dict[str, int]:
+SWITCH_WINDOW = 5
+"""A turn counts as after a switch when it comes within this many actions of the step whose head changed."""
+
+
+def turn_counts(taken: list[int] | np.ndarray, selected=None, true_regions=None) -> dict[str, int | None]:
     """One trial's actions → its turns (all; in the first ten, the last ten), left and right turns, reversals
-    (a turn undone by the next action) and same-way double turns."""
+    (a turn undone by the next action) and same-way double turns; with the region whose head chose each action
+    (``selected``) and the region the robot stood in (``true_regions``), also the head switches, the turns within
+    :data:`SWITCH_WINDOW` actions of a switch, and the turns a head chose outside its region (None without them)."""
     actions = [int(a) for a in taken]
     turns = [i for i, a in enumerate(actions) if a in TURNS]
     pairs = list(zip(actions, actions[1:]))
-    return {"turns": len(turns), "turns_first10": sum(i < 10 for i in turns),
-            "turns_last10": sum(i >= len(actions) - 10 for i in turns),
-            "left": actions.count(LEFT), "right": actions.count(RIGHT),
-            "reversals": sum(pair in ((LEFT, RIGHT), (RIGHT, LEFT)) for pair in pairs),
-            "double_turns": sum(pair in ((LEFT, LEFT), (RIGHT, RIGHT)) for pair in pairs)}
+    counts: dict[str, int | None] = {
+        "turns": len(turns), "turns_first10": sum(i < 10 for i in turns),
+        "turns_last10": sum(i >= len(actions) - 10 for i in turns),
+        "left": actions.count(LEFT), "right": actions.count(RIGHT),
+        "reversals": sum(pair in ((LEFT, RIGHT), (RIGHT, LEFT)) for pair in pairs),
+        "double_turns": sum(pair in ((LEFT, LEFT), (RIGHT, RIGHT)) for pair in pairs),
+        "switches": None, "turns_after_switch": None, "turns_off_region": None}
+    if selected is not None and len(selected) == len(actions):
+        heads = [int(r) for r in selected]
+        switches = [i for i in range(1, len(heads)) if heads[i] != heads[i - 1]]
+        counts["switches"] = len(switches)
+        counts["turns_after_switch"] = sum(any(0 <= i - s < SWITCH_WINDOW for s in switches) for i in turns)
+        if true_regions is not None and len(true_regions) == len(actions):
+            counts["turns_off_region"] = sum(heads[i] != int(true_regions[i]) for i in turns)
+    return counts
 
 
 def per_success(trials) -> dict[str, float | None]:
-    """The mean of :func:`turn_counts` over the successful trials (None without one)."""
-    counts = [turn_counts(t.taken) for t in trials if t.success]
+    """The mean of :func:`turn_counts` over the successful trials (None without one, or where no trial has it)."""
+    counts = [turn_counts(t.taken, getattr(t, "selected", None), getattr(t, "true_regions", None))
+              for t in trials if t.success]
     if not counts:
         return dict.fromkeys(turn_counts([]), None)
-    return {key: float(np.mean([c[key] for c in counts])) for key in counts[0]}
+    means: dict[str, float | None] = {}
+    for key in counts[0]:
+        values = [c[key] for c in counts if c[key] is not None]
+        means[key] = float(np.mean(values)) if values else None
+    return means
 
 
 def study(task: str, runs: list[str], episodes: str) -> dict:
@@ -75,7 +96,7 @@ def _cell(value, spec: str = ".1f") -> str:
 def render(result: dict) -> str:
     """The rows as a markdown table (formatting only)."""
     head = ("| run | image | options | frames | success | SPL | SPL (m) | actions | turns | first 10 | last 10 | "
-            "reversals | double turns | left / right | hits |")
+            "reversals | double turns | left / right | hits | head switches | turns after a switch | turns off the head's region |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for row in result["rows"]:
         s, f = row["per_success"], _cell
@@ -85,7 +106,8 @@ def render(result: dict) -> str:
         lines.append(f"| {row['run']} | {image} | {options} | {f(row['frames'], ',')} | {row['successes']}/{row['trials']} | "
                      f"{f(row['spl'], '.3f')} | {f(row['spl_metres'], '.3f')} | {f(row['avg_length'])} | "
                      f"{f(s['turns'])} | {f(s['turns_first10'])} | {f(s['turns_last10'])} | {f(s['reversals'])} | "
-                     f"{f(s['double_turns'])} | {f(s['left'])} / {f(s['right'])} | {f(row['avg_collisions'])} |")
+                     f"{f(s['double_turns'])} | {f(s['left'])} / {f(s['right'])} | {f(row['avg_collisions'])} | "
+                     f"{f(s.get('switches'))} | {f(s.get('turns_after_switch'))} | {f(s.get('turns_off_region'))} |")
     return "\n".join(lines) + "\n"
 
 
@@ -118,7 +140,9 @@ def write_table(out: Path, result: dict) -> Path:
     text = (f"# Task {result['task']}: where a success's actions go\n\nGenerated by `python -m experiments.dithering` "
             f"from {out.name}: {result['settings']['trials']} episodes ({result['settings'].get('episodes')}), "
             "actions sampled. Per success: actions, turns (in the first ten actions, in the last ten), reversals "
-            "(a turn undone by the next), same-way double turns, left / right turns, hits.\n\n"
+            "(a turn undone by the next), same-way double turns, left / right turns, hits; the regional runs' head "
+            f"switches, the turns within {SWITCH_WINDOW} actions of one, and the turns a head chose outside its "
+            "region.\n\n"
             + render(result) + f"\n{machine.get('cpu', '–')}, {machine.get('cores', '–')} cores.\n")
     path = out.with_suffix(".md")
     atomic_write(path, lambda tmp: tmp.write_text(text))

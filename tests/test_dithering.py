@@ -12,13 +12,25 @@ def test_turns_reversals_and_double_turns_of_one_trial():
     # 12 actions: L R (a reversal) F F L L L (two same-way pairs: a 270° turn for a 90° one) F F F R F.
     taken = [L, R, F, F, L, L, L, F, F, F, R, F]
     assert turn_counts(taken) == {"turns": 6, "turns_first10": 5, "turns_last10": 4, "left": 4, "right": 2,
-                                  "reversals": 1, "double_turns": 2}
+                                  "reversals": 1, "double_turns": 2, "switches": None, "turns_after_switch": None,
+                                  "turns_off_region": None}
+
+
+def test_turns_after_a_head_switch_and_off_the_heads_region():
+    taken = [F, F, L, L, F, F, F, F, F, F, R, F]
+    selected = [0, 0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0]  # switches at action 2 (0 → 1) and at action 8 (1 → 0)
+    where = [0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 0, 0]  # the robot crossed at 3 and back at 10
+    counts = turn_counts(taken, selected, where)
+    # The turns at 2 and 3 lie within 5 actions of the switch at 2; the one at 10 within 5 of the switch at 8.
+    assert counts["switches"] == 2 and counts["turns_after_switch"] == 3
+    assert counts["turns_off_region"] == 1  # at action 2 the head of region 1 turned in region 0
 
 
 def test_only_successes_count_and_a_run_without_one_renders_dashes():
     trials = [SimpleNamespace(success=True, taken=[L, F]), SimpleNamespace(success=True, taken=[F, F, F, R]),
               SimpleNamespace(success=False, taken=[L] * 50)]
     assert per_success(trials)["turns"] == 1.0 and per_success(trials)["left"] == 0.5
+    assert per_success(trials)["switches"] is None  # no selector: the oracle's row
     none = per_success([SimpleNamespace(success=False, taken=[L])])
     assert set(none.values()) == {None}
     row = {"run": "r", "resolution": 32, "trials": 1, "successes": 0, "spl": 0.0, "spl_metres": 0.0,
