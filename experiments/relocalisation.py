@@ -31,9 +31,15 @@ from distnav.io import atomic_write
 
 def dense_database(trained, backend: str = "auto", batch: int = 512) -> tuple[np.ndarray, np.ndarray]:
     """(embeddings, poses) of every view of the denser view cache (distnav.world.views: positions ≤ 0.2 m apart,
-    16 headings), embedded by the run's encoder; the cache is rendered first if missing."""
+    16 headings) by the run's encoder: its ``embeddings-dense.h5`` where `distnav build-db --dense-views` built one
+    (checked against its checkpoint), else embedded here (the cache rendered first if missing)."""
     from tqdm import tqdm
 
+    from distnav.nav.database import load_run_database
+
+    if trained.folder.dense_embeddings.is_file():
+        built = load_run_database(trained, "dense")
+        return np.asarray(built.embeddings, dtype=np.float32), np.asarray(built.poses, dtype=np.float64)
     world = trained.world
     world.ensure_views(backend, progress=True)
     views = world.open_views(backend)
@@ -123,6 +129,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--weight", type=float, nargs="+", default=None,
                    help="the relocaliser's weight: how far a match moves the position [default: RelocaliseSettings']")
     p.add_argument("--k", type=int, nargs="+", default=None, help="the matches a correction averages")
+    p.add_argument("--gate-metres", type=float, nargs="+", default=None,
+                   help="how far from the believed position a view may be to count as a candidate")
+    p.add_argument("--max-spread-metres", type=float, nargs="+", default=None,
+                   help="the matches' largest position spread that still moves the pose")
     p.add_argument("--temperature", type=float, nargs="+", default=None,
                    help="the softmax temperature over the matches' similarities")
     p.add_argument("--out", type=Path, required=True, help="the JSON to write")
@@ -130,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     from distnav.runs import this_machine
     from distnav_runtime.relocalise import RelocaliseSettings
 
-    given = {name: values for name in ("heading_weight", "weight", "k", "temperature")
+    given = {name: values for name in ("heading_weight", "weight", "k", "temperature", "gate_metres", "max_spread_metres")
              if (values := getattr(args, name)) is not None}
     sweep = [RelocaliseSettings(**dict(zip(given, combination))) for combination in itertools.product(*given.values())]
     start = time.perf_counter()
