@@ -544,12 +544,24 @@ class TrainedRun:
         :func:`distnav.train_config.train_options`; [] at the defaults), profile, goals, seed, precision, the frames
         and minutes it trained, the frames of the checkpoint evaluated, and the machine it (last) trained on."""
         machines = (read_run_config(self.run_dir)[2].get("machines") or [None])
-        return {"train_options": train_options(self.train), "profile": self.train.profile, "goals": self.train.goals,
+        options = train_options(self.train) + agent_options(self.world.task, self.train.task)
+        return {"train_options": options, "profile": self.train.profile, "goals": self.train.goals,
                 "seed": self.train.seed, "precision": self.train.precision,
                 "frames": int(self.trained_counters.get("frames", 0)),
                 "kept_frames": int(self.checkpoint.counters.get("frames", 0)),
                 "train_minutes": round(float(self.trained_counters.get("elapsed_s", 0.0)) / 60, 1),
                 "machine": machines[-1]}
+
+
+def agent_options(task: TaskConfig, stock: Any) -> list[str]:
+    """The `distnav train` agent options (``--fov-deg 90.0``) by which a run's ``task`` differs from the ``stock``
+    task it names (the image size is said apart; a task that no longer loads: none known)."""
+    try:
+        base = load_task(stock).agent
+    except (DistnavError, OSError):
+        return []
+    return [f"--{f.name.replace('_', '-')} {getattr(task.agent, f.name)}" for f in dataclasses.fields(base)
+            if f.name != "resolution" and getattr(task.agent, f.name) != getattr(base, f.name)]
 
 
 def open_run(run_dir: str | Path, task: Any = None, precision: str | None = None,

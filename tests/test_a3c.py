@@ -147,3 +147,15 @@ def test_the_entropy_weight_falls_on_a_straight_line_to_entropy_final_at_the_bud
     falling = profile_config("shaped", max_frames=1000, entropy_coef=0.02, entropy_final=0.0)
     assert [falling.entropy_weight(f) for f in (0, 250, 1000, 2000)] == pytest.approx([0.02, 0.015, 0.0, 0.0])
     assert "--entropy-final 0.0" in train_options(falling)
+
+
+def test_a_runs_camera_beside_its_tasks_is_one_of_its_options():
+    import dataclasses
+
+    from distnav.config import load_task
+    from distnav.runs import agent_options
+
+    stock = load_task("1")
+    wide = dataclasses.replace(stock, agent=dataclasses.replace(stock.agent, fov_deg=90.0, resolution=32))
+    assert agent_options(wide, "1") == ["--fov-deg 90.0"]  # the image size is said apart
+    assert agent_options(stock, "1") == [] and agent_options(wide, "no/such/task.yaml") == []
