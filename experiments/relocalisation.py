@@ -60,14 +60,16 @@ def walk_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int
 
 def sweep_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int, seed: int,
                  backend: str = "auto", views: str = "lattice", sweep=(None,)) -> list[dict]:
-    """:func:`walk_errors` for each of the relocaliser's ``sweep`` of settings over the same walks: a walk (its
+    """:func:`walk_errors` for each of the relocaliser's ``sweep`` of settings (RelocaliseSettings; a dict: values
+    replacing the database's defaults, distnav_runtime.relocalise.settings_for; None: those defaults) over the
+    same walks: a walk (its
     commands, true poses, views and odometry) does not depend on the belief, so it is walked and embedded once
     and each setting's belief is replayed along it."""
     from distnav.env import NavEnv
     from distnav.nav.database import load_database
     from distnav.runs import RunDir, open_run
     from distnav.world.motion import dead_reckon
-    from distnav_runtime.relocalise import Relocaliser
+    from distnav_runtime.relocalise import Relocaliser, settings_for
 
     trained = open_run(run)
     if views == "dense":
@@ -75,6 +77,8 @@ def sweep_errors(run: Path, noise: str, multiplier: float, walks: int, steps: in
     else:
         loaded = load_database(RunDir(run).embeddings)
         database = (loaded.embeddings, loaded.poses)
+    base = settings_for(database[1])  # the database's defaults, which the sweep's values replace
+    sweep = [dataclasses.replace(base, **s) if isinstance(s, dict) else s for s in sweep]
     relocalisers = [Relocaliser(*database, settings) for settings in sweep]
     env = NavEnv(trained.world.task, world=trained.world, start="random", cache=False, backend=backend,
                  motion="continuous", actuation_noise=noise, noise_multiplier=multiplier, max_episode_steps=10 * steps)
@@ -100,7 +104,8 @@ def sweep_errors(run: Path, noise: str, multiplier: float, walks: int, steps: in
                     errors[i][f"{name}_m"][w, t] = math.hypot(pose[0] - truth[0], pose[1] - truth[1])
                     errors[i][f"{name}_deg"][w, t] = abs(math.degrees(math.remainder(pose[2] - truth[2], 2 * math.pi)))
     env.close()
-    return [summarise(e, a / (walks * steps)) for e, a in zip(errors, accepted)]
+    return [summarise(e, a / (walks * steps)) | {"settings": dataclasses.asdict(r.settings)}
+            for e, a, r in zip(errors, accepted, relocalisers)]
 
 
 def summarise(errors: dict[str, np.ndarray], accepted_share: float) -> dict:
@@ -142,10 +147,11 @@ def main(argv: list[str] | None = None) -> int:
 
     given = {name: values for name in ("heading_weight", "weight", "k", "temperature", "gate_metres", "max_spread_metres")
              if (values := getattr(args, name)) is not None}
-    sweep = [RelocaliseSettings(**dict(zip(given, combination))) for combination in itertools.product(*given.values())]
+    wanted = [dict(zip(given, combination)) for combination in itertools.product(*given.values())]
     start = time.perf_counter()
     summaries = sweep_errors(args.run, args.noise, args.noise_multiplier, args.walks, args.steps, args.seed,
-                             views=args.views, sweep=sweep)
+                             views=args.views, sweep=wanted)
+    sweep = [RelocaliseSettings(**summary.pop("settings")) for summary in summaries]
     record = {"run": str(args.run), "noise": args.noise, "noise_multiplier": args.noise_multiplier,
               "walks": args.walks, "steps": args.steps, "seed": args.seed, "views": args.views}
     if len(sweep) == 1:  # one setting: the record as it always was
@@ -158,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     for entry in record.get("sweep", [record]):
         e = entry["errors"]
         changed = {k: v for k, v in entry["relocalise"].items() if v != getattr(RelocaliseSettings(), k)}
+        # (against the lattice's defaults: a dense database's own defaults show as changed)
         print(f"{changed or 'defaults'}: position {e['rl_m_median_last']:.3f} m (last fifth "
               f"{e['rl_m_median_last_fifth']:.3f}), heading {e['rl_deg_median_last']:.1f} deg; dead reckoning "
               f"{e['dr_m_median_last']:.3f} m, {e['dr_deg_median_last']:.1f} deg")

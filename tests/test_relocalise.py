@@ -92,3 +92,19 @@ def test_the_gates_buckets_find_exactly_the_rows_a_scan_of_every_row_finds():
         scan &= np.abs(np.pi - np.mod(np.pi - (poses[:, 2] - believed[2]), 2 * np.pi)) <= np.radians(s.gate_degrees)
         assert np.array_equal(relocaliser.candidates(believed), np.flatnonzero(scan))
     assert len(relocaliser.candidates(np.array([np.nan, 0.0, 0.0]))) == 0
+
+
+def test_a_database_of_the_denser_views_gets_their_settings_unless_told_otherwise():
+    from distnav_runtime.relocalise import DENSE_SETTINGS, settings_for
+
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 5, size=(64, 2))
+    lattice = np.c_[np.repeat(xy, 4, axis=0), np.tile(np.radians([0.0, 90.0, 180.0, 270.0]), 64)]
+    dense = np.c_[np.repeat(xy, 16, axis=0), np.tile(np.radians(np.arange(16) * 22.5), 64)]
+    with_extra = np.r_[lattice, np.c_[xy[:8], rng.uniform(0, 2 * np.pi, 8)]]  # build-db --extra: random headings
+    assert settings_for(dense) == DENSE_SETTINGS and DENSE_SETTINGS.heading_weight > 0
+    assert settings_for(lattice) == RelocaliseSettings() == settings_for(with_extra)
+    assert settings_for(dense.astype(np.float32)) == DENSE_SETTINGS  # as an h5 file stores them
+    embeddings = rng.normal(size=(len(dense), 8))
+    assert Relocaliser(embeddings, dense).settings == DENSE_SETTINGS
+    assert Relocaliser(embeddings, dense, RelocaliseSettings()).settings == RelocaliseSettings()

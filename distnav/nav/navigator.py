@@ -122,7 +122,7 @@ class Navigator:
         selector's last :data:`SMOOTH_K` answers unless ``smooth_k`` says otherwise (1: the paper's
         per-frame choice). ``relocalise``: correct the dead-reckoned pose from the run's embedding database
         (``embeddings-dense.h5`` of its denser views where built, else ``embeddings.h5``; checked the same way) with
-        the default :class:`RelocaliseSettings`."""
+        that database's default settings (distnav_runtime.relocalise.settings_for)."""
         trained = run if isinstance(run, TrainedRun) else open_run(run, task)
         models = trained.models
         selector = None

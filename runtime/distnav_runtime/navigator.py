@@ -44,7 +44,7 @@ class Navigator:
                  relocalise: bool | RelocaliseSettings = False):
         """``sample``: draw each action from the policy (as `distnav evaluate` does) instead of the most likely
         one. ``relocalise``: correct the dead-reckoned pose each step from the bundle's embedding database (True:
-        the default :class:`RelocaliseSettings`). Several navigators may share one bundle (its sessions), each its
+        the database's default settings, :func:`~distnav_runtime.relocalise.settings_for`). Several navigators may share one bundle (its sessions), each its
         own robot."""
         self.bundle = bundle
         manifest = bundle.manifest

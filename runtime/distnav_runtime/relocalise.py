@@ -11,13 +11,14 @@ error grows with every command. Every pose of the scene already has an embedding
 3. **Agree, or keep the odometry.** Their positions' spread (the similarity-weighted standard deviation) must be
    under ``max_spread_metres``; otherwise the views disagree and the dead-reckoned pose is kept.
 4. **Blend.** The pose moves ``weight`` of the way to the matches' similarity-weighted mean position; the heading
-   the same way towards their circular mean, by ``heading_weight`` — 0 by default. The database's views lie on
+   the same way towards their circular mean, by ``heading_weight`` — 0 by default over the lattice's views. Those lie on
    the lattice (four headings a cell, plus any off-grid ``--extra`` renders), so their headings are 90° apart:
    pulling a heading towards them drags a robot that has turned 10° off the lattice back onto it, and once its
    belief leaves the gate the matches go wrong (on a synthetic database over 500 steps of the ``robot`` model:
    median 2.7 m off with ``heading_weight`` 0.2, 0.14 m with 0; tests/test_relocalise.py). The heading is the
-   wheels' to keep (they see every turn, distnav.world.motion); a database with views at every heading could
-   correct it too.
+   wheels' to keep there (they see every turn, distnav.world.motion). A database with views at many headings
+   corrects it too: the denser views (distnav.world.views: positions ≤ 0.2 m apart, 16 headings 22.5° apart) do,
+   and a database of them gets :data:`DENSE_SETTINGS` by default (:func:`settings_for`), which pulls it.
 
 Numpy only, as the rest of the runtime: the training stack's navigator and the robot's use the same rule.
 """
@@ -43,6 +44,26 @@ class RelocaliseSettings:
     """Softmax temperature over the candidates' cosine similarities (lower: the best match counts more)."""
 
 
+DENSE_SETTINGS = RelocaliseSettings(max_spread_metres=0.2, heading_weight=0.1, temperature=0.02)
+"""The default over a database of the denser views: sharper weights over the matches, a tighter spread, and the
+heading pulled a tenth of the way. Picked on Task 3 from 32 settings by the median error over the last fifth of
+one set of walks (the robot model at × 1, experiments/results/relocalisation/task3-robot-dense-sweep2.json), then
+measured on other walks with two runs' databases (task3-robot-dense-confirm-s1.json, -s2.json)."""
+
+
+def settings_for(poses: np.ndarray) -> RelocaliseSettings:
+    """The default settings for a database with these (n, 3) poses: :data:`DENSE_SETTINGS` where every view's
+    heading lies on the denser views' 22.5° steps and some off the lattice's 90°, else :class:`RelocaliseSettings`'
+    (a lattice database, with or without off-grid renders at random headings)."""
+    degrees = np.degrees(np.asarray(poses, dtype=np.float64).reshape(-1, 3)[:, 2])
+
+    def on(step: float) -> np.ndarray:
+        r = np.mod(degrees, step)
+        return (r < 1e-2) | (step - r < 1e-2)
+
+    return DENSE_SETTINGS if len(degrees) and on(22.5).all() and not on(90.0).all() else RelocaliseSettings()
+
+
 class Relocaliser:
     """Corrects dead-reckoned poses from an embedding database (see the module docstring)."""
 
@@ -53,7 +74,7 @@ class Relocaliser:
         if len(self.unit) != len(self.poses) or len(self.poses) == 0:
             raise ValueError(f"a database needs as many poses as embeddings, at least one ({len(self.unit)} and "
                              f"{len(self.poses)})")
-        self.settings = settings or RelocaliseSettings()
+        self.settings = settings or settings_for(self.poses)
         # The gate's candidates without a scan of every row: the rows bucketed by position in squares of the
         # gate's radius, so a pose's candidates lie in the 3 × 3 squares around it (a dense database has ~200,000).
         self._size = max(float(self.settings.gate_metres), 1e-6)
