@@ -66,7 +66,7 @@ def per_success(trials) -> dict[str, float | None]:
         return dict.fromkeys(turn_counts([]), None)
     means: dict[str, float | None] = {}
     for key in counts[0]:
-        values = [c[key] for c in counts if c[key] is not None]
+        values = [v for c in counts if (v := c[key]) is not None]
         means[key] = float(np.mean(values)) if values else None
     return means
 
