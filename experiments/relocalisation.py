@@ -50,21 +50,14 @@ def dense_database(trained, backend: str = "auto", batch: int = 512) -> tuple[np
     return out, np.asarray(views.poses, dtype=np.float64)
 
 
-def walk_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int, seed: int,
-                backend: str = "auto", views: str = "lattice", settings=None) -> dict:
-    """Per walk and step, the position (m) and heading (°) errors of dead reckoning and of re-localisation
-    (``views``: the database of the run's lattice views, or of the denser views; ``settings``: the relocaliser's)
-    → their summary (:func:`summarise`)."""
-    return sweep_errors(run, noise, multiplier, walks, steps, seed, backend, views, [settings])[0]
-
-
 def sweep_errors(run: Path, noise: str, multiplier: float, walks: int, steps: int, seed: int,
                  backend: str = "auto", views: str = "lattice", sweep=(None,)) -> list[dict]:
-    """:func:`walk_errors` for each of the relocaliser's ``sweep`` of settings (RelocaliseSettings; a dict: values
-    replacing the database's defaults, distnav_runtime.relocalise.settings_for; None: those defaults) over the
-    same walks: a walk (its
-    commands, true poses, views and odometry) does not depend on the belief, so it is walked and embedded once
-    and each setting's belief is replayed along it."""
+    """Per walk and step, the position (m) and heading (°) errors of dead reckoning and of re-localisation
+    (``views``: the database of the run's lattice views, or of the denser views), for each of the relocaliser's
+    ``sweep`` of settings (RelocaliseSettings; a dict: values replacing the database's defaults,
+    distnav_runtime.relocalise.settings_for; None: those defaults) → one :func:`summarise` each, with the settings
+    used. A walk (its commands, true poses, views and odometry) does not depend on the belief, so it is walked and
+    embedded once and each setting's belief is replayed along it."""
     from distnav.env import NavEnv
     from distnav.nav.database import load_database
     from distnav.runs import RunDir, open_run
@@ -129,10 +122,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="the database: the run's (its lattice views, embeddings.h5) or the denser views "
                         "(distnav.world.views), embedded by the run's encoder")
     p.add_argument("--heading-weight", type=float, nargs="+", default=None,
-                   help="the relocaliser's heading_weight [default: RelocaliseSettings']; a dense database's "
-                        "headings are 22.5° apart, not 90°")
+                   help="the relocaliser's heading_weight; each option left out keeps the database's default "
+                        "(distnav_runtime.relocalise.settings_for: a dense database's headings are 22.5° apart, not 90°)")
     p.add_argument("--weight", type=float, nargs="+", default=None,
-                   help="the relocaliser's weight: how far a match moves the position [default: RelocaliseSettings']")
+                   help="the relocaliser's weight: how far a match moves the position")
     p.add_argument("--k", type=int, nargs="+", default=None, help="the matches a correction averages")
     p.add_argument("--gate-metres", type=float, nargs="+", default=None,
                    help="how far from the believed position a view may be to count as a candidate")
