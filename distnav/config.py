@@ -425,10 +425,9 @@ class EnvOptions:
         for name, (value, allowed) in choices.items():
             if value not in allowed:
                 raise ConfigError(f"{key_path(where, name)}: {value!r} is not one of {', '.join(map(repr, allowed))}")
-        if not (math.isfinite(self.reward_shaping) and self.reward_shaping >= 0):
-            raise ConfigError(f"{key_path(where, 'reward_shaping')}: must be finite and not negative, got {self.reward_shaping}")
-        if not (math.isfinite(self.turn_penalty) and self.turn_penalty >= 0):
-            raise ConfigError(f"{key_path(where, 'turn_penalty')}: must be finite and not negative, got {self.turn_penalty}")
+        for name in ("reward_shaping", "turn_penalty"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ConfigError(f"{key_path(where, name)}: must be finite and not negative, got {getattr(self, name)}")
         for name in ("entry_starts", "inside_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:  # NaN fails this too
                 raise ConfigError(f"{key_path(where, name)}: must lie in [0, 1], got {getattr(self, name)}")
