@@ -94,7 +94,7 @@ ROWS: tuple[Row, ...] = (
     noise_row("real", "robot-1", "on the lattice", 2),
     noise_row("real", "robot-1", "under gaussian noise", 2),
     Row("3", "regional, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/regional-s1"),
-    Row("3", "regional, sparse, seed 2 (6M frames: the lobby's head not learnt)", "table2", "task3.json",
+    Row("3", "regional, sparse, seed 2 (its best validation's weights, `best.pt`; stopped by hand)", "table2", "task3.json",
         "runs/reproduce/task3/sparse/regional-s2"),
     Row("3", "A3C, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s1"),
     Row("1, any goal", "regional, no decoder, A3C (`--algo a3c`), seed 3", "anygoal", "anygoal/task1-episodes.json",
