@@ -90,25 +90,64 @@ def condition_json(results: Path, task: str, condition: Condition) -> Path:
     return Path(results) / f"task{task}-{condition.name}.json"
 
 
-ANYGOAL_TASK = "1"
-"""The any-goal part's task: Task 1's three regions, from any cell to any cell (the any-goal demo's run)."""
-ANYGOAL_BUDGET = "1000000"
-"""Its runs' frame budget: the any-goal demo's."""
-ANYGOAL_EPISODES = 200
-"""Its fixed evaluation episodes (`distnav episodes --count 200 --seed 0`), the same for every run and condition."""
 ANYGOAL_CONDITIONS = (Condition("gaussian", 1.0), Condition("gaussian", 1.0, True), Condition("robot", 1.0),
                       Condition("robot", 1.0, True))
 """Each with dead reckoning alone and re-localised: the heads read the goal relative to the pose they believe."""
 
 
-def anygoal_study() -> list[RunSpec]:
-    """The any-goal runs: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs
-    learnt with when the study's were trained), on the lattice and under gaussian noise."""
-    return [RunSpec(ANYGOAL_TASK, "shaped", "regional-noaux", 1, ROOT, "any", ("--goals", "any", "--algo", "a3c")),
-            RunSpec(ANYGOAL_TASK, "shaped", "regional-noaux", 1, ROOT, f"any-{NOISE_VARIANT}",
-                    ("--goals", "any", "--algo", "a3c", *NOISE_TRAINING))]
+@dataclass(frozen=True)
+class AnyGoalRun:
+    """One run of the any-goal part: its folder, the frames it trains, whether it trained under noise (gaussian × 1),
+    and how it is trained: a reproduce RunSpec (``spec``), or the `python -m experiments.anygoal` arguments of an
+    any-goal study run (``anygoal_args``, which name the same folder)."""
+
+    path: Path
+    budget: str
+    noise: bool
+    spec: RunSpec | None = None
+    anygoal_args: tuple[str, ...] = ()
 
 
-def anygoal_json(results: Path, condition: Condition) -> Path:
-    return Path(results) / f"task{ANYGOAL_TASK}-any-{condition.name}.json"
+@dataclass(frozen=True)
+class AnyGoalPart:
+    """The any-goal part of one task: its runs over the task's fixed episodes (start and goal anywhere, drawn once
+    by `distnav episodes --seed 0`), under each of :data:`ANYGOAL_CONDITIONS`."""
 
+    task: str
+    episodes: int
+    episodes_path: Path
+    runs: tuple[AnyGoalRun, ...]
+    target: tuple[float, float] | None = None
+    """Issue 43's any-goal target (success, SPL (m)) of a run trained under noise at gaussian × 1; None: none set."""
+
+    def json(self, results: Path, condition: Condition) -> Path:
+        return Path(results) / f"task{self.task}-any-{condition.name}.json"
+
+
+def _spec_run(spec: RunSpec, budget: str, noise: bool) -> AnyGoalRun:
+    return AnyGoalRun(spec.path, budget, noise, spec=spec)
+
+
+def _anygoal_run(task: str, variant: str, budget: str, extra: str, noise: bool) -> AnyGoalRun:
+    """An any-goal study run (experiments.anygoal's folder naming: regional, shaped, distance and bearing, seed 1)."""
+    return AnyGoalRun(Path("runs/anygoal") / f"task{task}" / "shaped" / f"regional-any-polar-{variant}-s1", budget,
+                      noise, anygoal_args=("--tasks", task, "--methods", "regional", "--budget", budget,
+                                           "--variant", variant, "--train-extra", extra))
+
+
+ANYGOAL_PARTS = (
+    AnyGoalPart("1", 200, ROOT / "task1" / "episodes-200-s0.json.gz", (
+        _spec_run(RunSpec("1", "shaped", "regional-noaux", 1, ROOT, "any", ("--goals", "any", "--algo", "a3c")),
+                  "1000000", False),
+        _spec_run(RunSpec("1", "shaped", "regional-noaux", 1, ROOT, f"any-{NOISE_VARIANT}",
+                          ("--goals", "any", "--algo", "a3c", *NOISE_TRAINING)), "1000000", True))),
+    AnyGoalPart("3", 500, Path("runs/anygoal/episodes/task3-500-s0.json.gz"), (
+        _anygoal_run("3", "ppo-2p5M", "2500000", "--no-aux --algo ppo", False),
+        _anygoal_run("3", "ppo-gauss-5M", "5000000", "--no-aux --algo ppo " + " ".join(NOISE_TRAINING), True)),
+        target=(0.85, 0.6)),
+)
+"""Task 1: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs learnt with
+when the study's were trained), 1,000,000 frames (the any-goal demo's), on the lattice and under gaussian noise.
+Task 3: the any-goal study's run at `distnav train --goals any`'s defaults (2,500,000 frames, the any-goal report's
+default row) and its twin trained under gaussian noise on twice its frames (issue 43's bound), over the any-goal
+study's 500 episodes (experiments.anygoal draws the same file)."""

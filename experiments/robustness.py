@@ -1,7 +1,8 @@
 """The robustness study (issue 43): route policies trained on the lattice and trained under noise, evaluated under
 continuous motion with actuation and odometry noise (distnav.world.motion), regional against A3C, on Tasks 1 and 2
-and the real environment (beside the paper's real robot, Table III); and an any-goal run of Task 1 (goals relative
-to the robot, read from its dead-reckoned pose) with and without re-localisation.
+and the real environment (beside the paper's real robot, Table III); and the any-goal runs of Tasks 1 and 3 (goals
+relative to the robot, read from its dead-reckoned pose; trained on the lattice and under gaussian noise) with and
+without re-localisation.
 
 The study is a spec and the reproduce engine: the runs are the reproduce matrix's (``runs/reproduce``: the lattice
 rows of REPORT.md, the ``<profile>-gaussian`` variant trained with ``--motion continuous --actuation-noise
@@ -15,6 +16,7 @@ checkpoint, the selector and the settings are the same (:func:`experiments.repro
     python -m experiments.robustness --stages report
     python -m experiments.robustness --stages train           # train the noise runs first (1.6-1.7M frames each)
     python -m experiments.robustness --tasks 1 --conditions gaussian-1 --no-anygoal   # one column of one task
+    python -m experiments.robustness --no-routes --anygoal-tasks 3 --stages train evaluate report  # ~1 h here
 
 A run trained under noise is a reproduce variant; the train stage runs (and resumes) them:
 
@@ -30,22 +32,22 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from experiments import reproduce
+from distnav.runs import RunDir
+from experiments import anygoal, reproduce
 from experiments.commands import distnav
-from experiments.common import exit_status, run_stages
-from experiments.conditions import (ANYGOAL_BUDGET, ANYGOAL_CONDITIONS, ANYGOAL_EPISODES, ANYGOAL_TASK, BUDGETS,
-                                   CONDITIONS, NOISE_VARIANT, ROOT, SEEDS, VIEWS_TRAINING, anygoal_json, anygoal_study,
-                                   condition_json, study)
-from experiments.matrix import RESULTS, RunSpec
+from experiments.common import exit_status, run_stages, selector_of
+from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_PARTS, BUDGETS, CONDITIONS, NOISE_VARIANT, SEEDS,
+                                   VIEWS_TRAINING, AnyGoalPart, AnyGoalRun, condition_json, study)
+from experiments.matrix import RESULTS
 from experiments.report.robustness import write_robustness_report
 
 OUT = RESULTS / "robustness"
 STAGES = ("train", "evaluate", "report")
 
 
-def finished(spec: RunSpec, budget: str) -> bool:
-    """Whether ``spec`` has trained its frame ``budget`` (a run still training is not evaluated)."""
-    done = reproduce.trained_frames(spec.path)
+def finished(run: Path, budget: str) -> bool:
+    """Whether the run in folder ``run`` has trained its frame ``budget`` (a run still training is not evaluated)."""
+    done = reproduce.trained_frames(run)
     return done is not None and done >= int(budget)
 
 
@@ -54,7 +56,7 @@ def evaluate(task: str, trials: int, results: Path, only: tuple[str, ...] | None
     their budget and have not been evaluated under it with this checkpoint and selector (the reproduce engine's
     rule), merged into its JSON."""
     results.mkdir(parents=True, exist_ok=True)
-    trained = [(spec, conditions) for spec, conditions in study(task) if finished(spec, BUDGETS[task])]
+    trained = [(spec, conditions) for spec, conditions in study(task) if finished(spec.path, BUDGETS[task])]
     for spec, _ in trained:
         reproduce.build_db(spec)  # its selector, unless one newer than its checkpoint is there
     for condition in CONDITIONS:
@@ -80,39 +82,53 @@ def evaluate_into(out: Path, todo: list[Path], what: str, args: list[str]) -> No
     reproduce.distnav_merged(out, *args, finish=reproduce.fingerprint_stamp(todo))
 
 
-def episodes_file() -> Path:
-    """The any-goal part's fixed episodes (drawn once, `distnav episodes`; derived, so under runs/)."""
-    path = ROOT / f"task{ANYGOAL_TASK}" / f"episodes-{ANYGOAL_EPISODES}-s0.json.gz"
+def episodes_file(part: AnyGoalPart) -> Path:
+    """The part's fixed episodes (drawn once, `distnav episodes`; derived, so under runs/)."""
+    path = part.episodes_path
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
-        distnav("episodes", "--task", ANYGOAL_TASK, "--count", str(ANYGOAL_EPISODES), "--seed", "0",
-                "--out", str(path))
+        distnav("episodes", "--task", part.task, "--count", str(part.episodes), "--seed", "0", "--out", str(path))
     return path
 
 
-def evaluate_anygoal(results: Path) -> None:
-    """The any-goal runs over the fixed episodes under each of :data:`ANYGOAL_CONDITIONS`, kept like the routes'."""
-    runs = [spec for spec in anygoal_study() if finished(spec, ANYGOAL_BUDGET)]
-    if not runs:
-        print(f"task {ANYGOAL_TASK} any goal: no run has trained its budget yet", flush=True)
-        return
-    results.mkdir(parents=True, exist_ok=True)
-    for spec in runs:
-        reproduce.build_db(spec)
-    episodes = episodes_file()
-    for condition in ANYGOAL_CONDITIONS:
-        out = anygoal_json(results, condition)
-        settings = condition.settings(ANYGOAL_EPISODES, episodes=str(episodes)).recorded()
-        todo = reproduce.runs_to_evaluate(out, [spec.path for spec in runs], settings)
-        evaluate_into(out, todo, f"task {ANYGOAL_TASK} any goal, {condition.name}",
-                      ["evaluate", "--task", ANYGOAL_TASK, "--episodes", str(episodes), "--no-references",
-                       *condition.options()])
+def evaluate_anygoal(results: Path, parts: tuple[AnyGoalPart, ...] = ANYGOAL_PARTS) -> None:
+    """Each part's trained runs over its fixed episodes under each of :data:`ANYGOAL_CONDITIONS`, kept like the
+    routes'."""
+    for part in parts:
+        runs = [run for run in part.runs if finished(run.path, run.budget)]
+        if not runs:
+            print(f"task {part.task} any goal: no run has trained its budget yet", flush=True)
+            continue
+        results.mkdir(parents=True, exist_ok=True)
+        for run in runs:
+            build_anygoal_db(run)
+        episodes = episodes_file(part)
+        for condition in ANYGOAL_CONDITIONS:
+            out = part.json(results, condition)
+            settings = condition.settings(part.episodes, episodes=str(episodes)).recorded()
+            todo = reproduce.runs_to_evaluate(out, [run.path for run in runs], settings)
+            evaluate_into(out, todo, f"task {part.task} any goal, {condition.name}",
+                          ["evaluate", "--task", part.task, "--episodes", str(episodes), "--no-references",
+                           *condition.options()])
 
 
-def train_anygoal() -> None:
-    for spec in anygoal_study():
-        reproduce.train(spec, ANYGOAL_BUDGET, reproduce.RESOLUTION)
-        reproduce.build_db(spec)
+def build_anygoal_db(run: AnyGoalRun) -> None:
+    """The run's selector and database (a reproduce run by its engine's rule; an any-goal study run by that
+    study's: built once, where missing)."""
+    if run.spec is not None:
+        reproduce.build_db(run.spec)
+    elif not RunDir(run.path).selector.is_file():
+        distnav("build-db", "--run", str(run.path), "--selector", selector_of("shaped"))
+
+
+def train_anygoal(parts: tuple[AnyGoalPart, ...] = ANYGOAL_PARTS) -> None:
+    for part in parts:
+        for run in part.runs:
+            if run.spec is not None:
+                reproduce.train(run.spec, run.budget, reproduce.RESOLUTION)
+            else:
+                anygoal.main([*run.anygoal_args, "--stages", "train"])
+            build_anygoal_db(run)
 
 
 def train(task: str) -> None:
@@ -131,25 +147,33 @@ def main(argv: list[str] | None = None) -> int:
                    help="evaluate the routes under these conditions only (default: every one; a failing trial under "
                         "the robot model takes all 1,000 steps, so one such condition can take most of an hour)")
     p.add_argument("--no-anygoal", dest="anygoal", action="store_false",
-                   help=f"leave out the any-goal part (Task {ANYGOAL_TASK}, with and without re-localisation)")
+                   help="leave out the any-goal part (Tasks " + " and ".join(p.task for p in ANYGOAL_PARTS)
+                        + ", with and without re-localisation)")
+    p.add_argument("--no-routes", dest="routes", action="store_false",
+                   help="leave out the route part (--tasks): the any-goal part alone")
+    p.add_argument("--anygoal-tasks", nargs="+", default=[part.task for part in ANYGOAL_PARTS],
+                   choices=[part.task for part in ANYGOAL_PARTS],
+                   help="the any-goal part's tasks (default: every one; Task 3's noise run trains 5,000,000 frames)")
     p.add_argument("--stages", nargs="+", default=["evaluate", "report"], choices=STAGES,
                    help="what to do (default: evaluate report; train trains the noise runs)")
     args = p.parse_args(argv)
+    anygoal_parts = tuple(part for part in ANYGOAL_PARTS if part.task in args.anygoal_tasks)
+
     def each(stage: Callable[[str], None]) -> Callable[[], None]:
         def every_task() -> None:
-            for task in args.tasks:
+            for task in args.tasks if args.routes else ():
                 stage(task)
         return every_task
 
     def train_all() -> None:
         each(train)()
         if args.anygoal:
-            train_anygoal()
+            train_anygoal(anygoal_parts)
 
     def evaluate_all() -> None:
         each(lambda task: evaluate(task, args.trials, args.results, args.conditions and tuple(args.conditions)))()
         if args.anygoal:
-            evaluate_anygoal(args.results)
+            evaluate_anygoal(args.results, anygoal_parts)
 
     status = exit_status("robustness", lambda: run_stages(args.stages, {"train": train_all, "evaluate": evaluate_all}))
     if status:

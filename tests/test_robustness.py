@@ -100,12 +100,13 @@ ANY_NOISY = "runs/reproduce/task1/shaped-any-gaussian/regional-noaux-s1"
 def test_the_any_goal_part_runs_its_episodes_with_and_without_relocalisation(tmp_path, monkeypatch):
     calls = []
     episodes = tmp_path / "episodes.json.gz"
-    monkeypatch.setattr(robustness, "episodes_file", lambda: episodes)
+    task1 = conditions.ANYGOAL_PARTS[0]
+    monkeypatch.setattr(robustness, "episodes_file", lambda part: episodes)
     monkeypatch.setattr(robustness.reproduce, "trained_frames", lambda run: {ANY: 1_000_320}.get(str(run)))
     monkeypatch.setattr(robustness.reproduce, "build_db", lambda spec: None)
     monkeypatch.setattr(robustness.reproduce, "fingerprint", lambda run: "same")
     monkeypatch.setattr(robustness.reproduce, "distnav_merged", lambda out, *args, finish: calls.append((out, args)))
-    robustness.evaluate_anygoal(tmp_path)
+    robustness.evaluate_anygoal(tmp_path)  # Task 3's runs are not trained here: only Task 1's is evaluated
     assert [out.name for out, _ in calls] == ["task1-any-gaussian-1.json", "task1-any-gaussian-1-relocalised.json",
                                               "task1-any-robot-1.json", "task1-any-robot-1-relocalised.json"]
     for out, args in calls:
@@ -113,9 +114,52 @@ def test_the_any_goal_part_runs_its_episodes_with_and_without_relocalisation(tmp
         assert ("--relocalise" in args) == out.name.endswith("relocalised.json")
     folder = tmp_path / "robustness"
     for condition in conditions.ANYGOAL_CONDITIONS:
-        write(conditions.anygoal_json(folder, condition), {}, row(ANY, 150 + 30 * condition.relocalise),
-              row(ANY_NOISY, 160))
+        write(task1.json(folder, condition), {}, row(ANY, 150 + 30 * condition.relocalise), row(ANY_NOISY, 160))
     text = write_robustness_report(folder).read_text()
     assert "## Task 1, any goal: dead reckoning and re-localisation" in text
     assert "| regional-noaux | lattice | 1,700,800 | 24.4 | 150/200 · 0.90 · 1.2 | 180/200 · 0.90 · 1.2 |" in text
     assert f"{ANY} at robot-1: 75.0 % by dead reckoning, 90.0 % re-localised" in text
+    assert "## Task 3, any goal" not in text and "the target of" not in text.split("## Task 1, any goal")[1]
+
+
+TASK3_LATTICE = "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"
+TASK3_NOISY = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"
+
+
+def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_target(tmp_path, monkeypatch):
+    task3 = conditions.ANYGOAL_PARTS[1]
+    assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_NOISY]
+    trained = []
+    monkeypatch.setattr(robustness.anygoal, "main", lambda argv: trained.append(argv))
+    monkeypatch.setattr(robustness, "build_anygoal_db", lambda run: None)
+    robustness.train_anygoal((task3,))
+    noisy = trained[1]
+    assert noisy[noisy.index("--budget") + 1] == "5000000" and noisy[-2:] == ["--stages", "train"]
+    assert "--motion continuous --actuation-noise gaussian" in noisy[noisy.index("--train-extra") + 1]
+    # the folder the any-goal study trains into is the one the part evaluates
+    args = robustness.anygoal.parse_args(noisy)
+    assert str(robustness.anygoal.run_dir("3", "shaped", "regional", args.seed, args.goal_frame, args.goal_format,
+                                          args.variant)) == TASK3_NOISY
+    folder = tmp_path / "robustness"
+    for condition in conditions.ANYGOAL_CONDITIONS:
+        write(task3.json(folder, condition), {},
+              row(TASK3_LATTICE, 300, 500, frames=2_511_872), row(TASK3_NOISY, 440, 500, frames=5_001_000))
+    text = write_robustness_report(folder).read_text()
+    assert "## Task 3, any goal: dead reckoning and re-localisation" in text
+    assert "| regional-any-polar-ppo-gauss-5M | gaussian × 1 | 5,001,000 |" in text
+    assert (f"{TASK3_NOISY} at gaussian-1: 88.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: meets the target "
+            "of ≥ 85 % and SPL (m) ≥ 0.6") in text
+    write(task3.json(folder, conditions.TARGET), {}, row(TASK3_LATTICE, 300, 500, frames=2_511_872),
+          row(TASK3_NOISY, 400, 500, frames=5_001_000))
+    assert "80.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: misses" in write_robustness_report(folder).read_text()
+
+
+def test_no_routes_and_anygoal_tasks_pick_the_any_goal_part_alone(monkeypatch):
+    seen = []
+    monkeypatch.setattr(robustness, "evaluate", lambda *args: seen.append(("route", args[0])))
+    monkeypatch.setattr(robustness, "evaluate_anygoal", lambda results, parts: seen.append(("any", *[p.task for p in parts])))
+    assert robustness.main(["--no-routes", "--anygoal-tasks", "3", "--stages", "evaluate"]) == 0
+    assert seen == [("any", "3")]
+    seen.clear()
+    assert robustness.main(["--tasks", "2", "--no-anygoal", "--stages", "evaluate"]) == 0
+    assert seen == [("route", "2")]

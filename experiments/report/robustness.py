@@ -12,8 +12,8 @@ from pathlib import Path
 from experiments.matrix import RESULTS, run_parts
 from experiments.report.claims import PAPER_TABLE_III
 from experiments.report.load import commit, machine, read_json, read_results
-from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_TASK, BASELINE_CONDITIONS, BUDGETS, CONDITIONS,
-                                   NOISE_VARIANT, SEEDS, TARGET, Condition, anygoal_json)
+from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_PARTS, BASELINE_CONDITIONS, BUDGETS, CONDITIONS,
+                                   NOISE_VARIANT, SEEDS, TARGET, AnyGoalPart, AnyGoalRun, Condition)
 
 TARGET_SUCCESS = 0.95
 """Issue 43's route target: trained with noise, at the gaussian model's multiplier 1, over 200 trials."""
@@ -152,36 +152,58 @@ def task_lines(results: Path, task: str, rows: list[Row]) -> list[str]:
     return lines
 
 
-def anygoal_lines(results: Path) -> list[str]:
-    """The any-goal part: each run over the fixed episodes under each condition, dead reckoning alone and
-    re-localised side by side; [] without results."""
+def anygoal_lines(results: Path, part: AnyGoalPart) -> list[str]:
+    """One task's any-goal part: each run over the fixed episodes under each condition, dead reckoning alone and
+    re-localised side by side, and the part's target; [] without results."""
     by_run: dict[str, dict[str, dict]] = {}
     for condition in ANYGOAL_CONDITIONS:
-        data = read_json(anygoal_json(results, condition))
+        data = read_json(part.json(results, condition))
         for entry in (data or {}).get("runs", {}).values():
             by_run.setdefault(entry["run"], {})[condition.name] = entry
     if not by_run:
         return []
+    noisy = {str(run.path): run for run in part.runs if run.noise}
     names = [c.name for c in ANYGOAL_CONDITIONS]
-    lines = [f"## Task {ANYGOAL_TASK}, any goal: dead reckoning and re-localisation", "",
-             "The regional method at `distnav train --goals any`'s defaults (no decoder, goals in distance and bearing "
-             "from the pose the robot believes), over the task's fixed episodes (start and goal anywhere). *relocalised*: "
+    lines = [f"## Task {part.task}, any goal: dead reckoning and re-localisation", "",
+             "The regional method with `distnav train --goals any` (no decoder, goals in distance and bearing from the "
+             "pose the robot believes), over the task's fixed episodes (start and goal anywhere). *relocalised*: "
              "the same navigator, its dead-reckoned pose corrected every step from the run's embedding database "
              "(`--relocalise`). Each cell: successes/trials · SPL (m) · hits a trial.", "",
              "| run | trained | frames | minutes | " + " | ".join(names) + " |", "|---|---|---|---|" + "---|" * len(names)]
-    for run, cells in sorted(by_run.items(), key=lambda item: NOISE_VARIANT in item[0]):
+    for run, cells in sorted(by_run.items(), key=lambda item: item[0] in noisy):
         entry = next(iter(cells.values()))
-        trained = "gaussian × 1" if run_parts(run)[0].endswith("-" + NOISE_VARIANT) else "lattice"
+        trained = "gaussian × 1" if run in noisy else "lattice"
         lines.append(f"| {run_parts(run)[1]} | {trained} | {frames(entry)} | {minutes(entry)} | "
                      + " | ".join(cell(cells.get(name)) for name in names) + " |")
-    pairs = []
+    notes = anygoal_target_lines(part, by_run, noisy)
     for run, cells in by_run.items():
         for plain in (c for c in ANYGOAL_CONDITIONS if not c.relocalise):
             fixed = Condition(plain.model, plain.multiplier, True)
             if plain.name in cells and fixed.name in cells:
-                pairs.append(f"{run} at {plain.name}: {percent(cells[plain.name])} by dead reckoning, "
+                notes.append(f"{run} at {plain.name}: {percent(cells[plain.name])} by dead reckoning, "
                              f"{percent(cells[fixed.name])} re-localised")
-    return lines + ([""] + [f"- {p}." for p in pairs] if pairs else []) + [""]
+    return lines + ([""] + [f"- {n}." for n in notes] if notes else []) + [""]
+
+
+def anygoal_target_lines(part: AnyGoalPart, by_run: dict[str, dict[str, dict]],
+                         noisy: dict[str, AnyGoalRun]) -> list[str]:
+    """Issue 43's any-goal target (success and SPL (m) at gaussian × 1, dead reckoning alone) for each run trained
+    under noise, with its frames against its lattice twin's; [] where the part sets none."""
+    if part.target is None:
+        return []
+    success, spl = part.target
+    lattice = [by_run[run][TARGET.name] for run in by_run if run not in noisy and TARGET.name in by_run[run]]
+    twin = lattice[0].get("frames") if lattice else None
+    lines = []
+    for run in (r for r in by_run if r in noisy and TARGET.name in by_run[r]):
+        entry = by_run[run][TARGET.name]
+        rate, got = entry["successes"] / entry["trials"], entry.get("spl_metres", entry["spl"])
+        ratio = (f", {entry['frames'] / twin:.1f}× its lattice twin's frames"
+                 if twin and entry.get("frames") else "")
+        met = rate >= success and got >= spl
+        lines.append(f"{run} at {TARGET.name}: {percent(entry)}, SPL (m) {got:.2f}{ratio}: "
+                     + ("meets" if met else "misses") + f" the target of ≥ {100 * success:.0f} % and SPL (m) ≥ {spl:g}")
+    return lines
 
 
 def write_robustness_report(results: Path = RESULTS / "robustness") -> Path:
@@ -193,7 +215,8 @@ def write_robustness_report(results: Path = RESULTS / "robustness") -> Path:
         rows = load(results, task)
         if rows:
             sections += task_lines(results, task, rows)
-    sections += anygoal_lines(results)
+    for part in ANYGOAL_PARTS:
+        sections += anygoal_lines(results, part)
     if not sections:
         raise FileNotFoundError(f"{results}: no robustness results to report (run `python -m experiments.robustness`)")
     baseline = ", ".join(c.name for c in BASELINE_CONDITIONS)
