@@ -3,8 +3,8 @@
 Each run is evaluated with `distnav evaluate`'s own evaluator (distnav.nav.evaluate, actions sampled, the
 settings' defaults) over one episodes file (`distnav episodes`), beside the shortest-path oracle, and each
 successful trial's actions are counted: turns (in the first ten actions, the last ten and between), turn
-reversals (a left right after a right, or the other way: one undoes the other), same-way double turns, left
-against right, and hits. Writes a JSON (``--out``) with the settings, a row per run (its evaluation summary,
+reversals (a left right after a right, or the other way: one undoes the other), same-way double turns, the turns
+beyond what each run of turns on the spot nets (:func:`turn_run_counts`), left against right, and hits. Writes a JSON (``--out``) with the settings, a row per run (its evaluation summary,
 these counts a success, its training options and frames) and the machine, and prints the table.
 
     python -m experiments.dithering --task 1 --episodes runs/episodes/task1-200-s0.json.gz \\
@@ -33,6 +33,38 @@ SWITCH_WINDOW = 5
 """A turn counts as after a switch when it comes within this many actions of the step whose head changed."""
 
 
+def turn_runs(actions: list[int]) -> list[tuple[int, int]]:
+    """The maximal runs of consecutive turns of a trial, as (first index, length)."""
+    runs, i = [], 0
+    while i < len(actions):
+        if actions[i] in TURNS:
+            j = i
+            while j < len(actions) and actions[j] in TURNS:
+                j += 1
+            runs.append((i, j - i))
+            i = j
+        else:
+            i += 1
+    return runs
+
+
+def turn_run_counts(actions: list[int]) -> dict[str, int]:
+    """Of a trial's runs of turns on the spot: the turns beyond what each run's net rotation needs (a run netting
+    r quarter-turns left needs min(r, 4 − r) turns: LLL for R wastes two, LR two, LL none), the runs of three
+    turns one way (where one turn the other way would do), and the runs that follow the previous one after a
+    single other action (turn, one move, turn: a zig-zag)."""
+    runs = turn_runs(actions)
+    excess = three_for_one = zigzags = 0
+    for index, (start, length) in enumerate(runs):
+        run = actions[start:start + length]
+        net = (run.count(LEFT) - run.count(RIGHT)) % 4
+        excess += length - min(net, 4 - net)
+        three_for_one += length == 3 and len(set(run)) == 1
+        if index and start - sum(runs[index - 1]) == 1:
+            zigzags += 1
+    return {"excess_turns": excess, "three_for_one": three_for_one, "one_move_apart": zigzags}
+
+
 def turn_counts(taken: list[int] | np.ndarray, selected=None, true_regions=None) -> dict[str, int | None]:
     """One trial's actions → its turns (all; in the first ten, the last ten), left and right turns, reversals
     (a turn undone by the next action) and same-way double turns; with the region whose head chose each action
@@ -47,6 +79,7 @@ def turn_counts(taken: list[int] | np.ndarray, selected=None, true_regions=None)
         "left": actions.count(LEFT), "right": actions.count(RIGHT),
         "reversals": sum(pair in ((LEFT, RIGHT), (RIGHT, LEFT)) for pair in pairs),
         "double_turns": sum(pair in ((LEFT, LEFT), (RIGHT, RIGHT)) for pair in pairs),
+        **turn_run_counts(actions),
         "switches": None, "turns_after_switch": None, "turns_off_region": None}
     if selected is not None and len(selected) == len(actions):
         heads = [int(r) for r in selected]
@@ -96,7 +129,8 @@ def _cell(value, spec: str = ".1f") -> str:
 def render(result: dict) -> str:
     """The rows as a markdown table (formatting only)."""
     head = ("| run | image | options | frames | success | SPL | SPL (m) | actions | turns | first 10 | last 10 | "
-            "reversals | double turns | left / right | hits | head switches | turns after a switch | turns off the head's region |")
+            "reversals | double turns | excess turns | three for one | one move apart | left / right | hits | "
+            "head switches | turns after a switch | turns off the head's region |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for row in result["rows"]:
         s, f = row["per_success"], _cell
@@ -106,7 +140,8 @@ def render(result: dict) -> str:
         lines.append(f"| {row['run']} | {image} | {options} | {f(row['frames'], ',')} | {row['successes']}/{row['trials']} | "
                      f"{f(row['spl'], '.3f')} | {f(row['spl_metres'], '.3f')} | {f(row['avg_length'])} | "
                      f"{f(s['turns'])} | {f(s['turns_first10'])} | {f(s['turns_last10'])} | {f(s['reversals'])} | "
-                     f"{f(s['double_turns'])} | {f(s['left'])} / {f(s['right'])} | {f(row['avg_collisions'])} | "
+                     f"{f(s['double_turns'])} | {f(s.get('excess_turns'))} | {f(s.get('three_for_one'))} | "
+                     f"{f(s.get('one_move_apart'))} | {f(s['left'])} / {f(s['right'])} | {f(row['avg_collisions'])} | "
                      f"{f(s.get('switches'))} | {f(s.get('turns_after_switch'))} | {f(s.get('turns_off_region'))} |")
     return "\n".join(lines) + "\n"
 
@@ -140,7 +175,9 @@ def write_table(out: Path, result: dict) -> Path:
     text = (f"# Task {result['task']}: where a success's actions go\n\nGenerated by `python -m experiments.dithering` "
             f"from {out.name}: {result['settings']['trials']} episodes ({result['settings'].get('episodes')}), "
             "actions sampled. Per success: actions, turns (in the first ten actions, in the last ten), reversals "
-            "(a turn undone by the next), same-way double turns, left / right turns, hits; the regional runs' head "
+            "(a turn undone by the next), same-way double turns, the turns beyond what each run of turns on the spot "
+            "nets (LLL for R: two; measured since they were recorded, '–' before), runs of three turns one way, runs "
+            "of turns one move after the last, left / right turns, hits; the regional runs' head "
             f"switches, the turns within {SWITCH_WINDOW} actions of one, and the turns a head chose outside its "
             "region.\n\n"
             + render(result) + f"\n{machine.get('cpu', '–')}, {machine.get('cores', '–')} cores.\n")

@@ -12,8 +12,18 @@ def test_turns_reversals_and_double_turns_of_one_trial():
     # 12 actions: L R (a reversal) F F L L L (two same-way pairs: a 270° turn for a 90° one) F F F R F.
     taken = [L, R, F, F, L, L, L, F, F, F, R, F]
     assert turn_counts(taken) == {"turns": 6, "turns_first10": 5, "turns_last10": 4, "left": 4, "right": 2,
-                                  "reversals": 1, "double_turns": 2, "switches": None, "turns_after_switch": None,
+                                  "reversals": 1, "double_turns": 2, "excess_turns": 4, "three_for_one": 1,
+                                  "one_move_apart": 0, "switches": None, "turns_after_switch": None,
                                   "turns_off_region": None}
+    # LR nets nothing (2 beyond it), LLL nets one right (2 beyond), the last R is what it nets.
+
+
+def test_runs_of_turns_beyond_their_net_rotation_and_zigzags():
+    # L F R F L: three single turns one move apart (a zig-zag); L L is a turn round, nothing beyond it;
+    # R R R R a whole spin (4 beyond); R R R is three for one left (2 beyond).
+    assert turn_counts([L, F, R, F, L])["one_move_apart"] == 2
+    counts = turn_counts([L, L, F, F, R, R, R, R, F, F, R, R, R, F])
+    assert counts["excess_turns"] == 6 and counts["three_for_one"] == 1 and counts["one_move_apart"] == 0
 
 
 def test_turns_after_a_head_switch_and_off_the_heads_region():
