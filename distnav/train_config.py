@@ -127,6 +127,8 @@ class TrainConfig:
     """With algo ppo: the clip range ε of the probability ratio, in (0, 1)."""
     ppo_advantages: typing.Literal["minibatch", "none"] = "minibatch"
     """With algo ppo: how the surrogate's advantages are scaled — 'minibatch' (mean 0, std 1 over each minibatch, as CleanRL and Stable-Baselines3 do) or 'none' (as GAE gives them, as A3C's loss takes them: a rollout without a reward is then not blown up to unit variance)."""
+    mirror_weight: float = 0.0
+    """With algo ppo and goals in the robot's frame: weight of a mirror-symmetry loss (Yu et al. 2018's), the KL between the policy on each replayed step mirrored (the image flipped left to right, the goal, pose and last displacement reflected) and the policy on the step itself with left and right swapped, so a head cannot prefer one way to turn (0: none; the mirrored sequence starts from the rollout's own LSTM state)."""
     n_steps: int = 20
     """Rollout length: steps per environment between two updates (one update = envs_per_worker × n_steps frames)."""
     gamma: float = 0.99
@@ -233,7 +235,7 @@ class TrainConfig:
         for name in ("gamma", "gae_lambda"):
             if not 0.0 <= getattr(self, name) <= 1.0:  # NaN fails this too
                 refuse(name, "in [0, 1]")
-        for name in ("value_coef", "entropy_coef", "aux_weight"):
+        for name in ("value_coef", "entropy_coef", "aux_weight", "mirror_weight"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 refuse(name, "finite and not negative")
         if self.entropy_final is not None:
@@ -249,6 +251,11 @@ class TrainConfig:
             refuse("rebalance", "a success rate in (0, 1]")
         if not 0.0 < self.ppo_clip < 1.0:  # NaN fails this too
             refuse("ppo_clip", "in (0, 1)")
+        if self.mirror_weight and self.algo != "ppo":
+            raise ConfigError(f"{key_path(where, 'mirror_weight')}: mirrors the steps PPO replays; give --algo ppo")
+        if self.mirror_weight and goal_input(self.goals, self.model.goal_frame, self.model.goal_format)[0] != "robot":
+            raise ConfigError(f"{key_path(where, 'mirror_weight')}: a goal in the building's frame has no mirror "
+                              "image (the building is not symmetric); it needs the robot's goal frame")
         if self.algo == "ppo" and self.ppo_minibatches > self.envs_per_worker:
             refuse("ppo_minibatches", f"at most envs_per_worker ({self.envs_per_worker}): give --ppo-minibatches "
                                       f"{self.envs_per_worker} or fewer, or more environments")

@@ -128,6 +128,15 @@ def ppo_loss(
     return LossTerms(total, policy, value, entropy, aux)
 
 
+def mirror_loss(logits: torch.Tensor, mirrored_logits: torch.Tensor, mirrored_actions: tuple[int, ...]) -> torch.Tensor:
+    """The mirror-symmetry loss (Yu, Turk and Liu 2018, "Learning symmetric and low-energy locomotion"), as a KL:
+    E[KL(π(·|s) with its actions mirrored ‖ π(·|mirror(s)))] over the steps, both sides with their gradients.
+    ``logits`` and ``mirrored_logits`` (..., A) of the same steps and of their mirror images; ``mirrored_actions``:
+    each action's mirror image (left ↔ right)."""
+    target = F.log_softmax(logits, dim=-1)[..., list(mirrored_actions)]
+    return F.kl_div(F.log_softmax(mirrored_logits, dim=-1), target, log_target=True, reduction="none").sum(-1).mean()
+
+
 def reconstruction_loss(predicted: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
     """Mean squared error of the previous-frame estimate, over the steps that have a previous frame.
 

@@ -27,6 +27,7 @@ import torch
 import torch.nn.functional as F
 
 from distnav.model import Hidden, RegionHead, RegionModels, images_to_tensor, previous_frame_target
+from distnav.world.grid import FORWARD, LEFT, RIGHT
 
 LIVE_STD = 1e-3
 """An embedding dimension is *live* in a rollout when its standard deviation across the rollout's frames
@@ -94,21 +95,35 @@ class RolloutInputs:
     """((B, H), (B, H)): the LSTM state before the first step."""
 
 
-def replay(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Tensor
+MIRRORED_ACTIONS = (FORWARD, RIGHT, LEFT)
+"""Each action's mirror image (index → the action it becomes): left and right swap."""
+
+
+def reflect(poses: torch.Tensor) -> torch.Tensor:
+    """(..., 3) poses, goals or displacements (x, y, θ) → their mirror image across the x axis, (x, −y, −θ): a goal
+    and a pose reflected together give the robot-frame goal reflected (forward kept, left and the heading negated)."""
+    return poses * poses.new_tensor([1.0, -1.0, -1.0])
+
+
+def replay(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Tensor, mirror: bool = False
            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The rollout's environments ``envs`` (indices into B) played again by ``model``: the encoder on all their
     T·b frames at once, then the head over the whole sequence (:meth:`~distnav.model.RegionHead.sequence`) from the
     rollout's first LSTM state, zeroed after each end as :meth:`EnvBatch.collect` did → logits (T, b, A), values
-    (T, b), embeddings (T·b, E) in time-major order."""
+    (T, b), embeddings (T·b, E) in time-major order. ``mirror``: the mirror image of the sequence — every image
+    flipped left to right, the goals, poses and last displacements reflected (:func:`reflect`) — from the same
+    first LSTM state (its mirror image is not known)."""
     inputs = rollout.inputs
     assert inputs is not None, "collect the rollout with keep_inputs=True to replay it"
     T, b = inputs.images.shape[0], len(envs)
-    images = inputs.images[:, envs]
+    images, goals = inputs.images[:, envs], inputs.goals[:, envs]
+    last_actions, poses = inputs.last_actions[:, envs], inputs.poses[:, envs]
+    if mirror:
+        images, goals, last_actions, poses = images.flip(-1), reflect(goals), reflect(last_actions), reflect(poses)
     embeddings = model.encoder(images.reshape(T * b, *images.shape[2:]))
     hidden = (inputs.hidden[0][envs], inputs.hidden[1][envs])
     logits, values = model.head(head_name).sequence(
-        embeddings.view(T, b, -1), inputs.goals[:, envs], hidden, inputs.last_actions[:, envs], inputs.poses[:, envs],
-        (~rollout.ended[:, envs]).float())
+        embeddings.view(T, b, -1), goals, hidden, last_actions, poses, (~rollout.ended[:, envs]).float())
     return logits.float(), values.float(), embeddings
 
 

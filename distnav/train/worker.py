@@ -37,12 +37,13 @@ from distnav.config import TaskConfig
 from distnav.env import NavEnv, load_world
 from distnav.model import RegionModels
 from distnav.precision import autocast, memory_format
-from distnav.train.a3c import LossTerms, a3c_loss, gae, next_state_values, ppo_loss, reconstruction_loss
+from distnav.train.a3c import (LossTerms, a3c_loss, gae, mirror_loss, next_state_values, ppo_loss,
+                              reconstruction_loss)
 from distnav.train.budget import Budget, FrameShare
 from distnav.train_config import TrainConfig
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import share_cores_as_one_machine
-from distnav.train.rollout import EpisodeEnd, Rollout, replay
+from distnav.train.rollout import MIRRORED_ACTIONS, EpisodeEnd, Rollout, replay
 from distnav.train.schedule import HeadScheduler, RebalancingScheduler
 from distnav.train.shared_optim import SharedOptimizer, clear_gradients, pull_parameters, push_gradients
 
@@ -134,6 +135,10 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
             loss = ppo_loss(logits, rollout.actions[:, envs], old_log_probs[:, envs], values, advantages[:, envs],
                             returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_weight(frames), cfg.aux_weight,
                             normalise=cfg.ppo_advantages == "minibatch")
+            if cfg.mirror_weight:
+                mirrored, _, _ = replay(local, name, rollout, envs, mirror=True)
+                symmetry = mirror_loss(logits, mirrored, MIRRORED_ACTIONS)
+                loss = dataclasses.replace(loss, total=loss.total + cfg.mirror_weight * symmetry)
             local.zero_grad()
             loss.total.backward()
             grad_norm = torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.max_grad_norm)
