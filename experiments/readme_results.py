@@ -135,6 +135,9 @@ ROWS: tuple[Row, ...] = (
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s2"),
     Row("3, any goal", "Stable-Baselines3 PPO (its image defaults, the RL Zoo's Atari settings), seed 1", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/sb3-ppo-polar-s1"),
+    Row("3, any goal, gaussian noise ×1", "regional at the `--goals any` defaults, trained on the lattice, seed 1, "
+        "dead reckoning", "noise", "robustness/task3-any-gaussian-1.json",
+        "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"),
 )
 
 
