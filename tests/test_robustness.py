@@ -151,7 +151,9 @@ def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_targe
             "of ≥ 85 % and SPL (m) ≥ 0.6") in text
     write(task3.json(folder, conditions.TARGET), {}, row(TASK3_LATTICE, 300, 500, frames=2_511_872),
           row(TASK3_NOISY, 400, 500, frames=5_001_000))
-    assert "80.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: misses" in write_robustness_report(folder).read_text()
+    text = write_robustness_report(folder).read_text()
+    assert f"{TASK3_NOISY} at gaussian-1: 80.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: misses" in text
+    assert f"{TASK3_NOISY} at gaussian-1-relocalised: 88.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: meets" in text
 
 
 def test_no_routes_and_anygoal_tasks_pick_the_any_goal_part_alone(monkeypatch):

@@ -187,22 +187,22 @@ def anygoal_lines(results: Path, part: AnyGoalPart) -> list[str]:
 
 def anygoal_target_lines(part: AnyGoalPart, by_run: dict[str, dict[str, dict]],
                          noisy: dict[str, AnyGoalRun]) -> list[str]:
-    """Issue 43's any-goal target (success and SPL (m) at gaussian × 1, dead reckoning alone) for each run trained
-    under noise, with its frames against its lattice twin's; [] where the part sets none."""
+    """Issue 43's any-goal target (success and SPL (m) at gaussian × 1), by dead reckoning alone and re-localised,
+    for each run trained under noise, with its frames against its lattice twin's; [] where the part sets none."""
     if part.target is None:
         return []
     success, spl = part.target
-    lattice = [by_run[run][TARGET.name] for run in by_run if run not in noisy and TARGET.name in by_run[run]]
+    lattice = [cells[TARGET.name] for run, cells in by_run.items() if run not in noisy and TARGET.name in cells]
     twin = lattice[0].get("frames") if lattice else None
     lines = []
-    for run in (r for r in by_run if r in noisy and TARGET.name in by_run[r]):
-        entry = by_run[run][TARGET.name]
-        rate, got = entry["successes"] / entry["trials"], entry.get("spl_metres", entry["spl"])
-        ratio = (f", {entry['frames'] / twin:.1f}× its lattice twin's frames"
-                 if twin and entry.get("frames") else "")
-        met = rate >= success and got >= spl
-        lines.append(f"{run} at {TARGET.name}: {percent(entry)}, SPL (m) {got:.2f}{ratio}: "
-                     + ("meets" if met else "misses") + f" the target of ≥ {100 * success:.0f} % and SPL (m) ≥ {spl:g}")
+    for condition in (TARGET, Condition(TARGET.model, TARGET.multiplier, True)):
+        for run in (r for r in by_run if r in noisy and condition.name in by_run[r]):
+            entry = by_run[run][condition.name]
+            rate, got = entry["successes"] / entry["trials"], entry.get("spl_metres", entry["spl"])
+            ratio = f", {entry['frames'] / twin:.1f}× its lattice twin's frames" if twin and entry.get("frames") else ""
+            met = rate >= success and got >= spl
+            lines.append(f"{run} at {condition.name}: {percent(entry)}, SPL (m) {got:.2f}{ratio}: "
+                         + ("meets" if met else "misses") + f" the target of ≥ {100 * success:.0f} % and SPL (m) ≥ {spl:g}")
     return lines
 
 
