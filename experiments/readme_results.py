@@ -138,6 +138,11 @@ ROWS: tuple[Row, ...] = (
     Row("3, any goal, gaussian noise ×1", "regional at the `--goals any` defaults, trained on the lattice, seed 1, "
         "dead reckoning", "noise", "robustness/task3-any-gaussian-1.json",
         "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"),
+    Row("3, any goal, gaussian noise ×1", "regional at the `--goals any` defaults, trained under that noise on twice "
+        "the frames, seed 1, dead reckoning", "noise", "robustness/task3-any-gaussian-1.json",
+        "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"),
+    Row("3, any goal, gaussian noise ×1", "the same, re-localised from its database (`--relocalise`)", "noise",
+        "robustness/task3-any-gaussian-1-relocalised.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"),
 )
 
 
