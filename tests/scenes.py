@@ -102,6 +102,17 @@ def tiny_task(folder: Path, regions=None) -> Path:
                       goal=(1.6, 0.8, 0.0), regions=regions or [{"name": "room", "box": [0, 0, 2.0, 1.2]}])
 
 
+def cached_tiny_task(folder: Path, regions=None):
+    """:func:`tiny_task`, loaded, its view cache built → (TaskConfig, the YAML's path): what a worker's envs need."""
+    from distnav.config import load_task
+    from distnav.env import load_world
+
+    path = tiny_task(folder, regions)
+    task = load_task(path)
+    load_world(task).ensure_cache("auto")
+    return task, path
+
+
 def distinct_rooms() -> trimesh.Trimesh:
     """The geometry of two_rooms, but every surface of room A is red and of room B blue
     (walls on both sides of the doorway too): regions that look clearly different from any view."""

@@ -14,8 +14,6 @@ import pytest
 import torch
 
 from conftest import run
-from distnav.config import load_task
-from distnav.env import load_world
 from distnav.model import ModelConfig, RegionModels, robot_frame
 from distnav.train.a3c import mirror_loss
 from distnav.train.counters import RebalanceSignals, SharedCounters
@@ -24,7 +22,7 @@ from distnav.train.shared_optim import SharedAdam
 from distnav.train.worker import WorkerSpec, make_envs, train_worker
 from distnav.train_config import profile_config, train_options
 from distnav.world.grid import FORWARD, LEFT, RIGHT
-from scenes import tiny_task
+from scenes import cached_tiny_task
 
 
 def test_the_mirror_loss_matches_a_hand_computed_case():
@@ -52,10 +50,7 @@ def test_a_goal_and_a_pose_reflected_together_give_the_robot_frame_goal_reflecte
 
 @pytest.fixture(scope="module")
 def task(tmp_path_factory):
-    path = tiny_task(tmp_path_factory.mktemp("mirror"))
-    task = load_task(path)
-    load_world(task).ensure_cache("auto")
-    return task, path
+    return cached_tiny_task(tmp_path_factory.mktemp("mirror"))
 
 
 def any_goal_config(**options):

@@ -12,8 +12,6 @@ import pytest
 import torch
 
 from conftest import SMALL_DECODER, run
-from distnav.config import load_task
-from distnav.env import load_world
 from distnav.errors import ConfigError
 from distnav.model import ModelConfig, RegionModels
 from distnav.train.a3c import ppo_loss
@@ -23,7 +21,7 @@ from distnav.train.rollout import EnvBatch, replay
 from distnav.train.shared_optim import SharedAdam
 from distnav.train.trainer import train
 from distnav.train.worker import WorkerSpec, make_envs, train_worker
-from scenes import tiny_task
+from scenes import cached_tiny_task
 
 
 def test_the_clipped_surrogate_matches_a_hand_computed_case():
@@ -83,10 +81,7 @@ def test_without_normalisation_the_surrogate_takes_the_advantages_as_given():
 
 @pytest.fixture(scope="module")
 def task(tmp_path_factory):
-    path = tiny_task(tmp_path_factory.mktemp("ppo"))
-    task = load_task(path)
-    load_world(task).ensure_cache("auto")
-    return task, path
+    return cached_tiny_task(tmp_path_factory.mktemp("ppo"))
 
 
 def test_a_replayed_rollout_gives_the_logits_and_values_it_was_collected_with(task):

@@ -15,8 +15,6 @@ import time
 import pytest
 import torch
 
-from distnav.config import load_task
-from distnav.env import load_world
 from distnav.model import ModelConfig, RegionModels
 from distnav.runs import load_checkpoint
 from distnav.train_config import profile_config
@@ -24,7 +22,7 @@ from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.runlog import ROLLING
 from distnav.train.shared_optim import SharedAdam
 from distnav.train.worker import WorkerSpec, train_worker
-from scenes import tiny_task
+from scenes import cached_tiny_task
 
 HALVES = [{"name": "west", "box": [0, 0, 1.0, 1.2]}, {"name": "east", "box": [1.0, 0, 2.0, 1.2]}]
 UPDATE_KEYS = ("region", "frames", "loss", "policy_loss", "value_loss", "entropy", "aux_loss", "grad_norm")
@@ -33,10 +31,7 @@ EPISODE_KEYS = ("worker", "region", "episode", "length", "return", "success", "c
 
 @pytest.fixture(scope="module")
 def task(tmp_path_factory):
-    path = tiny_task(tmp_path_factory.mktemp("halves"), regions=HALVES)
-    task = load_task(path)
-    load_world(task).ensure_cache("auto")
-    return task
+    return cached_tiny_task(tmp_path_factory.mktemp("halves"), regions=HALVES)[0]
 
 
 def run_loop(task, updates: int, rebalanced: bool, **changes) -> tuple[list[tuple], list[tuple], float]:
