@@ -117,6 +117,12 @@ def train(task: str, profile: str, method: str, args) -> Path:
     return out
 
 
+def build_db(run: Path, profile: str) -> None:
+    """A regional run's selector and database, built once (where the selector is missing)."""
+    if not RunDir(run).selector.is_file() and "regional" in run.name:
+        distnav("build-db", "--run", str(run), "--selector", selector_of(profile))
+
+
 def evaluated_runs(task: str, profile: str, args) -> list[Path]:
     """This study's trained runs of ``task`` and ``profile`` (of every goal input), and the route-trained runs
     beside them."""
@@ -135,8 +141,7 @@ def main(argv: list[str] | None = None) -> int:
 
                 def build_dbs() -> None:
                     for r in evaluated_runs(task, profile, args):
-                        if not RunDir(r).selector.is_file() and "regional" in r.name:
-                            distnav("build-db", "--run", str(r), "--selector", selector_of(profile))
+                        build_db(r, profile)
 
                 steps = {
                     "train": lambda: [train(task, profile, m, args) for m in args.methods],

@@ -32,10 +32,9 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from distnav.runs import RunDir
 from experiments import anygoal, reproduce
 from experiments.commands import distnav
-from experiments.common import exit_status, run_stages, selector_of
+from experiments.common import exit_status, run_stages
 from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_PARTS, BUDGETS, CONDITIONS, NOISE_VARIANT, SEEDS,
                                    VIEWS_TRAINING, AnyGoalPart, AnyGoalRun, condition_json, study)
 from experiments.matrix import RESULTS
@@ -117,8 +116,8 @@ def build_anygoal_db(run: AnyGoalRun) -> None:
     study's: built once, where missing)."""
     if run.spec is not None:
         reproduce.build_db(run.spec)
-    elif not RunDir(run.path).selector.is_file():
-        distnav("build-db", "--run", str(run.path), "--selector", selector_of("shaped"))
+    else:
+        anygoal.build_db(run.path, "shaped")
 
 
 def train_anygoal(parts: tuple[AnyGoalPart, ...] = ANYGOAL_PARTS) -> None:

@@ -59,7 +59,8 @@ class LossTerms:
     """One update's loss and its raw parts (tensors with gradients; ``.item()`` them for logging)."""
 
     total: torch.Tensor
-    """value_coef·value + policy − entropy_coef·entropy + aux_weight·aux."""
+    """value_coef·value + policy − entropy_coef·entropy + aux_weight·aux (PPO with mirror_weight: + mirror_weight·the
+    mirror-symmetry loss, :func:`mirror_loss`)."""
     policy: torch.Tensor
     """−E[log π(a|s)·A]."""
     value: torch.Tensor

@@ -115,8 +115,10 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
                frames: int = 0) -> tuple[LossTerms, float]:
     """PPO's update of one rollout (collected with ``keep_inputs``, no gradients): GAE on its values, then
     ``ppo_epochs`` epochs, each over ``ppo_minibatches`` random minibatches of its environments (whole sequences,
-    for the LSTM) — replay, clipped-surrogate loss (:func:`~distnav.train.a3c.ppo_loss`) plus the auxiliary loss,
-    backward, clip, push, step, pull — → the last minibatch's loss and gradient norm."""
+    for the LSTM) — replay, clipped-surrogate loss (:func:`~distnav.train.a3c.ppo_loss`) plus the auxiliary loss
+    (and, with ``mirror_weight``, the mirror-symmetry loss of the minibatch replayed mirrored,
+    :func:`~distnav.train.a3c.mirror_loss`, in ``total``), backward, clip, push, step, pull — → the last
+    minibatch's loss and gradient norm."""
     next_values = next_state_values(rollout.values, rollout.last_value, rollout.truncated_values, rollout.ended)
     advantages, returns = gae(rollout.rewards, rollout.values, next_values, rollout.terminated, rollout.ended,
                               cfg.gamma, cfg.gae_lambda)
