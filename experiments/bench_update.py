@@ -33,6 +33,7 @@ def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatch
     from distnav.precision import autocast, memory_format
     from distnav.train.rollout import EnvBatch
     from distnav.train.shared_optim import make_optimizer
+    from distnav.train.trainer import model_for
     from distnav.train.worker import WorkerSpec, make_envs, ppo_update, rollout_loss
     from experiments.bench_train import _setup
 
@@ -41,6 +42,7 @@ def update_cost(task_name: str, algo: str, aux: bool, epochs: int = 2, minibatch
     if decoder_resolution is not None:
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, decoder_resolution=decoder_resolution))
     cfg = dataclasses.replace(cfg, algo=algo, ppo_epochs=epochs, ppo_minibatches=minibatches, **changes)
+    cfg = dataclasses.replace(cfg, model=model_for(cfg.model, task, cfg.goals))  # the goal as such a run's heads see it
     region = task.region_names[0]
     spec = WorkerSpec(0, region, 0, region, task, cfg, time.time())
     shared = RegionModels(cfg.model, [region])
@@ -95,9 +97,7 @@ def main() -> None:
         for aux in (True, False):
             for algo in ("a3c", "ppo"):
                 cost = update_cost(task_name, algo, aux)
-                fps = cost.pop("frames/s")
-                parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items())
-                print(f"| {task_name} | {'yes' if aux else 'no'} | {algo} | {parts} | {fps:,.0f} |", flush=True)
+                print(f"| {task_name} | {'yes' if aux else 'no'} | {algo} | {cells(cost)} |", flush=True)
     print(f"\nPPO with Stable-Baselines3's settings (no decoder; 8 environments × 128 steps, 4 epochs × 4 minibatches "
           f"of 2 sequences): the replay's LSTM fused over each stretch without an episode end, against a cell a step "
           f"(ms, mean of {UPDATES}):")
@@ -106,10 +106,28 @@ def main() -> None:
         for fused in (False, True):
             cost = update_cost(task_name, "ppo", False, epochs=4, minibatches=4, n_steps=128, envs_per_worker=8,
                                fused_replay=fused)
-            fps = cost.pop("frames/s")
-            parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items())
-            print(f"| {task_name} | {'fused' if fused else 'a cell a step'} | {parts} | {fps:,.0f} |", flush=True)
+            print(f"| {task_name} | {'fused' if fused else 'a cell a step'} | {cells(cost)} |", flush=True)
+    mirror_table()
     bf16_table()
+
+
+def cells(cost: dict[str, float]) -> str:
+    """A row's last two cells: an update's parts (ms) and the worker's frames/s, from :func:`update_cost`."""
+    parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items() if k != "frames/s")
+    return f"{parts} | {cost['frames/s']:,.0f}"
+
+
+def mirror_table() -> None:
+    """A Task 3 any-goal worker at its defaults (PPO at Stable-Baselines3's settings, no decoder, the goal in the
+    robot's frame) without and with ``--mirror-weight 1``, whose minibatches are each replayed a second time
+    mirrored."""
+    print(f"\nA Task 3 any-goal worker (PPO, no decoder, the goal in the robot's frame), without and with "
+          f"`--mirror-weight 1` (ms, mean of {UPDATES}):")
+    print("| mirror weight | parts (ms) | frames/s of the worker |\n|---|---|---|")
+    for weight in (0.0, 1.0):
+        cost = update_cost("3", "ppo", False, epochs=4, minibatches=4, n_steps=128, envs_per_worker=8,
+                           goals="any", mirror_weight=weight)
+        print(f"| {weight:g} | {cells(cost)} |", flush=True)
 
 
 def bf16_table() -> None:
@@ -127,9 +145,7 @@ def bf16_table() -> None:
                                    envs_per_worker=8)
             else:
                 cost = update_cost("3", algo, False, precision=precision)
-            fps = cost.pop("frames/s")
-            parts = ", ".join(f"{k} {v:.0f}" for k, v in cost.items())
-            print(f"| {algo} | {precision} | {parts} | {fps:,.0f} |", flush=True)
+            print(f"| {algo} | {precision} | {cells(cost)} |", flush=True)
 
 
 if __name__ == "__main__":
