@@ -129,6 +129,8 @@ class TrainConfig:
     """With algo ppo: how the surrogate's advantages are scaled — 'minibatch' (mean 0, std 1 over each minibatch, as CleanRL and Stable-Baselines3 do) or 'none' (as GAE gives them, as A3C's loss takes them: a rollout without a reward is then not blown up to unit variance)."""
     mirror_weight: float = 0.0
     """With algo ppo and goals in the robot's frame: weight of a mirror-symmetry loss (Yu et al. 2018's), the KL between the policy on each replayed step mirrored (the image flipped left to right, the goal, pose and last displacement reflected) and the policy on the step itself with left and right swapped, so a head cannot prefer one way to turn (0: none; the mirrored sequence starts from the rollout's own LSTM state)."""
+    mirror_epochs: int | None = None
+    """With mirror_weight: the mirror-symmetry loss in only the first this many of PPO's epochs over each rollout (none: in every one). Each epoch that carries it replays its minibatches a second time, mirrored: at 4 epochs, 1 costs about a quarter of what all 4 do."""
     n_steps: int = 20
     """Rollout length: steps per environment between two updates (one update = envs_per_worker × n_steps frames)."""
     gamma: float = 0.99
@@ -225,7 +227,7 @@ class TrainConfig:
 
         at_least_1 = ("workers_per_region", "envs_per_worker", "n_steps", "rebalance_home_every", "workers",
                       "max_frames", "episodes", "route_regions", "validate_every", "stop_window", "ppo_epochs",
-                      "ppo_minibatches")
+                      "mirror_epochs", "ppo_minibatches")
         for name in at_least_1:
             if getattr(self, name) is not None and getattr(self, name) < 1:
                 refuse(name, "at least 1")
@@ -256,6 +258,11 @@ class TrainConfig:
         if self.mirror_weight and goal_input(self.goals, self.model.goal_frame, self.model.goal_format)[0] != "robot":
             raise ConfigError(f"{key_path(where, 'mirror_weight')}: a goal in the building's frame has no mirror "
                               "image (the building is not symmetric); it needs the robot's goal frame")
+        if self.mirror_epochs is not None and not self.mirror_weight:
+            raise ConfigError(f"{key_path(where, 'mirror_epochs')}: says which epochs carry the mirror loss; give "
+                              "--mirror-weight too")
+        if self.mirror_epochs is not None and self.mirror_epochs > self.ppo_epochs:
+            refuse("mirror_epochs", f"at most ppo_epochs ({self.ppo_epochs})")
         if self.algo == "ppo" and self.ppo_minibatches > self.envs_per_worker:
             refuse("ppo_minibatches", f"at most envs_per_worker ({self.envs_per_worker}): give --ppo-minibatches "
                                       f"{self.envs_per_worker} or fewer, or more environments")

@@ -120,14 +120,14 @@ def cells(cost: dict[str, float]) -> str:
 def mirror_table() -> None:
     """A Task 3 any-goal worker at its defaults (PPO at Stable-Baselines3's settings, no decoder, the goal in the
     robot's frame) without and with ``--mirror-weight 1``, whose minibatches are each replayed a second time
-    mirrored."""
+    mirrored — in every epoch, or with ``--mirror-epochs 1`` in the first only."""
     print(f"\nA Task 3 any-goal worker (PPO, no decoder, the goal in the robot's frame), without and with "
           f"`--mirror-weight 1` (ms, mean of {UPDATES}):")
-    print("| mirror weight | parts (ms) | frames/s of the worker |\n|---|---|---|")
-    for weight in (0.0, 1.0):
+    print("| mirror weight | mirrored epochs | parts (ms) | frames/s of the worker |\n|---|---|---|---|")
+    for weight, epochs in ((0.0, None), (1.0, None), (1.0, 1)):
         cost = update_cost("3", "ppo", False, epochs=4, minibatches=4, n_steps=128, envs_per_worker=8,
-                           goals="any", mirror_weight=weight)
-        print(f"| {weight:g} | {cells(cost)} |", flush=True)
+                           goals="any", mirror_weight=weight, mirror_epochs=epochs)
+        print(f"| {weight:g} | {'–' if not weight else epochs or 'all 4'} | {cells(cost)} |", flush=True)
 
 
 def bf16_table() -> None:

@@ -19,7 +19,8 @@ from distnav.train.a3c import mirror_loss
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.rollout import MIRRORED_ACTIONS, EnvBatch, RolloutInputs, reflect, replay
 from distnav.train.shared_optim import SharedAdam
-from distnav.train.worker import WorkerSpec, make_envs, train_worker
+from distnav.train import worker
+from distnav.train.worker import WorkerSpec, make_envs, ppo_update, train_worker
 from distnav.train_config import profile_config, train_options
 from distnav.world.grid import FORWARD, LEFT, RIGHT
 from scenes import cached_tiny_task
@@ -54,8 +55,8 @@ def task(tmp_path_factory):
 
 
 def any_goal_config(**options):
-    cfg = profile_config("shaped", task="tiny", goals="any", envs_per_worker=4, n_steps=5, max_episode_steps=15,
-                         precision="fp32", algo="ppo", ppo_epochs=1, ppo_minibatches=2, seed=3, **options)
+    cfg = profile_config("shaped", task="tiny", **{**dict(goals="any", envs_per_worker=4, n_steps=5, max_episode_steps=15,
+                         precision="fp32", algo="ppo", ppo_epochs=1, ppo_minibatches=2, seed=3), **options})
     return dataclasses.replace(cfg, model=ModelConfig(resolution=32, aux=False, goal_frame="robot", goal_format="polar"))
 
 
@@ -81,6 +82,29 @@ def test_the_mirrored_replay_is_the_replay_of_the_images_flipped_and_the_poses_r
         plain = replay(model, "room", rollout, envs)
     assert torch.allclose(mirrored[0], expected[0], atol=1e-5) and torch.allclose(mirrored[1], expected[1], atol=1e-5)
     assert not torch.allclose(mirrored[0], plain[0], atol=1e-4)  # an untrained head is not symmetric
+
+
+def test_mirror_epochs_puts_the_mirror_loss_in_the_first_epochs_only(task, monkeypatch):
+    task, _ = task
+    cfg = any_goal_config(ppo_epochs=3, mirror_weight=1.0, mirror_epochs=2)
+    torch.manual_seed(0)
+    local, shared = RegionModels(cfg.model, ["room"]), RegionModels(cfg.model, ["room"])
+    shared.load_state_dict(local.state_dict())
+    batch = EnvBatch(make_envs(WorkerSpec(0, "room", 0, "room", task, cfg, time.time())), 1, local)
+    with torch.no_grad():
+        rollout = batch.collect(local, "room", cfg.n_steps, torch.Generator().manual_seed(0), lambda *a: None,
+                                cfg.model.aux, keep_inputs=True)
+    batch.close()
+    mirrored: list[bool] = []  # each replay of the update: mirrored or not
+
+    def counted(*args, mirror=False):
+        mirrored.append(mirror)
+        return replay(*args, mirror=mirror)
+
+    monkeypatch.setattr(worker, "replay", counted)
+    ppo_update(local, local.region_modules("room"), shared.region_modules("room"),
+               SharedAdam(shared.parameters(), lr=cfg.lr), rollout, "room", cfg, torch.Generator().manual_seed(0))
+    assert mirrored == [False, True] * 4 + [False] * 2  # 2 minibatches an epoch; the third epoch has no mirror
 
 
 def updated(task, cfg) -> list[torch.Tensor]:
@@ -109,7 +133,13 @@ def test_mirror_options_it_cannot_take_are_one_line_naming_the_option(task, tmp_
     _, path = task
     for options, message in [(["--goals", "any", "--mirror-weight", "-1"], "mirror_weight: must be finite and not negative"),
                              (["--goals", "any", "--algo", "a3c", "--mirror-weight", "1"], "give --algo ppo"),
-                             (["--algo", "ppo", "--mirror-weight", "1"], "it needs the robot's goal frame")]:
+                             (["--algo", "ppo", "--mirror-weight", "1"], "it needs the robot's goal frame"),
+                             (["--goals", "any", "--mirror-epochs", "2"], "mirror_epochs: says which epochs carry the "
+                                                                          "mirror loss; give --mirror-weight too"),
+                             (["--goals", "any", "--mirror-weight", "1", "--mirror-epochs", "0"],
+                              "mirror_epochs: must be at least 1, got 0"),
+                             (["--goals", "any", "--mirror-weight", "1", "--mirror-epochs", "5"],
+                              "mirror_epochs: must be at most ppo_epochs (4), got 5")]:
         code, out = run("train", "--task", path, *options, "--out", tmp_path / "run")
         lines = out.strip().splitlines()
         assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], out

@@ -116,8 +116,8 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
     """PPO's update of one rollout (collected with ``keep_inputs``, no gradients): GAE on its values, then
     ``ppo_epochs`` epochs, each over ``ppo_minibatches`` random minibatches of its environments (whole sequences,
     for the LSTM) — replay, clipped-surrogate loss (:func:`~distnav.train.a3c.ppo_loss`) plus the auxiliary loss
-    (and, with ``mirror_weight``, the mirror-symmetry loss of the minibatch replayed mirrored,
-    :func:`~distnav.train.a3c.mirror_loss`, in ``total``), backward, clip, push, step, pull — → the last
+    (and, with ``mirror_weight``, in the first ``mirror_epochs`` epochs, the mirror-symmetry loss of the minibatch
+    replayed mirrored, :func:`~distnav.train.a3c.mirror_loss`, in ``total``), backward, clip, push, step, pull — → the last
     minibatch's loss and gradient norm."""
     next_values = next_state_values(rollout.values, rollout.last_value, rollout.truncated_values, rollout.ended)
     advantages, returns = gae(rollout.rewards, rollout.values, next_values, rollout.terminated, rollout.ended,
@@ -125,7 +125,8 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
     old_log_probs = F.log_softmax(rollout.logits, -1).gather(-1, rollout.actions.unsqueeze(-1)).squeeze(-1)
     T, B = rollout.actions.shape
     decoded = rollout.decoder_batch()
-    for _ in range(cfg.ppo_epochs):
+    mirrored_epochs = cfg.ppo_epochs if cfg.mirror_epochs is None else cfg.mirror_epochs
+    for epoch in range(cfg.ppo_epochs):
         for envs in torch.randperm(B, generator=sampler).chunk(cfg.ppo_minibatches):
             logits, values, embeddings = replay(local, name, rollout, envs)
             aux = torch.zeros(())
@@ -137,7 +138,7 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
             loss = ppo_loss(logits, rollout.actions[:, envs], old_log_probs[:, envs], values, advantages[:, envs],
                             returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_weight(frames), cfg.aux_weight,
                             normalise=cfg.ppo_advantages == "minibatch")
-            if cfg.mirror_weight:
+            if cfg.mirror_weight and epoch < mirrored_epochs:
                 mirrored, _, _ = replay(local, name, rollout, envs, mirror=True)
                 symmetry = mirror_loss(logits, mirrored, MIRRORED_ACTIONS)
                 loss = dataclasses.replace(loss, total=loss.total + cfg.mirror_weight * symmetry)
