@@ -135,6 +135,8 @@ ROWS: tuple[Row, ...] = (
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s2"),
     Row("3, any goal", "regional, the `--goals any` defaults with `--mirror-weight 1`, seed 1", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-mirror1-2p5M-s1"),
+    Row("3, any goal", "regional, the `--goals any` defaults with `--mirror-weight 1`, seed 2", "anygoal",
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-mirror1-2p5M-s2"),
     Row("3, any goal", "Stable-Baselines3 PPO (its image defaults, the RL Zoo's Atari settings), seed 1", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/sb3-ppo-polar-s1"),
     Row("3, any goal, gaussian noise ×1", "regional at the `--goals any` defaults, trained on the lattice, seed 1, "
