@@ -74,12 +74,17 @@ same budget, every seed (experiments/results/anygoal/REPORT.md, the ``-noaux`` r
 a higher SPL, than the A3C runs of its task (Tasks 1 and 2 at 1,000,000 frames, Task 3 at 2,500,000); ``--algo a3c``
 trains as any-goal runs did before."""
 GOALS_ALGO_DEFAULTS: dict[tuple[str, str], dict] = {
-    ("any", "ppo"): {"n_steps": 128, "envs_per_worker": 8, "ppo_minibatches": 4, "ppo_clip": 0.1, "max_grad_norm": 0.5},
+    ("any", "ppo"): {"n_steps": 128, "envs_per_worker": 8, "ppo_minibatches": 4, "ppo_clip": 0.1, "max_grad_norm": 0.5,
+                     "mirror_weight": 1.0},
 }
 """Field values a run's goals and algo together change, under the profile's and the user's: an any-goal PPO run's
 rollouts (8 environments × 128 steps a worker), minibatches (4 of 2 sequences; 4 epochs, PPO's default here), clip
 range and gradient norm are Stable-Baselines3's PPO settings for images (the RL Zoo's Atari ones), which that
-peer's own runs on these tasks used (experiments/sb3_baseline.py)."""
+peer's own runs on these tasks used (experiments/sb3_baseline.py). It adds the mirror-symmetry loss at weight 1
+(:attr:`TrainConfig.mirror_weight`; where the heads read the goal in the robot's frame, :func:`mirror_applies`): on
+Task 3 at 2,500,000 frames both seeds with it crossed more of the fixed episodes with a higher SPL, in actions and in
+metres, than both seeds without it (experiments/results/anygoal/REPORT.md, the ``-mirror1`` rows), for a second replay
+of every minibatch (``--mirror-weight 0`` trains as any-goal runs did before)."""
 Algo = typing.Literal["a3c", "ppo"]
 ALGOS = typing.get_args(Algo)
 """How a worker learns from its rollouts (:attr:`TrainConfig.algo`); the first, the paper's, is the default of a route
@@ -255,7 +260,7 @@ class TrainConfig:
             refuse("ppo_clip", "in (0, 1)")
         if self.mirror_weight and self.algo != "ppo":
             raise ConfigError(f"{key_path(where, 'mirror_weight')}: mirrors the steps PPO replays; give --algo ppo")
-        if self.mirror_weight and goal_input(self.goals, self.model.goal_frame, self.model.goal_format)[0] != "robot":
+        if self.mirror_weight and not mirror_applies(self.goals, self.model):
             raise ConfigError(f"{key_path(where, 'mirror_weight')}: a goal in the building's frame has no mirror "
                               "image (the building is not symmetric); it needs the robot's goal frame")
         if self.mirror_epochs is not None and not self.mirror_weight:
@@ -325,6 +330,13 @@ class TrainConfig:
         return self
 
 
+def mirror_applies(goals: str, model: ModelConfig) -> bool:
+    """Whether a run training for ``goals`` with ``model`` has a mirror image to learn from: its heads read the goal
+    in the robot's frame (a building is not its own mirror image). Where not, the goals' default mirror weight
+    (GOALS_ALGO_DEFAULTS) is 0 and a weight given is refused."""
+    return goal_input(goals, model.goal_frame, model.goal_format)[0] == "robot"
+
+
 def goal_input(goals: str, frame: str | None = None, form: str | None = None) -> tuple[str, str]:
     """The heads' goal frame and format of a run training for ``goals``, where not given (``frame``, ``form``
     None): the robot's frame for any goal, else the paper's global frame; polar in the robot's frame, else
@@ -346,6 +358,8 @@ def train_options(cfg: TrainConfig) -> list[str]:
     A model field without an option of its own reads ``model.<name>=<value>``; ``--algo`` is listed where it is not
     the goals' default (:func:`default_algo`), and brings its own defaults."""
     base = profile_config(cfg.profile, goals=cfg.goals, algo=cfg.algo)
+    if not mirror_applies(cfg.goals, cfg.model):  # no mirror image: the default weight is 0 (profile_config)
+        base = dataclasses.replace(base, mirror_weight=0.0)
     out = [] if cfg.algo == default_algo(cfg.goals) else [f"--algo {cfg.algo}"]
     for f in dataclasses.fields(TrainConfig):
         value = getattr(cfg, f.name)
@@ -393,6 +407,8 @@ def profile_config(profile: str = DEFAULT_PROFILE, **given) -> TrainConfig:
     unknown = set(values) - {f.name for f in dataclasses.fields(TrainConfig)}
     if unknown:
         raise ConfigError(f"unknown training option(s): {', '.join(sorted(unknown))}")
+    if "mirror_weight" not in given and not mirror_applies(goals, values["model"]):
+        values["mirror_weight"] = 0.0  # the goals' default needs a mirror image (a weight given is refused)
     return TrainConfig(**values)
 
 

@@ -298,6 +298,21 @@ CLAIMS = [
             COUNT_WORDS[len(straddling)],
         ),
     ),
+    Claim(
+        "training.md",
+        "at {:,} frames both seeds with it crossed {} and {} of the {} episodes, SPL {:.3f} and {:.3f} in actions, "
+        "against {} and {} (SPL {:.3f} and {:.3f}) for both seeds without it",
+        (ANY3,),
+        lambda d: (
+            one([row(d, f"regional-any-polar-ppo{v}-2p5M-s{s}")["budget"]["trained_frames"]
+                 for v in ("", "-mirror1") for s in (1, 2)]),
+            *(row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["successes"] for s in (1, 2)),
+            trials(*(row(d, f"regional-any-polar-ppo{v}-2p5M-s{s}") for v in ("", "-mirror1") for s in (1, 2))),
+            *(row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["spl"] for s in (1, 2)),
+            *(row(d, f"regional-any-polar-ppo-2p5M-s{s}")["successes"] for s in (1, 2)),
+            *(row(d, f"regional-any-polar-ppo-2p5M-s{s}")["spl"] for s in (1, 2)),
+        ),
+    ),
 ]
 
 FACTS = [

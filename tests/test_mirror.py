@@ -129,13 +129,25 @@ def test_the_mirror_loss_changes_a_ppo_workers_update_and_weight_0_leaves_it_as_
     assert named == {"--mirror-weight 0.5"}  # an evaluated run's record names it
 
 
+def test_an_any_goal_ppo_run_mirrors_by_default_where_its_goal_has_a_mirror_image():
+    assert profile_config("shaped", goals="any").mirror_weight == 1.0
+    assert train_options(profile_config("shaped", goals="any")) == []
+    assert train_options(profile_config("shaped", goals="any", mirror_weight=0.0)) == ["--mirror-weight 0.0"]
+    in_the_building = profile_config("shaped", goals="any", **{"model.goal_frame": "global"})
+    in_the_building.validate()  # no mirror image, so no mirror by default (a weight given is refused)
+    assert in_the_building.mirror_weight == 0.0 and "--goal-frame global" in train_options(in_the_building)
+    assert not any(option.startswith("--mirror") for option in train_options(in_the_building))
+    assert profile_config("shaped", goals="any", algo="a3c").mirror_weight == 0.0  # A3C keeps no steps to replay
+    assert profile_config("shaped", goals="task", algo="ppo").mirror_weight == 0.0  # a route run: the paper's frame
+
+
 def test_mirror_options_it_cannot_take_are_one_line_naming_the_option(task, tmp_path):
     _, path = task
     for options, message in [(["--goals", "any", "--mirror-weight", "-1"], "mirror_weight: must be finite and not negative"),
                              (["--goals", "any", "--algo", "a3c", "--mirror-weight", "1"], "give --algo ppo"),
                              (["--algo", "ppo", "--mirror-weight", "1"], "it needs the robot's goal frame"),
-                             (["--goals", "any", "--mirror-epochs", "2"], "mirror_epochs: says which epochs carry the "
-                                                                          "mirror loss; give --mirror-weight too"),
+                             (["--goals", "any", "--mirror-weight", "0", "--mirror-epochs", "2"],
+                              "mirror_epochs: says which epochs carry the mirror loss; give --mirror-weight too"),
                              (["--goals", "any", "--mirror-weight", "1", "--mirror-epochs", "0"],
                               "mirror_epochs: must be at least 1, got 0"),
                              (["--goals", "any", "--mirror-weight", "1", "--mirror-epochs", "5"],
