@@ -142,8 +142,9 @@ ANYGOAL_PARTS = (
         _spec_run(RunSpec("1", "shaped", "regional-noaux", 1, ROOT, f"any-{NOISE_VARIANT}",
                           ("--goals", "any", "--algo", "a3c", *NOISE_TRAINING)), "1000000", True))),
     AnyGoalPart("3", 500, Path("runs/anygoal/episodes/task3-500-s0.json.gz"), (
-        _anygoal_run("3", "ppo-2p5M", "2500000", "--no-aux --algo ppo", False),
-        _anygoal_run("3", "ppo-gauss-5M", "5000000", "--no-aux --algo ppo " + " ".join(NOISE_TRAINING), True)),
+        _anygoal_run("3", "ppo-2p5M", "2500000", "--no-aux --algo ppo --mirror-weight 0", False),
+        _anygoal_run("3", "ppo-gauss-5M", "5000000", "--no-aux --algo ppo --mirror-weight 0 " + " ".join(NOISE_TRAINING),
+                     True)),
         target=(0.85, 0.6)),
 )
 """Task 1: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs learnt with
