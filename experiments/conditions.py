@@ -150,5 +150,6 @@ ANYGOAL_PARTS = (
 """Task 1: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs learnt with
 when the study's were trained), 1,000,000 frames (the any-goal demo's), on the lattice and under gaussian noise.
 Task 3: the any-goal study's run at `distnav train --goals any`'s defaults of before the mirror loss (2,500,000
-frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``) and its twin trained under gaussian noise on twice its frames (issue 43's bound), over the any-goal
-study's 500 episodes (experiments.anygoal draws the same file)."""
+frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``) and its twin trained under gaussian noise
+on twice its frames (issue 43's bound), over the any-goal study's 500 episodes (experiments.anygoal draws the same
+file)."""
