@@ -55,8 +55,9 @@ def task(tmp_path_factory):
 
 
 def any_goal_config(**options):
-    cfg = profile_config("shaped", task="tiny", **{**dict(goals="any", envs_per_worker=4, n_steps=5, max_episode_steps=15,
-                         precision="fp32", algo="ppo", ppo_epochs=1, ppo_minibatches=2, seed=3), **options})
+    given = dict(goals="any", envs_per_worker=4, n_steps=5, max_episode_steps=15, precision="fp32", algo="ppo",
+                 ppo_epochs=1, ppo_minibatches=2, seed=3)
+    cfg = profile_config("shaped", task="tiny", **(given | options))  # what a test gives wins
     return dataclasses.replace(cfg, model=ModelConfig(resolution=32, aux=False, goal_frame="robot", goal_format="polar"))
 
 
