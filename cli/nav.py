@@ -10,6 +10,7 @@ import click
 from distnav.config import PRECISIONS
 from distnav.nav import STARTS, SWITCH_RULES, VIDEOS
 from distnav.nav.settings import CURVE_DEFAULTS, DEFAULTS, EvaluationSettings
+from distnav.train_config import AFTER_HIT
 from .options import backend_option, motion_options, task_option
 
 run_dir_type = click.Path(file_okay=False, path_type=Path)
@@ -87,6 +88,11 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, dense_views, backe
               help="A navigator bundle (`distnav export`) to evaluate through the robot-side runtime, beside "
                    "any --run (repeat for several; its own vote and switch rule, from its manifest).")
 @click.option("--greedy", is_flag=True, help="Take each step's most likely action instead of sampling it.")
+@click.option("--temperature", type=float, default=DEFAULTS.temperature, show_default=True,
+              help="Sample each action from softmax(logits / temperature): below 1 sharper, toward --greedy.")
+@click.option("--after-hit", type=click.Choice(AFTER_HIT), default=None,
+              help="After a forward that moved the robot nowhere: 'turn' masks forward, 'any' lets the policy "
+                   "choose it again  [default: as each run was trained]")
 @click.option("--no-references", is_flag=True, help="Skip the shortest-path oracle and uniform random rows.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the numbers as JSON.")
@@ -104,7 +110,7 @@ def build_db(run_dir, extra, kind, holdout, seed, batch_size, dense_views, backe
 @backend_option
 @precision_option
 def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule, batch, episodes, bundles, greedy,
-             no_references, json_path, plot_path, gif_path, video_dir, video_count, failures_first, motion,
+             temperature, after_hit, no_references, json_path, plot_path, gif_path, video_dir, video_count, failures_first, motion,
              actuation_noise, noise_multiplier, views, relocalise, backend, precision):
     """Navigate the whole route with each run and print Table II (success, hitting times, length, SPL, ...)."""
     from distnav.errors import ConfigError
@@ -117,7 +123,8 @@ def evaluate(task, runs, trials, starts, max_steps, seed, smooth_k, switch_rule,
     settings = EvaluationSettings(trials=trials, max_steps=max_steps, seed=seed, smooth_k=smooth_k,
                                   switch_rule=switch_rule, batch=batch, starts=starts, episodes=episodes,
                                   sample=not greedy, motion=motion, actuation_noise=actuation_noise,
-                                  noise_multiplier=noise_multiplier, views=views, relocalise=relocalise)
+                                  noise_multiplier=noise_multiplier, views=views, relocalise=relocalise,
+                                  temperature=temperature, after_hit=after_hit)
     report = ev.evaluate(task, list(runs) or None, settings, references=not no_references, backend=backend,
                          echo=echo, precision=precision, bundles=list(bundles))
     click.echo(report.to_markdown())

@@ -203,6 +203,7 @@ def export_bundle(run: str | Path | TrainedRun, out: str | Path, *, force: bool 
         db = relocalisation_database(trained)  # re-localisation's views, the denser where built
         database = (db.embeddings, db.poses)
     return write_bundle(out, models, selector, trained.world, graph=graph, force=force, smooth_k=smooth_k,
+                        after_hit=trained.train.after_hit,
                         switch_rule=switch_rule, run={"run": str(trained.run_dir), "method": trained.method},
                         echo=echo, database=database)
 
@@ -210,11 +211,12 @@ def export_bundle(run: str | Path | TrainedRun, out: str | Path, *, force: bool 
 def write_bundle(out: str | Path, models, selector, world, *, graph=None, force: bool = False,
                  smooth_k: int = SMOOTH_K, switch_rule: str = RESET, run: dict | None = None,
                  echo: Callable[[str], None] | None = None,
-                 database: tuple[np.ndarray, np.ndarray] | None = None) -> ExportResult:
+                 database: tuple[np.ndarray, np.ndarray] | None = None, after_hit: str = "any") -> ExportResult:
     """The bundle of a navigator made of ``models`` (a RegionModels), ``selector`` (None: one head) acting in
     ``world``; ``graph`` (a RegionGraph) makes it an any-goal bundle that plans over it. ``run``: where the
     models came from, for the manifest. ``database``: the embedding database's (N, E) embeddings and (N, 3)
-    poses, which the runtime re-localises with (None: the bundle has none)."""
+    poses, which the runtime re-localises with (None: the bundle has none). ``after_hit``: the run's rule after a
+    blocked forward (TrainConfig.after_hit), which the runtime's navigator follows."""
     echo = echo or (lambda _: None)
     out = Path(out)
     if out.exists() and not force:
@@ -276,7 +278,8 @@ def write_bundle(out: str | Path, models, selector, world, *, graph=None, force:
             model=ModelInfo(embedding_dim=e, hidden_dim=hd, head_last_action=cfg.head_last_action,
                             goal_frame=cfg.goal_frame, goal_format=cfg.goal_format or "cartesian",
                             goal_scale=cfg.goal_scale),
-            heads=heads, selector=selector_entry, vote=Vote(smooth_k=int(smooth_k), switch_rule=switch_rule),
+            heads=heads, selector=selector_entry, vote=Vote(smooth_k=int(smooth_k), switch_rule=switch_rule,
+                                                                   after_hit=after_hit),
             any_goal=any_goal, files=files)
         (tmp / MANIFEST).write_text(json.dumps(manifest.to_json(), indent=1) + "\n")
         sizes = {p.name: p.stat().st_size for p in sorted(tmp.iterdir())}

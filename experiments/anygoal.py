@@ -15,6 +15,7 @@ from its start. The report, experiments/results/anygoal/REPORT.md, is written fr
     python -m experiments.anygoal --tasks 3 --profiles sparse     # under the paper's reward
     python -m experiments.anygoal --tasks 3 --methods regional --train-extra "--rebalance 0.9" --variant rebalance
     python -m experiments.anygoal --tasks 3 --stages evaluate report --greedy  # each step's most likely action
+    python -m experiments.anygoal --tasks 3 --stages evaluate report --temperature 0.7 --after-hit turn
     python -m experiments.anygoal --stages report                 # only rewrite the report from the JSON
     python -m experiments.anygoal --tasks 3 --methods regional --variant noaux --stages evaluate report --again
 
@@ -33,10 +34,11 @@ from pathlib import Path
 
 from distnav.config import GOAL_FORMATS, GOAL_FRAMES
 from distnav.nav.settings import EvaluationSettings
+from distnav.train_config import AFTER_HIT
 from distnav.runs import RunDir
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages, selector_of
-from experiments.report.anygoal import KINDS, results_json, write_report
+from experiments.report.anygoal import KINDS, actions_suffix, results_json, write_report
 from experiments.reproduce import budget_options, distnav_merged, fingerprint_stamp, runs_to_evaluate, train_to_budget
 
 STAGES = ("train", "db", "evaluate", "report")
@@ -76,6 +78,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--greedy", action="store_true",
                    help="Evaluate with each step's most likely action (`distnav evaluate --greedy`), into "
                         "task<T>-<kind>-greedy.json beside the sampled actions' results")
+    p.add_argument("--temperature", type=float, default=1.0,
+                   help="Evaluate with actions sampled at this temperature (`distnav evaluate --temperature`), into "
+                        "task<T>-<kind>-t<T>.json beside the others")
+    p.add_argument("--after-hit", choices=AFTER_HIT, default=None,
+                   help="Evaluate with this after-hit rule for every run (`distnav evaluate --after-hit`), into "
+                        "task<T>-<kind>[...]-<rule>.json [default: each run's own, in the plain files]")
     p.add_argument("--again", action="store_true",
                    help="Evaluate this invocation's own runs (--methods, --variant, --seed) again although their rows "
                         "stand, e.g. for a metric recorded since; the route-trained runs beside them keep theirs")
@@ -84,6 +92,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error("--train-extra needs a --variant (runs trained otherwise must not share a folder)")
     if args.goal_frame == "global":
         args.goal_format = "cartesian"
+    if args.greedy and args.temperature != 1.0:
+        p.error("--greedy takes the most likely action: a --temperature has nothing to sample")
+    if not args.temperature > 0:
+        p.error(f"--temperature: must be positive, got {args.temperature}")
     return args
 
 
@@ -164,12 +176,15 @@ def evaluate(task: str, profile: str, args) -> None:
     if not episodes.is_file():
         distnav("episodes", "--task", task, "--count", str(EPISODES[task]), "--seed", str(EPISODE_SEED),
                 "--out", str(episodes))
-    sample = not args.greedy
-    settings = {"episodes": EvaluationSettings(trials=EPISODES[task], episodes=str(episodes), sample=sample),
-                "route": EvaluationSettings(sample=sample)}
+    acting = {"sample": not args.greedy, "temperature": args.temperature, "after_hit": args.after_hit}
+    settings = {"episodes": EvaluationSettings(trials=EPISODES[task], episodes=str(episodes), **acting),
+                "route": EvaluationSettings(**acting)}
     extra = {"episodes": ["--episodes", str(episodes)], "route": []}
+    options = [*(["--greedy"] if args.greedy else []),
+               *(["--temperature", str(args.temperature)] if args.temperature != 1.0 else []),
+               *(["--after-hit", args.after_hit] if args.after_hit else [])]
     for kind in KINDS:
-        out = results_json(task, kind, args.greedy)
+        out = results_json(task, kind, actions_suffix(args.greedy, args.temperature, args.after_hit))
         todo = runs_to_evaluate(out, runs, settings[kind].recorded())
         if args.again:  # the runs this invocation trains (its methods, goal input, variant and seed)
             own = {run_dir(task, profile, m, args.seed, args.goal_frame, args.goal_format, args.variant)
@@ -180,7 +195,7 @@ def evaluate(task: str, profile: str, args) -> None:
                 print(f"{run}: evaluated on the {kind} with this checkpoint and selector, kept", flush=True)
         if todo:
             distnav_merged(out, "evaluate", "--task", task, *[a for r in todo for a in ("--run", str(r))],
-                           *extra[kind], *(["--greedy", "--no-references"] if args.greedy else []),  # references: above
+                           *extra[kind], *options, *(["--no-references"] if options else []),  # references: above
                            finish=fingerprint_stamp(todo))
 
 

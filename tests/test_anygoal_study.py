@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
@@ -41,8 +40,11 @@ def study(tmp_path, monkeypatch):
         named = [args[i + 1] for i, a in enumerate(args) if a == "--run"]
         asked.append(args)
         episodes = args[args.index("--episodes") + 1] if "--episodes" in args else None
+        temperature = float(args[args.index("--temperature") + 1]) if "--temperature" in args else 1.0
+        after_hit = args[args.index("--after-hit") + 1] if "--after-hit" in args else None
         settings = EvaluationSettings(trials=500 if episodes else 100, episodes=episodes,
-                                                sample="--greedy" not in args).recorded()
+                                      sample="--greedy" not in args, temperature=temperature,
+                                      after_hit=after_hit).recorded()
         rows = {run: _row(run, len(asked) / 10) for run in named}
         Path(args[args.index("--json") + 1]).write_text(json.dumps({"settings": settings, "runs": rows}))
 
@@ -54,7 +56,7 @@ def study(tmp_path, monkeypatch):
 
 def test_the_evaluate_stage_keeps_runs_evaluated_with_their_checkpoint_and_puts_greedy_apart(study):
     runs, asked, results = study
-    sampled, greedy = SimpleNamespace(greedy=False, again=False), SimpleNamespace(greedy=True, again=False)
+    sampled, greedy = anygoal.parse_args([]), anygoal.parse_args(["--greedy"])
     anygoal.evaluate("3", "shaped", sampled)
     assert [("--episodes" in a, "--greedy" in a) for a in asked] == [(True, False), (False, False)]
     anygoal.evaluate("3", "shaped", sampled)  # nothing changed: nothing evaluated again
@@ -84,10 +86,13 @@ def test_again_evaluates_the_invocations_own_run_anew_and_keeps_the_others(study
 
 def test_the_report_has_a_table_for_each_kind_of_actions(study):
     runs, _, results = study
-    anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=False, again=False))
-    anygoal.evaluate("3", "shaped", SimpleNamespace(greedy=True, again=False))
+    anygoal.evaluate("3", "shaped", anygoal.parse_args([]))
+    anygoal.evaluate("3", "shaped", anygoal.parse_args(["--greedy"]))
+    anygoal.evaluate("3", "shaped", anygoal.parse_args(["--temperature", "0.7", "--after-hit", "turn"]))
+    assert (results / "task3-episodes-t0.7-turn.json").is_file() and (results / "task3-route-t0.7-turn.json").is_file()
     text = anygoal_report.render(anygoal_report.load_results(results))
-    assert text.count("## Task 3") == 1 and text.count("| run | budget |") == 2
+    assert text.count("## Task 3") == 1 and text.count("| run | budget |") == 3
+    text, tempered = text.split("at temperature 0.7 (`--temperature`), forward masked after a blocked one")
     sampled, greedy = text.split("most likely action")
     assert "actions sampled (seed 0)" in sampled and "`--greedy`" in greedy
     assert f"| {runs[0]} | 90m: 1,000 frames in 90 min | not recorded | 10 % |" in sampled  # the first evaluation's rows

@@ -42,8 +42,10 @@ def bundle_world(bundle: Bundle, task: Any) -> World:
 class BundlePolicy:
     """The runtime's navigators, one per trial (see the module docstring)."""
 
-    def __init__(self, bundle: Bundle | str | Path, *, sample: bool = True, seed: int = 0, relocalise: bool = False):
+    def __init__(self, bundle: Bundle | str | Path, *, sample: bool = True, seed: int = 0, relocalise: bool = False,
+                 temperature: float = 1.0, after_hit: str | None = None):
         self.bundle = bundle if isinstance(bundle, Bundle) else Bundle.load(bundle)
+        self.temperature, self.after_hit = float(temperature), after_hit
         self.relocalise = bool(relocalise)
         self.name = f"bundle {self.bundle.folder.name}"
         self.sample, self.seed = bool(sample), int(seed)
@@ -53,8 +55,8 @@ class BundlePolicy:
 
     def reset(self, batch: int, seed: int | None = None, start=None) -> None:
         seed = self.seed if seed is None else int(seed)
-        self.robots = [Navigator(self.bundle, sample=self.sample, seed=seed + i, relocalise=self.relocalise)
-                       for i in range(batch)]
+        self.robots = [Navigator(self.bundle, sample=self.sample, seed=seed + i, relocalise=self.relocalise,
+                                 temperature=self.temperature, after_hit=self.after_hit) for i in range(batch)]
         self.starts = None if start is None else np.asarray(start, dtype=np.float64).reshape(batch, -1)
         self.goals: list = [None] * batch
         self.selected = np.full(batch, -1, dtype=np.int64)

@@ -92,7 +92,8 @@ def evaluate_checkpoints(
         if envs is None:  # every checkpoint of a run navigates the same world
             envs = make_trial_envs(trained.world, settings.lockstep, max_steps, backend, settings.starts,
                                    settings.motion_options())
-        navigator = Navigator(models, selector, smooth_k=smooth_k, seed=seed)
+        navigator = Navigator(models, selector, smooth_k=smooth_k, seed=seed,
+                              mask_blocked=trained.train.after_hit == "turn")
         summary = summarize(run_trials(navigator, envs, trials, seed=seed, progress=False))
         counters = trained.checkpoint.counters
         point = {"checkpoint": path.name, "elapsed_s": float(counters.get("elapsed_s", 0.0)),

@@ -129,11 +129,22 @@ class EvaluationReport:
         lines.append(
             f"{settings['trials']} trials per row from {whence}, "
             f"at most {settings['max_steps']} actions, "
-            f"actions {'sampled' if settings.get('sample', True) else 'greedy'}, seed {settings['seed']}; hitting times and length over successful trials only; "
+            f"actions {acting(settings)}, seed {settings['seed']}; hitting times and length over successful trials only; "
             "SPL and Soft-SPL count actions (turns and blocked moves too), SPL (m) and Soft-SPL (m) metres walked "
             "(habitat-lab's); distance left in actions."
         )
         return "\n".join(lines)
+
+
+def acting(settings: dict) -> str:
+    """How a table's actions were chosen, from its recorded settings: 'sampled' (at a temperature other than 1,
+    it), or 'greedy'; and the after-hit rule where the evaluation set one."""
+    text = "sampled" if settings.get("sample", True) else "greedy"
+    if settings.get("sample", True) and settings.get("temperature", 1.0) != 1.0:
+        text += f" at temperature {settings['temperature']:g}"
+    rule = settings.get("after_hit")
+    return text + ("" if rule is None else {"turn": ", no forward after a blocked one",
+                                            "any": ", forward allowed after a blocked one"}[rule])
 
 
 def failed_in(row: EvaluationRow) -> dict[str, int] | None:
@@ -219,7 +230,9 @@ def evaluate(
         settings = settings.replace(trials=len(episodes))
         trials = settings.trials
     navigators = [Navigator.from_run(t, smooth_k=settings.smooth_k, switch_rule=settings.switch_rule, seed=seed,
-                                     sample=settings.sample, relocalise=settings.relocalise) for t in trained]
+                                     sample=settings.sample, relocalise=settings.relocalise,
+                                     mask_blocked=None if settings.after_hit is None else settings.after_hit == "turn",
+                                     temperature=settings.temperature) for t in trained]
     names = [t.method for t in trained]
     if len(set(names)) < len(names):
         names = [str(t.run_dir) for t in trained]
@@ -236,7 +249,8 @@ def evaluate(
         world = bundle_world(bundle, task_cfg)
         echo(f"evaluating the bundle {folder}: {trials} trials")
         rows.append(_evaluate_policy(BundlePolicy(bundle, sample=settings.sample, seed=seed,
-                                                  relocalise=settings.relocalise), f"bundle {folder}",
+                                                  relocalise=settings.relocalise, temperature=settings.temperature,
+                                                  after_hit=settings.after_hit), f"bundle {folder}",
                                      "run", world, size, trials, max_steps, seed, backend, progress, str(folder),
                                      starts=starts, episodes=episodes, motion=settings.motion_options()))
     if references:

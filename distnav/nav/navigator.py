@@ -78,24 +78,29 @@ class Navigator:
         seed: int = 0,
         planner: GoalPlanner | None = None,
         relocaliser: Relocaliser | None = None,
+        mask_blocked: bool = False,
+        temperature: float = 1.0,
     ):
         """models: a RegionModels; selector: a RegionSelector over region names the models have heads for
         (None: the models must have exactly one head). sample: draw actions from the policy (True) or
         take the most likely one. planner: any-goal navigation's plans (None: every head is told the goal).
         relocaliser: corrects each robot's dead-reckoned pose every step from the view it sees
-        (distnav_runtime.relocalise; None: dead reckoning alone)."""
+        (distnav_runtime.relocalise; None: dead reckoning alone). mask_blocked: after a forward that moved the
+        robot nowhere, forward is not chosen again (distnav_runtime.core, step 6). temperature: sampled actions
+        come from softmax(logits / temperature)."""
         if selector is None and len(models.region_names) != 1:
             raise DistnavError(f"a navigator over {len(models.region_names)} region models needs a selector")
         self.models = models.eval()
         self.selector = selector
         self.backend = TorchBackend(self.models, selector)
         self.core = NavigatorCore(self.backend, smooth_k=smooth_k, switch_rule=switch_rule, planner=planner,
-                                  relocaliser=relocaliser)
+                                  relocaliser=relocaliser, mask_blocked=mask_blocked)
         self.head_names = list(self.backend.head_names)
         self.region_names = list(self.backend.region_names)
         self.smooth_k = self.core.smooth_k
         self.switch_rule = switch_rule
         self.sample = bool(sample)
+        self.temperature = float(temperature)
         self.seed = int(seed)
         self.planner = planner
         self.relocaliser = relocaliser
@@ -116,13 +121,16 @@ class Navigator:
         sample: bool = True,
         seed: int = 0,
         relocalise: bool = False,
+        mask_blocked: bool | None = None,
+        temperature: float = 1.0,
     ) -> "Navigator":
         """The navigator of a trained run: its checkpoint, and (several regions) its ``selector.pt``,
         checked to be fit on this checkpoint's encoder and scene. It acts on the majority of the
         selector's last :data:`SMOOTH_K` answers unless ``smooth_k`` says otherwise (1: the paper's
         per-frame choice). ``relocalise``: correct the dead-reckoned pose from the run's embedding database
         (``embeddings-dense.h5`` of its denser views where built, else ``embeddings.h5``; checked the same way) with
-        that database's default settings (distnav_runtime.relocalise.settings_for)."""
+        that database's default settings (distnav_runtime.relocalise.settings_for). ``mask_blocked``: no forward
+        right after a blocked one (None: as the run was trained, :attr:`TrainConfig.after_hit` 'turn')."""
         trained = run if isinstance(run, TrainedRun) else open_run(run, task)
         models = trained.models
         selector = None
@@ -141,7 +149,9 @@ class Navigator:
             database = relocalisation_database(trained)
             relocaliser = Relocaliser(database.embeddings, database.poses)
         nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed,
-                  planner=planner, relocaliser=relocaliser)
+                  planner=planner, relocaliser=relocaliser,
+                  mask_blocked=trained.train.after_hit == "turn" if mask_blocked is None else mask_blocked,
+                  temperature=temperature)
         nav.run = trained
         return nav
 
@@ -243,7 +253,8 @@ class Navigator:
         """The acting heads' (n, A) logits and (n,) values of the last step's rows (for logging and parity)."""
         scores = torch.from_numpy(logits)
         if self.sample:
-            chosen = torch.multinomial(F.softmax(scores, dim=-1), 1, generator=self.generator).squeeze(1)
+            chosen = torch.multinomial(F.softmax(scores / self.temperature, dim=-1), 1,
+                                       generator=self.generator).squeeze(1)
         else:
             chosen = scores.argmax(dim=1)
         return chosen.numpy()

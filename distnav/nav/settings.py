@@ -6,11 +6,13 @@ compares before keeping a row). Light on purpose: the CLI reads it before any to
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 from distnav.config import PAPER_ENV, EnvOptions
 from distnav.errors import ConfigError, DistnavError
 from distnav.nav import RESET, SMOOTH_K, STARTS, SWITCH_RULES
+from distnav.train_config import AFTER_HIT
 
 CURVE_TRIALS = 20
 """Trials per checkpoint in `distnav curve` (a curve has many points; Table II's 100 per run would take hours)."""
@@ -36,6 +38,12 @@ class EvaluationSettings:
     """Where trials start: 'task' (the task's start) or 'random' (seeded poses the goal is reachable from; STARTS)."""
     sample: bool = True
     """Actions drawn from the policy (True), or its most likely one each step (False: `--greedy`)."""
+    temperature: float = 1.0
+    """Sampled actions are drawn from softmax(logits / temperature): 1 the policy itself; below 1 sharper, toward
+    its most likely action (which ``sample`` False takes)."""
+    after_hit: str | None = None
+    """What a head may choose after a forward that moved it nowhere: 'any', 'turn' (forward masked), or None: as
+    the run was trained (:attr:`distnav.train_config.TrainConfig.after_hit`)."""
     episodes: str | None = None
     """An episodes file (`distnav episodes`): each row plays its episodes, their starts and goals, one trial each
     (``trials`` is then their number and ``starts`` unused)."""
@@ -61,6 +69,10 @@ class EvaluationSettings:
                                f"(got {self.trials}, {self.max_steps}, {self.batch})")
         if self.smooth_k < 1:
             raise DistnavError(f"smooth-k must be at least 1 (got {self.smooth_k})")
+        if not (math.isfinite(self.temperature) and self.temperature > 0):
+            raise ConfigError(f"--temperature: must be finite and positive, got {self.temperature}")
+        if self.after_hit not in (None, *AFTER_HIT):
+            raise ConfigError(f"--after-hit: {self.after_hit!r} is not one of {', '.join(map(repr, AFTER_HIT))}")
         EnvOptions(**self.motion_options()).validate()
         check_relocalise(self.motion, self.relocalise)
 
@@ -93,6 +105,10 @@ class EvaluationSettings:
             recorded.update(self.motion_options())
         if self.relocalise:
             recorded["relocalise"] = True
+        if self.temperature != 1.0:  # the policy itself: what every committed result recorded, by omission
+            recorded["temperature"] = self.temperature
+        if self.after_hit is not None:
+            recorded["after_hit"] = self.after_hit
         return recorded
 
     def curve_recorded(self) -> dict:

@@ -41,7 +41,9 @@ from distnav.env import NavEnv
 from distnav.io import write_failures_reported
 from distnav.model import RegionModels
 from distnav.runs import RunDir, load_checkpoint
+from distnav.train.rollout import mask_forward
 from distnav.train_config import TrainConfig
+from distnav_runtime.rules import blocked_forward
 
 HANDOFF_FIELDS = ["frames", "elapsed_s", "head", "handoff", "successes", "episodes"]
 """Columns of RUN/handoffs.csv: one row per handoff per validation."""
@@ -166,7 +168,8 @@ class HandoffValidator:
             for head, envs in self.envs.items():
                 jobs = [j for j in self.jobs if j.head == head]
                 plays = [(j.key, int(s), g) for j in jobs for s, g in zip(j.starts, j.goals)]
-                wins = _play(models, head, envs[: len(plays)], plays, generator)
+                wins = _play(models, head, envs[: len(plays)], plays, generator,
+                             mask_blocked=self.cfg.after_hit == "turn")
                 for job in jobs:
                     won = [w for (key, _, _), w in zip(plays, wins) if key == job.key]
                     out[job.key] = (int(sum(won)), len(won))
@@ -181,8 +184,9 @@ class HandoffValidator:
 
 
 def _play(models: RegionModels, head: str, envs: list[NavEnv], plays: list[tuple[str, int, Any]],
-          generator: torch.Generator) -> list[bool]:
-    """Play one episode per env, all in lockstep (one batched forward a step) → whether each succeeded."""
+          generator: torch.Generator, mask_blocked: bool = False) -> list[bool]:
+    """Play one episode per env, all in lockstep (one batched forward a step) → whether each succeeded
+    (``mask_blocked``: as the run trains, no forward right after one that moved nowhere)."""
     observations, poses, limit = [], [], []
     for env, (_, start, goal) in zip(envs, plays):
         options: dict[str, Any] = {"pose": start}
@@ -204,6 +208,9 @@ def _play(models: RegionModels, head: str, envs: list[NavEnv], plays: list[tuple
         logits, _, (h, c) = models.act(head, embedding, stack("goal"), (hidden[0][rows], hidden[1][rows]),
                                        stack("last_action"), np.asarray([poses[i] for i in rows], np.float32))
         hidden[0][rows], hidden[1][rows] = h, c
+        if mask_blocked:
+            logits = mask_forward(logits, torch.from_numpy(blocked_forward(stack("last_action"),
+                                                                           np.full(len(rows), steps > 0))))
         actions = torch.multinomial(F.softmax(logits, -1), 1, generator=generator)[:, 0].tolist()
         for i, action in zip(rows, actions):
             observations[i], _, terminated, truncated, info = envs[i].step(action)

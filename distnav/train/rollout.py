@@ -28,6 +28,7 @@ import torch.nn.functional as F
 
 from distnav.model import Hidden, RegionHead, RegionModels, images_to_tensor, previous_frame_target
 from distnav.world.grid import FORWARD, LEFT, RIGHT
+from distnav_runtime.rules import MASKED_LOGIT, blocked_forward
 
 LIVE_STD = 1e-3
 """An embedding dimension is *live* in a rollout when its standard deviation across the rollout's frames
@@ -69,6 +70,9 @@ class Rollout:
     """The fraction of the embedding's dimensions that vary across the rollout's frames (> :data:`LIVE_STD`)."""
     inputs: "RolloutInputs | None" = None
     """What the model saw at each step, to play the rollout again with new weights (``keep_inputs``; PPO's epochs)."""
+    blocked: torch.Tensor | None = None
+    """(T, B) bool: the steps whose forward was masked (``mask_blocked``: the last forward moved nowhere); None:
+    nothing masked. :func:`replay` masks them again."""
 
     def decoder_batch(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None:
         """(embeddings, last_actions, previous_frames, has_previous) for the auxiliary decoder, kept together;
@@ -124,7 +128,18 @@ def replay(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Te
     hidden = (inputs.hidden[0][envs], inputs.hidden[1][envs])
     logits, values = model.head(head_name).sequence(
         embeddings.view(T, b, -1), goals, hidden, last_actions, poses, (~rollout.ended[:, envs]).float())
-    return logits.float(), values.float(), embeddings
+    logits = logits.float()
+    if rollout.blocked is not None:  # forward is its own mirror image: masked alike on both sides
+        logits = mask_forward(logits, rollout.blocked[:, envs])
+    return logits, values.float(), embeddings
+
+
+def mask_forward(logits: torch.Tensor, blocked: torch.Tensor) -> torch.Tensor:
+    """(..., A) logits with forward's set to :data:`~distnav_runtime.rules.MASKED_LOGIT` where (...) ``blocked``:
+    its probability 0, the others' renormalised (the gradient reaches them, not it)."""
+    column = torch.zeros(logits.shape[-1], dtype=torch.bool)
+    column[FORWARD] = True
+    return logits.masked_fill(blocked.unsqueeze(-1) & column, MASKED_LOGIT)
 
 
 def _stack(observations: list[dict], key: str) -> np.ndarray:
@@ -163,9 +178,11 @@ class EnvBatch:
         self.episode_length = np.zeros(len(envs), dtype=np.int64)
 
     def collect(self, model: RegionModels, head_name: str, steps: int, sampler: torch.Generator,
-                on_episode_end: EpisodeEnd, aux: bool, keep_inputs: bool = False) -> Rollout:
+                on_episode_end: EpisodeEnd, aux: bool, keep_inputs: bool = False,
+                mask_blocked: bool = False) -> Rollout:
         """Roll out ``steps`` steps of every env with one batched forward pass per step (``keep_inputs``: also keep
-        what the model saw, :class:`RolloutInputs`, to :func:`replay` it)."""
+        what the model saw, :class:`RolloutInputs`, to :func:`replay` it; ``mask_blocked``: no forward right after a
+        forward that moved nowhere, :func:`~distnav_runtime.rules.blocked_forward`)."""
         head = model.head(head_name)
         B = len(self.envs)
         hidden = (self.hidden[0].detach(), self.hidden[1].detach())  # carried over, cut from the last graph
@@ -190,6 +207,10 @@ class EnvBatch:
                 record["previous_frames"].append(previous_frame_target(self.previous, model.config.target_resolution))
                 record["has_previous"].append(self.has_previous)
             logits, value = logits.float(), value.float()  # fp32 from here on, also under bf16 autocast
+            if mask_blocked:
+                blocked = torch.from_numpy(blocked_forward(last_action.numpy(), self.has_previous.numpy()))
+                logits = mask_forward(logits, blocked)
+                record["blocked"].append(blocked)
             actions = torch.multinomial(F.softmax(logits.detach(), dim=-1), 1, generator=sampler).squeeze(1)
 
             rewards, terminated, truncated = np.zeros(B, np.float32), np.zeros(B, bool), np.zeros(B, bool)
@@ -237,6 +258,7 @@ class EnvBatch:
             inputs = RolloutInputs(torch.stack(record["images"]), torch.stack(record["goals"]),
                                    torch.stack(record["in_last_actions"]), torch.stack(record["poses"]), first_hidden)
         return Rollout(last_value=last_value.float(), live_dims=live_fraction(torch.cat(seen)), inputs=inputs,
+                       blocked=torch.stack(record["blocked"]) if mask_blocked else None,
                        **{key: torch.stack(record[key]) for key in per_step},
                        **({key: torch.cat(record[key]) for key in decoder_inputs} if aux else {}))
 

@@ -198,6 +198,7 @@ def train_worker(
     while not should_stop():
         head = scheduler.next(update)
         name = heads[head]
+        masked = cfg.after_hit == "turn"
         local_parts, shared_parts = local.region_modules(name), shared.region_modules(name)
         # 1. Pull the shared weights into the local copy: the rollout acts on one snapshot.
         pull_parameters(local_parts, shared_parts)
@@ -206,12 +207,13 @@ def train_worker(
             with autocast(cfg.precision):
                 with torch.no_grad():
                     rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head),
-                                                                  aux, keep_inputs=True)
+                                                                  aux, keep_inputs=True, mask_blocked=masked)
                 loss, grad_norm = ppo_update(local, local_parts, shared_parts, optimizer, rollout, name, cfg, sampler,
                                              int(counters.frames.value))
         else:
             with autocast(cfg.precision):
-                rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head), aux)
+                rollout = scheduler.envs(head, local).collect(local, name, cfg.n_steps, sampler, episode_end(head), aux,
+                                                              mask_blocked=masked)
                 # 3. Returns, loss (in fp32: the rollout's tensors are), local gradients.
                 loss = rollout_loss(local, rollout, cfg, int(counters.frames.value))
             local.zero_grad()

@@ -1,5 +1,5 @@
 """experiments/results/anygoal/REPORT.md, generated from the any-goal study's evaluation JSON files
-(experiments.anygoal: ``task<T>-<kind>[-greedy].json``, their names' rule here) and nothing else: load
+(experiments.anygoal: ``task<T>-<kind>[-greedy|-t<T>][-turn|-any].json``, their names' rule here) and nothing else: load
 (:func:`load_results`), render (:func:`render`, :func:`episodes_table`, :func:`failures_table`); every number is
 the evaluation JSON's, each run's machine and options beyond the defaults included where it recorded them."""
 
@@ -15,19 +15,26 @@ from distnav.io import atomic_write
 RESULTS = Path("experiments/results/anygoal")
 KINDS = ("episodes", "route")
 """What a task's runs are evaluated on: its fixed episodes, and its own route from its start."""
-ACTIONS = {False: "", True: "-greedy"}
-"""Greedy actions? → the results file's suffix (sampled actions: none)."""
-RESULT_NAME = re.compile(rf"task(?P<task>[^-]+)-(?P<kind>{'|'.join(KINDS)})(?P<actions>-greedy)?")
+RESULT_NAME = re.compile(rf"task(?P<task>[^-]+)-(?P<kind>{'|'.join(KINDS)})(?P<actions>(-greedy)?(-t[0-9.]+)?(-turn|-any)?)")
+"""A results file's name: its task, kind, and how its actions were chosen (:func:`actions_suffix`)."""
 
 
-def results_json(task: str, kind: str, greedy: bool = False) -> Path:
-    """kind: 'episodes' (over the fixed episodes) or 'route' (from the task's start); greedy: of the runs
-    evaluated with each step's most likely action."""
-    return RESULTS / f"task{task}-{kind}{ACTIONS[greedy]}.json"
+def actions_suffix(greedy: bool = False, temperature: float = 1.0, after_hit: str | None = None) -> str:
+    """How an evaluation chose its actions → its results file's suffix: '' (sampled from the policy, each run's own
+    after-hit rule), '-greedy' (each step's most likely action), '-t0.7' (sampled at that temperature), then
+    '-turn' or '-any' where the evaluation set the after-hit rule (`distnav evaluate --after-hit`)."""
+    text = "-greedy" if greedy else (f"-t{temperature:g}" if temperature != 1.0 else "")
+    return text + (f"-{after_hit}" if after_hit else "")
+
+
+def results_json(task: str, kind: str, suffix: str = "") -> Path:
+    """kind: 'episodes' (over the fixed episodes) or 'route' (from the task's start); suffix: how the actions were
+    chosen (:func:`actions_suffix`)."""
+    return RESULTS / f"task{task}-{kind}{suffix}.json"
 
 
 def load_results(folder: Path = RESULTS) -> dict[str, dict[str, dict]]:
-    """{task: {'episodes': JSON, 'route': JSON, 'episodes-greedy': ..., 'route-greedy': ...}} of every task with
+    """{task: {'episodes': JSON, 'route': JSON, 'episodes-greedy': ..., 'route-t0.7-turn': ...}} of every task with
     results in ``folder``."""
     found: dict[str, dict[str, dict]] = {}
     for path in sorted(folder.glob("task*-*.json")):
@@ -88,7 +95,9 @@ def render(results: dict[str, dict[str, dict]]) -> str:
              "(`python -m experiments.sb3_baseline`; the settings are in its docstring).", ""]
     for task, kinds in sorted(results.items()):
         lines += [f"## Task {task}", ""]
-        for suffix in ACTIONS.values():
+        suffixes = sorted({k[len("episodes"):] for k in kinds if k.startswith("episodes")},
+                          key=lambda x: (x != "", x.startswith("-t"), x))  # sampled first, greedy, temperatures
+        for suffix in suffixes:
             if f"episodes{suffix}" in kinds:
                 lines += episodes_table(kinds[f"episodes{suffix}"], kinds.get(f"route{suffix}", {}).get("runs", {}))
                 lines += equal_frames(kinds[f"episodes{suffix}"]["runs"])
@@ -153,6 +162,11 @@ def episodes_table(episodes: dict, route: dict[str, dict]) -> list[str]:
     buckets = ["0", "1", "2", "3+"]
     actions = (f"actions sampled (seed {settings['seed']})" if settings.get("sample", True)
                else "each step's most likely action (`--greedy`)")
+    if settings.get("sample", True) and settings.get("temperature", 1.0) != 1.0:
+        actions += f" at temperature {settings['temperature']:g} (`--temperature`)"
+    if settings.get("after_hit"):
+        actions += {"turn": ", forward masked after a blocked one (`--after-hit turn`)",
+                    "any": ", forward allowed after a blocked one (`--after-hit any`)"}[settings["after_hit"]]
     lines = [f"{settings['trials']} episodes ({settings.get('episodes')}), at most {settings['max_steps']} actions, "
              f"{actions}, the majority of the selector's last {settings['smooth_k']} answers. SPL counts actions "
              "(every turn and blocked move); SPL (m) counts the metres walked, as habitat-lab does (–: evaluated before "

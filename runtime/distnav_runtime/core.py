@@ -11,7 +11,11 @@ One step of ``B`` robots (the rows asked for):
    (:func:`~distnav_runtime.rules.majority_recent`);
 4. an any-goal planner tells each head the next door of the plan to the goal's region (else: the goal);
 5. each region's head acts on its rows, from a zero LSTM state where the robot just entered its region
-   (``switch_rule`` 'reset') or from its own last state ('keep').
+   (``switch_rule`` 'reset') or from its own last state ('keep');
+6. with ``mask_blocked``, a robot whose last action moved it nowhere (a forward that met an obstacle,
+   :func:`~distnav_runtime.rules.blocked_forward`: the odometry reads zeros) cannot choose forward again (its
+   logit is :data:`~distnav_runtime.rules.MASKED_LOGIT`): with no sliding along walls it would meet the obstacle
+   again, and on the lattice nothing would change but the count of hits.
 
 The core keeps the state (poses, votes, each head's LSTM state as numpy arrays) and returns the acting heads'
 logits and values; choosing the action from them (sampled or the most likely) is the caller's, whose random
@@ -26,7 +30,8 @@ import numpy as np
 
 from distnav_runtime.errors import ConfigError
 from distnav_runtime.relocalise import Relocaliser, relocalise_rows
-from distnav_runtime.rules import RESET, SWITCH_RULES, dead_reckon, majority_recent
+from distnav_runtime.rules import (FORWARD, MASKED_LOGIT, RESET, SWITCH_RULES, blocked_forward, dead_reckon,
+                                   majority_recent)
 
 
 class Backend(Protocol):
@@ -64,7 +69,7 @@ class NavigatorCore:
     """The step rule and the state of ``batch`` robots over one :class:`Backend` (see the module docstring)."""
 
     def __init__(self, backend: Backend, *, smooth_k: int, switch_rule: str, planner: Any = None,
-                 relocaliser: Relocaliser | None = None):
+                 relocaliser: Relocaliser | None = None, mask_blocked: bool = False):
         if switch_rule not in SWITCH_RULES:
             raise ConfigError(f"switch rule {switch_rule!r} is not one of {', '.join(SWITCH_RULES)}")
         if int(smooth_k) < 1:
@@ -76,6 +81,7 @@ class NavigatorCore:
         self.backend = backend
         self.smooth_k, self.switch_rule = int(smooth_k), switch_rule
         self.planner, self.relocaliser = planner, relocaliser
+        self.mask_blocked = bool(mask_blocked)
         self.head_of = [list(backend.head_names).index(n) for n in backend.region_names]
         """Index into head_names of each region's head."""
         self.reset(1)
@@ -97,12 +103,16 @@ class NavigatorCore:
         """(B, 3) the goal each robot's head was last told (the plan's next door, or the goal)."""
         self._history = np.zeros((self.batch, self.smooth_k), dtype=np.int64)
         self._count = np.zeros(self.batch, dtype=np.int64)
+        self.stepped = np.zeros(self.batch, dtype=bool)
+        """(B,) whether each robot has acted since its reset (its odometry reads a real move, or a blocked one)."""
+        self.blocked = np.zeros(self.batch, dtype=bool)
+        """(B,) whether each robot's forward was masked at its last step (``mask_blocked``)."""
 
     def step(self, images: np.ndarray, goals: np.ndarray, rows: np.ndarray,
              last_actions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """One step of the robots ``rows`` from their (n, H, W, 3) uint8 ``images``, (n, 3) observed goals and
-        (n, 3) odometry of their last actions (None: not given; the pose then stays) → the acting heads' (n, A)
-        logits and (n,) values."""
+        (n, 3) odometry of their last actions (None: not given; the pose then stays, and nothing is masked) → the
+        acting heads' (n, A) logits and (n,) values."""
         backend = self.backend
         rows = np.asarray(rows, dtype=np.int64)
         embedding = backend.embed(images)
@@ -139,6 +149,12 @@ class NavigatorCore:
                 head, backend.rows(embedding, here), told[here], None if last is None else last[here],
                 self.pose[robots].astype(np.float32), h[robots], c[robots])
             logits[here], values[here] = out, value
+        blocked = np.zeros(len(rows), dtype=bool)
+        if self.mask_blocked and last is not None:
+            blocked = blocked_forward(last, self.stepped[rows])
+            logits[blocked, FORWARD] = MASKED_LOGIT
+        self.blocked[rows] = blocked
+        self.stepped[rows] = True
         return logits, values
 
     def _vote(self, rows: np.ndarray, raw: np.ndarray) -> np.ndarray:

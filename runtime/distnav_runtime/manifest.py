@@ -80,10 +80,13 @@ class SelectorInfo:
 
 @dataclass(frozen=True)
 class Vote:
-    """The navigator's step rule: the majority of the last ``smooth_k`` answers, a head's LSTM on a switch."""
+    """The navigator's step rule: the majority of the last ``smooth_k`` answers, a head's LSTM on a switch, and
+    what a head may do after a blocked forward (``after_hit``: 'any', or 'turn' — forward masked; a bundle
+    written before it: 'any')."""
 
     smooth_k: int
     switch_rule: str
+    after_hit: str = "any"
 
 
 @dataclass(frozen=True)

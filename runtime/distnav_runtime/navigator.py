@@ -41,11 +41,19 @@ class Navigator:
     """One robot's navigator over a loaded :class:`~distnav_runtime.bundle.Bundle` (see the module docstring)."""
 
     def __init__(self, bundle: Bundle, *, sample: bool = False, seed: int = 0,
-                 relocalise: bool | RelocaliseSettings = False):
+                 relocalise: bool | RelocaliseSettings = False, temperature: float = 1.0,
+                 after_hit: str | None = None):
         """``sample``: draw each action from the policy (as `distnav evaluate` does) instead of the most likely
         one. ``relocalise``: correct the dead-reckoned pose each step from the bundle's embedding database (True:
-        the database's default settings, :func:`~distnav_runtime.relocalise.settings_for`). Several navigators may share one bundle (its sessions), each its
-        own robot."""
+        the database's default settings, :func:`~distnav_runtime.relocalise.settings_for`). ``temperature``: sampled
+        actions come from softmax(logits / temperature). ``after_hit``: 'turn' masks forward after a forward that
+        moved nowhere (the odometry reads zeros), 'any' does not; None: as the run was trained (the manifest's
+        ``vote.after_hit``). Several navigators may share one bundle (its sessions), each its own robot."""
+        if not (np.isfinite(temperature) and temperature > 0):
+            raise ConfigError(f"temperature: must be finite and positive, got {temperature}")
+        after_hit = bundle.manifest.vote.after_hit if after_hit is None else after_hit
+        if after_hit not in ("any", "turn"):
+            raise ConfigError(f"after_hit: {after_hit!r} is not 'any' or 'turn'")
         self.bundle = bundle
         manifest = bundle.manifest
         self.actions = list(manifest.actions)
@@ -53,7 +61,7 @@ class Navigator:
         self.head_names = list(self.backend.head_names)
         self.region_names = list(self.backend.region_names)
         self.robot_frame = self.backend.robot_frame
-        self.sample, self.seed = bool(sample), int(seed)
+        self.sample, self.seed, self.temperature = bool(sample), int(seed), float(temperature)
         self.planner = (GoalPlanner(bundle.graph, bundle.resolver)
                         if bundle.graph is not None and bundle.resolver is not None else None)  # any-goal bundles
         self.relocaliser = None
@@ -64,15 +72,17 @@ class Navigator:
             self.relocaliser = Relocaliser(*bundle.database, None if relocalise is True else relocalise)
         self.core = NavigatorCore(self.backend, smooth_k=int(manifest.vote.smooth_k),
                                   switch_rule=manifest.vote.switch_rule, planner=self.planner,
-                                  relocaliser=self.relocaliser)
+                                  relocaliser=self.relocaliser, mask_blocked=after_hit == "turn")
         self.smooth_k, self.switch_rule = self.core.smooth_k, self.core.switch_rule
         self.reset()
 
     @classmethod
     def load(cls, path: str | Path, threads: int = 1, *, sample: bool = False, seed: int = 0,
-             relocalise: bool | RelocaliseSettings = False) -> "Navigator":
+             relocalise: bool | RelocaliseSettings = False, temperature: float = 1.0,
+             after_hit: str | None = None) -> "Navigator":
         """The bundle at ``path`` (checked: format version, every file's sha256), its graphs on ``threads`` threads."""
-        return cls(Bundle.load(path, threads), sample=sample, seed=seed, relocalise=relocalise)
+        return cls(Bundle.load(path, threads), sample=sample, seed=seed, relocalise=relocalise,
+                   temperature=temperature, after_hit=after_hit)
 
     # ---------------------------------------------------------------------------------------- episodes
     def reset(self, goal: Any = None, start: Any = None, seed: int | None = None) -> None:
@@ -142,11 +152,13 @@ class Navigator:
         if frame.shape != (r, r, 3) or frame.dtype != np.uint8:
             raise BundleError(f"frame: expected ({r}, {r}, 3) uint8, as the policy was trained for "
                               f"(manifest camera), got {frame.shape} {frame.dtype}")
-        moved = np.zeros(3) if odometry is None else np.asarray(odometry, dtype=np.float64).ravel()
+        # no odometry: the pose stays, the heads read zeros, and nothing is masked (a blocked forward is not known)
+        moved = None if odometry is None else np.asarray(odometry, dtype=np.float64).reshape(1, 3)
         goal = np.zeros((1, 3)) if self.planner is not None else np.asarray([self.goal])  # a planner tells its own
-        logits, value = self.core.step(frame[None], goal, np.zeros(1, dtype=np.int64), moved[None])
+        logits, value = self.core.step(frame[None], goal, np.zeros(1, dtype=np.int64), moved)
         if self.sample:
-            action = int(self.rng.choice(len(self.actions), p=_softmax(logits[0].astype(np.float64))))
+            action = int(self.rng.choice(len(self.actions),
+                                         p=_softmax(logits[0].astype(np.float64) / self.temperature)))
         else:
             action = int(np.argmax(logits[0]))
         self.steps += 1

@@ -40,3 +40,24 @@ def dead_reckon(pose: np.ndarray, moved: np.ndarray) -> np.ndarray:
     pose[:, 1] += sin * moved[:, 0] + cos * moved[:, 1]
     pose[:, 2] = np.mod(pose[:, 2] + moved[:, 2] + np.pi, 2 * np.pi) - np.pi
     return pose
+
+
+FORWARD = 0
+"""The forward action's index (0 forward, 1 turn left, 2 turn right: every bundle's ``actions``)."""
+STUCK_METRES = 0.01
+"""A displacement shorter than this (metres, in x and in y) made no move: a forward that met an obstacle."""
+STUCK_RADIANS = 0.017
+"""… and a heading change smaller than this (radians, about 1°) made no turn."""
+MASKED_LOGIT = -1e8
+"""What a masked action's logit becomes: its probability is 0 in float32, its log-probability finite (as
+Stable-Baselines3-contrib's MaskablePPO masks), so an entropy or a KL over the policy stays a number."""
+
+
+def blocked_forward(moved: np.ndarray, stepped: np.ndarray) -> np.ndarray:
+    """(n,) bool: the robots whose last action moved them nowhere — the (n, 3) displacements (x_r forward, y_r
+    left, θ_r; the odometry) within :data:`STUCK_METRES` and :data:`STUCK_RADIANS` of zero, after at least one
+    action (``stepped``: a reset reads zeros too). Only a forward that met an obstacle does that (a turn always
+    turns); with no sliding along walls, the same forward from there would meet it again."""
+    moved = np.abs(np.asarray(moved, dtype=np.float64).reshape(-1, 3))
+    still = (moved[:, 0] < STUCK_METRES) & (moved[:, 1] < STUCK_METRES) & (moved[:, 2] < STUCK_RADIANS)
+    return still & np.asarray(stepped, dtype=bool)
