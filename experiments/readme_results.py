@@ -96,6 +96,7 @@ ROWS: tuple[Row, ...] = (
     Row("3", "regional, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/regional-s1"),
     Row("3", "regional, sparse, seed 2 (its best validation's weights, `best.pt`; stopped by hand)", "table2", "task3.json",
         "runs/reproduce/task3/sparse/regional-s2"),
+    Row("3", "regional, sparse, seed 3", "table2", "task3.json", "runs/reproduce/task3/sparse/regional-s3"),
     Row("3", "A3C, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s1"),
     Row("3", "A3C, sparse, seed 2", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s2"),
     Row("1, any goal", "regional, no decoder, A3C (`--algo a3c`), seed 3", "anygoal", "anygoal/task1-episodes.json",
