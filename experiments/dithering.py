@@ -23,7 +23,7 @@ import numpy as np
 
 from distnav.io import atomic_write
 from distnav.nav.metrics import TURNS
-from distnav.world.grid import LEFT, RIGHT
+from distnav.world.grid import FORWARD, LEFT, RIGHT
 
 KEYS = ("trials", "successes", "spl", "spl_metres", "avg_length", "avg_turns", "avg_collisions")
 """What a row keeps of the evaluation's summary."""
@@ -65,11 +65,19 @@ def turn_run_counts(actions: list[int]) -> dict[str, int]:
     return {"excess_turns": excess, "three_for_one": three_for_one, "one_move_apart": zigzags}
 
 
-def turn_counts(taken: list[int] | np.ndarray, selected=None, true_regions=None) -> dict[str, int | None]:
+def repeat_hits(taken, poses) -> int:
+    """Hits right after a hit: forwards that left the pose unchanged (``poses``: the (actions + 1,) pose indices
+    visited) when the forward before them had too — on the lattice, the same forward against the same obstacle."""
+    blocked = [int(a) == FORWARD and int(poses[i + 1]) == int(poses[i]) for i, a in enumerate(taken)]
+    return sum(b and a for a, b in zip(blocked, blocked[1:]))
+
+
+def turn_counts(taken: list[int] | np.ndarray, selected=None, true_regions=None, poses=None) -> dict[str, int | None]:
     """One trial's actions → its turns (all; in the first ten, the last ten), left and right turns, reversals
     (a turn undone by the next action) and same-way double turns; with the region whose head chose each action
     (``selected``) and the region the robot stood in (``true_regions``), also the head switches, the turns within
-    :data:`SWITCH_WINDOW` actions of a switch, and the turns a head chose outside its region (None without them)."""
+    :data:`SWITCH_WINDOW` actions of a switch, and the turns a head chose outside its region (None without them); with
+    the poses visited (``poses``), the hits right after a hit (:func:`repeat_hits`)."""
     actions = [int(a) for a in taken]
     turns = [i for i, a in enumerate(actions) if a in TURNS]
     pairs = list(zip(actions, actions[1:]))
@@ -80,7 +88,8 @@ def turn_counts(taken: list[int] | np.ndarray, selected=None, true_regions=None)
         "reversals": sum(pair in ((LEFT, RIGHT), (RIGHT, LEFT)) for pair in pairs),
         "double_turns": sum(pair in ((LEFT, LEFT), (RIGHT, RIGHT)) for pair in pairs),
         **turn_run_counts(actions),
-        "switches": None, "turns_after_switch": None, "turns_off_region": None}
+        "switches": None, "turns_after_switch": None, "turns_off_region": None,
+        "repeat_hits": None if poses is None or len(poses) != len(actions) + 1 else repeat_hits(actions, poses)}
     if selected is not None and len(selected) == len(actions):
         heads = [int(r) for r in selected]
         switches = [i for i in range(1, len(heads)) if heads[i] != heads[i - 1]]
@@ -93,8 +102,8 @@ def turn_counts(taken: list[int] | np.ndarray, selected=None, true_regions=None)
 
 def per_success(trials) -> dict[str, float | None]:
     """The mean of :func:`turn_counts` over the successful trials (None without one, or where no trial has it)."""
-    counts = [turn_counts(t.taken, getattr(t, "selected", None), getattr(t, "true_regions", None))
-              for t in trials if t.success]
+    counts = [turn_counts(t.taken, getattr(t, "selected", None), getattr(t, "true_regions", None),
+                          getattr(t, "poses", None)) for t in trials if t.success]
     if not counts:
         return dict.fromkeys(turn_counts([]), None)
     means: dict[str, float | None] = {}
@@ -104,12 +113,14 @@ def per_success(trials) -> dict[str, float | None]:
     return means
 
 
-def study(task: str, runs: list[str], episodes: str) -> dict:
-    """Evaluate ``runs`` and the references over ``episodes`` → the JSON's rows."""
+def study(task: str, runs: list[str], episodes: str, temperature: float = 1.0, after_hit: str | None = None) -> dict:
+    """Evaluate ``runs`` and the references over ``episodes`` (actions sampled at ``temperature``; ``after_hit``:
+    the rule for every run, None: each run's own) → the JSON's rows."""
     from distnav.nav.evaluate import evaluate
     from distnav.nav.settings import DEFAULTS
 
-    report = evaluate(task, runs, DEFAULTS.replace(episodes=episodes), progress=False)
+    settings = DEFAULTS.replace(episodes=episodes, temperature=temperature, after_hit=after_hit)
+    report = evaluate(task, runs, settings, progress=False)
     rows = []
     for row in report.rows:
         if row.name == "uniform random":
@@ -130,7 +141,7 @@ def render(result: dict) -> str:
     """The rows as a markdown table (formatting only)."""
     head = ("| run | image | options | frames | success | SPL | SPL (m) | actions | turns | first 10 | last 10 | "
             "reversals | double turns | excess turns | three for one | one move apart | left / right | hits | "
-            "head switches | turns after a switch | turns off the head's region |")
+            "hits after a hit | head switches | turns after a switch | turns off the head's region |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for row in result["rows"]:
         s, f = row["per_success"], _cell
@@ -142,7 +153,7 @@ def render(result: dict) -> str:
                      f"{f(s['turns'])} | {f(s['turns_first10'])} | {f(s['turns_last10'])} | {f(s['reversals'])} | "
                      f"{f(s['double_turns'])} | {f(s.get('excess_turns'))} | {f(s.get('three_for_one'))} | "
                      f"{f(s.get('one_move_apart'))} | {f(s['left'])} / {f(s['right'])} | {f(row['avg_collisions'])} | "
-                     f"{f(s.get('switches'))} | {f(s.get('turns_after_switch'))} | {f(s.get('turns_off_region'))} |")
+                     f"{f(s.get('repeat_hits'))} | {f(s.get('switches'))} | {f(s.get('turns_after_switch'))} | {f(s.get('turns_off_region'))} |")
     return "\n".join(lines) + "\n"
 
 
@@ -152,12 +163,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", required=True, help="a `distnav episodes` file of the task")
     p.add_argument("--run", action="append", required=True, dest="runs", help="a run folder (repeat)")
     p.add_argument("--out", type=Path, required=True, help="the JSON to write")
+    p.add_argument("--temperature", type=float, default=1.0, help="`distnav evaluate --temperature`")
+    p.add_argument("--after-hit", choices=("any", "turn"), default=None,
+                   help="`distnav evaluate --after-hit` [default: each run's own]")
     args = p.parse_args(argv)
     from distnav.errors import DistnavError
     from distnav.runs import this_machine
 
     try:
-        result = study(args.task, args.runs, args.episodes)
+        result = study(args.task, args.runs, args.episodes, args.temperature, args.after_hit)
     except DistnavError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -171,13 +185,16 @@ def main(argv: list[str] | None = None) -> int:
 
 def write_table(out: Path, result: dict) -> Path:
     """The markdown beside the JSON (same name, .md): what it counts, the table, the machine."""
+    from distnav.nav.evaluate import acting
+
     machine = result.get("machine") or {}
     text = (f"# Task {result['task']}: where a success's actions go\n\nGenerated by `python -m experiments.dithering` "
             f"from {out.name}: {result['settings']['trials']} episodes ({result['settings'].get('episodes')}), "
-            "actions sampled. Per success: actions, turns (in the first ten actions, in the last ten), reversals "
+            f"actions {acting(result['settings'])}. Per success: actions, turns (in the first ten actions, in the last ten), reversals "
             "(a turn undone by the next), same-way double turns, the turns beyond what each run of turns on the spot "
             "nets (LLL for R: two; measured since they were recorded, '–' before), runs of three turns one way, runs "
-            "of turns one move after the last, left / right turns, hits; the regional runs' head "
+            "of turns one move after the last, left / right turns, hits, the hits right after a hit (the same "
+            "forward against the same obstacle); the regional runs' head "
             f"switches, the turns within {SWITCH_WINDOW} actions of one, and the turns a head chose outside its "
             "region.\n\n"
             + render(result) + f"\n{machine.get('cpu', '–')}, {machine.get('cores', '–')} cores.\n")

@@ -14,7 +14,7 @@ def test_turns_reversals_and_double_turns_of_one_trial():
     assert turn_counts(taken) == {"turns": 6, "turns_first10": 5, "turns_last10": 4, "left": 4, "right": 2,
                                   "reversals": 1, "double_turns": 2, "excess_turns": 4, "three_for_one": 1,
                                   "one_move_apart": 0, "switches": None, "turns_after_switch": None,
-                                  "turns_off_region": None}
+                                  "turns_off_region": None, "repeat_hits": None}
     # LR nets nothing (2 beyond it), LLL nets one right (2 beyond), the last R is what it nets.
 
 
@@ -24,6 +24,13 @@ def test_runs_of_turns_beyond_their_net_rotation_and_zigzags():
     assert turn_counts([L, F, R, F, L])["one_move_apart"] == 2
     counts = turn_counts([L, L, F, F, R, R, R, R, F, F, R, R, R, F])
     assert counts["excess_turns"] == 6 and counts["three_for_one"] == 1 and counts["one_move_apart"] == 0
+
+
+def test_hits_right_after_a_hit():
+    # F hits (pose 5 stays 5), F hits again, F hits a third time, L turns (pose 6), F moves, F hits, F hits.
+    taken = [F, F, F, L, F, F, F]
+    poses = [5, 5, 5, 5, 6, 9, 9, 9]
+    assert turn_counts(taken, poses=poses)["repeat_hits"] == 3  # the second and third at 5, the second at 9
 
 
 def test_turns_after_a_head_switch_and_off_the_heads_region():
