@@ -84,6 +84,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--after-hit", choices=AFTER_HIT, default=None,
                    help="Evaluate with this after-hit rule for every run (`distnav evaluate --after-hit`), into "
                         "task<T>-<kind>[...]-<rule>.json [default: each run's own, in the plain files]")
+    p.add_argument("--own-only", action="store_true",
+                   help="Build and evaluate this invocation's runs alone (--methods, --variant, --seed), not the runs "
+                        "without a variant and the route-trained runs beside them")
     p.add_argument("--again", action="store_true",
                    help="Evaluate this invocation's own runs (--methods, --variant, --seed) again although their rows "
                         "stand, e.g. for a metric recorded since; the route-trained runs beside them keep theirs")
@@ -140,6 +143,10 @@ def evaluated_runs(task: str, profile: str, args) -> list[Path]:
     beside them."""
     runs = [run_dir(task, profile, m, args.seed, *goal_input, variant) for m in args.methods
             for goal_input in GOAL_INPUTS for variant in {"", args.variant}]
+    if getattr(args, "own_only", False):  # this invocation's runs alone: its goal input and variant
+        own = [run_dir(task, profile, m, args.seed, args.goal_frame, args.goal_format, args.variant)
+               for m in args.methods]
+        return [r for r in own if RunDir(r).checkpoint.is_file()]
     route = [ROUTE_RUNS / f"task{task}" / profile / f"{m}-s1" for m in ("regional", "a3c")]
     return [r for r in runs + route if RunDir(r).checkpoint.is_file()]
 

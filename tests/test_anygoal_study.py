@@ -181,3 +181,19 @@ def test_each_run_says_what_it_trained_on_where_its_record_has_it():
     # Since runs record the vector instructions torch uses (two AMD EPYCs here: AVX2 only, then AVX-512):
     assert said({"machine": {**machine, "isa": "AVX512"}, "precision": "fp32", "train_options": []}) == \
         "AMD EPYC (AVX512), fp32; the defaults"
+
+
+def test_own_only_evaluates_the_invocations_runs_alone(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    args = anygoal.parse_args(["--methods", "regional", "--variant", "v", "--seed", "2"])
+    for variant in ("", "v"):
+        run = anygoal.run_dir("3", "shaped", "regional", 2, args.goal_frame, args.goal_format, variant)
+        run.mkdir(parents=True)
+        (run / "checkpoint.pt").write_bytes(b"trained")
+    route = anygoal.ROUTE_RUNS / "task3" / "shaped" / "regional-s1"
+    route.mkdir(parents=True)
+    (route / "checkpoint.pt").write_bytes(b"trained")
+    assert len(anygoal.evaluated_runs("3", "shaped", args)) == 3
+    own = anygoal.evaluated_runs("3", "shaped", anygoal.parse_args(
+        ["--methods", "regional", "--variant", "v", "--seed", "2", "--own-only"]))
+    assert [r.name for r in own] == ["regional-any-polar-v-s2"]
