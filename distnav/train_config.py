@@ -64,7 +64,7 @@ SYNC_MODES = typing.get_args(SyncMode)
 TrainGoals = typing.Literal["task", "any"]
 TRAIN_GOALS = typing.get_args(TrainGoals)
 """What a run trains for (:attr:`TrainConfig.goals`): the task's route, or any goal; the first is the default."""
-GOALS_DEFAULTS: dict[str, dict] = {"task": {}, "any": {"model.aux": False, "algo": "ppo"}}
+GOALS_DEFAULTS: dict[str, dict] = {"task": {}, "any": {"model.aux": False, "algo": "ppo", "after_hit": "turn"}}
 """Field values (as in PROFILES) a run's ``goals`` changes from the defaults, under the profile's and the user's.
 An any-goal run trains without the auxiliary decoder: under any goal the decoder did not pay for the frames
 it costs — without it (at the default inside share), Tasks 2 and 3 crossed more of their fixed episodes at the
@@ -72,7 +72,11 @@ same budget, every seed (experiments/results/anygoal/REPORT.md, the ``-noaux`` r
 ``--goals task`` runs keep the paper's decoder, bit for bit. It learns with PPO at Stable-Baselines3's settings
 (GOALS_ALGO_DEFAULTS): at equal frames every such run of the any-goal study crossed as many episodes or more, with
 a higher SPL, than the A3C runs of its task (Tasks 1 and 2 at 1,000,000 frames, Task 3 at 2,500,000); ``--algo a3c``
-trains as any-goal runs did before."""
+trains as any-goal runs did before. Its heads turn after a blocked forward (``after_hit`` 'turn', forward masked):
+on Task 3 at 2,500,000 frames the run trained so crossed more of the fixed episodes, with a higher SPL, than the
+runs without it, whose repeated pushes into what they had just hit were the largest share of their actions beyond
+the shortest path (experiments/results/anygoal/REPORT.md, the ``-ppo-turn-2p5M`` rows; the dithering study's hits
+after a hit); ``--after-hit any`` trains as before."""
 GOALS_ALGO_DEFAULTS: dict[tuple[str, str], dict] = {
     ("any", "ppo"): {"n_steps": 128, "envs_per_worker": 8, "ppo_minibatches": 4, "ppo_clip": 0.1, "max_grad_norm": 0.5,
                      "mirror_weight": 1.0},

@@ -168,3 +168,16 @@ def test_a_bundle_carries_the_rule_and_the_runtime_masks_by_its_odometry(task, t
     assert pushing.act(frame, odometry=(0.0, 0.0, 0.0)) == FORWARD
     with pytest.raises(ConfigError, match="after_hit"):
         RobotNavigator.load(tmp_path / "b", after_hit="stop")
+
+
+def test_an_any_goal_run_turns_after_a_hit_by_default_and_a_run_saved_before_the_rule_does_not():
+    from distnav.config import from_dict, to_dict
+    from distnav.train_config import TrainConfig
+
+    assert profile_config("shaped", goals="any").after_hit == "turn"
+    assert profile_config("shaped").after_hit == "any"  # a route run: the paper's
+    assert train_options(profile_config("shaped", goals="any")) == []
+    assert train_options(profile_config("shaped", goals="any", after_hit="any")) == ["--after-hit any"]
+    saved = to_dict(profile_config("shaped", goals="any"))
+    del saved["after_hit"]  # a config.yaml written before the rule existed
+    assert from_dict(TrainConfig, saved).after_hit == "any"  # its navigator acts as it always did

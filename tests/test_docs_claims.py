@@ -313,9 +313,61 @@ CLAIMS = [
             *(row(d, f"regional-any-polar-ppo-2p5M-s{s}")["spl"] for s in (1, 2)),
         ),
     ),
+    Claim(
+        "training.md",
+        "On Task 3 at {:,}\nframes the run trained with it crossed {} of the {} episodes with SPL {:.3f} in actions and "
+        "{:.3f} in metres,\nagainst {} and {} (SPL {:.3f} and {:.3f}) for the two seeds without it",
+        (ANY3,),
+        lambda d: (
+            one([row(d, f"regional-any-polar-ppo-{v}-2p5M-s{s}")["budget"]["trained_frames"]
+                 for v, s in (("turn", 1), ("mirror1", 1), ("mirror1", 2))]),
+            row(d, "regional-any-polar-ppo-turn-2p5M-s1")["successes"],
+            trials(*(row(d, f"regional-any-polar-ppo-{v}-2p5M-s{s}") for v, s in (("turn", 1), ("mirror1", 1),
+                                                                                    ("mirror1", 2)))),
+            row(d, "regional-any-polar-ppo-turn-2p5M-s1")["spl"],
+            row(d, "regional-any-polar-ppo-turn-2p5M-s1")["spl_metres"],
+            *(row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["successes"] for s in (1, 2)),
+            *(row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["spl"] for s in (1, 2)),
+        ),
+    ),
+    Claim(
+        "training.md",
+        "the two runs without it then crossed {} and {}, SPL {:.3f} and {:.3f}",
+        ("anygoal/task3-episodes-turn.json",),
+        lambda d: (
+            *(row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["successes"] for s in (1, 2)),
+            *(row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["spl"] for s in (1, 2)),
+        ),
+    ),
+    Claim(
+        "training.md",
+        "at 0.7\nthe run trained with the mask crossed {} with SPL {:.3f}",
+        ("anygoal/task3-episodes-t0.7.json",),
+        lambda d: (row(d, "regional-any-polar-ppo-turn-2p5M-s1")["successes"],
+                   row(d, "regional-any-polar-ppo-turn-2p5M-s1")["spl"]),
+    ),
 ]
 
 FACTS = [
+    Fact(
+        "navigation.md",
+        "On Task 3 the run trained so crossed more of the 500 episodes, with a higher SPL in actions and in metres, "
+        "than both seeds without it at the same frames",
+        (ANY3,),
+        lambda d: all(
+            row(d, "regional-any-polar-ppo-turn-2p5M-s1")[key] > row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")[key]
+            and row(d, "regional-any-polar-ppo-turn-2p5M-s1")["budget"]["trained_frames"]
+            == row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["budget"]["trained_frames"]
+            for key in ("successes", "spl", "spl_metres") for s in (1, 2)),
+    ),
+    Fact(
+        "training.md",
+        "Without it, most of a Task 3 success's hits were hits right after a hit",
+        ("dithering/task3-64-afterhit.json",),
+        lambda d: all(r["per_success"]["repeat_hits"] > r["avg_collisions"] / 2 for r in d["rows"]
+                      if r["run"].endswith("-ppo-mirror1-2p5M-s1")) and any(
+            r["run"].endswith("-ppo-mirror1-2p5M-s1") for r in d["rows"]),
+    ),
     Fact(
         "navigation.md",
         "both Task 2 seeds and the Task 3 run without it crossed more of the fixed episodes than "

@@ -96,7 +96,7 @@ def render(results: dict[str, dict[str, dict]]) -> str:
     for task, kinds in sorted(results.items()):
         lines += [f"## Task {task}", ""]
         suffixes = sorted({k[len("episodes"):] for k in kinds if k.startswith("episodes")},
-                          key=lambda x: (x != "", x.startswith("-t"), x))  # sampled first, greedy, temperatures
+                          key=lambda x: (x != "", re.match(r"-t[0-9]", x) is not None, x))  # sampled first, greedy, temperatures
         for suffix in suffixes:
             if f"episodes{suffix}" in kinds:
                 lines += episodes_table(kinds[f"episodes{suffix}"], kinds.get(f"route{suffix}", {}).get("runs", {}))
