@@ -143,33 +143,6 @@ def test_the_rule_is_a_train_option_recorded_with_the_run_and_a_bad_value_is_one
     assert not (tmp_path / "r").exists()
 
 
-def test_a_bundle_carries_the_rule_and_the_runtime_masks_by_its_odometry(task, tmp_path):
-    from distnav.env import load_world
-    from distnav.export import write_bundle
-    from distnav_runtime import Navigator as RobotNavigator
-
-    task, _ = task
-    world = load_world(task)
-    models = RegionModels(ModelConfig(resolution=world.task.agent.resolution), ["room"])
-    with torch.no_grad():
-        models.head("room").actor.bias.copy_(torch.tensor([8.0, 0.0, 1.0]))
-    write_bundle(tmp_path / "b", models, None, world, after_hit="turn")
-    r = world.task.agent.resolution
-    frame = np.random.default_rng(0).integers(0, 255, (r, r, 3), dtype=np.uint8)
-    robot = RobotNavigator.load(tmp_path / "b")
-    assert robot.bundle.manifest.vote.after_hit == "turn"
-    robot.reset()
-    assert robot.act(frame) == FORWARD
-    assert robot.act(frame, odometry=(0.0, 0.0, 0.0)) in (LEFT, RIGHT)  # the wheels say it met a wall
-    assert robot.act(frame) == FORWARD  # no odometry given: nothing is known, nothing masked
-    pushing = RobotNavigator.load(tmp_path / "b", after_hit="any")
-    pushing.reset()
-    pushing.act(frame)
-    assert pushing.act(frame, odometry=(0.0, 0.0, 0.0)) == FORWARD
-    with pytest.raises(ConfigError, match="after_hit"):
-        RobotNavigator.load(tmp_path / "b", after_hit="stop")
-
-
 def test_an_any_goal_run_turns_after_a_hit_by_default_and_a_run_saved_before_the_rule_does_not():
     from distnav.config import from_dict, to_dict
     from distnav.train_config import TrainConfig

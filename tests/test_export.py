@@ -119,6 +119,27 @@ def test_the_runtime_chooses_as_the_training_stack_on_the_tiny_any_goal_run(anyg
         assert_parity(compare_navigators(nav, Navigator.load(bundle), trajectory, goal=goal))
 
 
+def test_the_bundle_carries_the_runs_rule_after_a_hit_and_the_runtime_masks_by_its_odometry(anygoal_run, bundle):
+    from distnav_runtime.errors import ConfigError
+    from distnav_runtime.rules import FORWARD, MASKED_LOGIT
+
+    trained = open_run(anygoal_run, precision="fp32")
+    world = trained.world
+    assert Bundle.load(bundle).manifest.vote.after_hit == trained.train.after_hit == "turn"  # an any-goal default
+    x, y, theta = world.poses_xyt[world.start_pose]
+    r = world.task.agent.resolution
+    frame = np.random.default_rng(0).integers(0, 255, (r, r, 3), dtype=np.uint8)
+    for rule, masked in ((None, True), ("any", False)):
+        robot = Navigator.load(bundle, after_hit=rule)
+        robot.reset(goal="room_b", start=(x, y, float(np.rad2deg(theta))))
+        steps = [robot.act(frame, odometry=moved, info=True)[1]["logits"][FORWARD]
+                 for moved in (None, (0.0, 0.0, 0.0), None, (0.4, 0.0, 0.0))]
+        # the wheels said it met a wall: masked; no odometry given, or a move made: nothing is known, or nothing hit
+        assert [logit == MASKED_LOGIT for logit in steps] == [False, masked, False, False]
+    with pytest.raises(ConfigError, match="after_hit"):
+        Navigator.load(bundle, after_hit="stop")
+
+
 def random_models(world, goal_frame: str) -> RegionModels:
     torch.manual_seed(0)
     models = RegionModels(ModelConfig(resolution=world.task.agent.resolution, goal_frame=goal_frame,
