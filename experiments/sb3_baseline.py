@@ -38,7 +38,7 @@ from distnav.io import atomic_write
 from experiments.anygoal import EPISODES, EPISODE_SEED, RUNS, episodes_file
 from experiments.commands import distnav
 from experiments.common import RESOLUTION, exit_status, run_stages
-from experiments.report.anygoal import KINDS, results_json, write_report
+from experiments.report.anygoal import KINDS, actions_suffix, results_json, write_report
 
 STAGES = ("train", "evaluate", "report")
 BUDGETS = {"1": 1_000_000, "2": 1_000_000, "3": 2_500_000}
@@ -225,7 +225,7 @@ def evaluate(task: str, args) -> None:
                       "profile": "shaped", "goals": "any", "seed": config["seed"], "precision": "fp32",
                       "frames": state["frames"], "kept_frames": state["frames"],
                       "train_minutes": round(state["trained_s"] / 60, 1), "machine": config["machine"]}
-        path = results_json(task, kind, args.greedy)
+        path = results_json(task, kind, actions_suffix(args.greedy))
         fresh = EvaluationReport(world.task.name, settings.recorded(), [row]).to_json()
         old = json.loads(path.read_text()) if path.is_file() else {}
         if old.get("settings") == fresh["settings"]:

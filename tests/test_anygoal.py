@@ -310,9 +310,9 @@ def test_a_tiny_any_goal_run_learns_both_doors_of_two_rooms_on_a_frame_budget(tm
     cfg = profile_config("shaped", task=str(task), out=str(tmp_path / "run"), goals="any", algo="a3c", inside_share=0.0,
                          workers=1, envs_per_worker=8, n_steps=10, max_episode_steps=20, progress_interval=60.0,
                          tensorboard=False, precision="fp32", max_frames=LEARNING_FRAMES, validate_every=2_000,
-                         handoff_episodes=80, stop_handoffs=0.9, stop_window=2)
+                         handoff_episodes=80, stop_handoffs=0.95, stop_window=2)
     result = train(cfg)
-    assert result.status == "budget" and "every handoff ≥ 90%" in result.reason, result.summary()
+    assert result.status == "budget" and "every handoff ≥ 95%" in result.reason, result.summary()
     trained = open_run(tmp_path / "run")
     success = head_success(trained, episodes=40, sample=True)
     frames = trained.checkpoint.counters["head_frames"]

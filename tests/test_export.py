@@ -67,7 +67,7 @@ def test_the_bundle_holds_the_graphs_the_selector_the_plan_and_a_manifest_of_has
     agent = load_task(task).agent
     assert manifest["camera"]["resolution"] == agent.resolution and manifest["camera"]["fov_deg"] == agent.fov_deg
     assert manifest["model"]["goal_frame"] == "robot"
-    assert manifest["vote"] == {"smooth_k": 5, "switch_rule": "reset"} and manifest["task"]["hash"]
+    assert manifest["vote"] == {"smooth_k": 5, "switch_rule": "reset", "after_hit": "turn"} and manifest["task"]["hash"]
     assert not any("decoder" in name for name in manifest["files"])  # the decoder stays out
 
 

@@ -4,7 +4,7 @@ cells inside its region — the question "where does it fail (region, door)?".
 :func:`head_success` plays, for every region and every target of it (each door, and "inside": random cells),
 ``episodes`` region episodes from random starts in the region with that head alone (no selector: the region is
 known), greedy or sampled, and counts the successes. It uses the training's own region envs (the run's profile:
-its reward, leaving rule and region target), so a number here is the head's, not the navigator's.
+its reward, leaving rule and region target) and its after-hit rule, so a number here is the head's, not the navigator's.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ import torch
 import torch.nn.functional as F
 
 from distnav.env import NavEnv, Target
+from distnav.train.rollout import mask_forward
+from distnav_runtime.rules import blocked_forward
 
 
 @torch.no_grad()
@@ -21,6 +23,7 @@ def head_success(trained, episodes: int = 20, seed: int = 0, sample: bool = True
                  max_steps: int | None = None) -> dict[str, dict[str, float]]:
     """{region: {"door <id> → <region>" or "inside": success rate}} of a trained run (distnav.runs.TrainedRun)."""
     cfg, world, models = trained.train, trained.world, trained.models.eval()
+    masked = cfg.after_hit == "turn"
     options = {**cfg.env_options(), "goal": "random"}
     if max_steps is not None:
         options["max_episode_steps"] = max_steps
@@ -48,10 +51,15 @@ def head_success(trained, episodes: int = 20, seed: int = 0, sample: bool = True
                     goal = target
                 obs, info = env.reset(seed=seed * 10_000 + i, options={"goal": goal})
                 hidden = models.initial_hidden(1)
+                stepped = False
                 while True:
                     embedding = models.embed(obs["image"][None])
                     logits, _, hidden = models.act(name, embedding, obs["goal"][None], hidden, obs["last_action"][None],
                                                    np.asarray(info["pose_estimate"], np.float32)[None])
+                    if masked:  # as the run trained and its navigator acts: no forward right after a blocked one
+                        logits = mask_forward(logits, torch.from_numpy(blocked_forward(obs["last_action"][None],
+                                                                                       np.array([stepped]))))
+                    stepped = True
                     if sample:
                         action = int(torch.multinomial(F.softmax(logits, -1), 1, generator=generator)[0, 0])
                     else:
