@@ -19,6 +19,7 @@ from distnav.config import (ACTUATION_NOISE, GOAL_FORMATS, GOAL_FRAMES, MOTIONS,
                             LeaveRegion, ModelConfig, MotionKind, Precision, RegionTarget, StartMode, check_env_options,
                             key_path)
 from distnav.errors import ConfigError
+from distnav_runtime.rules import AFTER_HIT, TURN
 
 A3C_HEAD = "all"
 """Name of the single model of the A3C baseline (``--regions none``), trained over the whole task."""
@@ -90,8 +91,9 @@ Task 3 at 2,500,000 frames both seeds with it crossed more of the fixed episodes
 metres, than both seeds without it (experiments/results/anygoal/REPORT.md, the ``-mirror1`` rows), for a second replay
 of every minibatch (``--mirror-weight 0`` trains as any-goal runs did before)."""
 AfterHit = typing.Literal["any", "turn"]
-AFTER_HIT = typing.get_args(AfterHit)
-"""What a head may choose after a blocked forward (:attr:`TrainConfig.after_hit`); the first, the paper's, is the default."""
+assert typing.get_args(AfterHit) == AFTER_HIT
+"""What a head may choose after a blocked forward (:attr:`TrainConfig.after_hit`, distnav_runtime.rules.AFTER_HIT);
+the first, the paper's, is the default."""
 Algo = typing.Literal["a3c", "ppo"]
 ALGOS = typing.get_args(Algo)
 """How a worker learns from its rollouts (:attr:`TrainConfig.algo`); the first, the paper's, is the default of a route
@@ -143,7 +145,7 @@ class TrainConfig:
     """With algo ppo and goals in the robot's frame: weight of a mirror-symmetry loss (Yu et al. 2018's), the KL between the policy on each replayed step mirrored (the image flipped left to right, the goal, pose and last displacement reflected) and the policy on the step itself with left and right swapped, so a head cannot prefer one way to turn (0: none; the mirrored sequence starts from the rollout's own LSTM state)."""
     mirror_epochs: int | None = None
     """With mirror_weight: the mirror-symmetry loss in only the first this many of PPO's epochs over each rollout (none: in every one). Each epoch that carries it replays its minibatches a second time, mirrored: at 4 epochs, 1 costs about a quarter of what all 4 do."""
-    after_hit: AfterHit = AFTER_HIT[0]
+    after_hit: AfterHit = "any"
     """What a head may do after a forward that moved it nowhere (it met an obstacle; the odometry reads zeros): 'any' (the paper: forward again too) or 'turn' (forward masked, its probability 0, in the rollouts, in the loss and in the navigator that runs the policy, as invalid-action masking does — with no sliding along walls the same forward would meet the obstacle again)."""
     n_steps: int = 20
     """Rollout length: steps per environment between two updates (one update = envs_per_worker × n_steps frames)."""
@@ -294,6 +296,11 @@ class TrainConfig:
         self.model.validate(f"{key_path(where, 'model')}")
 
     # ---- derived values
+    @property
+    def mask_blocked(self) -> bool:
+        """Whether the heads are masked from a forward right after one that moved nowhere (``after_hit`` 'turn')."""
+        return self.after_hit == TURN
+
     @property
     def method(self) -> str:
         """One of :data:`METHODS`: 'a3c' (``regions: none``), 'regional', or 'regional-noaux' without the decoder."""

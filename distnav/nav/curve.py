@@ -93,7 +93,7 @@ def evaluate_checkpoints(
             envs = make_trial_envs(trained.world, settings.lockstep, max_steps, backend, settings.starts,
                                    settings.motion_options())
         navigator = Navigator(models, selector, smooth_k=smooth_k, seed=seed,
-                              mask_blocked=trained.train.after_hit == "turn")
+                              mask_blocked=trained.train.mask_blocked)
         summary = summarize(run_trials(navigator, envs, trials, seed=seed, progress=False))
         counters = trained.checkpoint.counters
         point = {"checkpoint": path.name, "elapsed_s": float(counters.get("elapsed_s", 0.0)),

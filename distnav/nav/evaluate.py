@@ -27,6 +27,7 @@ from distnav.nav.bundle import BundlePolicy, bundle_world
 from distnav.nav.episodes import DOOR_BUCKETS, door_bucket, read_episodes
 from distnav.nav.metrics import TrialResult, summarize
 from distnav.nav.navigator import Navigator
+from distnav_runtime.rules import TURN
 from distnav.nav.policies import OraclePolicy, RandomPolicy
 from distnav.nav.protocols import Policy
 from distnav.nav.settings import DEFAULTS, EvaluationSettings
@@ -231,7 +232,7 @@ def evaluate(
         trials = settings.trials
     navigators = [Navigator.from_run(t, smooth_k=settings.smooth_k, switch_rule=settings.switch_rule, seed=seed,
                                      sample=settings.sample, relocalise=settings.relocalise,
-                                     mask_blocked=None if settings.after_hit is None else settings.after_hit == "turn",
+                                     mask_blocked=None if settings.after_hit is None else settings.after_hit == TURN,
                                      temperature=settings.temperature) for t in trained]
     names = [t.method for t in trained]
     if len(set(names)) < len(names):

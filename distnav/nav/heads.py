@@ -23,7 +23,7 @@ def head_success(trained, episodes: int = 20, seed: int = 0, sample: bool = True
                  max_steps: int | None = None) -> dict[str, dict[str, float]]:
     """{region: {"door <id> → <region>" or "inside": success rate}} of a trained run (distnav.runs.TrainedRun)."""
     cfg, world, models = trained.train, trained.world, trained.models.eval()
-    masked = cfg.after_hit == "turn"
+    masked = cfg.mask_blocked
     options = {**cfg.env_options(), "goal": "random"}
     if max_steps is not None:
         options["max_episode_steps"] = max_steps

@@ -130,7 +130,7 @@ class Navigator:
         per-frame choice). ``relocalise``: correct the dead-reckoned pose from the run's embedding database
         (``embeddings-dense.h5`` of its denser views where built, else ``embeddings.h5``; checked the same way) with
         that database's default settings (distnav_runtime.relocalise.settings_for). ``mask_blocked``: no forward
-        right after a blocked one (None: as the run was trained, :attr:`TrainConfig.after_hit` 'turn')."""
+        right after a blocked one (None: as the run was trained, :attr:`TrainConfig.mask_blocked`)."""
         trained = run if isinstance(run, TrainedRun) else open_run(run, task)
         models = trained.models
         selector = None
@@ -150,7 +150,7 @@ class Navigator:
             relocaliser = Relocaliser(database.embeddings, database.poses)
         nav = cls(models, selector, smooth_k=smooth_k, switch_rule=switch_rule, sample=sample, seed=seed,
                   planner=planner, relocaliser=relocaliser,
-                  mask_blocked=trained.train.after_hit == "turn" if mask_blocked is None else mask_blocked,
+                  mask_blocked=trained.train.mask_blocked if mask_blocked is None else mask_blocked,
                   temperature=temperature)
         nav.run = trained
         return nav

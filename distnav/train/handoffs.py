@@ -169,7 +169,7 @@ class HandoffValidator:
                 jobs = [j for j in self.jobs if j.head == head]
                 plays = [(j.key, int(s), g) for j in jobs for s, g in zip(j.starts, j.goals)]
                 wins = _play(models, head, envs[: len(plays)], plays, generator,
-                             mask_blocked=self.cfg.after_hit == "turn")
+                             mask_blocked=self.cfg.mask_blocked)
                 for job in jobs:
                     won = [w for (key, _, _), w in zip(plays, wins) if key == job.key]
                     out[job.key] = (int(sum(won)), len(won))

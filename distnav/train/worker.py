@@ -198,7 +198,7 @@ def train_worker(
     while not should_stop():
         head = scheduler.next(update)
         name = heads[head]
-        masked = cfg.after_hit == "turn"
+        masked = cfg.mask_blocked
         local_parts, shared_parts = local.region_modules(name), shared.region_modules(name)
         # 1. Pull the shared weights into the local copy: the rollout acts on one snapshot.
         pull_parameters(local_parts, shared_parts)

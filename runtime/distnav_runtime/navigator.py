@@ -30,6 +30,7 @@ from distnav_runtime.core import NavigatorCore
 from distnav_runtime.errors import BundleError, ConfigError
 from distnav_runtime.goals import GoalPlanner
 from distnav_runtime.relocalise import Relocaliser, RelocaliseSettings
+from distnav_runtime.rules import AFTER_HIT, TURN
 
 
 def _softmax(logits: np.ndarray) -> np.ndarray:
@@ -52,8 +53,8 @@ class Navigator:
         if not (np.isfinite(temperature) and temperature > 0):
             raise ConfigError(f"temperature: must be finite and positive, got {temperature}")
         after_hit = bundle.manifest.vote.after_hit if after_hit is None else after_hit
-        if after_hit not in ("any", "turn"):
-            raise ConfigError(f"after_hit: {after_hit!r} is not 'any' or 'turn'")
+        if after_hit not in AFTER_HIT:
+            raise ConfigError(f"after_hit: {after_hit!r} is not one of {', '.join(map(repr, AFTER_HIT))}")
         self.bundle = bundle
         manifest = bundle.manifest
         self.actions = list(manifest.actions)
@@ -72,7 +73,7 @@ class Navigator:
             self.relocaliser = Relocaliser(*bundle.database, None if relocalise is True else relocalise)
         self.core = NavigatorCore(self.backend, smooth_k=int(manifest.vote.smooth_k),
                                   switch_rule=manifest.vote.switch_rule, planner=self.planner,
-                                  relocaliser=self.relocaliser, mask_blocked=after_hit == "turn")
+                                  relocaliser=self.relocaliser, mask_blocked=after_hit == TURN)
         self.smooth_k, self.switch_rule = self.core.smooth_k, self.core.switch_rule
         self.reset()
 

@@ -42,6 +42,11 @@ def dead_reckon(pose: np.ndarray, moved: np.ndarray) -> np.ndarray:
     return pose
 
 
+AFTER_HIT = ("any", "turn")
+"""What a head may choose after a forward that moved it nowhere: ``ANY`` (the paper: forward again too) or ``TURN``
+(forward masked). The one place the names are spelled; the trainer's option, both navigators and the bundle read
+them here."""
+ANY, TURN = AFTER_HIT
 FORWARD = 0
 """The forward action's index (0 forward, 1 turn left, 2 turn right: every bundle's ``actions``)."""
 STUCK_METRES = 0.01
