@@ -14,8 +14,7 @@ import torch
 import torch.nn.functional as F
 
 from distnav.env import NavEnv, Target
-from distnav.train.rollout import mask_forward
-from distnav_runtime.rules import blocked_forward
+from distnav.train.rollout import mask_after_hit
 
 
 @torch.no_grad()
@@ -57,8 +56,7 @@ def head_success(trained, episodes: int = 20, seed: int = 0, sample: bool = True
                     logits, _, hidden = models.act(name, embedding, obs["goal"][None], hidden, obs["last_action"][None],
                                                    np.asarray(info["pose_estimate"], np.float32)[None])
                     if masked:  # as the run trained and its navigator acts: no forward right after a blocked one
-                        logits = mask_forward(logits, torch.from_numpy(blocked_forward(obs["last_action"][None],
-                                                                                       np.array([stepped]))))
+                        logits, _ = mask_after_hit(logits, obs["last_action"][None], np.array([stepped]))
                     stepped = True
                     if sample:
                         action = int(torch.multinomial(F.softmax(logits, -1), 1, generator=generator)[0, 0])

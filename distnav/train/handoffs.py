@@ -41,9 +41,8 @@ from distnav.env import NavEnv
 from distnav.io import write_failures_reported
 from distnav.model import RegionModels
 from distnav.runs import RunDir, load_checkpoint
-from distnav.train.rollout import mask_forward
+from distnav.train.rollout import mask_after_hit
 from distnav.train_config import TrainConfig
-from distnav_runtime.rules import blocked_forward
 
 HANDOFF_FIELDS = ["frames", "elapsed_s", "head", "handoff", "successes", "episodes"]
 """Columns of RUN/handoffs.csv: one row per handoff per validation."""
@@ -209,8 +208,7 @@ def _play(models: RegionModels, head: str, envs: list[NavEnv], plays: list[tuple
                                        stack("last_action"), np.asarray([poses[i] for i in rows], np.float32))
         hidden[0][rows], hidden[1][rows] = h, c
         if mask_blocked:
-            logits = mask_forward(logits, torch.from_numpy(blocked_forward(stack("last_action"),
-                                                                           np.full(len(rows), steps > 0))))
+            logits, _ = mask_after_hit(logits, stack("last_action"), np.full(len(rows), steps > 0))
         actions = torch.multinomial(F.softmax(logits, -1), 1, generator=generator)[:, 0].tolist()
         for i, action in zip(rows, actions):
             observations[i], _, terminated, truncated, info = envs[i].step(action)

@@ -142,6 +142,13 @@ def mask_forward(logits: torch.Tensor, blocked: torch.Tensor) -> torch.Tensor:
     return logits.masked_fill(blocked.unsqueeze(-1) & column, MASKED_LOGIT)
 
 
+def mask_after_hit(logits: torch.Tensor, moved: np.ndarray, stepped: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    """(n, A) logits masked by :func:`mask_forward` where the (n, 3) odometry ``moved`` reads a blocked forward
+    (:func:`~distnav_runtime.rules.blocked_forward`, after at least one action: ``stepped``), and the (n,) mask."""
+    blocked = torch.from_numpy(blocked_forward(moved, stepped))
+    return mask_forward(logits, blocked), blocked
+
+
 def _stack(observations: list[dict], key: str) -> np.ndarray:
     return np.stack([o[key] for o in observations])
 
@@ -208,8 +215,7 @@ class EnvBatch:
                 record["has_previous"].append(self.has_previous)
             logits, value = logits.float(), value.float()  # fp32 from here on, also under bf16 autocast
             if mask_blocked:
-                blocked = torch.from_numpy(blocked_forward(last_action.numpy(), self.has_previous.numpy()))
-                logits = mask_forward(logits, blocked)
+                logits, blocked = mask_after_hit(logits, last_action.numpy(), self.has_previous.numpy())
                 record["blocked"].append(blocked)
             actions = torch.multinomial(F.softmax(logits.detach(), dim=-1), 1, generator=sampler).squeeze(1)
 
