@@ -74,7 +74,7 @@ same budget, every seed (experiments/results/anygoal/REPORT.md, the ``-noaux`` r
 (GOALS_ALGO_DEFAULTS): at equal frames every such run of the any-goal study crossed as many episodes or more, with
 a higher SPL, than the A3C runs of its task (Tasks 1 and 2 at 1,000,000 frames, Task 3 at 2,500,000); ``--algo a3c``
 trains as any-goal runs did before. Its heads turn after a blocked forward (``after_hit`` 'turn', forward masked):
-on Task 3 at 2,500,000 frames the run trained so crossed more of the fixed episodes, with a higher SPL, than the
+on Task 3 at 2,500,000 frames both seeds trained so crossed more of the fixed episodes, with a higher SPL, than the
 runs without it, whose repeated pushes into what they had just hit were the largest share of their actions beyond
 the shortest path (experiments/results/anygoal/REPORT.md, the ``-ppo-turn-2p5M`` rows; the dithering study's hits
 after a hit); ``--after-hit any`` trains as before."""

@@ -315,17 +315,17 @@ CLAIMS = [
     ),
     Claim(
         "training.md",
-        "On Task 3 at {:,}\nframes the run trained with it crossed {} of the {} episodes with SPL {:.3f} in actions and "
-        "{:.3f} in metres,\nagainst {} and {} (SPL {:.3f} and {:.3f}) for the two seeds without it",
+        "On Task 3 at {:,}\nframes the two seeds trained with it crossed {} and {} of the {} episodes, with SPL {:.3f} "
+        "and {:.3f} in actions\nand {:.3f} and {:.3f} in metres, against {} and {} (SPL {:.3f} and {:.3f}) for the two "
+        "seeds without it",
         (ANY3,),
         lambda d: (
             one([row(d, f"regional-any-polar-ppo-{v}-2p5M-s{s}")["budget"]["trained_frames"]
-                 for v, s in (("turn", 1), ("mirror1", 1), ("mirror1", 2))]),
-            row(d, "regional-any-polar-ppo-turn-2p5M-s1")["successes"],
-            trials(*(row(d, f"regional-any-polar-ppo-{v}-2p5M-s{s}") for v, s in (("turn", 1), ("mirror1", 1),
-                                                                                    ("mirror1", 2)))),
-            row(d, "regional-any-polar-ppo-turn-2p5M-s1")["spl"],
-            row(d, "regional-any-polar-ppo-turn-2p5M-s1")["spl_metres"],
+                 for v in ("turn", "mirror1") for s in (1, 2)]),
+            *(row(d, f"regional-any-polar-ppo-turn-2p5M-s{s}")["successes"] for s in (1, 2)),
+            trials(*(row(d, f"regional-any-polar-ppo-{v}-2p5M-s{s}") for v in ("turn", "mirror1") for s in (1, 2))),
+            *(row(d, f"regional-any-polar-ppo-turn-2p5M-s{s}")["spl"] for s in (1, 2)),
+            *(row(d, f"regional-any-polar-ppo-turn-2p5M-s{s}")["spl_metres"] for s in (1, 2)),
             *(row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["successes"] for s in (1, 2)),
             *(row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["spl"] for s in (1, 2)),
         ),
@@ -351,14 +351,14 @@ CLAIMS = [
 FACTS = [
     Fact(
         "navigation.md",
-        "On Task 3 the run trained so crossed more of the 500 episodes, with a higher SPL in actions and in metres, "
-        "than both seeds without it at the same frames",
+        "On Task 3 both seeds trained so crossed more of the 500 episodes, with a higher SPL in actions and in "
+        "metres, than both seeds without it at the same frames",
         (ANY3,),
         lambda d: all(
-            row(d, "regional-any-polar-ppo-turn-2p5M-s1")[key] > row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")[key]
-            and row(d, "regional-any-polar-ppo-turn-2p5M-s1")["budget"]["trained_frames"]
+            row(d, f"regional-any-polar-ppo-turn-2p5M-s{t}")[key] > row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")[key]
+            and row(d, f"regional-any-polar-ppo-turn-2p5M-s{t}")["budget"]["trained_frames"]
             == row(d, f"regional-any-polar-ppo-mirror1-2p5M-s{s}")["budget"]["trained_frames"]
-            for key in ("successes", "spl", "spl_metres") for s in (1, 2)),
+            for key in ("successes", "spl", "spl_metres") for s in (1, 2) for t in (1, 2)),
     ),
     Fact(
         "training.md",
