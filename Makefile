@@ -44,7 +44,7 @@ $(STAMP): pyproject.toml | system-deps
 	touch $(STAMP)
 
 test: install
-	$(PY) -m pytest -q -n auto --maxschedchunk 1 tests
+	$(PY) -m pytest -q -n auto --maxschedchunk 1 --durations=15 tests
 
 # `make demo` (experiments/demo.py): the regional method beside A3C on Task 2 under the sparse reward, the regional
 # run until its handoffs are learnt (or its frame cap), A3C on the frames it took
