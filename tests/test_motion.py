@@ -85,6 +85,32 @@ def test_a_move_into_a_wall_stops_at_contact_and_counts_a_hit(grid):
 RASTER_TOL = 0.021
 
 
+@pytest.mark.parametrize("name, k", [("gaussian", 1.0), ("robot", 1.0), ("robot", 2.0)])
+def test_under_noise_the_odometry_reads_a_forward_at_contact_as_blocked_and_no_free_move_so(grid, name, k):
+    """`--after-hit turn` under continuous motion: the mask's rule (distnav_runtime.rules.blocked_forward) sees
+    the wheels' reading. A forward from contact makes nothing (no sliding), so its odometry is zero — its error
+    is a share of the distance made — and almost every such forward reads as blocked; a turn or a forward that
+    moved never does (the wheels read at least a twentieth of the step or of the turn)."""
+    from distnav_runtime.rules import blocked_forward
+
+    motion, rng = Motion(grid, STEP, 90.0, name, k), np.random.default_rng(5)
+    at_contact, moved = [], []
+    for _ in range(300):
+        first = motion.move((0.4, 1.4, math.pi), FORWARD, rng)  # into room A's west wall, to contact
+        while not first.hit:
+            first = motion.move(first.pose, FORWARD, rng)
+        again = motion.move(first.pose, FORWARD, rng)
+        at_contact.append(again.odometry)
+        for action in (LEFT, RIGHT):
+            moved.append(motion.move(first.pose, action, rng).odometry)
+        moved.append(motion.move((1.2, 1.4, 0.0), FORWARD, rng).odometry)  # open floor ahead
+    blocked = blocked_forward(np.array(at_contact), np.ones(len(at_contact), bool))
+    # The few that do not: a forward at contact whose slip across (σ 7 cm a command at ×1) carried the robot along
+    # the wall — it moved, and its next forward reads as blocked.
+    assert blocked.mean() >= 0.9, blocked.mean()
+    assert not blocked_forward(np.array(moved), np.ones(len(moved), bool)).any()
+
+
 def test_long_noisy_walks_never_stand_inside_an_obstacle(grid):
     for name, k in [("gaussian", 2.0), ("robot", 1.0), ("robot", 2.0)]:
         motion, rng = Motion(grid, STEP, 90.0, name, k), np.random.default_rng(7)
