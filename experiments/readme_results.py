@@ -1,4 +1,4 @@
-"""README's results table, rendered from the committed result files.
+"""README's results table and the full one of docs/experiments.md, rendered from the committed result files.
 
 Each row names the file its numbers come from; every cell is read from that file, and a row whose file does
 not record a value (frames, minutes or the machine of runs from before distnav recorded them) shows "–".
@@ -9,7 +9,11 @@ sparse one (where the paper's claim is tested) for the regional method and A3C o
 (experiments/results/anygoal/task<N>-episodes.json), and the robustness study's route runs under the gaussian
 noise model at multiplier 1, trained on the lattice and under that noise (experiments/results/robustness/).
 
-``python -m experiments.readme_results`` prints the table; ``--write`` puts it between README.md's
+README shows the headline rows (:attr:`Row.headline`): the demos, the route claims with every seed, each
+task's any-goal run at the defaults beside its baselines at equal frames, and the robustness rows.
+docs/experiments.md ("All results") shows every row, the ablations that chose the defaults among them.
+
+``python -m experiments.readme_results`` prints README's table; ``--write`` puts each table between its page's
 ``<!-- results:begin -->`` and ``<!-- results:end -->`` markers (tests/test_docs.py keeps them equal).
 """
 
@@ -20,9 +24,13 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from distnav.io import atomic_write
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 README = ROOT / "README.md"
+ALL_RESULTS = ROOT / "docs" / "experiments.md"
+"""The page whose "All results" section holds every row."""
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 MISSING = "–"
 COLUMNS = ("task", "method", "success", "SPL", "frames", "minutes", "machine", "file")
@@ -33,13 +41,15 @@ class Row:
     """One row: ``kind`` says how to read ``file`` ('demo': a row of demo.json's table; 'anygoal-demo':
     demo_anygoal.json; 'table2': a run of a task's evaluation JSON, its training facts from run_facts.json;
     'anygoal': a run of the any-goal study's episodes JSON; 'noise': a run of one of the robustness study's
-    condition files, experiments/results/robustness/task<N>-<model>-<multiplier>.json)."""
+    condition files, experiments/results/robustness/task<N>-<model>-<multiplier>.json). ``headline``: README
+    shows it (an ablation's row is in docs/experiments.md's table alone)."""
 
     task: str
     method: str
     kind: str
     file: str
     key: str | None = None
+    headline: bool = True
 
 
 NOISE_NAMES = {"gaussian-1": "gaussian noise ×1", "robot-1": "robot noise ×1"}
@@ -100,7 +110,7 @@ ROWS: tuple[Row, ...] = (
     Row("3", "A3C, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s1"),
     Row("3", "A3C, sparse, seed 2", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s2"),
     Row("1, any goal", "regional, no decoder, A3C (`--algo a3c`), seed 3", "anygoal", "anygoal/task1-episodes.json",
-        "runs/anygoal/task1/shaped/regional-any-polar-noaux-1M-s3"),
+        "runs/anygoal/task1/shaped/regional-any-polar-noaux-1M-s3", headline=False),
     Row("1, any goal", "A3C, no decoder, seed 3", "anygoal", "anygoal/task1-episodes.json",
         "runs/anygoal/task1/shaped/a3c-any-polar-noaux-1M-s3"),
     Row("1, any goal", "Stable-Baselines3 PPO (its image defaults, the RL Zoo's Atari settings), seed 1", "anygoal",
@@ -114,31 +124,31 @@ ROWS: tuple[Row, ...] = (
     Row("2, any goal", "regional, PPO at SB3's settings, no decoder, no mirror loss (`--mirror-weight 0`), seed 2",
         "anygoal", "anygoal/task2-episodes.json", "runs/anygoal/task2/shaped/regional-any-polar-ppo-sb3-1M-s2"),
     Row("2, any goal", "regional, no decoder, A3C (`--algo a3c`), seed 1", "anygoal", "anygoal/task2-episodes.json",
-        "runs/anygoal/task2/shaped/regional-any-polar-noaux-s1"),
+        "runs/anygoal/task2/shaped/regional-any-polar-noaux-s1", headline=False),
     Row("2, any goal", "A3C, no decoder, seed 1", "anygoal", "anygoal/task2-episodes.json",
-        "runs/anygoal/task2/shaped/a3c-any-polar-noaux-s1"),
+        "runs/anygoal/task2/shaped/a3c-any-polar-noaux-s1", headline=False),
     Row("2, any goal", "A3C, no decoder, seed 1, at the regional runs' frames", "anygoal", "anygoal/task2-episodes.json",
         "runs/anygoal/task2/shaped/a3c-any-polar-noaux-1M-s1"),
     Row("3, any goal", "regional, no decoder, A3C, inside share 0.7, seed 1", "anygoal", "anygoal/task3-episodes.json",
-        "runs/anygoal/task3/shaped/regional-any-polar-noaux-inside07-s1"),
+        "runs/anygoal/task3/shaped/regional-any-polar-noaux-inside07-s1", headline=False),
     Row("3, any goal", "A3C, with the decoder, seed 1", "anygoal", "anygoal/task3-episodes.json",
-        "runs/anygoal/task3/shaped/a3c-any-polar-s1"),
+        "runs/anygoal/task3/shaped/a3c-any-polar-s1", headline=False),
     Row("3, any goal", "A3C, no decoder, 3 workers, seed 1, at the regional runs' frames", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/a3c-any-polar-noaux-2p5M-s1"),
     Row("3, any goal", "regional, no decoder, A3C, entropy annealed to 0, 3 workers, seed 1 (SB3's frames)", "anygoal",
-        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ent0-2p5M-s1"),
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ent0-2p5M-s1", headline=False),
     Row("3, any goal", "regional, `--mirror-weight 0`, inside share 0.7, 3 workers, seed 1", "anygoal",
-        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-sb3-inside07-2p5M-s1"),
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-sb3-inside07-2p5M-s1", headline=False),
     Row("3, any goal", "regional, `--mirror-weight 0`, inside share 0.7, 3 workers, seed 2", "anygoal",
-        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-sb3-inside07-2p5M-s2"),
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-sb3-inside07-2p5M-s2", headline=False),
     Row("3, any goal", "regional, the `--goals any` defaults but `--mirror-weight 0` (12 workers), seed 1", "anygoal",
-        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"),
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1", headline=False),
     Row("3, any goal", "regional, the `--goals any` defaults but `--mirror-weight 0` (12 workers), seed 2", "anygoal",
-        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s2"),
+        "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s2", headline=False),
     Row("3, any goal", "regional, the `--goals any` defaults but `--after-hit any` (the mirror loss, no mask after a "
-        "hit), seed 1", "anygoal", "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-mirror1-2p5M-s1"),
+        "hit), seed 1", "anygoal", "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-mirror1-2p5M-s1", headline=False),
     Row("3, any goal", "regional, the `--goals any` defaults but `--after-hit any` (the mirror loss, no mask after a "
-        "hit), seed 2", "anygoal", "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-mirror1-2p5M-s2"),
+        "hit), seed 2", "anygoal", "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-mirror1-2p5M-s2", headline=False),
     Row("3, any goal", "regional, the `--goals any` defaults (PPO at SB3's settings, no decoder, the mirror loss, "
         "no forward after a hit), no option, seed 1", "anygoal", "anygoal/task3-episodes.json",
         "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-2p5M-s1"),
@@ -236,8 +246,12 @@ def cells(row: Row, results: Path = RESULTS, cache: dict[str, dict] | None = Non
     return [row.task, method, _success(result), _spl(result), _frames(frames), _minutes(seconds), machine, files]
 
 
-def render(results: Path = RESULTS, rows: tuple[Row, ...] = ROWS) -> str:
-    """The markdown table (header, rule, one line per row), ending in a newline."""
+HEADLINE: tuple[Row, ...] = tuple(row for row in ROWS if row.headline)
+"""README's rows."""
+
+
+def render(results: Path = RESULTS, rows: tuple[Row, ...] = HEADLINE) -> str:
+    """The markdown table (header, rule, one line per row; README's rows unless told), ending in a newline."""
     cache: dict[str, dict] = {}
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     lines += ["| " + " | ".join(cells(row, results, cache)) + " |" for row in rows]
@@ -262,16 +276,17 @@ def main(argv: list[str] | None = None) -> int:
     if argv not in ([], ["--write"]):
         print("usage: python -m experiments.readme_results [--write]", file=sys.stderr)
         return 2
-    table = render()
     if not argv:
-        sys.stdout.write(table)
+        sys.stdout.write(render())
         return 0
-    text = README.read_text()
-    if BEGIN not in text or END not in text:
-        print(f"error: {README}: no {BEGIN} … {END} markers to write the table between", file=sys.stderr)
-        return 2
-    README.write_text(replace(text, table))
-    print(f"wrote the results table into {README}")
+    pages = {README: render(), ALL_RESULTS: render(rows=ROWS)}
+    for page in pages:
+        if BEGIN not in page.read_text() or END not in page.read_text():
+            print(f"error: {page}: no {BEGIN} … {END} markers to write the table between", file=sys.stderr)
+            return 2
+    for page, table in pages.items():
+        atomic_write(page, lambda path, text=replace(page.read_text(), table): path.write_text(text))
+        print(f"wrote the results table into {page}")
     return 0
 
 

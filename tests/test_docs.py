@@ -31,6 +31,14 @@ def test_readme_results_table_is_the_generated_one():
         "README.md's results table differs from the result files: run `python -m experiments.readme_results --write`")
 
 
+def test_the_all_results_table_holds_every_row_and_readme_the_headline_ones():
+    page = readme_results.ALL_RESULTS
+    assert readme_results.quoted(page.read_text()) == readme_results.render(rows=readme_results.ROWS), (
+        f"{page.name}'s results table differs from the result files: run `python -m experiments.readme_results --write`")
+    headline = [row for row in readme_results.ROWS if row.headline]
+    assert list(readme_results.HEADLINE) == headline and 0 < len(headline) < len(readme_results.ROWS)
+
+
 def test_every_results_row_names_a_committed_file():
     for row in readme_results.ROWS:
         assert (readme_results.RESULTS / row.file).is_file(), row
