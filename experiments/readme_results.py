@@ -288,7 +288,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {page}: no {BEGIN} … {END} markers to write the table between", file=sys.stderr)
             return 2
     for page, table in pages.items():
-        atomic_write(page, lambda path, text=replace(page.read_text(), table): path.write_text(text))
+        text = replace(page.read_text(), table)
+
+        def write(path: Path, text: str = text) -> None:
+            path.write_text(text)
+
+        atomic_write(page, write)
         print(f"wrote the results table into {page}")
     return 0
 
