@@ -1,6 +1,8 @@
 """The deployed navigator's speed: per-step latency (encoder, selector, head) of the training stack's navigator
 and of the robot-side runtime on its exported bundle (with and without re-localisation against Task 1's database of
-one view a pose), at 64² and 256², one core, batch 1; the bundle's load
+one view a pose), at 64² and 256², one core, batch 1; at 64², Task 3's any-goal runtime without and with
+re-localising over its denser views (distnav.world.views, with DENSE_SETTINGS: the largest database a built-in
+task has, and the largest kNN selector); the bundle's load
 time, the runtime process's peak memory, and the bundles' sizes for Task 1 and Task 3.
 
 Random weights of the paper's sizes (speed does not depend on them) and a kNN selector over as many embeddings
@@ -30,11 +32,14 @@ WARMUP = 30
 RESOLUTIONS = (64, 256)
 RELOCALISING = "runtime, re-localising"
 """The runtime correcting its dead-reckoned pose every step from the bundle's database (distnav_runtime.relocalise)."""
+DENSE_TASK = "3"
+"""The task whose denser views make the dense database's row (the largest built-in floor)."""
 
 
-def _navigator_parts(task: str, resolution: int, folder: Path, any_goal: bool = False):
+def _navigator_parts(task: str, resolution: int, folder: Path, any_goal: bool = False, dense: bool = False):
     """(world, models, selector, bundle folder): random models over the task's regions, a kNN selector over one
-    random embedding per pose, exported."""
+    random embedding per pose, exported with a database of random embeddings over the lattice's poses, or over
+    the denser views' (``dense``)."""
     import torch
 
     from distnav.config import ModelConfig
@@ -42,6 +47,7 @@ def _navigator_parts(task: str, resolution: int, folder: Path, any_goal: bool = 
     from distnav.export import write_bundle
     from distnav.model import RegionModels
     from distnav.nav.selector import KNNSelector
+    from distnav.world.views import ViewGrid
 
     world = load_world(task, resolution)
     torch.manual_seed(0)
@@ -51,9 +57,11 @@ def _navigator_parts(task: str, resolution: int, folder: Path, any_goal: bool = 
     rng = np.random.default_rng(0)
     bank = rng.random((world.num_poses, 256), dtype=np.float32)
     selector = KNNSelector(list(world.region_names)).fit(bank, rng.integers(len(world.region_names), size=world.num_poses))
-    out = folder / f"task{task}-{resolution}{'-any' if any_goal else ''}"
+    views = ViewGrid.of(world.grid).poses_xyt() if dense else world.poses_xyt
+    database = (rng.random((len(views), 256), dtype=np.float32) if dense else bank, views)
+    out = folder / f"task{task}-{resolution}{'-any' if any_goal else ''}{'-dense' if dense else ''}"
     write_bundle(out, models, selector, world, graph=world.graph if any_goal else None, force=True,
-                 database=(bank, world.poses_xyt))  # re-localisation's database: one view a pose
+                 database=database)  # re-localisation's database: one view a pose, or the denser views
     return world, models, selector, out
 
 
@@ -156,6 +164,14 @@ def render(record: dict) -> str:
             t = res[stack]
             cells = [f"{t[p]['p50_ms']:.2f} / {t[p]['p99_ms']:.2f}" for p in ("encoder", "selector", "head", "step")]
             lines.append(f"| {res['resolution']}² | {stack} | {' | '.join(cells)} | {1e3 / t['step']['p50_ms']:.0f} |")
+    if "dense" in record:  # a record from before the dense database's rows has none
+        d = record["dense"]
+        for stack, label in (("runtime", f"runtime, Task {d['task']} any goal ({d['poses']:,} poses in the kNN)"),
+                             (RELOCALISING, f"{RELOCALISING} over its {d['views']:,} denser views "
+                                            f"(`{d['settings']}`)")):
+            t = d[stack]
+            cells = [f"{t[p]['p50_ms']:.2f} / {t[p]['p99_ms']:.2f}" for p in ("encoder", "selector", "head", "step")]
+            lines.append(f"| {d['resolution']}² | {label} | {' | '.join(cells)} | {1e3 / t['step']['p50_ms']:.0f} |")
     lines += ["", "| bundle | files | size on disk | load (fresh process) | peak memory (runtime process) |",
               "|---|---|---|---|---|"]
     for b in record["bundles"]:
@@ -169,6 +185,8 @@ def main() -> None:
 
     from distnav.io import atomic_write
     from distnav.runs import this_machine
+    from distnav_runtime.manifest import DATABASE_FILE
+    from distnav_runtime.relocalise import DENSE_SETTINGS, settings_for
 
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
@@ -186,6 +204,16 @@ def main() -> None:
             record["resolutions"].append(entry)
             print(f"{resolution}²: training stack {entry['training stack']['step']}, runtime {entry['runtime']['step']}",
                   flush=True)
+        dense_world, *_, bundle = _navigator_parts(DENSE_TASK, 64, folder, any_goal=True, dense=True)
+        frames = rng.integers(0, 256, (STEPS + WARMUP, 64, 64, 3), dtype=np.uint8)
+        with np.load(bundle / DATABASE_FILE) as db:
+            poses = db["poses"]
+        views = len(poses)
+        settings = "DENSE_SETTINGS" if settings_for(poses) == DENSE_SETTINGS else "RelocaliseSettings()"
+        record["dense"] = {"task": DENSE_TASK, "resolution": 64, "views": views, "settings": settings,
+                           "poses": int(dense_world.num_poses), "runtime": time_runtime(bundle, frames),
+                           RELOCALISING: time_runtime(bundle, frames, relocalise=True)}
+        print(f"64², Task {DENSE_TASK}'s denser views ({views:,}): {record['dense'][RELOCALISING]['step']}", flush=True)
         for task, any_goal in (("1", False), ("3", True)):
             *_, bundle = _navigator_parts(task, 64, folder, any_goal)
             record["bundles"].append({"name": f"Task {task} at 64²{', any goal' if any_goal else ''}",
