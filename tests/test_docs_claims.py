@@ -92,11 +92,11 @@ def by_name(data: dict) -> dict[str, dict]:
     return names
 
 
-def ppo_against_a3c(*files: dict) -> tuple[bool, set[tuple[str, str, str]]]:
+def ppo_against_a3c(*files: dict) -> tuple[set[tuple[str, str, str]], set[tuple[str, str, str]]]:
     """Each any-goal file's fp32 PPO rows (distnav's: "-ppo" in the name, not Stable-Baselines3's "sb3-" peer) against
-    its A3C rows at the same frame budget: whether every such row's SPL is higher, and the pairs where it crossed
-    fewer (a bf16 run is the precision's row, training.md's, not the learner's)."""
-    spl_higher, fewer = True, set()
+    its A3C rows at the same frame budget: the (task, PPO row, A3C row) pairs where the PPO row's SPL is not higher,
+    and those where it crossed fewer (a bf16 run is the precision's row, training.md's, not the learner's)."""
+    not_higher, fewer = set(), set()
     for data in files:
         frame_rows = {n: r for n, r in by_name(data).items() if (r.get("budget") or {}).get("max_frames")}
         ours = {n: r for n, r in frame_rows.items() if not n.rsplit("/", 1)[1].startswith("sb3-")}
@@ -105,10 +105,17 @@ def ppo_against_a3c(*files: dict) -> tuple[bool, set[tuple[str, str, str]]]:
         pairs = [(p, a) for p in ppo for a in a3c if frames(ppo[p]) == frames(a3c[a])]
         assert pairs, f"{data['task']}: no PPO row beside an A3C row at its frames"
         for p, a in pairs:
-            spl_higher &= ppo[p]["spl"] > a3c[a]["spl"]
+            if not ppo[p]["spl"] > a3c[a]["spl"]:
+                not_higher.add((data["task"], p, a))
             if ppo[p]["successes"] < a3c[a]["successes"]:
                 fewer.add((data["task"], p, a))
-    return spl_higher, fewer
+    return not_higher, fewer
+
+
+_DEFAULTS_T2 = ("task2", "shaped/regional-any-polar-ppo-turn-1M-s1", "shaped/a3c-any-polar-noaux-1M-s1")
+PPO_BEHIND_A3C = ({_DEFAULTS_T2},
+                  {("task2", "shaped/regional-any-polar-ppo-sb3-1M-s1", "shaped/a3c-any-polar-noaux-1M-s1"), _DEFAULTS_T2})
+"""What ppo_against_a3c finds: the rows behind the A3C row at their frames on SPL, and on success."""
 
 
 @dataclass(frozen=True)
@@ -396,23 +403,17 @@ FACTS = [
     ),
     Fact(
         "navigation.md",
-        "every fp32 run of the any-goal study had a higher SPL than the A3C runs of its task at equal "
-        "frames, and crossed as many of its episodes or more but one (Task 2's `-ppo-sb3-1M-s1`",
+        "every fp32 run of the any-goal study but one had a higher SPL than the A3C runs of its task at equal "
+        "frames, and crossed as many of its episodes or more but two (Task 2's `-ppo-sb3-1M-s1`",
         (ANY1, ANY2, ANY3),
-        lambda *files: (
-            ppo_against_a3c(*files)
-            == (True, {("task2", "shaped/regional-any-polar-ppo-sb3-1M-s1", "shaped/a3c-any-polar-noaux-1M-s1")})
-        ),
+        lambda *files: ppo_against_a3c(*files) == PPO_BEHIND_A3C,
     ),
     Fact(
         "training.md",
-        "every such run in fp32 had a higher SPL than the A3C runs of its task at the same frames, and crossed "
-        "as many of its task's fixed episodes or more but one (Task 2's `-ppo-sb3-1M-s1`",
+        "every such run in fp32 but one had a higher SPL than the A3C runs of its task at the same frames, and "
+        "crossed as many of its task's fixed episodes or more but two (Task 2's `-ppo-sb3-1M-s1`",
         (ANY1, ANY2, ANY3),
-        lambda *files: (
-            ppo_against_a3c(*files)
-            == (True, {("task2", "shaped/regional-any-polar-ppo-sb3-1M-s1", "shaped/a3c-any-polar-noaux-1M-s1")})
-        ),
+        lambda *files: ppo_against_a3c(*files) == PPO_BEHIND_A3C,
     ),
     Fact(
         "tasks.md",
