@@ -151,6 +151,12 @@ def bundle_size(folder: Path) -> int:
     return sum(p.stat().st_size for p in folder.iterdir())
 
 
+def _timing_row(resolution: int, navigator: str, t: dict) -> str:
+    """One line of the latency table: each part's p50 / p99 and the whole step's rate."""
+    cells = [f"{t[p]['p50_ms']:.2f} / {t[p]['p99_ms']:.2f}" for p in ("encoder", "selector", "head", "step")]
+    return f"| {resolution}² | {navigator} | {' | '.join(cells)} | {1e3 / t['step']['p50_ms']:.0f} |"
+
+
 def render(record: dict) -> str:
     lines = [f"One core of {record['machine']}, batch 1, {record['steps']} steps timed, p50 / p99 in ms "
              "(random weights of the paper's sizes, a kNN selector over one embedding per pose; "
@@ -161,17 +167,13 @@ def render(record: dict) -> str:
         for stack in ("training stack", "runtime", RELOCALISING):
             if stack not in res:  # a record from before the re-localising row
                 continue
-            t = res[stack]
-            cells = [f"{t[p]['p50_ms']:.2f} / {t[p]['p99_ms']:.2f}" for p in ("encoder", "selector", "head", "step")]
-            lines.append(f"| {res['resolution']}² | {stack} | {' | '.join(cells)} | {1e3 / t['step']['p50_ms']:.0f} |")
+            lines.append(_timing_row(res["resolution"], stack, res[stack]))
     if "dense" in record:  # a record from before the dense database's rows has none
         d = record["dense"]
         for stack, label in (("runtime", f"runtime, Task {d['task']} any goal ({d['poses']:,} poses in the kNN)"),
                              (RELOCALISING, f"{RELOCALISING} over its {d['views']:,} denser views "
                                             f"(`{d['settings']}`)")):
-            t = d[stack]
-            cells = [f"{t[p]['p50_ms']:.2f} / {t[p]['p99_ms']:.2f}" for p in ("encoder", "selector", "head", "step")]
-            lines.append(f"| {d['resolution']}² | {label} | {' | '.join(cells)} | {1e3 / t['step']['p50_ms']:.0f} |")
+            lines.append(_timing_row(d["resolution"], label, d[stack]))
     lines += ["", "| bundle | files | size on disk | load (fresh process) | peak memory (runtime process) |",
               "|---|---|---|---|---|"]
     for b in record["bundles"]:
