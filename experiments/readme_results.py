@@ -286,12 +286,13 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.write(render())
         return 0
     pages = {README: render(), ALL_RESULTS: render(rows=ROWS)}
-    for page in pages:
-        if BEGIN not in page.read_text() or END not in page.read_text():
+    texts = {page: page.read_text() for page in pages}
+    for page, now in texts.items():
+        if BEGIN not in now or END not in now:
             print(f"error: {page}: no {BEGIN} … {END} markers to write the table between", file=sys.stderr)
             return 2
     for page, table in pages.items():
-        text = replace(page.read_text(), table)
+        text = replace(texts[page], table)
 
         def write(path: Path, text: str = text) -> None:
             path.write_text(text)

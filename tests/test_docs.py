@@ -35,8 +35,10 @@ def test_the_all_results_table_holds_every_row_and_readme_the_headline_ones():
     page = readme_results.ALL_RESULTS
     assert readme_results.quoted(page.read_text()) == readme_results.render(rows=readme_results.ROWS), (
         f"{page.name}'s results table differs from the result files: run `python -m experiments.readme_results --write`")
-    headline = [row for row in readme_results.ROWS if row.headline]
-    assert list(readme_results.HEADLINE) == headline and 0 < len(headline) < len(readme_results.ROWS)
+    readme_lines = readme_results.render().splitlines()[2:]
+    every_line = set(readme_results.render(rows=readme_results.ROWS).splitlines()[2:])
+    assert set(readme_lines) <= every_line, "a README row is missing from docs/experiments.md's All results"
+    assert 0 < len(readme_lines) < len(every_line)  # the README shows some rows, not all
 
 
 def test_every_results_row_names_a_committed_file():
