@@ -95,6 +95,36 @@ def test_fit_selector_keeps_the_more_accurate_and_refits_on_everything():
     assert knn.best == "knn" and len(knn.selector.bank) == len(y) > knn.train_size
 
 
+def test_a_refit_that_labels_its_own_views_badly_is_refit_with_the_next_seed(monkeypatch):
+    """The kept kind's refit on the whole database is scored on it; one that labels its own views worse than
+    its held-out fit labelled unseen ones (a CNN fine-tune that ended on a loss spike did: 75 % of its
+    training views) is refit with the next seed, and the report names the refit kept."""
+    import distnav.nav.selector.fitting as fitting
+
+    class Spoilt(MLPSelector):  # the MLP, except that a fit on everything with seed 0 learns shuffled labels
+        def fit(self, embeddings, labels):
+            labels = np.asarray(labels)
+            if self.seed == 0 and len(labels) == total:
+                labels = np.random.default_rng(0).permutation(labels)
+            return super().fit(embeddings, labels)
+
+    real = fitting.make_selector
+    monkeypatch.setattr(fitting, "make_selector",
+                        lambda kind, names, seed=0, models=None: Spoilt(names, seed=seed) if kind == "mlp"
+                        else real(kind, names, seed, models))
+    x, y, cells = clusters()
+    total = len(y)
+    report = fit_selector(x, y, cells, ["a", "b", "c"], kinds=("mlp",), seed=0)
+    assert report.scores["mlp"].accuracy == 1.0
+    assert report.refit_seed == 1 and report.refit_accuracy == 1.0, report.format()
+    assert (report.selector.predict(x) == y).all()
+    assert report.to_dict()["refit_seed"] == 1 and "(seed 1): accuracy 1.000" in report.format()
+    # A refit as good as its held-out fit is kept at once.
+    monkeypatch.setattr(fitting, "make_selector", real)
+    plain = fit_selector(x, y, cells, ["a", "b", "c"], kinds=("mlp",), seed=0)
+    assert plain.refit_seed == 0 and plain.refit_accuracy == 1.0
+
+
 def test_selector_file_roundtrip_and_refusals(tmp_path):
     x, y, cells = clusters()
     report = fit_selector(x, y, cells, ["a", "b", "c"], kinds=("mlp",))

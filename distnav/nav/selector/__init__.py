@@ -18,7 +18,9 @@ held-out split of the database:
 cell is held out, so no held-out view has a training view from the same spot), fits each kind on the
 rest, scores them on the held-out cells (:mod:`.scoring`: accuracy, per-region precision and recall,
 confusion matrix), keeps the more accurate (ties: the first kind given), and refits it on the whole
-database. The held-out numbers are saved with the selector in ``RUN/selector.pt`` (:mod:`.files`).
+database; the refit is then scored on that database, and refit again with the next seed when it labels
+its own views worse than its held-out fit labelled unseen ones (a fit that ended badly). The held-out
+numbers and the refit's are saved with the selector in ``RUN/selector.pt`` (:mod:`.files`).
 """
 
 from distnav.nav.selector.base import RegionSelector

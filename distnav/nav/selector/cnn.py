@@ -31,8 +31,12 @@ class CNNSelector(RegionSelector):
     over its 812 training views, 86–94 % held-out accuracy after 4 minutes of shaped training; Task 3's
     9,928 views get 3,103, where 600 left it at 82 % held-out). Training jitters
     each view's brightness and contrast (±20 %) so that the classifier leans on layout rather than
-    exact pixel values; inverse-frequency class weights. ``precision`` 'bf16' fits and predicts under
-    bf16 autocast (fp32 weights), like the run's own encoder.
+    exact pixel values; inverse-frequency class weights. The learning rate falls linearly from ``lr`` to
+    zero over the steps, so the weights kept are those of a settled fine-tune rather than of its last
+    step at full rate: at a constant 1e-3, one Task 2 refit (seed 0, 977 steps over its 3,124 views) ended
+    on a loss spike in its last few steps and labelled only 75 % of its own training views, where the same
+    fit with the decay labelled 99.4 % (the navigator it served was right at 55 % of its steps).
+    ``precision`` 'bf16' fits and predicts under bf16 autocast (fp32 weights), like the run's own encoder.
     """
 
     kind = "cnn"
@@ -71,6 +75,7 @@ class CNNSelector(RegionSelector):
         self.net.train()
         steps = self.steps or default_steps(len(y), self.batch_size)
         self.steps = steps  # saved resolved
+        schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda done: 1.0 - done / steps)
         step = 0
         while step < steps:  # a fixed number of steps: the cost grows with the database up to MAX_STEPS
             order = torch.randperm(len(y), generator=generator)
@@ -85,6 +90,7 @@ class CNNSelector(RegionSelector):
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
+                schedule.step()
                 step += 1
                 if step == steps:
                     break

@@ -16,6 +16,10 @@ from distnav.nav.selector.kinds import EMBEDDING_KINDS, KINDS, make_selector
 from distnav.nav.selector.scoring import SelectorReport, SelectorScore, holdout_cells, score_selector
 from distnav.runs import RunDir, TrainedRun
 
+REFIT_TRIES = 3
+"""Fits of the kept kind on the whole database, each with the next seed, until one labels the database's
+views at least as well as its held-out fit labelled the held-out ones; the best of them is kept."""
+
 
 def fit_selector(
     embeddings: np.ndarray,
@@ -28,8 +32,8 @@ def fit_selector(
     images: np.ndarray | None = None,
     models: RegionModels | None = None,
 ) -> SelectorReport:
-    """Compare ``kinds`` on held-out cells, keep the most accurate, refit it on everything
-    (see :mod:`distnav.nav.selector`).
+    """Compare ``kinds`` on held-out cells, keep the most accurate, refit it on everything and check the
+    refit on everything (:data:`REFIT_TRIES`; see :mod:`distnav.nav.selector`).
 
     The cnn kind needs ``images`` (one view per entry) and the run's ``models`` (its encoder is the start).
     """
@@ -39,8 +43,8 @@ def fit_selector(
     if "cnn" in kinds and (images is None or len(images) != len(labels)):
         raise DistnavError("the cnn selector is fit on the views themselves: give one image per database entry")
 
-    def new(kind: str, rows: np.ndarray) -> RegionSelector:
-        selector = make_selector(kind, region_names, seed, models)
+    def new(kind: str, rows: np.ndarray, fit_seed: int = seed) -> RegionSelector:
+        selector = make_selector(kind, region_names, fit_seed, models)
         if not selector.uses_images:
             data = embeddings[rows]
         elif images is not None:
@@ -57,8 +61,17 @@ def fit_selector(
         scores[kind] = score_selector(selector, embeddings[held], labels[held], time.perf_counter() - start,
                                       held_images)
     best = max(kinds, key=lambda k: (scores[k].accuracy, -kinds.index(k)))
-    final = new(best, np.arange(len(labels)))
-    return SelectorReport(final, scores, list(region_names), int((~held).sum()), int(held.sum()), seed)
+    everything = np.arange(len(labels))
+    refits: list[tuple[float, int, RegionSelector]] = []
+    for attempt in range(REFIT_TRIES):  # the refit is checked: a fit on all the views must label them as well
+        final = new(best, everything, seed + attempt)  # as the held-out fit labelled views it had not seen
+        accuracy = score_selector(final, embeddings, labels, images=images).accuracy
+        refits.append((accuracy, seed + attempt, final))
+        if accuracy >= scores[best].accuracy:
+            break
+    accuracy, refit_seed, final = max(refits, key=lambda r: (r[0], -r[1]))
+    return SelectorReport(final, scores, list(region_names), int((~held).sum()), int(held.sum()), seed,
+                          refit_accuracy=accuracy, refit_seed=refit_seed)
 
 
 def rows_for_heads(database: EmbeddingDatabase, heads: list[str] | None) -> tuple[np.ndarray, np.ndarray, list[str]]:

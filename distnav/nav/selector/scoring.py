@@ -66,6 +66,10 @@ class SelectorReport:
     train_size: int
     holdout_size: int
     seed: int
+    refit_accuracy: float = float("nan")
+    """The kept selector's accuracy on the whole database it was refit on (its own training views)."""
+    refit_seed: int | None = None
+    """The seed of that refit (``seed`` unless a refit fell short and another was kept)."""
     best: str = field(init=False)
 
     def __post_init__(self):
@@ -75,6 +79,8 @@ class SelectorReport:
         return {
             "best": self.best, "train_size": self.train_size, "holdout_size": self.holdout_size, "seed": self.seed,
             "region_names": self.region_names, "scores": {k: s.to_dict() for k, s in self.scores.items()},
+            "refit_accuracy": None if np.isnan(self.refit_accuracy) else round(self.refit_accuracy, 4),
+            "refit_seed": self.refit_seed,
         }
 
     def format(self) -> str:
@@ -83,6 +89,9 @@ class SelectorReport:
         for kind, s in self.scores.items():
             mark = "  (kept)" if kind == self.best else ""
             lines.append(f"  {kind}: held-out accuracy {s.accuracy:.3f}, fit {s.fit_seconds:.2f} s{mark}")
+        if not np.isnan(self.refit_accuracy):
+            lines.append(f"  {self.best} refit on all {self.train_size + self.holdout_size} embeddings "
+                         f"(seed {self.refit_seed}): accuracy {self.refit_accuracy:.3f} on them")
         lines.append(format_scores(self.scores[self.best], self.region_names))
         return "\n".join(lines)
 
@@ -100,10 +109,16 @@ def format_scores(score: SelectorScore, region_names: list[str]) -> str:
     return "\n".join(lines)
 
 
+SCORE_CHUNK = 1024
+"""Views a selector labels at once when scored."""
+
+
 def score_selector(selector: RegionSelector, embeddings: np.ndarray, labels: np.ndarray, fit_seconds: float = 0.0,
                    images: np.ndarray | None = None) -> SelectorScore:
     """How ``selector`` labels (N,) ``labels``'s views, from their embeddings (and ``images``, for the cnn kind)."""
-    predicted = selector.predict(embeddings, images)
+    predicted = np.concatenate([  # in chunks: the cnn kind turns a whole Task 3 database into floats otherwise
+        selector.predict(embeddings[i : i + SCORE_CHUNK], None if images is None else images[i : i + SCORE_CHUNK])
+        for i in range(0, len(labels), SCORE_CHUNK)]) if len(labels) else np.zeros(0, dtype=np.int64)
     conf = confusion_matrix(labels, predicted, selector.num_regions)
     precision, recall = precision_recall(conf)
     accuracy = float((predicted == np.asarray(labels)).mean()) if len(labels) else float("nan")
