@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from distnav.world.grid import FORWARD, LEFT, RIGHT, bfs_to_targets, build_grid
+from distnav.world.grid import FORWARD, LEFT, RIGHT, bfs_from_sources, bfs_to_targets, build_grid
 from scenes import box, two_rooms, walls_around
 
 STEP, RADIUS, HEIGHT = 0.4, 0.2, 1.4
@@ -86,6 +86,44 @@ def test_shortest_path_lengths_match_a_plain_bfs():
                     seen[q] = seen[p] + 1
                     queue.append(q)
         assert dist[pose] == seen[p]
+
+
+def test_a_search_from_sources_measures_what_searches_to_each_target_do():
+    """bfs_from_sources(S)[t] is the fewest actions from any of S to t: the least over S of a search to t,
+    through the allowed poses only."""
+    grid = grid_of(two_rooms(table=True))
+    sources = np.array([0, 5, 9])
+    allowed = grid.positions[np.arange(grid.num_poses) // grid.num_headings][:, 0] < 3.0
+    allowed[sources] = True
+    assert (~allowed).any() and allowed.sum() > len(sources)
+    for mask in (None, allowed):
+        dist = bfs_from_sources(grid.next_pose, sources, mask)
+        for pose in range(0, grid.num_poses, 5):
+            back = bfs_to_targets(grid.next_pose, np.array([pose]), mask)[sources]
+            back = back[back >= 0]
+            assert dist[pose] == (back.min() if len(back) and (mask is None or mask[pose]) else -1), pose
+    assert (dist[~allowed] == -1).all() and (dist[allowed] >= 0).any()
+
+
+def test_each_cells_cost_from_each_door_is_a_search_from_the_door_not_one_from_the_cell():
+    """goals.npz's door costs (the actions inside a region from each of its doors to each cell) come from one
+    search a door side; they equal one search to each cell (the way they were computed, ~5 s on Task 3)."""
+    from distnav.env import load_world
+    from distnav.nav.goals import GoalResolver
+
+    world = load_world(2, 64)
+    resolver, h = GoalResolver(world.graph, world), world.grid.num_headings
+    for cell in np.flatnonzero(world.cell_region >= 0)[::3]:
+        k = int(world.cell_region[cell])
+        dist = world.grid.distances_to(cell * h + np.arange(h), np.repeat(world.cell_region == k, h))
+        expected = {}
+        for d in world.graph.regions[k].doors:
+            door = world.graph.doors[d]
+            reach = dist[(door.cells[door.side(k)][:, None] * h + np.arange(h)[None]).ravel()]
+            if (reach >= 0).any():
+                expected[d] = float(reach[reach >= 0].min())
+        assert resolver.door_costs(int(cell)) == expected, cell
+    assert len(resolver.from_door(0, world.graph.regions[0].doors[0])) == world.grid.num_poses
 
 
 def test_diagonal_moves_with_45_degree_turns():

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from distnav.world.graph import RegionGraph
+from distnav.world.grid import bfs_from_sources
 from distnav_runtime.goals import Goal, GoalPlanner, Resolver  # noqa: F401 (re-exported)
 
 
@@ -22,24 +23,32 @@ class GoalResolver(Resolver):
     def __init__(self, graph: RegionGraph, world):
         super().__init__(graph)
         self.world = world
+        self._from_doors: dict[tuple[int, int], np.ndarray] = {}
 
     def position_goal(self, xy: np.ndarray) -> Goal:
         cell = self.world.goal_cell_of(xy)
         k = int(self.world.cell_region[cell])
         return self.cell_goal(k, self.world.grid.positions[cell], self.door_costs(cell))
 
+    def from_door(self, region: int, door: int) -> np.ndarray:
+        """(num_poses,) int32: fewest actions inside ``region`` from its side of ``door`` (any heading) to each
+        pose; −1 outside the region or out of reach. One BFS a door side, kept: every cell's costs read it."""
+        key = (int(region), int(door))
+        if key not in self._from_doors:
+            world, h = self.world, self.world.grid.num_headings
+            entry = self.graph.doors[door].cells[self.graph.doors[door].side(region)]
+            inside = np.repeat(world.cell_region == region, h)
+            sources = (np.asarray(entry, dtype=np.int64)[:, None] * h + np.arange(h)[None]).ravel()
+            self._from_doors[key] = bfs_from_sources(world.grid.next_pose, sources[inside[sources]], inside)
+        return self._from_doors[key]
+
     def door_costs(self, cell: int) -> dict[int, float]:
         """{door id: fewest actions inside the cell's region from the region's side of the door to the cell}."""
-        world, graph = self.world, self.graph
-        k = int(world.cell_region[cell])
-        h = world.grid.num_headings
-        inside = np.repeat(world.cell_region == k, h)
-        dist = world.grid.distances_to(cell * h + np.arange(h), inside)
+        k = int(self.world.cell_region[cell])
+        h = self.world.grid.num_headings
         costs = {}
-        for d in graph.regions[k].doors:
-            door = graph.doors[d]
-            entry = door.cells[door.side(k)]
-            reach = dist[(entry[:, None] * h + np.arange(h)[None]).ravel()]
+        for d in self.graph.regions[k].doors:
+            reach = self.from_door(k, d)[cell * h + np.arange(h)]
             reach = reach[reach >= 0]
             if len(reach):
                 costs[d] = float(reach.min())

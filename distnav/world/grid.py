@@ -308,6 +308,26 @@ def reversed_edges(next_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.searchsorted(dst[order], np.arange(n + 1)), src[order]
 
 
+def bfs_from_sources(next_pose: np.ndarray, sources: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
+    """Fewest actions from the nearest of ``sources`` to every pose, by BFS on the graph itself (what
+    :func:`bfs_to_targets` measures the other way round): (N,) int32, −1 where unreachable. ``allowed`` (N,)
+    bool: the poses a path may pass through (None: all; the sources always count)."""
+    dist = np.full(len(next_pose), -1, dtype=np.int32)
+    frontier = np.unique(np.asarray(sources, dtype=np.int64))
+    dist[frontier] = 0
+    level = 0
+    while len(frontier):
+        level += 1
+        found = np.unique(next_pose[frontier].ravel())
+        found = found[found >= 0]
+        found = found[dist[found] < 0]
+        if allowed is not None:
+            found = found[allowed[found]]
+        dist[found] = level
+        frontier = found
+    return dist
+
+
 def bfs_to_targets(next_pose: np.ndarray, targets: np.ndarray, allowed: np.ndarray | None = None,
                    reverse: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Fewest actions from every pose to the nearest target pose, by BFS on the reversed graph.
