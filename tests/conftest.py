@@ -94,6 +94,17 @@ def distinct_task(cache_dir, tmp_path_factory):
     return write_task(tmp_path_factory.mktemp("distinct") / "task", distinct_rooms(), name="distinct")
 
 
+@pytest.fixture(scope="session")
+def distinct_anygoal(tmp_path_factory) -> tuple[Path, Path]:
+    """(the two rooms' task file, a tiny --goals any run of it with its kNN selector), once a worker: the export
+    and video tests read the same run (each module trained its own, on each worker, ~15 s apiece)."""
+    from scenes import distinct_rooms, write_task
+
+    folder = tmp_path_factory.mktemp("distinct-anygoal")
+    task = write_task(folder / "task", distinct_rooms(), name="distinct")
+    return task, tiny_anygoal_run(task, folder)
+
+
 def tiny_anygoal_run(task, folder, *extra):
     """A tiny --goals any run of ``task`` in ``folder``/regional-any (a few hundred frames; ``extra`` train
     options), with its kNN selector: → the run folder."""

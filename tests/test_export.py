@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import assert_error, run, tiny_anygoal_run
+from conftest import assert_error, run
 from distnav.config import ModelConfig, load_task
 from distnav.env import load_world
 from distnav.errors import DistnavError
@@ -38,14 +38,17 @@ STEPS = 200
 
 
 @pytest.fixture(scope="module")
-def task(distinct_task):
-    return distinct_task
+def task(distinct_anygoal):
+    return distinct_anygoal[0]
 
 
 @pytest.fixture(scope="module")
-def anygoal_run(task, tmp_path_factory):
-    """A tiny --goals any run of two rooms whose heads read the goal relative to the robot, with a kNN selector."""
-    return tiny_anygoal_run(task, tmp_path_factory.mktemp("anyrun"), "--goal-frame", "robot")
+def anygoal_run(distinct_anygoal):
+    """A tiny --goals any run of two rooms (its heads read the goal relative to the robot, the default for any
+    goal), with a kNN selector."""
+    run_dir = distinct_anygoal[1]
+    assert open_run(run_dir).models.config.goal_frame == "robot"
+    return run_dir
 
 
 @pytest.fixture(scope="module")

@@ -7,13 +7,12 @@ import json
 
 import pytest
 
-from conftest import tiny_anygoal_run
 from experiments import relocalisation
 
 
 @pytest.fixture(scope="module")
-def any_run(distinct_task, tmp_path_factory):
-    return tiny_anygoal_run(distinct_task, tmp_path_factory.mktemp("reloc"))
+def any_run(distinct_anygoal):
+    return distinct_anygoal[1]
 
 
 def test_a_sweep_replays_each_setting_over_the_same_walks(any_run, tmp_path):

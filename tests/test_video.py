@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import assert_error, run, tiny_anygoal_run
+from conftest import assert_error, run
 from distnav.config import load_task
 from distnav.nav import video
 from distnav.nav.policies import ConstantPolicy, OraclePolicy
@@ -22,8 +22,8 @@ needs_mp4 = pytest.mark.skipif(not video.mp4_available(), reason="MP4 needs the 
 
 
 @pytest.fixture(scope="module")
-def task(distinct_task):
-    return distinct_task
+def task(distinct_anygoal):
+    return distinct_anygoal[0]
 
 
 @pytest.fixture(scope="module")
@@ -188,9 +188,9 @@ def test_the_failures_come_first_on_request_and_name_their_files(scene, tmp_path
 
 # -------------------------------------------------------------------------------------------- the CLI
 @pytest.fixture(scope="module")
-def anygoal_run(task, tmp_path_factory):
+def anygoal_run(distinct_anygoal):
     """A tiny --goals any run of the two rooms (a few hundred frames), with its kNN selector."""
-    return tiny_anygoal_run(task, tmp_path_factory.mktemp("anyrun"))
+    return distinct_anygoal[1]
 
 
 def test_an_any_goal_navigator_records_its_plans_doors(task, anygoal_run, scene):
