@@ -61,6 +61,16 @@ its lattice rows trained 2 minutes, unrecorded in frames: its budget is this stu
 run's minutes)."""
 
 
+ROBOT_VARIANT = "robot"
+"""The reproduce variant of the runs trained under the robot model at multiplier 1 (the model the real environment's
+rows are set beside Table III's robot under)."""
+ROBOT_TRAINING = ("--motion", "continuous", "--actuation-noise", "robot")
+ROBOT_SEEDS = {"real": (2,)}
+"""The tasks and seeds trained under the robot model too, regional and A3C."""
+ROBOT_BASELINE_CONDITIONS = (Condition("gaussian", 1.0), Condition("robot", 1.0))
+"""The conditions of an A3C run trained under the robot model: the target's and the model's own."""
+
+
 VIEWS_SEEDS = {"2": (2,)}
 """The views part: the tasks and seeds trained under the robot model (×0.5) twice, seeing the lattice's views and
 the denser ones — whether seeing a heading's drift is what the robot model's failures lack (design notes)."""
@@ -80,10 +90,26 @@ def study(task: str) -> list[tuple[RunSpec, tuple[Condition, ...]]]:
         runs.append((RunSpec(task, "sparse", "a3c", seed, ROOT), BASELINE_CONDITIONS))
         runs.append((RunSpec(task, "sparse", "regional", seed, ROOT, NOISE_VARIANT, NOISE_TRAINING), CONDITIONS))
         runs.append((RunSpec(task, "sparse", "a3c", seed, ROOT, NOISE_VARIANT, NOISE_TRAINING), BASELINE_CONDITIONS))
+    for seed in ROBOT_SEEDS.get(task, ()):
+        runs.append((RunSpec(task, "sparse", "regional", seed, ROOT, ROBOT_VARIANT, ROBOT_TRAINING), CONDITIONS))
+        runs.append((RunSpec(task, "sparse", "a3c", seed, ROOT, ROBOT_VARIANT, ROBOT_TRAINING),
+                     ROBOT_BASELINE_CONDITIONS))
     for seed in VIEWS_SEEDS.get(task, ()):
         runs += [(RunSpec(task, "sparse", "regional", seed, ROOT, variant, options), VIEWS_CONDITIONS)
                  for variant, options in VIEWS_TRAINING.items()]
     return runs
+
+
+TRAINED_UNDER = {NOISE_VARIANT: "gaussian × 1", ROBOT_VARIANT: "robot × 1", "robot-0.5": "robot × 0.5",
+                 "robot-0.5-dense": "robot × 0.5, dense views"}
+"""A trained variant → the noise it was trained under, as the report's "trained" column says it."""
+
+
+def trained_under(profile: str) -> str:
+    """The noise a run of reproduce profile ``profile`` (``sparse``, ``sparse-gaussian``, ``sparse-robot-0.5-dense``)
+    was trained under: 'lattice' for none, else :data:`TRAINED_UNDER`'s words for its variant."""
+    variant = profile.split("-", 1)[1] if "-" in profile else ""
+    return TRAINED_UNDER.get(variant, variant) if variant else "lattice"
 
 
 def condition_json(results: Path, task: str, condition: Condition) -> Path:

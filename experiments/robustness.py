@@ -6,7 +6,8 @@ without re-localisation.
 
 The study is a spec and the reproduce engine: the runs are the reproduce matrix's (``runs/reproduce``: the lattice
 rows of REPORT.md, the ``<profile>-gaussian`` variant trained with ``--motion continuous --actuation-noise
-gaussian``, and Task 2's ``robot-0.5`` and ``robot-0.5-dense`` variants, trained under the robot model seeing the
+gaussian``, the real environment's ``robot`` variant trained under the robot model at × 1 (ROBOT_TRAINING), and
+Task 2's ``robot-0.5`` and ``robot-0.5-dense`` variants, trained under the robot model seeing the
 lattice's views and the denser ones: experiments.conditions.VIEWS_TRAINING), each condition one ``distnav evaluate --motion continuous --actuation-noise MODEL --noise-multiplier X``
 over every run of a task, merged into ``experiments/results/robustness/task<N>-<model>-<x>.json`` and kept while the
 checkpoint, the selector and the settings are the same (:func:`experiments.reproduce.runs_to_evaluate`); the report
@@ -23,6 +24,8 @@ A run trained under noise is a reproduce variant; the train stage runs (and resu
     python -m experiments.reproduce --tasks 2 --profiles sparse --methods regional --task2-seeds 3 --first-seed 2 \\
         --budget 1700000 --variant gaussian --train-extra "--motion continuous --actuation-noise gaussian" \\
         --stages train db
+    python -m experiments.reproduce --tasks real --profiles sparse --methods regional a3c --task2-seeds 2 --first-seed 2 \\
+        --budget 300000 --variant robot --train-extra "--motion continuous --actuation-noise robot" --stages train db
 """
 
 from __future__ import annotations
@@ -35,8 +38,8 @@ from pathlib import Path
 from experiments import anygoal, reproduce
 from experiments.commands import distnav
 from experiments.common import exit_status, run_stages
-from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_PARTS, BUDGETS, CONDITIONS, NOISE_VARIANT, SEEDS,
-                                   VIEWS_TRAINING, AnyGoalPart, AnyGoalRun, condition_json, study)
+from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_PARTS, BUDGETS, CONDITIONS, NOISE_VARIANT,
+                                   ROBOT_VARIANT, SEEDS, VIEWS_TRAINING, AnyGoalPart, AnyGoalRun, condition_json, study)
 from experiments.matrix import RESULTS
 from experiments.report.robustness import write_robustness_report
 
@@ -132,7 +135,7 @@ def train_anygoal(parts: tuple[AnyGoalPart, ...] = ANYGOAL_PARTS) -> None:
 
 def train(task: str) -> None:
     for spec, _ in study(task):
-        if spec.variant == NOISE_VARIANT or spec.variant in VIEWS_TRAINING:
+        if spec.variant in (NOISE_VARIANT, ROBOT_VARIANT) or spec.variant in VIEWS_TRAINING:
             reproduce.train(spec, BUDGETS[task], reproduce.RESOLUTION)
             reproduce.build_db(spec)
 

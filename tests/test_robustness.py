@@ -91,6 +91,20 @@ def test_the_real_environment_is_set_beside_the_papers_real_robot(tmp_path):
     assert ("The paper's real robot (Table III, a P3-DX on 1 m steps and 90° turns): 76/100, 299.03 hits and 567.53 "
             "actions a success; simulated here under the robot model at × 1: regional (lattice, seed 2) 150/200, "
             "1.25 hits and 31.50 actions a success.") in text
+    # The real environment is trained under the robot model too, regional and A3C, and the report says so.
+    robot_runs = {str(spec.path): (spec.extra, kept) for spec, kept in conditions.study("real")
+                  if spec.variant == conditions.ROBOT_VARIANT}
+    regional, a3c = "runs/reproduce/taskreal/sparse-robot/regional-s2", "runs/reproduce/taskreal/sparse-robot/a3c-s2"
+    assert robot_runs == {regional: (conditions.ROBOT_TRAINING, conditions.CONDITIONS),
+                          a3c: (conditions.ROBOT_TRAINING, conditions.ROBOT_BASELINE_CONDITIONS)}
+    assert conditions.study("2") and not any(spec.variant == conditions.ROBOT_VARIANT for spec, _ in conditions.study("2"))
+    write(conditions.condition_json(folder, "real", robot), robot.settings(200).recorded(),
+          row("runs/reproduce/taskreal/sparse/regional-s2", 150, avg_length=31.5), row(regional, 170, avg_length=40.0))
+    text = write_robustness_report(folder).read_text()
+    assert "| regional | robot × 1 | 2 | 1,700,800 | 24.4 |" in text
+    assert "regional (robot × 1, seed 2) 170/200, 1.25 hits and 40.00 actions a success" in text
+    assert conditions.trained_under("sparse-robot-0.5-dense") == "robot × 0.5, dense views"
+    assert conditions.trained_under("sparse") == "lattice" and conditions.trained_under("sparse-gaussian") == "gaussian × 1"
 
 
 ANY = "runs/reproduce/task1/shaped-any/regional-noaux-s1"
