@@ -122,9 +122,9 @@ ROWS: tuple[Row, ...] = (
     *(Row("1, any goal", "regional, the `--goals any` defaults (PPO at SB3's settings, no decoder, the mirror loss, "
           f"no forward after a hit), no option, seed {seed}", "anygoal", "anygoal/task1-episodes.json",
           f"runs/anygoal/task1/shaped/regional-any-polar-ppo-turn-1M-s{seed}") for seed in (1, 2)),
-    Row("2, any goal", "regional, the `--goals any` defaults (PPO at SB3's settings, no decoder, the mirror loss, no "
-        "forward after a hit), no option, seed 1", "anygoal", "anygoal/task2-episodes.json",
-        "runs/anygoal/task2/shaped/regional-any-polar-ppo-turn-1M-s1"),
+    *(Row("2, any goal", "regional, the `--goals any` defaults (PPO at SB3's settings, no decoder, the mirror loss, no "
+          f"forward after a hit), no option, seed {seed}", "anygoal", "anygoal/task2-episodes.json",
+          f"runs/anygoal/task2/shaped/regional-any-polar-ppo-turn-1M-s{seed}") for seed in (1, 2)),
     Row("2, any goal", "regional, PPO at SB3's settings, no decoder, no mirror loss (`--mirror-weight 0`), seed 1",
         "anygoal", "anygoal/task2-episodes.json", "runs/anygoal/task2/shaped/regional-any-polar-ppo-sb3-1M-s1"),
     Row("2, any goal", "regional, PPO at SB3's settings, no decoder, no mirror loss (`--mirror-weight 0`), seed 2",

@@ -112,9 +112,8 @@ def ppo_against_a3c(*files: dict) -> tuple[set[tuple[str, str, str]], set[tuple[
     return not_higher, fewer
 
 
-_DEFAULTS_T2 = ("task2", "shaped/regional-any-polar-ppo-turn-1M-s1", "shaped/a3c-any-polar-noaux-1M-s1")
-PPO_BEHIND_A3C = ({_DEFAULTS_T2},
-                  {("task2", "shaped/regional-any-polar-ppo-sb3-1M-s1", "shaped/a3c-any-polar-noaux-1M-s1"), _DEFAULTS_T2})
+PPO_BEHIND_A3C: tuple[set, set] = (set(), {("task2", "shaped/regional-any-polar-ppo-sb3-1M-s1",
+                                              "shaped/a3c-any-polar-noaux-1M-s1")})
 """What ppo_against_a3c finds: the rows behind the A3C row at their frames on SPL, and on success."""
 
 
@@ -403,15 +402,15 @@ FACTS = [
     ),
     Fact(
         "navigation.md",
-        "every fp32 run of the any-goal study but one had a higher SPL than the A3C runs of its task at equal "
-        "frames, and crossed as many of its episodes or more but two (Task 2's `-ppo-sb3-1M-s1`",
+        "every fp32 run of the any-goal study had a higher SPL than the A3C runs of its task at equal "
+        "frames, and crossed as many of its episodes or more but one (Task 2's `-ppo-sb3-1M-s1`",
         (ANY1, ANY2, ANY3),
         lambda *files: ppo_against_a3c(*files) == PPO_BEHIND_A3C,
     ),
     Fact(
         "training.md",
-        "every such run in fp32 but one had a higher SPL than the A3C runs of its task at the same frames, and "
-        "crossed as many of its task's fixed episodes or more but two (Task 2's `-ppo-sb3-1M-s1`",
+        "every such run in fp32 had a higher SPL than the A3C runs of its task at the same frames, and "
+        "crossed as many of its task's fixed episodes or more but one (Task 2's `-ppo-sb3-1M-s1`",
         (ANY1, ANY2, ANY3),
         lambda *files: ppo_against_a3c(*files) == PPO_BEHIND_A3C,
     ),
