@@ -25,7 +25,7 @@ A run trained under noise is a reproduce variant; the train stage runs (and resu
         --budget 1700000 --variant gaussian --train-extra "--motion continuous --actuation-noise gaussian" \\
         --stages train db
     python -m experiments.reproduce --tasks real --profiles sparse --methods regional a3c --task2-seeds 2 --first-seed 2 \\
-        --budget 300000 --variant robot --train-extra "--motion continuous --actuation-noise robot" --stages train db
+        --real-budget 300000 --variant robot --train-extra "--motion continuous --actuation-noise robot" --stages train db
 """
 
 from __future__ import annotations
