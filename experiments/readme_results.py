@@ -135,6 +135,8 @@ ROWS: tuple[Row, ...] = (
         "runs/anygoal/task2/shaped/a3c-any-polar-noaux-s1", headline=False),
     Row("2, any goal", "A3C, no decoder, seed 1, at the regional runs' frames", "anygoal", "anygoal/task2-episodes.json",
         "runs/anygoal/task2/shaped/a3c-any-polar-noaux-1M-s1"),
+    Row("2, any goal", "Stable-Baselines3 PPO (its image defaults, the RL Zoo's Atari settings), seed 1", "anygoal",
+        "anygoal/task2-episodes.json", "runs/anygoal/task2/shaped/sb3-ppo-polar-s1"),
     Row("3, any goal", "regional, no decoder, A3C, inside share 0.7, seed 1", "anygoal", "anygoal/task3-episodes.json",
         "runs/anygoal/task3/shaped/regional-any-polar-noaux-inside07-s1", headline=False),
     Row("3, any goal", "A3C, with the decoder, seed 1", "anygoal", "anygoal/task3-episodes.json",
