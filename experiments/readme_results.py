@@ -58,8 +58,8 @@ NOISE_NAMES = {"gaussian-1": "gaussian noise ×1", "robot-1": "robot noise ×1"}
 
 def noise_row(task: str, condition: str, trained: str, seed: int) -> Row:
     """The robustness study's regional run of ``task`` and ``seed`` under ``condition``, trained ``trained`` ('on the
-    lattice', or under noise: its ``sparse-gaussian`` variant)."""
-    profile = "sparse" if trained == "on the lattice" else "sparse-gaussian"
+    lattice'; 'under the robot model': its ``sparse-robot`` variant; or under gaussian noise: ``sparse-gaussian``)."""
+    profile = {"on the lattice": "sparse", "under the robot model": "sparse-robot"}.get(trained, "sparse-gaussian")
     return Row(f"{task}, {NOISE_NAMES[condition]}", f"regional trained {trained}, sparse, seed {seed}", "noise",
                f"robustness/task{task}-{condition}.json", f"runs/reproduce/task{task}/{profile}/regional-s{seed}")
 
@@ -103,6 +103,7 @@ ROWS: tuple[Row, ...] = (
     noise_row("2", "gaussian-1", "under that noise", 3),
     noise_row("real", "robot-1", "on the lattice", 2),
     noise_row("real", "robot-1", "under gaussian noise", 2),
+    noise_row("real", "robot-1", "under the robot model", 2),
     Row("3", "regional, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/regional-s1"),
     Row("3", "regional, sparse, seed 2 (its best validation's weights, `best.pt`; stopped by hand)", "table2", "task3.json",
         "runs/reproduce/task3/sparse/regional-s2"),
