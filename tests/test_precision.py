@@ -128,7 +128,7 @@ def test_the_cnn_selector_fits_and_predicts_in_the_runs_precision():
     models = RegionModels(ModelConfig(resolution=32), ["a", "b"]).use_precision("bf16")
     selector = make_selector("cnn", ["a", "b"], models=models)
     assert selector.precision == "bf16"
-    selector.steps = 10
+    selector.steps = 20  # with the learning rate falling to zero over them (10 left it at chance: 0.5)
     selector.fit(views.astype(np.uint8), labels)
     assert (selector.predict(None, views.astype(np.uint8)) == labels).mean() == 1.0
     assert CNNSelector.from_state(["a", "b"], selector.state()).precision == "bf16"  # saved in selector.pt
