@@ -96,9 +96,10 @@ def test_fit_selector_keeps_the_more_accurate_and_refits_on_everything():
 
 
 def test_a_refit_that_labels_its_own_views_badly_is_refit_with_the_next_seed(monkeypatch):
-    """The kept kind's refit on the whole database is scored on it; one that labels its own views worse than
-    its held-out fit labelled unseen ones (a CNN fine-tune that ended on a loss spike did: 75 % of its
-    training views) is refit with the next seed, and the report names the refit kept."""
+    """The kept kind's refit on the whole database is scored on it; one that labels its own views more than
+    REFIT_TOLERANCE worse than its held-out fit labelled unseen ones (a CNN fine-tune that ended on a loss spike
+    did: 75 % of its training views, against 96.5 % held out) is refit with the next seed, and the report names
+    the refit kept."""
     import distnav.nav.selector.fitting as fitting
 
     class Spoilt(MLPSelector):  # the MLP, except that a fit on everything with seed 0 learns shuffled labels

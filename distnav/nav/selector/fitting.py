@@ -16,9 +16,11 @@ from distnav.nav.selector.kinds import EMBEDDING_KINDS, KINDS, make_selector
 from distnav.nav.selector.scoring import SelectorReport, SelectorScore, holdout_cells, score_selector
 from distnav.runs import RunDir, TrainedRun
 
-REFIT_TRIES = 3
+REFIT_TRIES, REFIT_TOLERANCE = 3, 0.05
 """Fits of the kept kind on the whole database, each with the next seed, until one labels the database's
-views at least as well as its held-out fit labelled the held-out ones; the best of them is kept."""
+views no more than REFIT_TOLERANCE worse than its held-out fit labelled the held-out ones; the best of them is
+kept. (A sound refit is about as good: a CNN's labelled 99.4 % against 96.8 % held out, a kNN's of five votes
+96.2 % against 100 % on a tiny two-room database; the failed one labelled 75.2 % against 96.5 %.)"""
 
 
 def fit_selector(
@@ -63,11 +65,11 @@ def fit_selector(
     best = max(kinds, key=lambda k: (scores[k].accuracy, -kinds.index(k)))
     everything = np.arange(len(labels))
     refits: list[tuple[float, int, RegionSelector]] = []
-    for attempt in range(REFIT_TRIES):  # the refit is checked: a fit on all the views must label them as well
-        final = new(best, everything, seed + attempt)  # as the held-out fit labelled views it had not seen
+    for attempt in range(REFIT_TRIES):  # the refit is checked: a fit on all the views must label them about as
+        final = new(best, everything, seed + attempt)  # well as the held-out fit labelled views it had not seen
         accuracy = score_selector(final, embeddings, labels, images=images).accuracy
         refits.append((accuracy, seed + attempt, final))
-        if accuracy >= scores[best].accuracy:
+        if accuracy >= scores[best].accuracy - REFIT_TOLERANCE:
             break
     accuracy, refit_seed, final = max(refits, key=lambda r: (r[0], -r[1]))
     return SelectorReport(final, scores, list(region_names), int((~held).sum()), int(held.sum()), seed,
