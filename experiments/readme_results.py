@@ -110,6 +110,7 @@ ROWS: tuple[Row, ...] = (
     Row("3", "regional, sparse, seed 3", "table2", "task3.json", "runs/reproduce/task3/sparse/regional-s3"),
     Row("3", "A3C, sparse, seed 1", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s1"),
     Row("3", "A3C, sparse, seed 2", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s2"),
+    Row("3", "A3C, sparse, seed 3", "table2", "task3.json", "runs/reproduce/task3/sparse/a3c-s3"),
     Row("1, any goal", "regional, no decoder, A3C (`--algo a3c`), seed 3", "anygoal", "anygoal/task1-episodes.json",
         "runs/anygoal/task1/shaped/regional-any-polar-noaux-1M-s3", headline=False),
     Row("1, any goal", "A3C, no decoder, seed 3", "anygoal", "anygoal/task1-episodes.json",
