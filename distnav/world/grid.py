@@ -308,17 +308,16 @@ def reversed_edges(next_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.searchsorted(dst[order], np.arange(n + 1)), src[order]
 
 
-def bfs_from_sources(next_pose: np.ndarray, sources: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
-    """Fewest actions from the nearest of ``sources`` to every pose, by BFS on the graph itself (what
-    :func:`bfs_to_targets` measures the other way round): (N,) int32, −1 where unreachable. ``allowed`` (N,)
-    bool: the poses a path may pass through (None: all; the sources always count)."""
-    dist = np.full(len(next_pose), -1, dtype=np.int32)
-    frontier = np.unique(np.asarray(sources, dtype=np.int64))
+def _bfs_levels(n: int, seeds: np.ndarray, neighbours, allowed: np.ndarray | None) -> np.ndarray:
+    """(n,) int32 BFS levels from ``seeds`` (level 0), −1 where unreached: ``neighbours(frontier)`` gives the poses
+    one edge from the frontier (repeats and −1 allowed); only ``allowed`` poses are entered (None: all)."""
+    dist = np.full(n, -1, dtype=np.int32)
+    frontier = np.unique(np.asarray(seeds, dtype=np.int64))
     dist[frontier] = 0
     level = 0
     while len(frontier):
         level += 1
-        found = np.unique(next_pose[frontier].ravel())
+        found = np.unique(neighbours(frontier))
         found = found[found >= 0]
         found = found[dist[found] < 0]
         if allowed is not None:
@@ -326,6 +325,13 @@ def bfs_from_sources(next_pose: np.ndarray, sources: np.ndarray, allowed: np.nda
         dist[found] = level
         frontier = found
     return dist
+
+
+def bfs_from_sources(next_pose: np.ndarray, sources: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
+    """Fewest actions from the nearest of ``sources`` to every pose, by BFS on the graph itself (what
+    :func:`bfs_to_targets` measures the other way round): (N,) int32, −1 where unreachable. ``allowed`` (N,)
+    bool: the poses a path may pass through (None: all; the sources always count)."""
+    return _bfs_levels(len(next_pose), sources, lambda frontier: next_pose[frontier].ravel(), allowed)
 
 
 def bfs_to_targets(next_pose: np.ndarray, targets: np.ndarray, allowed: np.ndarray | None = None,
@@ -336,27 +342,16 @@ def bfs_to_targets(next_pose: np.ndarray, targets: np.ndarray, allowed: np.ndarr
     through (None: all; the targets always count); ``reverse``: :func:`reversed_edges` of ``next_pose``,
     when the caller keeps it. Returns (N,) int32, −1 where unreachable.
     """
-    n = len(next_pose)
     starts, preds = reverse if reverse is not None else reversed_edges(next_pose)
-    dist = np.full(n, -1, dtype=np.int32)
-    frontier = np.unique(np.asarray(targets, dtype=np.int64))
-    dist[frontier] = 0
-    level = 0
-    while len(frontier):
-        level += 1
+
+    def predecessors(frontier: np.ndarray) -> np.ndarray:
+        # every predecessor of every frontier pose, as one gather over the CSR ranges
         counts = starts[frontier + 1] - starts[frontier]
         total = int(counts.sum())
-        if total == 0:
-            break
-        # every predecessor of every frontier pose, as one gather over the CSR ranges
         offsets = np.repeat(starts[frontier] - (np.cumsum(counts) - counts), counts) + np.arange(total)
-        found = np.unique(preds[offsets])
-        found = found[dist[found] < 0]
-        if allowed is not None:
-            found = found[allowed[found]]
-        dist[found] = level
-        frontier = found
-    return dist
+        return preds[offsets]
+
+    return _bfs_levels(len(next_pose), targets, predecessors, allowed)
 
 
 def _free_at(xy: np.ndarray, raster_origin, floor: np.ndarray, clearance: np.ndarray, radius: float) -> np.ndarray:
