@@ -154,11 +154,17 @@ def _spec_run(spec: RunSpec, budget: str, noise: bool) -> AnyGoalRun:
     return AnyGoalRun(spec.path, budget, noise, spec=spec)
 
 
-def _anygoal_run(task: str, variant: str, budget: str, extra: str, noise: bool) -> AnyGoalRun:
-    """An any-goal study run (experiments.anygoal's folder naming: regional, shaped, distance and bearing, seed 1)."""
-    return AnyGoalRun(Path("runs/anygoal") / f"task{task}" / "shaped" / f"regional-any-polar-{variant}-s1", budget,
+def _anygoal_run(task: str, variant: str, budget: str, extra: str, noise: bool, seed: int = 1) -> AnyGoalRun:
+    """An any-goal study run (experiments.anygoal's folder naming: regional, shaped, distance and bearing)."""
+    return AnyGoalRun(Path("runs/anygoal") / f"task{task}" / "shaped" / f"regional-any-polar-{variant}-s{seed}", budget,
                       noise, anygoal_args=("--tasks", task, "--methods", "regional", "--budget", budget,
-                                           "--variant", variant, "--train-extra", extra))
+                                           "--variant", variant, "--seed", str(seed), "--train-extra", extra))
+
+
+TASK3_ANYGOAL_TRAINING = "--no-aux --algo ppo --mirror-weight 0 --after-hit any"
+"""The Task 3 any-goal part's training beyond the any-goal study's own: `distnav train --goals any`'s defaults of
+when the part was trained, before the mirror loss and the turn after a hit (what its records' ``train_options``
+name: ``--mirror-weight 0.0``, ``--after-hit any``)."""
 
 
 ANYGOAL_PARTS = (
@@ -168,14 +174,14 @@ ANYGOAL_PARTS = (
         _spec_run(RunSpec("1", "shaped", "regional-noaux", 1, ROOT, f"any-{NOISE_VARIANT}",
                           ("--goals", "any", "--algo", "a3c", *NOISE_TRAINING)), "1000000", True))),
     AnyGoalPart("3", 500, Path("runs/anygoal/episodes/task3-500-s0.json.gz"), (
-        _anygoal_run("3", "ppo-2p5M", "2500000", "--no-aux --algo ppo --mirror-weight 0", False),
-        _anygoal_run("3", "ppo-gauss-5M", "5000000", "--no-aux --algo ppo --mirror-weight 0 " + " ".join(NOISE_TRAINING),
-                     True)),
+        _anygoal_run("3", "ppo-2p5M", "2500000", TASK3_ANYGOAL_TRAINING, False),
+        *(_anygoal_run("3", "ppo-gauss-5M", "5000000", " ".join((TASK3_ANYGOAL_TRAINING, *NOISE_TRAINING)), True, seed)
+          for seed in (1, 2))),
         target=(0.85, 0.6)),
 )
 """Task 1: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs learnt with
 when the study's were trained), 1,000,000 frames (the any-goal demo's), on the lattice and under gaussian noise.
 Task 3: the any-goal study's run at `distnav train --goals any`'s defaults of before the mirror loss (2,500,000
-frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``) and its twin trained under gaussian noise
-on twice its frames (issue 43's bound), over the any-goal study's 500 episodes (experiments.anygoal draws the same
+frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``) and its twins trained under gaussian noise
+on twice its frames (issue 43's bound), seeds 1 and 2, over the any-goal study's 500 episodes (experiments.anygoal draws the same
 file)."""

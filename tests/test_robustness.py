@@ -131,36 +131,41 @@ def test_the_any_goal_part_runs_its_episodes_with_and_without_relocalisation(tmp
         write(task1.json(folder, condition), {}, row(ANY, 150 + 30 * condition.relocalise), row(ANY_NOISY, 160))
     text = write_robustness_report(folder).read_text()
     assert "## Task 1, any goal: dead reckoning and re-localisation" in text
-    assert "| regional-noaux | lattice | 1,700,800 | 24.4 | 150/200 · 0.90 · 1.2 | 180/200 · 0.90 · 1.2 |" in text
+    assert "| regional-noaux | lattice | 1 | 1,700,800 | 24.4 | 150/200 · 0.90 · 1.2 | 180/200 · 0.90 · 1.2 |" in text
     assert f"{ANY} at robot-1: 75.0 % by dead reckoning, 90.0 % re-localised" in text
     assert "## Task 3, any goal" not in text and "the target of" not in text.split("## Task 1, any goal")[1]
 
 
 TASK3_LATTICE = "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"
 TASK3_NOISY = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"
+TASK3_NOISY_2 = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"
 
 
 def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_target(tmp_path, monkeypatch):
     task3 = conditions.ANYGOAL_PARTS[1]
-    assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_NOISY]
+    assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_NOISY, TASK3_NOISY_2]
     trained = []
     monkeypatch.setattr(robustness.anygoal, "main", lambda argv: trained.append(argv))
     monkeypatch.setattr(robustness, "build_anygoal_db", lambda run: None)
     robustness.train_anygoal((task3,))
-    noisy = trained[1]
-    assert noisy[noisy.index("--budget") + 1] == "5000000" and noisy[-2:] == ["--stages", "train"]
-    assert "--motion continuous --actuation-noise gaussian" in noisy[noisy.index("--train-extra") + 1]
-    # the folder the any-goal study trains into is the one the part evaluates
-    args = robustness.anygoal.parse_args(noisy)
-    assert str(robustness.anygoal.run_dir("3", "shaped", "regional", args.seed, args.goal_frame, args.goal_format,
-                                          args.variant)) == TASK3_NOISY
+    for argv, folder in zip(trained, (TASK3_LATTICE, TASK3_NOISY, TASK3_NOISY_2)):
+        # the folder the any-goal study trains into is the one the part evaluates, at the options its records name
+        args = robustness.anygoal.parse_args(argv)
+        assert str(robustness.anygoal.run_dir("3", "shaped", "regional", args.seed, args.goal_frame,
+                                              args.goal_format, args.variant)) == folder
+        assert "--mirror-weight 0 --after-hit any" in args.train_extra and argv[-2:] == ["--stages", "train"]
+        noisy = "--motion continuous --actuation-noise gaussian" in args.train_extra
+        assert noisy == (folder != TASK3_LATTICE) and args.budget == ("5000000" if noisy else "2500000")
     folder = tmp_path / "robustness"
     for condition in conditions.ANYGOAL_CONDITIONS:
         write(task3.json(folder, condition), {},
-              row(TASK3_LATTICE, 300, 500, frames=2_511_872), row(TASK3_NOISY, 440, 500, frames=5_001_000))
+              row(TASK3_LATTICE, 300, 500, frames=2_511_872), row(TASK3_NOISY, 440, 500, frames=5_001_000),
+              row(TASK3_NOISY_2, 420, 500, frames=5_011_456))
     text = write_robustness_report(folder).read_text()
     assert "## Task 3, any goal: dead reckoning and re-localisation" in text
-    assert "| regional-any-polar-ppo-gauss-5M | gaussian × 1 | 5,001,000 |" in text
+    assert "| regional-any-polar-ppo-gauss-5M | gaussian × 1 | 1 | 5,001,000 |" in text
+    assert "| regional-any-polar-ppo-gauss-5M | gaussian × 1 | 2 | 5,011,456 |" in text
+    assert f"{TASK3_NOISY_2} at gaussian-1: 84.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: misses" in text
     assert (f"{TASK3_NOISY} at gaussian-1: 88.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: meets the target "
             "of ≥ 85 % and SPL (m) ≥ 0.6") in text
     write(task3.json(folder, conditions.TARGET), {}, row(TASK3_LATTICE, 300, 500, frames=2_511_872),

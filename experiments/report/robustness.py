@@ -171,11 +171,13 @@ def anygoal_lines(results: Path, part: AnyGoalPart) -> list[str]:
              "pose the robot believes), over the task's fixed episodes (start and goal anywhere). *relocalised*: "
              "the same navigator, its dead-reckoned pose corrected every step from the run's embedding database "
              "(`--relocalise`). Each cell: successes/trials · SPL (m) · hits a trial.", "",
-             "| run | trained | frames | minutes | " + " | ".join(names) + " |", "|---|---|---|---|" + "---|" * len(names)]
-    for run, cells in sorted(by_run.items(), key=lambda item: item[0] in noisy):
+             "| run | trained | seed | frames | minutes | " + " | ".join(names) + " |",
+             "|---|---|---|---|---|" + "---|" * len(names)]
+    for run, cells in sorted(by_run.items(), key=lambda item: (item[0] in noisy, item[0])):
         entry = next(iter(cells.values()))
         trained = "gaussian × 1" if run in noisy else "lattice"
-        lines.append(f"| {run_parts(run)[1]} | {trained} | {frames(entry)} | {minutes(entry)} | "
+        _, method, seed = run_parts(run)
+        lines.append(f"| {method} | {trained} | {seed} | {frames(entry)} | {minutes(entry)} | "
                      + " | ".join(cell(cells.get(name)) for name in names) + " |")
     notes = anygoal_target_lines(part, by_run, noisy)
     for run, cells in by_run.items():
