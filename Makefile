@@ -36,11 +36,10 @@ system-deps:
 
 $(STAMP): pyproject.toml | system-deps
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PIP) install -q --upgrade pip
-	$(PIP) install -q torch==2.13.0
-	$(PIP) install -q -e '.[dev,video]'
+	@# one resolve: torch pinned to its CPU build beside the package (the venv's own pip is new enough for both)
+	$(PIP) install -q --disable-pip-version-check torch==2.13.0 -e '.[dev,video]'
 	@# pyrender pins PyOpenGL 3.1.0, which cannot create OSMesa contexts; 3.1.10 works (pip warns).
-	$(PIP) install -q 'PyOpenGL==3.1.10' 2>&1 | grep -v "dependency conflicts\|requires PyOpenGL==3.1.0\|dependency resolver" || true
+	$(PIP) install -q --disable-pip-version-check 'PyOpenGL==3.1.10' 2>&1 | grep -v "dependency conflicts\|requires PyOpenGL==3.1.0\|dependency resolver" || true
 	touch $(STAMP)
 
 test: install
