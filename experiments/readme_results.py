@@ -175,6 +175,10 @@ ROWS: tuple[Row, ...] = (
         "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"),
     Row("3, any goal, gaussian noise ×1", "the same, re-localised from its database (`--relocalise`)", "noise",
         "robustness/task3-any-gaussian-1-relocalised.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"),
+    Row("3, any goal, gaussian noise ×1", "the same, seed 2, dead reckoning", "noise",
+        "robustness/task3-any-gaussian-1.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"),
+    Row("3, any goal, gaussian noise ×1", "the same, seed 2, re-localised (`--relocalise`)", "noise",
+        "robustness/task3-any-gaussian-1-relocalised.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"),
 )
 
 
