@@ -23,6 +23,7 @@ action 0 (forward), 1 (turn left) or 2 (turn right); ``-1`` where a forward move
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -308,7 +309,8 @@ def reversed_edges(next_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.searchsorted(dst[order], np.arange(n + 1)), src[order]
 
 
-def _bfs_levels(n: int, seeds: np.ndarray, neighbours, allowed: np.ndarray | None) -> np.ndarray:
+def _bfs_levels(n: int, seeds: np.ndarray, neighbours: Callable[[np.ndarray], np.ndarray],
+                allowed: np.ndarray | None) -> np.ndarray:
     """(n,) int32 BFS levels from ``seeds`` (level 0), −1 where unreached: ``neighbours(frontier)`` gives the poses
     one edge from the frontier (repeats and −1 allowed); only ``allowed`` poses are entered (None: all)."""
     dist = np.full(n, -1, dtype=np.int32)

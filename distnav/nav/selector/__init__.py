@@ -19,8 +19,9 @@ cell is held out, so no held-out view has a training view from the same spot), f
 rest, scores them on the held-out cells (:mod:`.scoring`: accuracy, per-region precision and recall,
 confusion matrix), keeps the more accurate (ties: the first kind given), and refits it on the whole
 database; the refit is then scored on that database, and refit again with the next seed when it labels
-its own views more than five points worse than its held-out fit labelled unseen ones (a fit that ended badly). The held-out
-numbers and the refit's are saved with the selector in ``RUN/selector.pt`` (:mod:`.files`).
+its own views more than five points worse than its held-out fit labelled unseen ones (a fit that ended
+badly). The held-out numbers and the refit's are saved with the selector in ``RUN/selector.pt``
+(:mod:`.files`).
 """
 
 from distnav.nav.selector.base import RegionSelector

@@ -19,8 +19,8 @@ from distnav.runs import RunDir, TrainedRun
 REFIT_TRIES, REFIT_TOLERANCE = 3, 0.05
 """Fits of the kept kind on the whole database, each with the next seed, until one labels the database's
 views no more than REFIT_TOLERANCE worse than its held-out fit labelled the held-out ones; the best of them is
-kept. (A sound refit is about as good: a CNN's labelled 99.4 % against 96.8 % held out, a kNN's of five votes
-96.2 % against 100 % on a tiny two-room database; the failed one labelled 75.2 % against 96.5 %.)"""
+kept. (A sound refit can label its own views a little worse than the held-out fit did; the measurements behind
+the five points are in docs/design-notes.md (2026-12-25, why Task 2's CNN selector failed).)"""
 
 
 def fit_selector(
