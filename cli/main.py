@@ -30,6 +30,9 @@ class DistnavGroup(click.Group):
 @click.version_option(__version__, prog_name="distnav")
 def main():
     """Distributed deep RL for indoor visual navigation (one A3C per region, a shared encoder)."""
+    from distnav.allocator import keep_freed_memory
+
+    keep_freed_memory()
 
 
 from .scene import scene  # noqa: E402

@@ -13,6 +13,9 @@ PARTS = ["experiments.bench_world", "experiments.bench_train", "experiments.benc
 
 
 def main(argv: list[str] | None = None) -> int:
+    from distnav.allocator import keep_freed_memory
+
+    keep_freed_memory()  # as every worker and the distnav command (bench_update measures without it too)
     wanted = argv if argv else PARTS
     for name in wanted:
         module = importlib.import_module(name if "." in name else f"experiments.{name}")

@@ -3,7 +3,8 @@
 thread, B = 16, 20 steps), with and without the auxiliary decoder. Run by `make bench` (experiments.bench).
 
 Each figure is the mean over ``DISTNAV_BENCH_UPDATES`` updates (default 12) after 3 of warm-up, in this process;
-the frames/s is the worker's own (one process, one core), not a run's (several workers share the cores).
+the frames/s is the worker's own (one process, one core), not a run's (several workers share the cores). The
+allocator table runs each worker in fresh processes with malloc's own settings and with distnav.allocator's.
 """
 
 from __future__ import annotations
@@ -108,6 +109,7 @@ def main() -> None:
                                fused_replay=fused)
             print(f"| {task_name} | {'fused' if fused else 'a cell a step'} | {cells(cost)} |", flush=True)
     mirror_table()
+    allocator_table()
     bf16_table()
 
 
@@ -128,6 +130,55 @@ def mirror_table() -> None:
         cost = update_cost("3", "ppo", False, epochs=4, minibatches=4, n_steps=128, envs_per_worker=8,
                            goals="any", mirror_weight=weight, mirror_epochs=epochs)
         print(f"| {weight:g} | {'–' if not weight else epochs or 'all 4'} | {cells(cost)} |", flush=True)
+
+
+ANY_GOAL_WORKERS = {
+    "A3C, the paper's update (as the any-goal runs of 2026-12-22 trained)": dict(algo="a3c", aux=False, goals="any"),
+    "PPO at Stable-Baselines3's settings with the mirror loss (the any-goal default)": dict(
+        algo="ppo", aux=False, epochs=4, minibatches=4, n_steps=128, envs_per_worker=8, goals="any", mirror_weight=1.0),
+}
+"""The Task 3 any-goal workers :func:`allocator_table` measures: :func:`update_cost`'s arguments."""
+ROUNDS = 3
+""":func:`allocator_table` measures each worker this many times with each allocator, alternating, and keeps the best."""
+
+
+def allocator_table() -> None:
+    """Each Task 3 any-goal worker (:data:`ANY_GOAL_WORKERS`) with malloc's own settings (``DISTNAV_ALLOCATOR=system``,
+    as every worker ran before distnav.allocator) against the freed memory kept (every worker's now), each
+    measured in a fresh process, :data:`ROUNDS` times alternating, the best of each."""
+    from distnav.allocator import ALLOCATOR_ENV
+
+    print(f"\nA Task 3 any-goal worker with malloc's own settings (`{ALLOCATOR_ENV}=system`) and with its freed memory "
+          f"kept (distnav.allocator, every worker's default), each in a fresh process (ms, mean of {UPDATES}; the best of {ROUNDS} alternating):")
+    print("| worker | allocator | parts (ms) | frames/s of the worker | against malloc's own |\n|---|---|---|---|---|")
+    for label, kwargs in ANY_GOAL_WORKERS.items():
+        best: dict[str, dict[str, float]] = {}
+        for _ in range(ROUNDS):  # alternating, the best of each: the machine's speed drifts within minutes
+            for allocator in ("system", "kept"):
+                cost = _update_cost_in_a_process(allocator, kwargs)
+                if allocator not in best or cost["frames/s"] > best[allocator]["frames/s"]:
+                    best[allocator] = cost
+        for allocator, cost in best.items():
+            print(f"| {label} | {allocator} | {cells(cost)} | {cost['frames/s'] / best['system']['frames/s']:.2f}× |",
+                  flush=True)
+
+
+def _update_cost_in_a_process(allocator: str, kwargs: dict) -> dict[str, float]:
+    """:func:`update_cost` of Task 3 with ``kwargs`` in a fresh interpreter whose ``DISTNAV_ALLOCATOR`` is
+    ``allocator`` (malloc's settings are the process's, fixed at its first use)."""
+    import json
+    import subprocess
+    import sys
+
+    from distnav.allocator import ALLOCATOR_ENV
+
+    code = ("import json, sys; from distnav.allocator import keep_freed_memory; keep_freed_memory(); "
+            "from experiments.bench_update import update_cost; "
+            "print(json.dumps(update_cost('3', **json.loads(sys.argv[1]))))")
+    env = {**os.environ, ALLOCATOR_ENV: allocator}
+    out = subprocess.run([sys.executable, "-c", code, json.dumps(kwargs)], env=env, capture_output=True, text=True,
+                         check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def bf16_table() -> None:

@@ -8,7 +8,10 @@ from click.testing import CliRunner
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+from distnav.allocator import keep_freed_memory  # noqa: E402
 from distnav_cli.main import main  # noqa: E402  (after the thread setting)
+
+keep_freed_memory()  # as the distnav command and every worker do: the in-process tests' passes run as theirs
 
 ROOT = Path(__file__).resolve().parent.parent
 """The repository's root folder."""

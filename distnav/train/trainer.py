@@ -37,6 +37,7 @@ from typing import Callable, Iterator, cast
 import torch
 import torch.distributed as dist
 
+from distnav.allocator import keep_freed_memory
 from distnav.config import (AUTO_REGIONS, NO_REGIONS, ModelConfig, Precision, TaskConfig, load_regions_file,
                             load_task, with_auto_regions)
 from distnav.env import NavEnv, load_world
@@ -341,7 +342,9 @@ def run_ranked(info: RankInfo, start: Callable[[], tuple[RunSetup, Checkpoint | 
 
 
 def run(setup: RunSetup, checkpoint: Checkpoint | None, echo: Echo | None = None) -> TrainResult:
-    """Steps 2–4 of the module docstring for a prepared run (``checkpoint``: the state to resume from)."""
+    """Steps 2–4 of the module docstring for a prepared run (``checkpoint``: the state to resume from). The trainer's
+    own process validates the handoffs: it keeps its freed memory too (:func:`~distnav.allocator.keep_freed_memory`)."""
+    keep_freed_memory()
     echo = echo or (lambda text: print(text, file=sys.stderr, flush=True))
     world = load_world(setup.task)
     world.ensure_cache(setup.cfg.backend, progress=True)  # rendered once, before any worker starts

@@ -33,6 +33,7 @@ from typing import Any, Callable
 import torch
 import torch.nn.functional as F
 
+from distnav.allocator import keep_freed_memory
 from distnav.config import TaskConfig
 from distnav.env import NavEnv, load_world
 from distnav.model import RegionModels
@@ -286,13 +287,15 @@ def worker_context() -> multiprocessing.context.BaseContext:
 
 def enter_worker_process(environ: dict[str, str] | None) -> None:
     """A worker's first step: the trainer's environment (``environ``; a forked worker has its server's), Ctrl-C
-    left to the trainer, SIGTERM's default back (the fork server ignores it), one thread."""
+    left to the trainer, SIGTERM's default back (the fork server ignores it), one thread, freed memory kept
+    (:func:`~distnav.allocator.keep_freed_memory`)."""
     if environ is not None:
         os.environ.clear()
         os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     share_cores_as_one_machine()
+    keep_freed_memory()
     torch.set_num_threads(1)
 
 
