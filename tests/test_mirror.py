@@ -17,7 +17,7 @@ from conftest import run
 from distnav.model import ModelConfig, RegionModels, robot_frame
 from distnav.train.a3c import mirror_loss
 from distnav.train.counters import RebalanceSignals, SharedCounters
-from distnav.train.rollout import MIRRORED_ACTIONS, EnvBatch, RolloutInputs, reflect, replay
+from distnav.train.rollout import MIRRORED_ACTIONS, EnvBatch, RolloutInputs, reflect, replay, replay_and_mirror
 from distnav.train.shared_optim import SharedAdam
 from distnav.train import worker
 from distnav.train.worker import WorkerSpec, make_envs, ppo_update, train_worker
@@ -74,7 +74,7 @@ def test_the_mirrored_replay_is_the_replay_of_the_images_flipped_and_the_poses_r
     inputs = rollout.inputs
     sign = torch.tensor([1.0, -1.0, -1.0])
     by_hand = dataclasses.replace(rollout, inputs=RolloutInputs(
-        torch.from_numpy(inputs.images.numpy()[..., ::-1].copy()), inputs.goals * sign, inputs.last_actions * sign,
+        torch.from_numpy(inputs.images.numpy()[..., ::-1, :].copy()), inputs.goals * sign, inputs.last_actions * sign,
         inputs.poses * sign, inputs.hidden))
     envs = torch.tensor([3, 1])
     with torch.no_grad():
@@ -83,6 +83,11 @@ def test_the_mirrored_replay_is_the_replay_of_the_images_flipped_and_the_poses_r
         plain = replay(model, "room", rollout, envs)
     assert torch.allclose(mirrored[0], expected[0], atol=1e-5) and torch.allclose(mirrored[1], expected[1], atol=1e-5)
     assert not torch.allclose(mirrored[0], plain[0], atol=1e-4)  # an untrained head is not symmetric
+    with torch.no_grad():
+        both, mirrored_beside = replay_and_mirror(model, "room", rollout, envs)  # one pass over both sides
+    for got, want in zip(both, plain):
+        assert torch.allclose(got, want, atol=1e-5)
+    assert torch.allclose(mirrored_beside, mirrored[0], atol=1e-5)
 
 
 def test_mirror_epochs_puts_the_mirror_loss_in_the_first_epochs_only(task, monkeypatch):
@@ -102,7 +107,12 @@ def test_mirror_epochs_puts_the_mirror_loss_in_the_first_epochs_only(task, monke
         mirrored.append(mirror)
         return replay(*args, mirror=mirror)
 
+    def counted_both(*args):
+        mirrored.extend([False, True])
+        return replay_and_mirror(*args)
+
     monkeypatch.setattr(worker, "replay", counted)
+    monkeypatch.setattr(worker, "replay_and_mirror", counted_both)
     ppo_update(local, local.region_modules("room"), shared.region_modules("room"),
                SharedAdam(shared.parameters(), lr=cfg.lr), rollout, "room", cfg, torch.Generator().manual_seed(0))
     assert mirrored == [False, True] * 4 + [False] * 2  # 2 minibatches an epoch; the third epoch has no mirror

@@ -88,7 +88,8 @@ class RolloutInputs:
     """A rollout's model inputs, (T, B, ...), and the LSTM state it started from: :func:`replay` recomputes it."""
 
     images: torch.Tensor
-    """(T, B, 3, H, W) float in [0, 1]."""
+    """(T, B, H, W, 3) uint8, as the environments gave them: a quarter of the float images' bytes for each
+    minibatch's gather and mirror flip; :func:`replay` converts them (:func:`~distnav.model.images_to_tensor`)."""
     goals: torch.Tensor
     """(T, B, 3)."""
     last_actions: torch.Tensor
@@ -117,21 +118,42 @@ def replay(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Te
     (T, b), embeddings (T·b, E) in time-major order. ``mirror``: the mirror image of the sequence — every image
     flipped left to right, the goals, poses and last displacements reflected (:func:`reflect`) — from the same
     first LSTM state (its mirror image is not known)."""
+    (logits, values, embeddings), = _replay_sides(model, head_name, rollout, envs, (mirror,))
+    return logits, values, embeddings
+
+
+def replay_and_mirror(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Tensor
+                      ) -> tuple[tuple[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]:
+    """:func:`replay` of ``envs`` and the logits of its mirror image (``mirror=True``), in one pass of the encoder
+    and the head over both side by side (2b sequences): the same numbers as the two calls, to float rounding, for
+    one run of the LSTM's recurrence instead of two (PPO's epochs with the mirror loss) → ((logits, values,
+    embeddings), mirrored logits)."""
+    plain, (mirrored, _, _) = _replay_sides(model, head_name, rollout, envs, (False, True))
+    return plain, mirrored
+
+
+def _replay_sides(model: RegionModels, head_name: str, rollout: Rollout, envs: torch.Tensor, sides: tuple[bool, ...]
+                  ) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
+    """:func:`replay` of ``envs`` once for each entry of ``sides`` (True: mirrored), all in one batch of
+    len(sides)·b sequences → each side's (logits, values, embeddings)."""
     inputs = rollout.inputs
     assert inputs is not None, "collect the rollout with keep_inputs=True to replay it"
-    T, b = inputs.images.shape[0], len(envs)
+    T, b, k = inputs.images.shape[0], len(envs), len(sides)
     images, goals = inputs.images[:, envs], inputs.goals[:, envs]
     last_actions, poses = inputs.last_actions[:, envs], inputs.poses[:, envs]
-    if mirror:
-        images, goals, last_actions, poses = images.flip(-1), reflect(goals), reflect(last_actions), reflect(poses)
-    embeddings = model.encoder(images.reshape(T * b, *images.shape[2:]))
-    hidden = (inputs.hidden[0][envs], inputs.hidden[1][envs])
+    columns = [(images.flip(-2), reflect(goals), reflect(last_actions), reflect(poses)) if mirror
+               else (images, goals, last_actions, poses) for mirror in sides]
+    images, goals, last_actions, poses = (torch.cat(parts, 1) if k > 1 else parts[0] for parts in zip(*columns))
+    embeddings = model.encoder(images_to_tensor(images.reshape(T * k * b, *images.shape[2:])))
+    hidden = (inputs.hidden[0][envs].repeat(k, 1), inputs.hidden[1][envs].repeat(k, 1))
     logits, values = model.head(head_name).sequence(
-        embeddings.view(T, b, -1), goals, hidden, last_actions, poses, (~rollout.ended[:, envs]).float())
+        embeddings.view(T, k * b, -1), goals, hidden, last_actions, poses, (~rollout.ended[:, envs]).float().repeat(1, k))
     logits = logits.float()
     if rollout.blocked is not None:  # forward is its own mirror image: masked alike on both sides
-        logits = mask_forward(logits, rollout.blocked[:, envs])
-    return logits, values.float(), embeddings
+        logits = mask_forward(logits, rollout.blocked[:, envs].repeat(1, k))
+    values, per_frame = values.float(), embeddings.view(T, k * b, -1)
+    return [(logits[:, i * b:(i + 1) * b], values[:, i * b:(i + 1) * b],
+             per_frame[:, i * b:(i + 1) * b].reshape(T * b, -1) if k > 1 else embeddings) for i in range(k)]
 
 
 def mask_forward(logits: torch.Tensor, blocked: torch.Tensor) -> torch.Tensor:
@@ -197,14 +219,15 @@ class EnvBatch:
         record: dict[str, list[torch.Tensor]] = defaultdict(list)
         seen: list[torch.Tensor] = []  # the embeddings, for the encoder's health (live_dims)
         for _ in range(steps):
-            images = images_to_tensor(_stack(self.obs, "image"))
+            frames = _stack(self.obs, "image")
+            images = images_to_tensor(frames)
             embedding = model.encoder(images)
             seen.append(embedding.detach())
             last_action = torch.from_numpy(_stack(self.obs, "last_action"))
             goal, poses = torch.from_numpy(_stack(self.obs, "goal")), torch.from_numpy(self.poses.copy())
             logits, value, hidden = head(embedding, goal, hidden, last_action, poses)
             if keep_inputs:
-                record["images"].append(images)
+                record["images"].append(torch.from_numpy(frames))
                 record["goals"].append(goal)
                 record["in_last_actions"].append(last_action)
                 record["poses"].append(poses)

@@ -44,7 +44,7 @@ from distnav.train.budget import Budget, FrameShare
 from distnav.train_config import TrainConfig
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import share_cores_as_one_machine
-from distnav.train.rollout import MIRRORED_ACTIONS, EpisodeEnd, Rollout, replay
+from distnav.train.rollout import MIRRORED_ACTIONS, EpisodeEnd, Rollout, replay, replay_and_mirror
 from distnav.train.schedule import HeadScheduler, RebalancingScheduler
 from distnav.train.shared_optim import SharedOptimizer, clear_gradients, pull_parameters, push_gradients
 
@@ -118,8 +118,9 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
     ``ppo_epochs`` epochs, each over ``ppo_minibatches`` random minibatches of its environments (whole sequences,
     for the LSTM) — replay, clipped-surrogate loss (:func:`~distnav.train.a3c.ppo_loss`) plus the auxiliary loss
     (and, with ``mirror_weight``, in the first ``mirror_epochs`` epochs, the mirror-symmetry loss of the minibatch
-    replayed mirrored, :func:`~distnav.train.a3c.mirror_loss`, in ``total``), backward, clip, push, step, pull — → the last
-    minibatch's loss and gradient norm."""
+    replayed mirrored beside it, :func:`~distnav.train.rollout.replay_and_mirror` and
+    :func:`~distnav.train.a3c.mirror_loss`, in ``total``), backward, clip, push, step, pull — → the last minibatch's
+    loss and gradient norm."""
     next_values = next_state_values(rollout.values, rollout.last_value, rollout.truncated_values, rollout.ended)
     advantages, returns = gae(rollout.rewards, rollout.values, next_values, rollout.terminated, rollout.ended,
                               cfg.gamma, cfg.gae_lambda)
@@ -129,7 +130,11 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
     mirrored_epochs = cfg.ppo_epochs if cfg.mirror_epochs is None else cfg.mirror_epochs
     for epoch in range(cfg.ppo_epochs):
         for envs in torch.randperm(B, generator=sampler).chunk(cfg.ppo_minibatches):
-            logits, values, embeddings = replay(local, name, rollout, envs)
+            mirrored = None
+            if cfg.mirror_weight and epoch < mirrored_epochs:  # both sides in one pass (replay_and_mirror)
+                (logits, values, embeddings), mirrored = replay_and_mirror(local, name, rollout, envs)
+            else:
+                logits, values, embeddings = replay(local, name, rollout, envs)
             aux = torch.zeros(())
             if decoded is not None:  # the decoder's inputs and targets, (T·B, ...) time-major
                 _, last_actions, previous_frames, has_previous = decoded
@@ -139,8 +144,7 @@ def ppo_update(local: RegionModels, local_parts: list, shared_parts: list, optim
             loss = ppo_loss(logits, rollout.actions[:, envs], old_log_probs[:, envs], values, advantages[:, envs],
                             returns[:, envs], aux, cfg.ppo_clip, cfg.value_coef, cfg.entropy_weight(frames), cfg.aux_weight,
                             normalise=cfg.ppo_advantages == "minibatch")
-            if cfg.mirror_weight and epoch < mirrored_epochs:
-                mirrored, _, _ = replay(local, name, rollout, envs, mirror=True)
+            if mirrored is not None:
                 symmetry = mirror_loss(logits, mirrored, MIRRORED_ACTIONS)
                 loss = dataclasses.replace(loss, total=loss.total + cfg.mirror_weight * symmetry)
             local.zero_grad()
