@@ -44,7 +44,7 @@ class Condition:
 
 
 CONDITIONS = (Condition("gaussian", 0.0), Condition("gaussian", 0.5), Condition("gaussian", 1.0),
-              Condition("gaussian", 2.0), Condition("robot", 0.5), Condition("robot", 1.0),
+              Condition("gaussian", 2.0), Condition("robot", 0.5), Condition("robot", 1.0), Condition("robot", 2.0),
               Condition("robot", 0.5, views="dense"))
 """Every condition the regional runs are evaluated under: multiplier 0 is continuous motion without noise (the
 lattice's poses: its rows must equal the lattice evaluation's), 1 the model's own figures."""
@@ -116,9 +116,16 @@ def condition_json(results: Path, task: str, condition: Condition) -> Path:
     return Path(results) / f"task{task}-{condition.name}.json"
 
 
-ANYGOAL_CONDITIONS = (Condition("gaussian", 1.0), Condition("gaussian", 1.0, True), Condition("robot", 1.0),
-                      Condition("robot", 1.0, True))
-"""Each with dead reckoning alone and re-localised: the heads read the goal relative to the pose they believe."""
+NOISE_MODELS = ("gaussian", "robot")
+MULTIPLIERS = (0.0, 0.5, 1.0, 2.0)
+"""The noise multipliers the study evaluates each model at (0: continuous motion without noise, either model)."""
+ANYGOAL_CONDITIONS = (
+    *(Condition(model, 1.0, relocalise) for model in NOISE_MODELS for relocalise in (False, True)),
+    Condition("gaussian", 0.0),
+    *(Condition(model, x, relocalise) for x in (0.5, 2.0) for model in NOISE_MODELS for relocalise in (False, True)))
+"""Each noise model at each of :data:`MULTIPLIERS`, with dead reckoning alone and re-localised (× 0: dead reckoning,
+which is then exact): the heads read the goal relative to the pose they believe. × 1 first, the target's: a part
+evaluated on a new machine fills its main columns before the others."""
 
 
 @dataclass(frozen=True)

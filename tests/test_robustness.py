@@ -121,8 +121,11 @@ def test_the_any_goal_part_runs_its_episodes_with_and_without_relocalisation(tmp
     monkeypatch.setattr(robustness.reproduce, "fingerprint", lambda run: "same")
     monkeypatch.setattr(robustness.reproduce, "distnav_merged", lambda out, *args, finish: calls.append((out, args)))
     robustness.evaluate_anygoal(tmp_path)  # Task 3's runs are not trained here: only Task 1's is evaluated
-    assert [out.name for out, _ in calls] == ["task1-any-gaussian-1.json", "task1-any-gaussian-1-relocalised.json",
-                                              "task1-any-robot-1.json", "task1-any-robot-1-relocalised.json"]
+    assert [out.name for out, _ in calls][:5] == ["task1-any-gaussian-1.json", "task1-any-gaussian-1-relocalised.json",
+                                                  "task1-any-robot-1.json", "task1-any-robot-1-relocalised.json",
+                                                  "task1-any-gaussian-0.json"]  # the target's multiplier first
+    assert {out.name for out, _ in calls[5:]} == {f"task1-any-{model}-{x}{fix}.json" for model in ("gaussian", "robot")
+                                                 for x in ("0.5", "2") for fix in ("", "-relocalised")}
     for out, args in calls:
         assert args[args.index("--episodes") + 1] == str(episodes) and ANY_NOISY not in args  # not trained yet
         assert ("--relocalise" in args) == out.name.endswith("relocalised.json")
@@ -131,7 +134,9 @@ def test_the_any_goal_part_runs_its_episodes_with_and_without_relocalisation(tmp
         write(task1.json(folder, condition), {}, row(ANY, 150 + 30 * condition.relocalise), row(ANY_NOISY, 160))
     text = write_robustness_report(folder).read_text()
     assert "## Task 1, any goal: dead reckoning and re-localisation" in text
-    assert "| regional-noaux | lattice | 1 | 1,700,800 | 24.4 | 150/200 · 0.90 · 1.2 | 180/200 · 0.90 · 1.2 |" in text
+    by_hand = "150/200 · 0.90 · 1.2 → 180/200 · 0.90 · 1.2"  # dead reckoning → re-localised
+    assert (f"| regional-noaux | lattice | 1 | 1,700,800 | 24.4 | robot | 150/200 · 0.90 · 1.2 | {by_hand} | {by_hand} | "
+            f"{by_hand} |") in text  # × 0 is the gaussian model's condition (no noise), under either
     assert f"{ANY} at robot-1: 75.0 % by dead reckoning, 90.0 % re-localised" in text
     assert "## Task 3, any goal" not in text and "the target of" not in text.split("## Task 1, any goal")[1]
 

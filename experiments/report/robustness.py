@@ -13,8 +13,8 @@ from experiments.matrix import RESULTS, run_parts
 from experiments.report.claims import PAPER_TABLE_III
 from experiments.report.load import commit, machine, read_json, read_results
 from experiments.conditions import (ANYGOAL_CONDITIONS, ANYGOAL_PARTS, BASELINE_CONDITIONS, BUDGETS, CONDITIONS,
-                                   NOISE_VARIANT, ROBOT_BASELINE_CONDITIONS, SEEDS, TARGET, TRAINED_UNDER, AnyGoalPart, AnyGoalRun, Condition,
-                                   trained_under)
+                                   MULTIPLIERS, NOISE_MODELS, NOISE_VARIANT, ROBOT_BASELINE_CONDITIONS, SEEDS, TARGET,
+                                   TRAINED_UNDER, AnyGoalPart, AnyGoalRun, Condition, trained_under)
 
 TARGET_SUCCESS = 0.95
 """Issue 43's route target: trained with noise, at the gaussian model's multiplier 1, over 200 trials."""
@@ -165,28 +165,40 @@ def anygoal_lines(results: Path, part: AnyGoalPart) -> list[str]:
     if not by_run:
         return []
     noisy = {str(run.path): run for run in part.runs if run.noise}
-    names = [c.name for c in ANYGOAL_CONDITIONS]
     lines = [f"## Task {part.task}, any goal: dead reckoning and re-localisation", "",
              "The regional method with `distnav train --goals any` (no decoder, goals in distance and bearing from the "
-             "pose the robot believes), over the task's fixed episodes (start and goal anywhere). *relocalised*: "
-             "the same navigator, its dead-reckoned pose corrected every step from the run's embedding database "
-             "(`--relocalise`). Each cell: successes/trials · SPL (m) · hits a trial.", "",
-             "| run | trained | seed | frames | minutes | " + " | ".join(names) + " |",
-             "|---|---|---|---|---|" + "---|" * len(names)]
+             "pose the robot believes), over the task's fixed episodes (start and goal anywhere), each noise model at "
+             "each multiplier. Each cell: successes/trials · SPL (m) · hits a trial by dead reckoning → the same "
+             "navigator *re-localised*, its dead-reckoned pose corrected every step from the run's embedding "
+             "database (`--relocalise`). × 0 is continuous motion without noise under either model (dead reckoning "
+             "is exact there).", "",
+             "| run | trained | seed | frames | minutes | noise | " + " | ".join(f"× {x:g}" for x in MULTIPLIERS) + " |",
+             "|---|---|---|---|---|---|" + "---|" * len(MULTIPLIERS)]
     for run, cells in sorted(by_run.items(), key=lambda item: (item[0] in noisy, item[0])):
         entry = next(iter(cells.values()))
         trained = "gaussian × 1" if run in noisy else "lattice"
         _, method, seed = run_parts(run)
-        lines.append(f"| {method} | {trained} | {seed} | {frames(entry)} | {minutes(entry)} | "
-                     + " | ".join(cell(cells.get(name)) for name in names) + " |")
+        for model in NOISE_MODELS:
+            lines.append(f"| {method} | {trained} | {seed} | {frames(entry)} | {minutes(entry)} | {model} | "
+                         + " | ".join(reckoned_and_fixed(cells, model, x) for x in MULTIPLIERS) + " |")
     notes = anygoal_target_lines(part, by_run, noisy)
     for run, cells in by_run.items():
-        for plain in (c for c in ANYGOAL_CONDITIONS if not c.relocalise):
+        for plain in (c for c in ANYGOAL_CONDITIONS if not c.relocalise and c.multiplier == TARGET.multiplier):
             fixed = Condition(plain.model, plain.multiplier, True)
             if plain.name in cells and fixed.name in cells:
                 notes.append(f"{run} at {plain.name}: {percent(cells[plain.name])} by dead reckoning, "
                              f"{percent(cells[fixed.name])} re-localised")
     return lines + ([""] + [f"- {n}." for n in notes] if notes else []) + [""]
+
+
+def reckoned_and_fixed(cells: dict[str, dict], model: str, multiplier: float) -> str:
+    """A run's any-goal cell under ``model`` × ``multiplier``: dead reckoning → re-localised (× 0: no noise, the
+    gaussian model's condition under either); '–' where neither was evaluated."""
+    model = "gaussian" if multiplier == 0 else model
+    plain, fixed = Condition(model, multiplier), Condition(model, multiplier, True)
+    if fixed.name not in cells:
+        return cell(cells.get(plain.name))
+    return f"{cell(cells.get(plain.name))} → {cell(cells[fixed.name])}"
 
 
 def anygoal_target_lines(part: AnyGoalPart, by_run: dict[str, dict[str, dict]],
