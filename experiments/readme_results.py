@@ -165,6 +165,9 @@ ROWS: tuple[Row, ...] = (
     Row("3, any goal", "regional, the `--goals any` defaults (PPO at SB3's settings, no decoder, the mirror loss, "
         "no forward after a hit), no option, seed 2", "anygoal", "anygoal/task3-episodes.json",
         "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-2p5M-s2"),
+    Row("3, any goal", "regional, the `--goals any` defaults (PPO at SB3's settings, no decoder, the mirror loss, "
+        "no forward after a hit), no option, seed 3", "anygoal", "anygoal/task3-episodes.json",
+        "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-2p5M-s3"),
     Row("3, any goal", "Stable-Baselines3 PPO (its image defaults, the RL Zoo's Atari settings), seed 1", "anygoal",
         "anygoal/task3-episodes.json", "runs/anygoal/task3/shaped/sb3-ppo-polar-s1"),
     Row("3, any goal, gaussian noise ×1", "regional, `--mirror-weight 0`, trained on the lattice, seed 1, "
