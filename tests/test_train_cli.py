@@ -266,7 +266,7 @@ def test_a_killed_worker_stops_the_run_with_an_error(task_path, tmp_path):
     os.kill(workers[1], signal.SIGKILL)
     code, out, err = training.finish(timeout=45)
     assert code == 1 and time.time() - started < 30
-    assert "worker 1 (region east) was killed by signal 9" in err
+    assert "worker 1 (region east) was killed by signal 9 (SIGKILL, which on Linux is most often the kernel's " in err
     assert load_checkpoint(tmp_path / "r").status == "failed"
 
 

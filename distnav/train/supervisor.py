@@ -16,6 +16,11 @@ from distnav.train.shared_optim import SharedOptimizer
 from distnav.train.worker import WorkerSpec, run_worker
 
 
+KILLED_HINT = (" (SIGKILL, which on Linux is most often the kernel's out-of-memory killer: `dmesg` says; a lower "
+               "--resolution, fewer --envs-per-worker or fewer --workers need less memory)")
+"""What a worker killed outright is told with: Task 3's twelve PPO workers at the default 256² outgrow 24 GiB."""
+
+
 class Supervisor:
     """This process's workers (``specs``), forked by the server of ``ctx`` (distnav.train.worker.worker_context),
     each with a message queue and a hand-off queue of its own; their messages go to the run log."""
@@ -69,6 +74,8 @@ class Supervisor:
         for p, spec in zip(self.processes, self.specs):
             if p.exitcode not in (None, 0):
                 how = f"was killed by signal {-p.exitcode}" if p.exitcode < 0 else f"exited with status {p.exitcode}"
+                if p.exitcode == -signal.SIGKILL:
+                    how += KILLED_HINT
                 return f"worker {spec.rank} (region {spec.head}) {how}"
         return None
 
