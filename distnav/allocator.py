@@ -1,7 +1,7 @@
 """Keep freed memory in the process: glibc's malloc tuned for a training loop's same-sized tensors.
 
-Every forward and backward pass allocates and frees the same activations again (a Task 3 PPO minibatch's images
-alone are 12.6 MB). glibc serves a block above its mmap threshold (128 KiB at first, raised as such blocks are
+Every forward and backward pass allocates and frees the same activations again (a PPO minibatch's images alone
+are megabytes). glibc serves a block above its mmap threshold (128 KiB at first, raised as such blocks are
 freed, at most 32 MiB) with a fresh ``mmap`` and returns it to the kernel when it is freed, and trims the heap's
 top whenever 128 KiB of it is free: each pass then faults its activations' pages in again, one zeroed 4 KiB page
 at a time, and on a two-core machine most of an encoder pass went to it. Fixed thresholds far above any

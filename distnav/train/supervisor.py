@@ -18,7 +18,8 @@ from distnav.train.worker import WorkerSpec, run_worker
 
 KILLED_HINT = (" (SIGKILL, which on Linux is most often the kernel's out-of-memory killer: `dmesg` says; a lower "
                "--resolution, fewer --envs-per-worker or fewer --workers need less memory)")
-"""What a worker killed outright is told with: Task 3's twelve PPO workers at the default 256² outgrow 24 GiB."""
+"""What a worker killed outright is told with: twelve PPO workers at the default resolution outgrew a laptop's
+memory on Task 3 (the design notes, 2026-12-25)."""
 
 
 class Supervisor:
