@@ -120,9 +120,10 @@ NOISE_MODELS = ("gaussian", "robot")
 MULTIPLIERS = (0.0, 0.5, 1.0, 2.0)
 """The noise multipliers the study evaluates each model at (0: continuous motion without noise, either model)."""
 ANYGOAL_CONDITIONS = (
-    *(Condition(model, 1.0, relocalise) for model in NOISE_MODELS for relocalise in (False, True)),
-    Condition("gaussian", 0.0),
-    *(Condition(model, x, relocalise) for x in (0.5, 2.0) for model in NOISE_MODELS for relocalise in (False, True)))
+    *(Condition(model, TARGET.multiplier, relocalise) for model in NOISE_MODELS for relocalise in (False, True)),
+    Condition(NOISE_MODELS[0], 0.0),
+    *(Condition(model, x, relocalise) for x in MULTIPLIERS if x not in (0.0, TARGET.multiplier)
+      for model in NOISE_MODELS for relocalise in (False, True)))
 """Each noise model at each of :data:`MULTIPLIERS`, with dead reckoning alone and re-localised (× 0: dead reckoning,
 which is then exact): the heads read the goal relative to the pose they believe. × 1 first, the target's: a part
 evaluated on a new machine fills its main columns before the others."""

@@ -194,7 +194,7 @@ def anygoal_lines(results: Path, part: AnyGoalPart) -> list[str]:
 def reckoned_and_fixed(cells: dict[str, dict], model: str, multiplier: float) -> str:
     """A run's any-goal cell under ``model`` × ``multiplier``: dead reckoning → re-localised (× 0: no noise, the
     gaussian model's condition under either); '–' where neither was evaluated."""
-    model = "gaussian" if multiplier == 0 else model
+    model = NOISE_MODELS[0] if multiplier == 0 else model
     plain, fixed = Condition(model, multiplier), Condition(model, multiplier, True)
     if fixed.name not in cells:
         return cell(cells.get(plain.name))
