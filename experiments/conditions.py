@@ -170,6 +170,9 @@ def _anygoal_run(task: str, variant: str, budget: str, extra: str, noise: bool, 
 
 
 TASK3_ANYGOAL_TRAINING = "--no-aux --algo ppo --mirror-weight 0 --after-hit any"
+TASK3_ANYGOAL_DEFAULTS = "--no-aux --algo ppo"
+"""The same at today's `distnav train --goals any` defaults (the any-goal report's ``-ppo-turn-2p5M`` rows: the
+study's script trains ``--aux --algo a3c`` unless told, so the two options only restore the defaults)."""
 """The Task 3 any-goal part's training beyond the any-goal study's own: `distnav train --goals any`'s defaults of
 when the part was trained, before the mirror loss and the turn after a hit (what its records' ``train_options``
 name: ``--mirror-weight 0.0``, ``--after-hit any``)."""
@@ -183,6 +186,7 @@ ANYGOAL_PARTS = (
                           ("--goals", "any", "--algo", "a3c", *NOISE_TRAINING)), "1000000", True))),
     AnyGoalPart("3", 500, Path("runs/anygoal/episodes/task3-500-s0.json.gz"), (
         _anygoal_run("3", "ppo-2p5M", "2500000", TASK3_ANYGOAL_TRAINING, False),
+        _anygoal_run("3", "ppo-turn-2p5M", "2500000", TASK3_ANYGOAL_DEFAULTS, False, 3),
         *(_anygoal_run("3", "ppo-gauss-5M", "5000000", " ".join((TASK3_ANYGOAL_TRAINING, *NOISE_TRAINING)), True, seed)
           for seed in (1, 2))),
         target=(0.85, 0.6)),
@@ -190,6 +194,7 @@ ANYGOAL_PARTS = (
 """Task 1: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs learnt with
 when the study's were trained), 1,000,000 frames (the any-goal demo's), on the lattice and under gaussian noise.
 Task 3: the any-goal study's run at `distnav train --goals any`'s defaults of before the mirror loss (2,500,000
-frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``) and its twins trained under gaussian noise
+frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``), the run at today's defaults on the same
+frames (``-ppo-turn-2p5M-s3``, the seed of the three this study's machine kept), and the first's twins trained under gaussian noise
 on twice its frames (issue 43's bound), seeds 1 and 2, over the any-goal study's 500 episodes (experiments.anygoal draws the same
 file)."""

@@ -142,33 +142,38 @@ def test_the_any_goal_part_runs_its_episodes_with_and_without_relocalisation(tmp
 
 
 TASK3_LATTICE = "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"
+TASK3_DEFAULT = "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-2p5M-s3"
 TASK3_NOISY = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"
 TASK3_NOISY_2 = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"
 
 
 def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_target(tmp_path, monkeypatch):
     task3 = conditions.ANYGOAL_PARTS[1]
-    assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_NOISY, TASK3_NOISY_2]
+    assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY,
+                                                                           TASK3_NOISY_2]
     trained = []
     monkeypatch.setattr(robustness.anygoal, "main", lambda argv: trained.append(argv))
     monkeypatch.setattr(robustness, "build_anygoal_db", lambda run: None)
     robustness.train_anygoal((task3,))
-    for argv, folder in zip(trained, (TASK3_LATTICE, TASK3_NOISY, TASK3_NOISY_2)):
+    assert len(trained) == 4
+    for argv, folder in zip(trained, (TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY, TASK3_NOISY_2)):
         # the folder the any-goal study trains into is the one the part evaluates, at the options its records name
         args = robustness.anygoal.parse_args(argv)
         assert str(robustness.anygoal.run_dir("3", "shaped", "regional", args.seed, args.goal_frame,
                                               args.goal_format, args.variant)) == folder
-        assert "--mirror-weight 0 --after-hit any" in args.train_extra and argv[-2:] == ["--stages", "train"]
+        assert args.train_extra.startswith("--no-aux --algo ppo") and argv[-2:] == ["--stages", "train"]
+        assert ("--mirror-weight 0 --after-hit any" in args.train_extra) == (folder != TASK3_DEFAULT)
         noisy = "--motion continuous --actuation-noise gaussian" in args.train_extra
-        assert noisy == (folder != TASK3_LATTICE) and args.budget == ("5000000" if noisy else "2500000")
+        assert noisy == (folder in (TASK3_NOISY, TASK3_NOISY_2)) and args.budget == ("5000000" if noisy else "2500000")
     folder = tmp_path / "robustness"
     for condition in conditions.ANYGOAL_CONDITIONS:
         write(task3.json(folder, condition), {},
-              row(TASK3_LATTICE, 300, 500, frames=2_511_872), row(TASK3_NOISY, 440, 500, frames=5_001_000),
-              row(TASK3_NOISY_2, 420, 500, frames=5_011_456))
+              row(TASK3_LATTICE, 300, 500, frames=2_511_872), row(TASK3_DEFAULT, 310, 500, frames=2_511_872),
+              row(TASK3_NOISY, 440, 500, frames=5_001_000), row(TASK3_NOISY_2, 420, 500, frames=5_011_456))
     text = write_robustness_report(folder).read_text()
     assert "## Task 3, any goal: dead reckoning and re-localisation" in text
     assert "| regional-any-polar-ppo-gauss-5M | gaussian × 1 | 1 | 5,001,000 |" in text
+    assert "| regional-any-polar-ppo-turn-2p5M | lattice | 3 | 2,511,872 |" in text
     assert "| regional-any-polar-ppo-gauss-5M | gaussian × 1 | 2 | 5,011,456 |" in text
     assert f"{TASK3_NOISY_2} at gaussian-1: 84.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: misses" in text
     assert (f"{TASK3_NOISY} at gaussian-1: 88.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: meets the target "
