@@ -71,11 +71,15 @@ def train_config_options(func):
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run directory  [default: runs/<task>/<profile>/<method>, method = regional, regional-noaux, a3c]")
 @click.option("--force", is_flag=True, help="Overwrite an existing run directory.")
+@click.option("--no-memory-check", is_flag=True,
+              help="Start even where the run's estimated peak memory exceeds what this machine has available "
+                   "(the estimate: distnav.train.memory; it is printed as the run starts).")
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Continue the run in this directory from its last checkpoint (only the budgets may change).")
 @agent_options
 @click.pass_context
-def train(ctx, task, aux, head_last_action, goal_frame, goal_format, decoder_resolution, no_tensorboard, out, force, resume_dir, **kwargs):
+def train(ctx, task, aux, head_last_action, goal_frame, goal_format, decoder_resolution, no_tensorboard, out, force,
+          no_memory_check, resume_dir, **kwargs):
     """Train one model per region, all sharing one encoder, with Hogwild A3C (or the A3C baseline: --regions none).
 
     The shaped profile (the default) learns the built-in tasks in minutes; --profile paper is the
@@ -90,14 +94,17 @@ def train(ctx, task, aux, head_last_action, goal_frame, goal_format, decoder_res
     from distnav.train.distributed import launched_by_torchrun
 
     echo = lambda text: click.echo(text, err=True)  # noqa: E731
-    given = given_on_command_line(ctx, [p.name for p in ctx.command.params if p.name != "resume_dir"])
+    given = given_on_command_line(ctx, [p.name for p in ctx.command.params
+                                        if p.name not in ("resume_dir", "no_memory_check")])
+    memory_check = not no_memory_check
     ranked = launched_by_torchrun()  # several machines: torchrun ... -m distnav_cli train ...
     if resume_dir is not None:
         budgets = {k: ctx.params[k] for k in given}
         if ranked:
-            result = _run(lambda: trainer.run_ranked(ranked, lambda: trainer.prepare_resume(resume_dir, budgets), echo))
+            result = _run(lambda: trainer.run_ranked(ranked, lambda: trainer.prepare_resume(resume_dir, budgets, memory_check),
+                                                         echo))
         else:
-            result = _run(lambda: trainer.resume(resume_dir, echo=echo, **budgets))
+            result = _run(lambda: trainer.resume(resume_dir, echo=echo, memory_check=memory_check, **budgets))
     else:
         overrides = agent_overrides(kwargs)
         fields = {k: kwargs[k] for k in given if k in kwargs}
@@ -114,9 +121,10 @@ def train(ctx, task, aux, head_last_action, goal_frame, goal_format, decoder_res
         cfg = profile_config(kwargs["profile"], task=str(task), out=str(out) if out else "",
                              tensorboard=not no_tensorboard, **{k: v for k, v in fields.items() if k != "profile"})
         if ranked:
-            result = _run(lambda: trainer.run_ranked(ranked, lambda: (trainer.prepare(cfg, overrides, force), None), echo))
+            result = _run(lambda: trainer.run_ranked(ranked, lambda: (trainer.prepare(cfg, overrides, force, memory_check),
+                                                                        None), echo))
         else:
-            result = _run(lambda: trainer.train(cfg, overrides, force=force, echo=echo))
+            result = _run(lambda: trainer.train(cfg, overrides, force=force, echo=echo, memory_check=memory_check))
     if ranked and not ranked.is_main:
         sys.exit(130 if result.status == "interrupted" else 0)  # rank 0 prints the run's summary
     click.echo(result.summary())

@@ -56,6 +56,7 @@ def test_both_methods_train_and_write_every_file_then_resume_and_plot(task_path,
     assert done.returncode == 0, done.stderr
     assert "frames/s" in done.stdout and "checkpoint:" in done.stdout
     assert "f/s" in done.stderr and "west" in done.stderr  # the progress lines
+    assert re.search(r"memory: about \d+\.\d GiB at the peak \(2 × ", done.stderr)  # the estimate it was checked by
     # The rest in this process (CliRunner): the same command, without a second interpreter and fork server to start.
     code, out = run("train", *common, "--regions", "none", "--out", a3c)
     assert code == 0, out

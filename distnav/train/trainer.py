@@ -50,7 +50,8 @@ from distnav.train.checkpointer import FIRST_CHECKPOINT_S, Checkpointer
 from distnav.train_config import A3C_HEAD, TRAIN_GOALS, TrainConfig, check_resume_options, format_duration, goal_input
 from distnav.train.counters import RebalanceSignals, SharedCounters
 from distnav.train.distributed import OneRank, RankInfo, RankSync, deal_workers, init_process_group
-from distnav.train.handoffs import HandoffWatch
+from distnav.train.handoffs import HandoffWatch, handoff_jobs
+from distnav.train.memory import MemoryEstimate, check_memory, estimate, gib
 from distnav.train.precision_probe import training_precision
 from distnav.train.progress import Echo, Progress
 from distnav.train.runlog import ROLLING, RunLog
@@ -118,6 +119,8 @@ class RunSetup:
     """Several machines: each rank's workers (distributed.deal_workers), numbered over the whole run."""
     machines: list[dict] = field(default_factory=list)
     """The machines earlier sessions of a resumed run trained on (config.yaml's ``machines``; rank 0's on several)."""
+    memory: MemoryEstimate | None = None
+    """The peak memory this machine's share of the run is estimated to need (:mod:`distnav.train.memory`)."""
 
     @property
     def local_specs(self) -> list[WorkerSpec]:
@@ -207,6 +210,16 @@ def _setup(cfg: TrainConfig, task: TaskConfig, run_dir: Path) -> RunSetup:
     return setup
 
 
+def _check_memory(setup: RunSetup, memory_check: bool) -> None:
+    """Estimate the memory this machine's workers and trainer will need (on several machines: its share of the
+    workers) and, with ``memory_check``, refuse a run that would not fit in one line (:func:`check_memory`)."""
+    world = load_world(setup.task)
+    episodes = sum(len(job.starts) for job in handoff_jobs(world, setup.cfg, setup.heads, setup.cfg.handoff_episodes))
+    workers = -(-setup.total_workers // (dist.get_world_size() if dist.is_initialized() else 1))
+    setup.memory = (check_memory(setup.cfg, workers, episodes) if memory_check
+                    else estimate(setup.cfg, workers, episodes))
+
+
 def model_for(model: ModelConfig, task: TaskConfig, goals: str = TRAIN_GOALS[0]) -> ModelConfig:
     """The model of a run on ``task`` training for ``goals``: ``model`` at the task's resolution, its goal frame
     resolved. The one place both are set (ModelConfig.resolution is derived: the task's agent.resolution);
@@ -218,8 +231,10 @@ def model_for(model: ModelConfig, task: TaskConfig, goals: str = TRAIN_GOALS[0])
     return dataclasses.replace(model, resolution=task.agent.resolution, goal_frame=frame, goal_format=form)
 
 
-def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool = False) -> RunSetup:
-    """Resolve and check a new run: options, task, run directory, regions, world. Nothing is spawned.
+def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool = False,
+            memory_check: bool = True) -> RunSetup:
+    """Resolve and check a new run: options, task, run directory, regions, world, and (``memory_check``) whether
+    its processes fit this machine's memory. Nothing is spawned.
 
     Refuse first, then spend: the options, the task file and the run directory (exists? writable?) are
     checked before the regions are found, the precision probed and the world loaded; the run directory is
@@ -245,13 +260,16 @@ def prepare(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool =
     resolved.validate("train")
     setup = _setup(resolved, task, run_dir)
     setup.precision_note = why
+    _check_memory(setup, memory_check)
     _make_run_dir(run_dir, existing)
     return setup
 
 
-def prepare_resume(run_dir: str | Path, given: dict | None = None) -> tuple[RunSetup, Checkpoint]:
+def prepare_resume(run_dir: str | Path, given: dict | None = None,
+                   memory_check: bool = True) -> tuple[RunSetup, Checkpoint]:
     """Reload a run to continue it. ``given``: the options the user gave; only the budgets (max_frames,
-    time_budget, episodes) may be among them, and they replace the saved ones."""
+    time_budget, episodes) may be among them, and they replace the saved ones. ``memory_check``: as
+    :func:`prepare`'s."""
     run_dir = Path(run_dir)
     check_resume_options(given or {})
     cfg, task, saved = read_run_config(run_dir)
@@ -275,6 +293,7 @@ def prepare_resume(run_dir: str | Path, given: dict | None = None) -> tuple[RunS
                           f"{CONFIG_NAME}'s {setup.heads}")
     if checkpoint.task_hash != setup.task_hash:
         raise ConfigError(f"{run_dir}: the checkpoint belongs to another task or agent than {CONFIG_NAME} describes")
+    _check_memory(setup, memory_check)
     return setup, checkpoint
 
 
@@ -293,17 +312,17 @@ def _write_config(setup: RunSetup) -> None:
 
 # -------------------------------------------------------------------------------------------- the entry points
 def train(cfg: TrainConfig, agent_overrides: dict | None = None, force: bool = False,
-          echo: Echo | None = None) -> TrainResult:
+          echo: Echo | None = None, memory_check: bool = True) -> TrainResult:
     """Train a new run (see the module docstring). Raises ConfigError before spawning when it cannot start."""
-    setup = prepare(cfg, agent_overrides, force)
+    setup = prepare(cfg, agent_overrides, force, memory_check)
     _write_config(setup)
     return run(setup, None, echo)
 
 
-def resume(run_dir: str | Path, echo: Echo | None = None, **given) -> TrainResult:
+def resume(run_dir: str | Path, echo: Echo | None = None, memory_check: bool = True, **given) -> TrainResult:
     """Continue a run from its last checkpoint, counters preserved; ``given`` may hold larger budgets
     (:data:`~distnav.train_config.BUDGETS`) and nothing else."""
-    setup, checkpoint = prepare_resume(run_dir, given)
+    setup, checkpoint = prepare_resume(run_dir, given, memory_check)
     _write_config(setup)
     return run(setup, checkpoint, echo)
 
@@ -448,6 +467,10 @@ class _Session:
         self.echo(f"training {cfg.method} ({cfg.profile} profile): {len(heads)} model(s) {', '.join(heads)}; "
                   f"{self.setup.total_workers} workers × {cfg.envs_per_worker} envs at {cfg.model.resolution}², "
                   f"{cfg.precision} ({self.setup.precision_note}); run directory {self.setup.run_dir}")
+        if self.setup.memory is not None:
+            need = self.setup.memory
+            self.echo(f"memory: about {gib(need.total)} at the peak ({need.workers} × {gib(need.worker_bytes)} for the "
+                      f"workers, {gib(need.trainer_bytes)} for the trainer; estimated, distnav.train.memory)")
         for line in self.sync.describe(self.setup.shares, heads):
             self.echo(line)
         if self.log.tensorboard_note:
