@@ -173,6 +173,11 @@ ROWS: tuple[Row, ...] = (
     Row("3, any goal, gaussian noise ×1", "regional, `--mirror-weight 0`, trained on the lattice, seed 1, "
         "dead reckoning", "noise", "robustness/task3-any-gaussian-1.json",
         "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"),
+    Row("3, any goal, gaussian noise ×1", "regional, the `--goals any` defaults, trained on the lattice, seed 3, "
+        "dead reckoning", "noise", "robustness/task3-any-gaussian-1.json",
+        "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-2p5M-s3"),
+    Row("3, any goal, gaussian noise ×1", "the same, re-localised (`--relocalise`)", "noise",
+        "robustness/task3-any-gaussian-1-relocalised.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-2p5M-s3"),
     Row("3, any goal, gaussian noise ×1", "regional, `--mirror-weight 0`, trained under that noise on twice "
         "the frames, seed 1, dead reckoning", "noise", "robustness/task3-any-gaussian-1.json",
         "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"),
