@@ -6,6 +6,10 @@ PIP    := $(PY) -m pip
 STAMP  := $(VENV)/.installed
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
+# pip installs without byte-compiling (--no-compile: half of a fresh install's time went to compiling all of torch,
+# most of which nothing imports); Python then compiles a module when it is first imported and keeps the bytecode,
+# its default behaviour, which an environment's PYTHONDONTWRITEBYTECODE would turn off for every run after.
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: install system-deps test demo demo-route demo-anygoal bench reproduce scaling report docs clean
 
@@ -37,9 +41,9 @@ system-deps:
 $(STAMP): pyproject.toml | system-deps
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@# one resolve: torch pinned to its CPU build beside the package (the venv's own pip is new enough for both)
-	$(PIP) install -q --disable-pip-version-check torch==2.13.0 -e '.[dev,video]'
+	$(PIP) install -q --disable-pip-version-check --no-compile torch==2.13.0 -e '.[dev,video]'
 	@# pyrender pins PyOpenGL 3.1.0, which cannot create OSMesa contexts; 3.1.10 works (pip warns).
-	$(PIP) install -q --disable-pip-version-check 'PyOpenGL==3.1.10' 2>&1 | grep -v "dependency conflicts\|requires PyOpenGL==3.1.0\|dependency resolver" || true
+	$(PIP) install -q --disable-pip-version-check --no-compile 'PyOpenGL==3.1.10' 2>&1 | grep -v "dependency conflicts\|requires PyOpenGL==3.1.0\|dependency resolver" || true
 	touch $(STAMP)
 
 test: install
