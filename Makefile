@@ -8,7 +8,8 @@ export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 # pip installs without byte-compiling (--no-compile: half of a fresh install's time went to compiling all of torch,
 # most of which nothing imports); Python then compiles a module when it is first imported and keeps the bytecode,
-# its default behaviour, which an environment's PYTHONDONTWRITEBYTECODE would turn off for every run after.
+# its default behaviour. An environment's PYTHONDONTWRITEBYTECODE would turn that off, and every process would compile
+# what it imports from source again: distnav's own (editable) modules and the tests' included.
 unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: install system-deps test demo demo-route demo-anygoal bench reproduce scaling report docs clean
