@@ -188,13 +188,14 @@ ANYGOAL_PARTS = (
         _anygoal_run("3", "ppo-2p5M", "2500000", TASK3_ANYGOAL_TRAINING, False),
         _anygoal_run("3", "ppo-turn-2p5M", "2500000", TASK3_ANYGOAL_DEFAULTS, False, 3),
         *(_anygoal_run("3", "ppo-gauss-5M", "5000000", " ".join((TASK3_ANYGOAL_TRAINING, *NOISE_TRAINING)), True, seed)
-          for seed in (1, 2))),
+          for seed in (1, 2)),
+        _anygoal_run("3", "ppo-turn-gauss-5M", "5000000", " ".join((TASK3_ANYGOAL_DEFAULTS, *NOISE_TRAINING)), True, 3)),
         target=(0.85, 0.6)),
 )
 """Task 1: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs learnt with
 when the study's were trained), 1,000,000 frames (the any-goal demo's), on the lattice and under gaussian noise.
 Task 3: the any-goal study's run at `distnav train --goals any`'s defaults of before the mirror loss (2,500,000
 frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``), the run at today's defaults on the same
-frames (``-ppo-turn-2p5M-s3``, the seed of the three this study's machine kept), and the first's twins trained under gaussian noise
-on twice its frames (issue 43's bound), seeds 1 and 2, over the any-goal study's 500 episodes (experiments.anygoal draws the same
-file)."""
+frames (``-ppo-turn-2p5M-s3``, the seed of the three this study's machine kept), the first's twins trained under
+gaussian noise on twice its frames (issue 43's bound), seeds 1 and 2, and the second's twin so trained (seed 3), over
+the any-goal study's 500 episodes (experiments.anygoal draws the same file)."""

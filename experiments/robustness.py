@@ -18,7 +18,8 @@ checkpoint, the selector and the settings are the same (:func:`experiments.repro
     python -m experiments.robustness --stages train           # train the noise runs first (1.6-1.7M frames each)
     python -m experiments.robustness --tasks 1 --conditions gaussian-1 --no-anygoal   # one column of one task
     python -m experiments.robustness --no-routes --anygoal-tasks 3 --stages train evaluate report
-        # Task 3's three runs: 2.5M frames on the lattice, 5M under noise for seeds 1 and 2 (the report gives each one's minutes)
+        # Task 3's runs: 2.5M frames on the lattice (the older recipe, seed 1; the defaults, seed 3), 5M under noise
+        # (the older recipe, seeds 1 and 2; the defaults, seed 3) (the report gives each one's minutes)
 
 A run trained under noise is a reproduce variant; the train stage runs (and resumes) them:
 

@@ -144,27 +144,30 @@ def test_the_any_goal_part_runs_its_episodes_with_and_without_relocalisation(tmp
 TASK3_LATTICE = "runs/anygoal/task3/shaped/regional-any-polar-ppo-2p5M-s1"
 TASK3_DEFAULT = "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-2p5M-s3"
 TASK3_NOISY = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"
+TASK3_DEFAULT_NOISY = "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-gauss-5M-s3"
 TASK3_NOISY_2 = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"
 
 
 def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_target(tmp_path, monkeypatch):
     task3 = conditions.ANYGOAL_PARTS[1]
     assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY,
-                                                                           TASK3_NOISY_2]
+                                                                           TASK3_NOISY_2, TASK3_DEFAULT_NOISY]
     trained = []
     monkeypatch.setattr(robustness.anygoal, "main", lambda argv: trained.append(argv))
     monkeypatch.setattr(robustness, "build_anygoal_db", lambda run: None)
     robustness.train_anygoal((task3,))
-    assert len(trained) == 4
-    for argv, folder in zip(trained, (TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY, TASK3_NOISY_2)):
+    assert len(trained) == 5
+    for argv, folder in zip(trained, (TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY, TASK3_NOISY_2, TASK3_DEFAULT_NOISY)):
         # the folder the any-goal study trains into is the one the part evaluates, at the options its records name
         args = robustness.anygoal.parse_args(argv)
         assert str(robustness.anygoal.run_dir("3", "shaped", "regional", args.seed, args.goal_frame,
                                               args.goal_format, args.variant)) == folder
         assert args.train_extra.startswith("--no-aux --algo ppo") and argv[-2:] == ["--stages", "train"]
-        assert ("--mirror-weight 0 --after-hit any" in args.train_extra) == (folder != TASK3_DEFAULT)
+        defaults = folder in (TASK3_DEFAULT, TASK3_DEFAULT_NOISY)
+        assert ("--mirror-weight 0 --after-hit any" in args.train_extra) == (not defaults)
         noisy = "--motion continuous --actuation-noise gaussian" in args.train_extra
-        assert noisy == (folder in (TASK3_NOISY, TASK3_NOISY_2)) and args.budget == ("5000000" if noisy else "2500000")
+        assert noisy == (folder != TASK3_LATTICE and folder != TASK3_DEFAULT)
+        assert args.budget == ("5000000" if noisy else "2500000")
     folder = tmp_path / "robustness"
     for condition in conditions.ANYGOAL_CONDITIONS:
         write(task3.json(folder, condition), {},
