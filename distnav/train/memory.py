@@ -31,6 +31,8 @@ from torch import nn
 
 from distnav.config import ModelConfig
 from distnav.errors import ConfigError
+from distnav.model import Decoder, Encoder
+from distnav.train_config import TrainConfig
 
 WORKER_BASE_BYTES = 230e6
 """A worker's anonymous memory besides its rollout and its backward pass (fitted to both updates' peaks alike)."""
@@ -48,25 +50,22 @@ NO_MEMORY_CHECK = "--no-memory-check"
 
 def image_bytes(model: ModelConfig) -> int:
     """Bytes of one image's float input and of every convolution's and linear layer's output for it, in the encoder
-    and (with ``aux``) the decoder, at fp32: measured by running the model once on a blank image."""
-    from distnav.model import RegionModels
-
-    models = RegionModels(model, ["probe"])
+    and (with ``aux``) the decoder, at fp32: measured by running them once on a blank image."""
+    parts: list[nn.Module] = [Encoder(model)] + ([Decoder(model)] if model.aux else [])
     total = 3 * model.resolution ** 2 * 4
 
     def count(module, inputs, output) -> None:
         nonlocal total
         total += output.numel() * 4
 
-    parts = [models.encoder] + ([models.decoder] if models.decoder is not None else [])
     hooks = [m.register_forward_hook(count) for part in parts for m in part.modules()
              if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d, nn.Linear))]
     try:
         with torch.no_grad():
             r = model.resolution
-            embedding = models.encoder(torch.zeros(1, 3, r, r))
-            if models.decoder is not None:
-                models.decoder(embedding, torch.zeros(1, 3))
+            embedding = parts[0](torch.zeros(1, 3, r, r))
+            if model.aux:
+                parts[1](embedding, torch.zeros(1, 3))
     finally:
         for hook in hooks:
             hook.remove()
@@ -88,7 +87,7 @@ class MemoryEstimate:
         return self.workers * self.worker_bytes + self.trainer_bytes
 
 
-def estimate(cfg, workers: int, validation_episodes: int) -> MemoryEstimate:
+def estimate(cfg: TrainConfig, workers: int, validation_episodes: int) -> MemoryEstimate:
     """The peak memory of a run of TrainConfig ``cfg`` (its model resolved) with ``workers`` workers on this
     machine, whose trainer validates ``validation_episodes`` episodes (see the module docstring)."""
     per_image = image_bytes(cfg.model)
@@ -121,7 +120,8 @@ def gib(n: float) -> str:
     return f"{n / 2**30:.1f} GiB"
 
 
-def check_memory(cfg, workers: int, validation_episodes: int, available: float | None = None) -> MemoryEstimate:
+def check_memory(cfg: TrainConfig, workers: int, validation_episodes: int,
+                 available: float | None = None) -> MemoryEstimate:
     """Refuse (one :class:`ConfigError` line) a run whose :func:`estimate` exceeds the ``available`` memory
     (default: :func:`available_bytes`; unknown: nothing refused), naming the resolution that fits; → the estimate."""
     need = estimate(cfg, workers, validation_episodes)
