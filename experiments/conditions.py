@@ -170,12 +170,12 @@ def _anygoal_run(task: str, variant: str, budget: str, extra: str, noise: bool, 
 
 
 TASK3_ANYGOAL_TRAINING = "--no-aux --algo ppo --mirror-weight 0 --after-hit any"
-TASK3_ANYGOAL_DEFAULTS = "--no-aux --algo ppo"
-"""The same at today's `distnav train --goals any` defaults (the any-goal report's ``-ppo-turn-2p5M`` rows: the
-study's script trains ``--aux --algo a3c`` unless told, so the two options only restore the defaults)."""
 """The Task 3 any-goal part's training beyond the any-goal study's own: `distnav train --goals any`'s defaults of
 when the part was trained, before the mirror loss and the turn after a hit (what its records' ``train_options``
 name: ``--mirror-weight 0.0``, ``--after-hit any``)."""
+TASK3_ANYGOAL_DEFAULTS = "--no-aux --algo ppo"
+"""The same at today's `distnav train --goals any` defaults (the any-goal report's ``-ppo-turn-2p5M`` rows: the
+study's script trains ``--aux --algo a3c`` unless told, so the two options only restore the defaults)."""
 
 
 ANYGOAL_PARTS = (
