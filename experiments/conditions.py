@@ -173,9 +173,10 @@ TASK3_ANYGOAL_TRAINING = "--no-aux --algo ppo --mirror-weight 0 --after-hit any"
 """The Task 3 any-goal part's training beyond the any-goal study's own: `distnav train --goals any`'s defaults of
 when the part was trained, before the mirror loss and the turn after a hit (what its records' ``train_options``
 name: ``--mirror-weight 0.0``, ``--after-hit any``)."""
-TASK3_ANYGOAL_DEFAULTS = "--no-aux --algo ppo"
-"""The same at today's `distnav train --goals any` defaults (the any-goal report's ``-ppo-turn-2p5M`` rows: the
-study's script trains ``--aux --algo a3c`` unless told, so the two options only restore the defaults)."""
+ANYGOAL_DEFAULTS = "--no-aux --algo ppo"
+"""The same at today's `distnav train --goals any` defaults (the any-goal report's ``-ppo-turn-1M`` and
+``-ppo-turn-2p5M`` rows: the study's script trains ``--aux --algo a3c`` unless told, so the two options only restore
+the defaults)."""
 
 
 ANYGOAL_PARTS = (
@@ -183,17 +184,22 @@ ANYGOAL_PARTS = (
         _spec_run(RunSpec("1", "shaped", "regional-noaux", 1, ROOT, "any", ("--goals", "any", "--algo", "a3c")),
                   "1000000", False),
         _spec_run(RunSpec("1", "shaped", "regional-noaux", 1, ROOT, f"any-{NOISE_VARIANT}",
-                          ("--goals", "any", "--algo", "a3c", *NOISE_TRAINING)), "1000000", True))),
+                          ("--goals", "any", "--algo", "a3c", *NOISE_TRAINING)), "1000000", True),
+        *(_anygoal_run("1", "ppo-turn-1M", "1000000", ANYGOAL_DEFAULTS, False, seed) for seed in (1, 2)))),
+    AnyGoalPart("2", 200, Path("runs/anygoal/episodes/task2-200-s0.json.gz"),
+                tuple(_anygoal_run("2", "ppo-turn-1M", "1000000", ANYGOAL_DEFAULTS, False, seed) for seed in (1, 2))),
     AnyGoalPart("3", 500, Path("runs/anygoal/episodes/task3-500-s0.json.gz"), (
         _anygoal_run("3", "ppo-2p5M", "2500000", TASK3_ANYGOAL_TRAINING, False),
-        _anygoal_run("3", "ppo-turn-2p5M", "2500000", TASK3_ANYGOAL_DEFAULTS, False, 3),
+        _anygoal_run("3", "ppo-turn-2p5M", "2500000", ANYGOAL_DEFAULTS, False, 3),
         *(_anygoal_run("3", "ppo-gauss-5M", "5000000", " ".join((TASK3_ANYGOAL_TRAINING, *NOISE_TRAINING)), True, seed)
           for seed in (1, 2)),
-        _anygoal_run("3", "ppo-turn-gauss-5M", "5000000", " ".join((TASK3_ANYGOAL_DEFAULTS, *NOISE_TRAINING)), True, 3)),
+        _anygoal_run("3", "ppo-turn-gauss-5M", "5000000", " ".join((ANYGOAL_DEFAULTS, *NOISE_TRAINING)), True, 3)),
         target=(0.85, 0.6)),
 )
 """Task 1: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs learnt with
-when the study's were trained), 1,000,000 frames (the any-goal demo's), on the lattice and under gaussian noise.
+when the study's first runs were trained), 1,000,000 frames (the any-goal demo's), on the lattice and under gaussian
+noise; and the any-goal study's two runs at today's defaults on the same frames (``-ppo-turn-1M-s1``, ``-s2``), on
+the lattice. Task 2: that study's two runs at the defaults, on the lattice, over its 200 episodes.
 Task 3: the any-goal study's run at `distnav train --goals any`'s defaults of before the mirror loss (2,500,000
 frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``), the run at today's defaults on the same
 frames (``-ppo-turn-2p5M-s3``, the seed of the three this study's machine kept), the first's twins trained under

@@ -1,8 +1,8 @@
 """The robustness study (issue 43): route policies trained on the lattice and trained under noise, evaluated under
 continuous motion with actuation and odometry noise (distnav.world.motion), regional against A3C, on Tasks 1 and 2
-and the real environment (beside the paper's real robot, Table III); and the any-goal runs of Tasks 1 and 3 (goals
-relative to the robot, read from its dead-reckoned pose; trained on the lattice and under gaussian noise) with and
-without re-localisation.
+and the real environment (beside the paper's real robot, Table III); and the any-goal runs of Tasks 1, 2 and 3 (goals
+relative to the robot, read from its dead-reckoned pose; trained on the lattice, and on Tasks 1 and 3 under gaussian
+noise) with and without re-localisation.
 
 The study is a spec and the reproduce engine: the runs are the reproduce matrix's (``runs/reproduce``: the lattice
 rows of REPORT.md, the ``<profile>-gaussian`` variant trained with ``--motion continuous --actuation-noise

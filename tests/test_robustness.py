@@ -149,7 +149,7 @@ TASK3_NOISY_2 = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"
 
 
 def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_target(tmp_path, monkeypatch):
-    task3 = conditions.ANYGOAL_PARTS[1]
+    task3 = next(part for part in conditions.ANYGOAL_PARTS if part.task == "3")
     assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY,
                                                                            TASK3_NOISY_2, TASK3_DEFAULT_NOISY]
     trained = []
@@ -186,6 +186,24 @@ def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_targe
     text = write_robustness_report(folder).read_text()
     assert f"{TASK3_NOISY} at gaussian-1: 80.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: misses" in text
     assert f"{TASK3_NOISY} at gaussian-1-relocalised: 88.0 %, SPL (m) 0.90, 2.0× its lattice twin's frames: meets" in text
+
+
+def test_tasks_1_and_2s_any_goal_parts_hold_the_any_goal_studys_runs_at_the_defaults(monkeypatch):
+    parts = {part.task: part for part in conditions.ANYGOAL_PARTS}
+    assert sorted(parts) == ["1", "2", "3"]
+    trained = []
+    monkeypatch.setattr(robustness.anygoal, "main", lambda argv: trained.append(argv))
+    monkeypatch.setattr(robustness, "build_anygoal_db", lambda run: None)
+    monkeypatch.setattr(robustness.reproduce, "train", lambda *args: None)  # Task 1's first two are reproduce runs
+    robustness.train_anygoal((parts["1"], parts["2"]))
+    folders = [f"runs/anygoal/task{task}/shaped/regional-any-polar-ppo-turn-1M-s{seed}" for task in "12" for seed in (1, 2)]
+    assert [str(run.path) for run in parts["1"].runs][2:] + [str(run.path) for run in parts["2"].runs] == folders
+    for argv, folder in zip(trained, folders, strict=True):
+        args = robustness.anygoal.parse_args(argv)
+        assert str(robustness.anygoal.run_dir(args.tasks[0], "shaped", "regional", args.seed, args.goal_frame,
+                                              args.goal_format, args.variant)) == folder
+        assert args.train_extra == "--no-aux --algo ppo" and args.budget == "1000000"
+    assert parts["2"].episodes == 200 and parts["2"].target is None
 
 
 def test_no_routes_and_anygoal_tasks_pick_the_any_goal_part_alone(monkeypatch):
