@@ -187,6 +187,12 @@ ROWS: tuple[Row, ...] = (
         "robustness/task3-any-gaussian-1.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"),
     Row("3, any goal, gaussian noise ×1", "the same, seed 2, re-localised (`--relocalise`)", "noise",
         "robustness/task3-any-gaussian-1-relocalised.json", "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"),
+    Row("3, any goal, gaussian noise ×1", "regional, the `--goals any` defaults, trained under that noise on twice "
+        "the frames, seed 3, dead reckoning", "noise", "robustness/task3-any-gaussian-1.json",
+        "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-gauss-5M-s3"),
+    Row("3, any goal, gaussian noise ×1", "the same, re-localised (`--relocalise`)", "noise",
+        "robustness/task3-any-gaussian-1-relocalised.json",
+        "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-gauss-5M-s3"),
 )
 
 
