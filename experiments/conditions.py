@@ -193,7 +193,8 @@ ANYGOAL_PARTS = (
         _anygoal_run("3", "ppo-turn-2p5M", "2500000", ANYGOAL_DEFAULTS, False, 3),
         *(_anygoal_run("3", "ppo-gauss-5M", "5000000", " ".join((TASK3_ANYGOAL_TRAINING, *NOISE_TRAINING)), True, seed)
           for seed in (1, 2)),
-        _anygoal_run("3", "ppo-turn-gauss-5M", "5000000", " ".join((ANYGOAL_DEFAULTS, *NOISE_TRAINING)), True, 3)),
+        *(_anygoal_run("3", "ppo-turn-gauss-5M", "5000000", " ".join((ANYGOAL_DEFAULTS, *NOISE_TRAINING)), True, seed)
+          for seed in (3, 2))),
         target=(0.85, 0.6)),
 )
 """Task 1: the regional method with ``--goals any`` (no decoder) and A3C's update (what any-goal runs learnt with
@@ -203,5 +204,6 @@ the lattice. Task 2: that study's two runs at the defaults, on the lattice, over
 Task 3: the any-goal study's run at `distnav train --goals any`'s defaults of before the mirror loss (2,500,000
 frames, the any-goal report's ``-ppo-2p5M-s1`` row, ``--mirror-weight 0``), the run at today's defaults on the same
 frames (``-ppo-turn-2p5M-s3``, the seed of the three this study's machine kept), the first's twins trained under
-gaussian noise on twice its frames (issue 43's bound), seeds 1 and 2, and the second's twin so trained (seed 3), over
-the any-goal study's 500 episodes (experiments.anygoal draws the same file)."""
+gaussian noise on twice its frames (issue 43's bound), seeds 1 and 2, and the second's twins so trained, seeds 3 and
+2 (seed 3 first: it is the one trained), over the any-goal study's 500 episodes (experiments.anygoal draws the same
+file)."""

@@ -146,24 +146,27 @@ TASK3_DEFAULT = "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-2p5M-s3"
 TASK3_NOISY = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s1"
 TASK3_DEFAULT_NOISY = "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-gauss-5M-s3"
 TASK3_NOISY_2 = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"
+TASK3_DEFAULT_NOISY_2 = "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-gauss-5M-s2"
 
 
 def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_target(tmp_path, monkeypatch):
     task3 = next(part for part in conditions.ANYGOAL_PARTS if part.task == "3")
     assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY,
-                                                                           TASK3_NOISY_2, TASK3_DEFAULT_NOISY]
+                                                                           TASK3_NOISY_2, TASK3_DEFAULT_NOISY,
+                                                                           TASK3_DEFAULT_NOISY_2]
     trained = []
     monkeypatch.setattr(robustness.anygoal, "main", lambda argv: trained.append(argv))
     monkeypatch.setattr(robustness, "build_anygoal_db", lambda run: None)
     robustness.train_anygoal((task3,))
-    assert len(trained) == 5
-    for argv, folder in zip(trained, (TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY, TASK3_NOISY_2, TASK3_DEFAULT_NOISY)):
+    assert len(trained) == 6
+    for argv, folder in zip(trained, (TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY, TASK3_NOISY_2, TASK3_DEFAULT_NOISY,
+                                      TASK3_DEFAULT_NOISY_2), strict=True):
         # the folder the any-goal study trains into is the one the part evaluates, at the options its records name
         args = robustness.anygoal.parse_args(argv)
         assert str(robustness.anygoal.run_dir("3", "shaped", "regional", args.seed, args.goal_frame,
                                               args.goal_format, args.variant)) == folder
         assert args.train_extra.startswith("--no-aux --algo ppo") and argv[-2:] == ["--stages", "train"]
-        defaults = folder in (TASK3_DEFAULT, TASK3_DEFAULT_NOISY)
+        defaults = folder in (TASK3_DEFAULT, TASK3_DEFAULT_NOISY, TASK3_DEFAULT_NOISY_2)
         assert ("--mirror-weight 0 --after-hit any" in args.train_extra) == (not defaults)
         noisy = "--motion continuous --actuation-noise gaussian" in args.train_extra
         assert noisy == (folder != TASK3_LATTICE and folder != TASK3_DEFAULT)
