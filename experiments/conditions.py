@@ -174,9 +174,9 @@ TASK3_ANYGOAL_TRAINING = "--no-aux --algo ppo --mirror-weight 0 --after-hit any"
 when the part was trained, before the mirror loss and the turn after a hit (what its records' ``train_options``
 name: ``--mirror-weight 0.0``, ``--after-hit any``)."""
 ANYGOAL_DEFAULTS = "--no-aux --algo ppo"
-"""The same at today's `distnav train --goals any` defaults (the any-goal report's ``-ppo-turn-1M`` and
-``-ppo-turn-2p5M`` rows: the study's script trains ``--aux --algo a3c`` unless told, so the two options only restore
-the defaults)."""
+"""An any-goal part's training beyond the any-goal study's own at today's `distnav train --goals any` defaults, on
+every task (the any-goal report's ``-ppo-turn-1M`` and ``-ppo-turn-2p5M`` rows: the study's script trains ``--aux
+--algo a3c`` unless told, so the two options only restore the defaults)."""
 
 
 ANYGOAL_PARTS = (

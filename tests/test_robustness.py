@@ -149,6 +149,15 @@ TASK3_NOISY_2 = "runs/anygoal/task3/shaped/regional-any-polar-ppo-gauss-5M-s2"
 TASK3_DEFAULT_NOISY_2 = "runs/anygoal/task3/shaped/regional-any-polar-ppo-turn-gauss-5M-s2"
 
 
+def trained_into(argv: list[str], folder: str):
+    """The any-goal study's arguments ``argv``, parsed, once checked to train into ``folder``: the folder the part
+    evaluates, at the options its records name."""
+    args = robustness.anygoal.parse_args(argv)
+    assert str(robustness.anygoal.run_dir(args.tasks[0], "shaped", "regional", args.seed, args.goal_frame,
+                                          args.goal_format, args.variant)) == folder
+    return args
+
+
 def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_target(tmp_path, monkeypatch):
     task3 = next(part for part in conditions.ANYGOAL_PARTS if part.task == "3")
     assert task3.task == "3" and [str(run.path) for run in task3.runs] == [TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY,
@@ -161,10 +170,7 @@ def test_task3s_any_goal_part_trains_by_the_any_goal_study_and_reports_its_targe
     assert len(trained) == 6
     for argv, folder in zip(trained, (TASK3_LATTICE, TASK3_DEFAULT, TASK3_NOISY, TASK3_NOISY_2, TASK3_DEFAULT_NOISY,
                                       TASK3_DEFAULT_NOISY_2), strict=True):
-        # the folder the any-goal study trains into is the one the part evaluates, at the options its records name
-        args = robustness.anygoal.parse_args(argv)
-        assert str(robustness.anygoal.run_dir("3", "shaped", "regional", args.seed, args.goal_frame,
-                                              args.goal_format, args.variant)) == folder
+        args = trained_into(argv, folder)
         assert args.train_extra.startswith("--no-aux --algo ppo") and argv[-2:] == ["--stages", "train"]
         defaults = folder in (TASK3_DEFAULT, TASK3_DEFAULT_NOISY, TASK3_DEFAULT_NOISY_2)
         assert ("--mirror-weight 0 --after-hit any" in args.train_extra) == (not defaults)
@@ -202,9 +208,7 @@ def test_tasks_1_and_2s_any_goal_parts_hold_the_any_goal_studys_runs_at_the_defa
     folders = [f"runs/anygoal/task{task}/shaped/regional-any-polar-ppo-turn-1M-s{seed}" for task in "12" for seed in (1, 2)]
     assert [str(run.path) for run in parts["1"].runs][2:] + [str(run.path) for run in parts["2"].runs] == folders
     for argv, folder in zip(trained, folders, strict=True):
-        args = robustness.anygoal.parse_args(argv)
-        assert str(robustness.anygoal.run_dir(args.tasks[0], "shaped", "regional", args.seed, args.goal_frame,
-                                              args.goal_format, args.variant)) == folder
+        args = trained_into(argv, folder)
         assert args.train_extra == "--no-aux --algo ppo" and args.budget == "1000000"
     assert parts["2"].episodes == 200 and parts["2"].target is None
 
