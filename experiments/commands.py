@@ -15,5 +15,14 @@ def distnav(*args: str) -> None:
     command = [str(Path(sys.executable).with_name("distnav")), *args]
     print(f"\n$ distnav {shlex.join(args)}", flush=True)
     start = time.perf_counter()
-    subprocess.run(command, check=True)
+    with subprocess.Popen(command) as process:
+        try:
+            status = process.wait()
+        except KeyboardInterrupt:
+            # Ctrl-C reached the command too (one process group): a training stops its workers and writes its
+            # final checkpoint. subprocess.run would SIGKILL it here, and the last periodic checkpoint would stand.
+            process.wait()
+            raise
+    if status:
+        raise subprocess.CalledProcessError(status, command)
     print(f"  ({time.perf_counter() - start:.0f} s)", flush=True)

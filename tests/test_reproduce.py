@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -516,3 +517,43 @@ def test_selected_only_evaluates_the_runs_of_the_profiles_and_variant_it_names(t
     chosen = reproduce.trained_runs(root, "1", groups(["--profiles", "sparse", "--variant", "gaussian",
                                                        "--selected-only"]))
     assert [(r.parent.name, r.name) for r in chosen] == [("sparse-gaussian", "regional-s1")]
+
+
+def test_ctrl_c_lets_the_command_finish_its_own_stop_instead_of_killing_it(monkeypatch):
+    """Ctrl-C reaches the training too: the script waits for it to write its final checkpoint, then stops."""
+    from experiments import commands
+
+    seen = []
+
+    class Child:
+        def __init__(self, command):
+            self.waits = 0
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def wait(self):
+            self.waits += 1
+            seen.append("wait")
+            if self.waits == 1:
+                raise KeyboardInterrupt  # the first wait is cut by the Ctrl-C
+            return -2
+
+        def kill(self):
+            seen.append("kill")
+
+    monkeypatch.setattr(commands.subprocess, "Popen", Child)
+    with pytest.raises(KeyboardInterrupt):
+        commands.distnav("train", "--task", "1")
+    assert seen == ["wait", "wait"]  # waited for it to stop, never killed it
+
+    class Failing(Child):
+        def wait(self):
+            return 2
+
+    monkeypatch.setattr(commands.subprocess, "Popen", Failing)
+    with pytest.raises(subprocess.CalledProcessError):
+        commands.distnav("train", "--task", "1")
