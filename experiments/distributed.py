@@ -13,12 +13,12 @@ load, decide, render). Every stage skips what is done.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
 from experiments import common
+from experiments.commands import run_command
 from experiments.common import RESOLUTION, exit_status, run_stages
 from experiments.matrix import RESULTS, RunSpec
 from experiments.report.distributed import TASK, write_distributed_report
@@ -53,7 +53,7 @@ def launcher(ranks: int) -> Callable[..., None]:
         command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(ranks),
                    "-m", "distnav_cli", *args]
         print("\n$ " + " ".join(command), flush=True)
-        subprocess.run(command, check=True)
+        run_command(command)
 
     return under_torchrun
 

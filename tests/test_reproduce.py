@@ -481,7 +481,7 @@ def test_the_distributed_study_keeps_resumes_or_trains_with_the_engines_rule_und
     from experiments.matrix import RunSpec
 
     commands, plain = [], []
-    monkeypatch.setattr(distributed.subprocess, "run", lambda command, check: commands.append(command))
+    monkeypatch.setattr(distributed, "run_command", lambda command: commands.append(command))
     monkeypatch.setattr(distributed, "distnav", lambda *args: plain.append(args))
     done: dict[str, int | None] = {"frames": None}
     monkeypatch.setattr(reproduce, "trained_frames", lambda run: done["frames"])
